@@ -1,0 +1,42 @@
+#pragma once
+// Reads a SUMO .net.xml into a LaneGraph.
+//
+// TraCI in SUMO 1.15 does not expose lane-change permissions, <neigh> or edge
+// functions, so the file itself is the source of truth for the map.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "predictor/lane_graph.hpp"
+
+namespace intentloop {
+
+/// One <connection>, resolved to lane ids of the graph.
+struct SumoConnection {
+  LaneId from = kNoId;
+  LaneId to = kNoId;
+  LaneId via = kNoId;    ///< First internal lane of the connection, kNoId when the net has none.
+  char direction = 's';  ///< SUMO dir: s, t, l, r, L, R, T.
+  std::string traffic_light;  ///< tlLogic id controlling the link, "" if uncontrolled.
+  int link_index = -1;        ///< Index into that tlLogic's state string, -1 if uncontrolled.
+};
+
+struct SumoNet {
+  std::filesystem::path path;
+  LaneGraph graph;
+  std::vector<SumoConnection> connections;  ///< In file order.
+};
+
+/// Loads and validates a SUMO network. Throws MapError naming the file, and the line
+/// and element where there is one, for a missing or unreadable file, malformed XML,
+/// a root other than <net>, bad lane attributes, connections to unknown lanes, or a
+/// net with no lane that permits vehicles.
+SumoNet load_sumo_net(const std::filesystem::path& path, LaneGraphOptions options = {});
+
+/// Classes admitted by SUMO vClass permissions. `allow` wins over `disallow`; with
+/// neither, everything is allowed. "vehicle" means any road motor vehicle class
+/// (passenger, bus, truck, motorcycle, …), not rail or ships.
+ClassSet classes_from_permissions(const char* allow, const char* disallow);
+
+}  // namespace intentloop

@@ -1,0 +1,390 @@
+#include "predictor/lane_graph.hpp"
+
+#include <nanoflann.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <numbers>
+#include <sstream>
+#include <unordered_map>
+
+namespace intentloop {
+
+const char* to_string(LaneFunction function) {
+  switch (function) {
+    case LaneFunction::normal: return "normal";
+    case LaneFunction::internal: return "internal";
+    case LaneFunction::crossing: return "crossing";
+    case LaneFunction::walkingarea: return "walkingarea";
+  }
+  return "unknown";
+}
+
+double angle_difference_rad(double a, double b) {
+  double d = std::remainder(a - b, 2.0 * std::numbers::pi);
+  if (d <= -std::numbers::pi) d += 2.0 * std::numbers::pi;
+  return d;
+}
+
+namespace {
+
+// nanoflann dataset adaptor over a subset of the graph's nodes.
+// nanoflann dataset adaptor: the positions of one class's nodes, copied into one
+// contiguous array so that tree building does not chase node indices.
+struct NodeCloud {
+  std::vector<NodeId> ids;
+  std::vector<double> xy;  // x0, y0, x1, y1, ...
+
+  std::size_t kdtree_get_point_count() const { return ids.size(); }
+  double kdtree_get_pt(std::size_t i, std::size_t dim) const { return xy[2 * i + dim]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+
+using NodeTree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, NodeCloud>, NodeCloud, 2, std::uint32_t>;
+
+std::string where(const std::string& source, const LaneSpec& spec) {
+  std::ostringstream out;
+  out << source;
+  if (spec.source_line > 0) out << ':' << spec.source_line;
+  out << ": lane '" << spec.id << "'";
+  return out.str();
+}
+
+double distance_to_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  const Eigen::Vector2d ab = b - a;
+  const double len_sq = ab.squaredNorm();
+  const double t = len_sq > 0.0 ? std::clamp((p - a).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
+  return (a + t * ab - p).norm();
+}
+
+// Resamples a polyline at uniform arc length so that consecutive nodes are at most
+// `max_spacing_m` apart; both ends are kept. A node's heading is the direction of
+// the chord to the next node (the last node repeats its predecessor's), the
+// definition the paper uses for lane heading.
+void resample(const std::vector<Eigen::Vector2d>& shape, double max_spacing_m, LaneId lane, std::vector<LaneNode>& out) {
+  // Scratch buffers reused across lanes: per-lane allocations add up on city nets.
+  thread_local std::vector<double> cumulative, segment_heading;
+  thread_local std::vector<std::size_t> segment_of;
+  cumulative.assign(shape.size(), 0.0);
+  for (std::size_t i = 1; i < shape.size(); ++i) cumulative[i] = cumulative[i - 1] + (shape[i] - shape[i - 1]).norm();
+  const double total = cumulative.back();
+  const auto segments = static_cast<std::size_t>(std::max(1.0, std::ceil(total / max_spacing_m - 1e-9)));
+  const std::size_t begin = out.size();
+  segment_of.resize(segments + 1);
+  std::size_t seg = 0;
+  for (std::size_t i = 0; i <= segments; ++i) {
+    const double s = total * static_cast<double>(i) / static_cast<double>(segments);
+    while (seg + 2 < shape.size() && cumulative[seg + 1] < s) ++seg;
+    const double seg_len = cumulative[seg + 1] - cumulative[seg];
+    const double t = seg_len > 0.0 ? std::clamp((s - cumulative[seg]) / seg_len, 0.0, 1.0) : 0.0;
+    LaneNode node;
+    node.position = shape[seg] + t * (shape[seg + 1] - shape[seg]);
+    node.arc_length_m = s;
+    node.lane = lane;
+    out.push_back(node);
+    segment_of[i] = seg;
+  }
+  // A chord inside one shape segment has that segment's direction, so most nodes
+  // reuse one atan2 per segment; chords that cut a corner get their own.
+  segment_heading.resize(shape.size() - 1);
+  for (std::size_t k = 0; k + 1 < shape.size(); ++k) {
+    const Eigen::Vector2d d = shape[k + 1] - shape[k];
+    segment_heading[k] = std::atan2(d.y(), d.x());
+  }
+  for (std::size_t i = 0; i < segments; ++i) {
+    LaneNode& node = out[begin + i];
+    if (segment_of[i] == segment_of[i + 1]) {
+      node.heading_rad = segment_heading[segment_of[i]];
+    } else {
+      const Eigen::Vector2d d = out[begin + i + 1].position - node.position;
+      node.heading_rad = std::atan2(d.y(), d.x());
+    }
+  }
+  out.back().heading_rad = out[out.size() - 2].heading_rad;
+}
+
+}  // namespace
+
+// The k-d trees are built on first use: converting a map (map info, render) does
+// not need them, and queries from several threads build each tree once.
+struct LaneGraph::SpatialIndex {
+  struct ClassTree {
+    std::once_flag built;
+    NodeCloud cloud;
+    std::unique_ptr<NodeTree> tree;
+  };
+  ClassTree classes[3];
+  std::unordered_map<std::string, LaneId> lane_by_id;
+
+  const ClassTree& tree_for(AgentClass c, const std::vector<Lane>& lanes, const std::vector<LaneNode>& nodes) {
+    ClassTree& t = classes[static_cast<int>(c)];
+    std::call_once(t.built, [&] {
+      for (const Lane& lane : lanes) {
+        if (!lane.permitted.contains(c)) continue;
+        for (NodeId n = lane.first_node; n <= lane.last_node(); ++n) {
+          t.cloud.ids.push_back(n);
+          t.cloud.xy.push_back(nodes[n].position.x());
+          t.cloud.xy.push_back(nodes[n].position.y());
+        }
+      }
+      t.tree = std::make_unique<NodeTree>(2, t.cloud, nanoflann::KDTreeSingleIndexAdaptorParams(32));
+    });
+    return t;
+  }
+};
+
+LaneGraph::LaneGraph() : index_(std::make_unique<SpatialIndex>()) {}
+LaneGraph::LaneGraph(LaneGraph&&) noexcept = default;
+LaneGraph& LaneGraph::operator=(LaneGraph&&) noexcept = default;
+LaneGraph::~LaneGraph() = default;
+
+LaneGraph LaneGraph::build(std::vector<LaneSpec> specs, const std::vector<LaneLink>& successor_links,
+                           const std::vector<LaneLink>& opposite_links, const std::string& source,
+                           LaneGraphOptions options) {
+  if (!(options.max_node_spacing_m > 0.0) || !std::isfinite(options.max_node_spacing_m)) {
+    throw MapError(source + ": max node spacing must be a positive number of metres, got " +
+                   std::to_string(options.max_node_spacing_m));
+  }
+  if (specs.size() >= kNoId) throw MapError(source + ": too many lanes (" + std::to_string(specs.size()) + ")");
+
+  LaneGraph graph;
+  graph.source_ = source;
+  graph.options_ = options;
+  graph.lanes_.reserve(specs.size());
+  // Reserving the nodes up front avoids regrowing a ~10 MB array on city nets
+  // (page faults dominate conversion time on a VM).
+  std::size_t expected_nodes = 0;
+  for (const LaneSpec& spec : specs) {
+    double length = 0.0;
+    for (std::size_t i = 1; i < spec.shape.size(); ++i) length += (spec.shape[i] - spec.shape[i - 1]).norm();
+    expected_nodes += static_cast<std::size_t>(std::ceil(length / options.max_node_spacing_m)) + 2;
+  }
+  graph.nodes_.reserve(expected_nodes);
+  auto& lane_by_id = graph.index_->lane_by_id;
+  lane_by_id.reserve(specs.size());
+
+  for (std::size_t i = 0; i < specs.size(); ++i) {
+    LaneSpec& spec = specs[i];
+    if (!lane_by_id.emplace(spec.id, static_cast<LaneId>(i)).second) throw MapError(where(source, spec) + " is defined twice");
+    if (!(spec.width_m > 0.0) || !std::isfinite(spec.width_m)) {
+      throw MapError(where(source, spec) + ": width must be positive, got " + std::to_string(spec.width_m));
+    }
+    if (!(spec.speed_limit_mps >= 0.0) || !std::isfinite(spec.speed_limit_mps)) {
+      throw MapError(where(source, spec) + ": speed must be non-negative, got " + std::to_string(spec.speed_limit_mps));
+    }
+    for (const auto& p : spec.shape) {
+      if (!p.allFinite()) throw MapError(where(source, spec) + ": shape has a non-finite coordinate");
+    }
+    if (spec.shape.size() < 2) {
+      throw MapError(where(source, spec) + ": shape has " + std::to_string(spec.shape.size()) +
+                     " point(s), a lane needs at least 2");
+    }
+    // Drop consecutive duplicates in place.
+    std::vector<Eigen::Vector2d>& shape = spec.shape;
+    shape.erase(std::unique(shape.begin(), shape.end(),
+                            [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return (a - b).norm() <= 1e-9; }),
+                shape.end());
+    if (shape.size() < 2) {
+      // SUMO writes zero-length internal lanes for some junction geometries; keep
+      // them (their links matter) with a tiny stub along the edge direction so that
+      // they have a heading. Any other lane of zero length is broken.
+      if (spec.function != LaneFunction::internal) {
+        throw MapError(where(source, spec) + ": shape has no two distinct points");
+      }
+      shape.push_back(shape.front() + Eigen::Vector2d(1e-3, 0.0));
+    }
+
+    Lane lane;
+    lane.id = std::move(spec.id);
+    lane.edge_id = std::move(spec.edge_id);
+    lane.index = spec.index;
+    lane.function = spec.function;
+    lane.length_m = spec.length_m;
+    lane.width_m = spec.width_m;
+    lane.speed_limit_mps = spec.speed_limit_mps;
+    lane.permitted = spec.permitted;
+    lane.first_node = static_cast<NodeId>(graph.nodes_.size());
+    resample(shape, options.max_node_spacing_m, static_cast<LaneId>(i), graph.nodes_);
+    lane.node_count = static_cast<std::uint32_t>(graph.nodes_.size() - lane.first_node);
+    lane.shape = std::move(shape);
+    graph.lanes_.push_back(std::move(lane));
+    if (graph.nodes_.size() >= kNoId) throw MapError(source + ": too many lane nodes");
+  }
+
+  auto check_link = [&](const LaneLink& link, const char* what) {
+    if (link.from >= graph.lanes_.size() || link.to >= graph.lanes_.size()) {
+      throw MapError(source + ": " + what + " link " + std::to_string(link.from) + " -> " + std::to_string(link.to) +
+                     " names a lane outside the " + std::to_string(graph.lanes_.size()) + " lanes");
+    }
+  };
+  for (const LaneLink& link : successor_links) {
+    check_link(link, "successor");
+    auto& succ = graph.lanes_[link.from].successors;
+    if (std::find(succ.begin(), succ.end(), link.to) == succ.end()) {
+      succ.push_back(link.to);
+      graph.lanes_[link.to].predecessors.push_back(link.from);
+    }
+  }
+  for (const LaneLink& link : opposite_links) {
+    check_link(link, "opposite");
+    auto& opp = graph.lanes_[link.from].opposites;
+    if (std::find(opp.begin(), opp.end(), link.to) == opp.end()) opp.push_back(link.to);
+  }
+
+  // Neighbours: lanes of the same edge one index apart. Specs are grouped by edge
+  // through the id map so that input order does not matter.
+  std::unordered_map<std::string, std::vector<LaneId>> lanes_by_edge;
+  for (LaneId id = 0; id < graph.lanes_.size(); ++id) lanes_by_edge[graph.lanes_[id].edge_id].push_back(id);
+  for (auto& [edge, ids] : lanes_by_edge) {
+    for (LaneId a : ids) {
+      for (LaneId b : ids) {
+        Lane& la = graph.lanes_[a];
+        const Lane& lb = graph.lanes_[b];
+        const ClassSet both = la.permitted & lb.permitted;
+        if (lb.index == la.index + 1) la.left = {b, specs[a].change_left & both};
+        if (lb.index == la.index - 1) la.right = {b, specs[a].change_right & both};
+      }
+    }
+  }
+
+  // Bounding box and the widest vehicle lane (bounds the drivable-area search radius).
+  graph.bbox_min_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  graph.bbox_max_ = -graph.bbox_min_;
+  for (const Lane& lane : graph.lanes_) {
+    for (const auto& p : lane.shape) {
+      graph.bbox_min_ = graph.bbox_min_.cwiseMin(p);
+      graph.bbox_max_ = graph.bbox_max_.cwiseMax(p);
+    }
+    if (lane.permitted.contains(AgentClass::vehicle)) {
+      graph.max_vehicle_half_width_m_ = std::max(graph.max_vehicle_half_width_m_, 0.5 * lane.width_m);
+    }
+  }
+  if (graph.lanes_.empty()) graph.bbox_min_ = graph.bbox_max_ = Eigen::Vector2d::Zero();
+
+  return graph;
+}
+
+std::optional<LaneId> LaneGraph::find_lane(const std::string& id) const {
+  auto it = index_->lane_by_id.find(id);
+  if (it == index_->lane_by_id.end()) return std::nullopt;
+  return it->second;
+}
+
+NodeId LaneGraph::node_at(LaneId lane_id, double arc_length_m) const {
+  const Lane& lane = lanes_.at(lane_id);
+  const double total = nodes_[lane.last_node()].arc_length_m;
+  if (lane.node_count < 2 || total <= 0.0) return lane.first_node;
+  // Nodes are uniformly spaced, so the index follows from the arc length directly.
+  const double step = total / static_cast<double>(lane.node_count - 1);
+  const double clamped = std::clamp(arc_length_m, 0.0, total);
+  return lane.first_node + static_cast<NodeId>(std::lround(clamped / step));
+}
+
+NodeId LaneGraph::nearest_node_on_lane(LaneId lane_id, const Eigen::Vector2d& point) const {
+  const Lane& lane = lanes_.at(lane_id);
+  // Project onto the lane's shape to get an arc length, then pick the nearest node
+  // around it; exact for the resampled polyline since nodes lie on the shape.
+  double best_dist = std::numeric_limits<double>::infinity();
+  double best_arc = 0.0;
+  double arc = 0.0;
+  for (std::size_t i = 0; i + 1 < lane.shape.size(); ++i) {
+    const Eigen::Vector2d a = lane.shape[i];
+    const Eigen::Vector2d ab = lane.shape[i + 1] - a;
+    const double len = ab.norm();
+    const double t = len > 0.0 ? std::clamp((point - a).dot(ab) / (len * len), 0.0, 1.0) : 0.0;
+    const double d = (a + t * ab - point).norm();
+    if (d < best_dist) {
+      best_dist = d;
+      best_arc = arc + t * len;
+    }
+    arc += len;
+  }
+  const NodeId guess = node_at(lane_id, best_arc);
+  NodeId best = guess;
+  double best_node_dist = (nodes_[guess].position - point).norm();
+  for (NodeId n : {guess - 1, guess + 1}) {
+    if (n < lane.first_node || n > lane.last_node()) continue;
+    const double d = (nodes_[n].position - point).norm();
+    if (d < best_node_dist) {
+      best_node_dist = d;
+      best = n;
+    }
+  }
+  return best;
+}
+
+std::vector<NodeHit> LaneGraph::nearest_nodes(const Eigen::Vector2d& point, std::size_t k, AgentClass agent_class) const {
+  const auto& [once, cloud, tree] = index_->tree_for(agent_class, lanes_, nodes_);
+  std::vector<NodeHit> hits;
+  if (k == 0 || cloud.ids.empty()) return hits;
+  k = std::min(k, cloud.ids.size());
+  std::vector<std::uint32_t> indices(k);
+  std::vector<double> dist_sq(k);
+  const double query[2] = {point.x(), point.y()};
+  const std::size_t found = tree->knnSearch(query, k, indices.data(), dist_sq.data());
+  hits.reserve(found);
+  for (std::size_t i = 0; i < found; ++i) hits.push_back({cloud.ids[indices[i]], std::sqrt(dist_sq[i])});
+  return hits;
+}
+
+std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::Vector2d& point,
+                                                                  double search_radius_m) const {
+  const auto& vehicle = index_->tree_for(AgentClass::vehicle, lanes_, nodes_);
+  const double query[2] = {point.x(), point.y()};
+  std::vector<std::pair<std::uint32_t, double>> found;
+  vehicle.tree->radiusSearch(query, search_radius_m * search_radius_m, found, nanoflann::SearchParams(32, 0.0f, false));
+  std::optional<double> best;
+  for (const auto& [i, dsq] : found) {
+    const NodeId n = vehicle.cloud.ids[i];
+    const Lane& lane = lanes_[nodes_[n].lane];
+    // The nearest point of the polyline lies on a segment touching a node in range.
+    for (NodeId m : {n - 1, n + 1}) {
+      if (m < lane.first_node || m > lane.last_node()) continue;
+      const double d = distance_to_segment(point, nodes_[n].position, nodes_[m].position);
+      if (!best || d < *best) best = d;
+    }
+  }
+  return best;
+}
+
+bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
+  // A point within w/2 of a segment at most `spacing` long is within this radius of
+  // the segment's nearer end node, so the radius search cannot miss it.
+  const double spacing = options_.max_node_spacing_m;
+  const double radius = std::sqrt(0.25 * spacing * spacing + max_vehicle_half_width_m_ * max_vehicle_half_width_m_) + 1e-9;
+  const auto& vehicle = index_->tree_for(AgentClass::vehicle, lanes_, nodes_);
+  const double query[2] = {point.x(), point.y()};
+  std::vector<std::pair<std::uint32_t, double>> found;
+  vehicle.tree->radiusSearch(query, radius * radius, found, nanoflann::SearchParams(32, 0.0f, false));
+  for (const auto& [i, dsq] : found) {
+    const NodeId n = vehicle.cloud.ids[i];
+    const Lane& lane = lanes_[nodes_[n].lane];
+    const double half_width = 0.5 * lane.width_m;
+    for (NodeId m : {n - 1, n + 1}) {
+      if (m < lane.first_node || m > lane.last_node()) continue;
+      if (distance_to_segment(point, nodes_[n].position, nodes_[m].position) <= half_width) return true;
+    }
+  }
+  return false;
+}
+
+LaneGraphCounts LaneGraph::counts() const {
+  LaneGraphCounts c;
+  c.lanes = lanes_.size();
+  c.nodes = nodes_.size();
+  for (const Lane& lane : lanes_) {
+    ++c.lanes_by_function[static_cast<int>(lane.function)];
+    for (AgentClass ac : kAgentClasses) {
+      if (lane.permitted.contains(ac)) ++c.lanes_by_class[static_cast<int>(ac)];
+    }
+    c.successor_links += lane.successors.size();
+    c.opposite_links += lane.opposites.size();
+    if (lane.left.lane != kNoId && !lane.left.permitted.empty()) ++c.lane_change_links;
+    if (lane.right.lane != kNoId && !lane.right.permitted.empty()) ++c.lane_change_links;
+  }
+  return c;
+}
+
+}  // namespace intentloop

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages intentloop needs. Idempotent: apt runs only
+# when something is missing, so a second call costs a dpkg query and nothing else.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config ninja-build
+  sumo sumo-tools
+  cyclonedds-dev cyclonedds-tools libddsc0debian
+  libeigen3-dev libpugixml-dev libnanoflann-dev libyaml-cpp-dev libcli11-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
+  libhdf5-dev libcairo2-dev
+  # libtorch links libblas.so.3; without OpenBLAS (OpenMP build, to match torch's
+  # OpenMP) it falls back to the reference BLAS and runs 7-10x slower.
+  libtorch-dev libopenblas0-openmp
+  # Debian's python3 packages, for plots, the sumolib benchmark and cross-checks.
+  python3 python3-numpy python3-matplotlib python3-sklearn python3-h5py
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  # dpkg-query prints "install ok installed" only for fully installed packages.
+  status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
+  [[ "$status" == "install ok installed" ]] || missing+=("$p")
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+sudo_cmd=()
+[[ $(id -u) -eq 0 ]] || sudo_cmd=(sudo)
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -qq
+"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,17 @@
+# sim: scenarios, violations, ego, runs and sweeps, figures, and the intentloop CLI.
+add_library(sim
+  default_scenario.cpp
+  figure.cpp
+  map_view.cpp
+)
+target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json PRIVATE PkgConfig::CAIRO intentloop_warnings)
+
+add_executable(intentloop
+  cli/main.cpp
+  cli/demo_command.cpp
+  cli/map_commands.cpp
+)
+target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)
+# The brief promises build/intentloop.
+set_target_properties(intentloop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,0 +1,67 @@
+// intentloop map info | render
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "bridge/sumo_net.hpp"
+#include "sim/cli/commands.hpp"
+#include "sim/map_view.hpp"
+
+namespace intentloop::cli {
+
+void register_map_commands(CLI::App& app) {
+  CLI::App* map = app.add_subcommand("map", "Inspect a SUMO network as a lane graph");
+  map->require_subcommand(1);
+
+  struct InfoArgs {
+    std::string net;
+    bool json = false;
+    double spacing_m = 1.0;
+  };
+  auto info_args = std::make_shared<InfoArgs>();
+  CLI::App* info = map->add_subcommand("info", "Count lanes, nodes and links of a .net.xml");
+  info->add_option("NET", info_args->net, "SUMO network (.net.xml)")->required();
+  info->add_flag("--json", info_args->json, "Print JSON instead of a table");
+  info->add_option("--node-spacing-m", info_args->spacing_m, "Maximum distance between lane nodes")
+      ->default_val(1.0)->check(CLI::PositiveNumber);
+  info->callback([info_args] {
+    const SumoNet net = load_sumo_net(info_args->net, {.max_node_spacing_m = info_args->spacing_m});
+    const nlohmann::json s = lane_graph_summary(net.graph);
+    if (info_args->json) {
+      std::cout << s.dump(2) << '\n';
+      return;
+    }
+    std::printf("%s\n", info_args->net.c_str());
+    std::printf("  lanes              %zu\n", s["lanes"].get<std::size_t>());
+    for (const auto& [k, v] : s["lanes_by_function"].items()) std::printf("    %-16s %zu\n", k.c_str(), v.get<std::size_t>());
+    std::printf("  lanes by class (a lane counts for each class it admits)\n");
+    for (const auto& [k, v] : s["lanes_by_class"].items()) std::printf("    %-16s %zu\n", k.c_str(), v.get<std::size_t>());
+    std::printf("  nodes              %zu (at most %.2f m apart)\n", s["nodes"].get<std::size_t>(), info_args->spacing_m);
+    std::printf("  successor links    %zu\n", s["successor_links"].get<std::size_t>());
+    std::printf("  lane-change links  %zu\n", s["lane_change_links"].get<std::size_t>());
+    std::printf("  opposite links     %zu\n", s["opposite_links"].get<std::size_t>());
+    const auto& b = s["bbox"];
+    std::printf("  bbox               [%.1f, %.1f] - [%.1f, %.1f] m\n", b["min_x_m"].get<double>(),
+                b["min_y_m"].get<double>(), b["max_x_m"].get<double>(), b["max_y_m"].get<double>());
+  });
+
+  struct RenderArgs {
+    std::string net;
+    std::string output;
+    int size_px = 1600;
+  };
+  auto render_args = std::make_shared<RenderArgs>();
+  CLI::App* render = map->add_subcommand("render", "Draw the lane graph: lanes coloured by class, with direction");
+  render->add_option("NET", render_args->net, "SUMO network (.net.xml)")->required();
+  render->add_option("-o,--output", render_args->output, "Output figure (.png or .svg)")->required();
+  render->add_option("--size-px", render_args->size_px, "Longer side of the figure in pixels")
+      ->default_val(1600)->check(CLI::Range(200, 20000));
+  render->callback([render_args] {
+    const SumoNet net = load_sumo_net(render_args->net);
+    render_lane_graph(net.graph, render_args->output, render_args->size_px);
+    std::printf("wrote %s\n", render_args->output.c_str());
+  });
+}
+
+}  // namespace intentloop::cli

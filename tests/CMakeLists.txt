@@ -1,0 +1,25 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(test_support STATIC support/nets.cpp)
+target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(test_support PUBLIC bridge nlohmann_json::nlohmann_json GTest::gtest)
+target_compile_definitions(test_support PUBLIC
+  INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+
+add_executable(intentloop_tests
+  lane_graph_test.cpp
+  sumo_net_test.cpp
+  sumo_net_real_test.cpp
+  cli_test.cpp
+)
+target_link_libraries(intentloop_tests PRIVATE test_support sim GTest::gtest_main intentloop_warnings)
+add_dependencies(intentloop_tests intentloop)
+gtest_discover_tests(intentloop_tests
+  DISCOVERY_TIMEOUT 60
+  PROPERTIES ENVIRONMENT "SUMO_HOME=${INTENTLOOP_SUMO_HOME_DEFAULT}")
+
+if(INTENTLOOP_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,58 @@
+#include "tests/support/nets.hpp"
+
+#include <unistd.h>
+
+#include <fstream>
+#include <random>
+
+#include "bridge/process.hpp"
+
+namespace intentloop::test {
+
+ScratchDir::ScratchDir(const std::string& name) {
+  std::random_device rd;
+  path_ = std::filesystem::temp_directory_path() /
+          ("intentloop-" + name + "-" + std::to_string(::getpid()) + "-" + std::to_string(rd()));
+  std::filesystem::create_directories(path_);
+}
+
+ScratchDir::~ScratchDir() {
+  std::error_code ignored;
+  std::filesystem::remove_all(path_, ignored);
+}
+
+std::filesystem::path netgenerate(const std::filesystem::path& dir, const std::string& name,
+                                  const std::vector<std::string>& args) {
+  const auto out = dir / (name + ".net.xml");
+  std::vector<std::string> argv = {"netgenerate"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  argv.insert(argv.end(), {"--output-file", out.string()});
+  run_process(argv);
+  return out;
+}
+
+std::filesystem::path netconvert(const std::filesystem::path& dir, const std::string& name,
+                                 const std::vector<std::string>& args) {
+  const auto out = dir / (name + ".net.xml");
+  std::vector<std::string> argv = {"netconvert"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  argv.insert(argv.end(), {"--output-file", out.string()});
+  run_process(argv);
+  return out;
+}
+
+nlohmann::json net_facts(const std::filesystem::path& net) {
+  const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "tests/tools/net_facts.py";
+  const ProcessResult r = run_process({system_python(), script.string(), net.string()});
+  return nlohmann::json::parse(r.stdout_text);
+}
+
+std::filesystem::path write_text(const std::filesystem::path& dir, const std::string& name, const std::string& text) {
+  const auto path = dir / name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+std::filesystem::path shipped_net(const std::string& relative) { return sumo_home() / relative; }
+
+}  // namespace intentloop::test
