@@ -3,7 +3,13 @@
 add_library(predictor
   agent_class.cpp
   atomic_file.cpp
+  intent_generator.cpp
+  kmeans.cpp
   lane_graph.cpp
+  road_graph.cpp
+  static_intents.cpp
 )
+# The k-means and Dijkstra loops are the per-agent hot path: let them vectorise.
+set_source_files_properties(kmeans.cpp road_graph.cpp PROPERTIES COMPILE_OPTIONS -O3)
 target_include_directories(predictor PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(predictor PUBLIC Eigen3::Eigen PRIVATE nanoflann::nanoflann intentloop_warnings)
+target_link_libraries(predictor PUBLIC Eigen3::Eigen PRIVATE nanoflann::nanoflann nlohmann_json::nlohmann_json intentloop_warnings)

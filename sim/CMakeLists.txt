@@ -2,6 +2,7 @@
 add_library(sim
   default_scenario.cpp
   figure.cpp
+  intents_view.cpp
   map_view.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
@@ -10,6 +11,7 @@ target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json P
 add_executable(intentloop
   cli/main.cpp
   cli/demo_command.cpp
+  cli/intents_commands.cpp
   cli/map_commands.cpp
 )
 target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)

@@ -13,6 +13,8 @@ add_executable(intentloop_tests
   sumo_net_test.cpp
   sumo_net_real_test.cpp
   cli_test.cpp
+  intents_test.cpp
+  kmeans_test.cpp
 )
 target_link_libraries(intentloop_tests PRIVATE test_support sim GTest::gtest_main intentloop_warnings)
 add_dependencies(intentloop_tests intentloop)

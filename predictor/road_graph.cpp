@@ -1,0 +1,172 @@
+#include "predictor/road_graph.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <queue>
+#include <unordered_map>
+
+namespace intentloop {
+
+std::string_view to_string(FallbackReason reason) {
+  switch (reason) {
+    case FallbackReason::none: return "none";
+    case FallbackReason::not_vehicle: return "not_vehicle";
+    case FallbackReason::no_lane_within_limit: return "no_lane_within_5m";
+    case FallbackReason::heading_misaligned: return "heading_misaligned";
+    case FallbackReason::invalid_state: return "invalid_state";
+  }
+  return "unknown";
+}
+
+namespace {
+
+bool aligned(const LaneGraph& graph, NodeId node, double heading_rad, double limit_rad) {
+  return std::abs(angle_difference_rad(graph.node(node).heading_rad, heading_rad)) <= limit_rad;
+}
+
+}  // namespace
+
+LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, const LaneAssociationParams& params) {
+  LaneAssociation result;
+  result.nearest_distance_m = std::numeric_limits<double>::infinity();
+  if (agent.agent_class != AgentClass::vehicle) {
+    result.fallback = FallbackReason::not_vehicle;
+    return result;
+  }
+  if (!agent.position_m.allFinite() || !std::isfinite(agent.heading_rad)) {
+    result.fallback = FallbackReason::invalid_state;
+    return result;
+  }
+  const std::vector<NodeHit> nearest = graph.nearest_nodes(agent.position_m, 1, AgentClass::vehicle);
+  if (nearest.empty() || nearest[0].distance_m > params.max_distance_m) {
+    if (!nearest.empty()) result.nearest_distance_m = nearest[0].distance_m;
+    result.fallback = FallbackReason::no_lane_within_limit;
+    return result;
+  }
+  result.nearest_distance_m = nearest[0].distance_m;
+  const NodeId assigned = nearest[0].node;
+  if (!aligned(graph, assigned, agent.heading_rad, params.max_heading_diff_rad)) {
+    result.fallback = FallbackReason::heading_misaligned;
+    return result;
+  }
+  result.start_nodes.push_back(assigned);
+
+  // Backwards look: walk upstream from the assigned node. Every lane whose end
+  // lies within the window is a place where the road may have split; each of its
+  // other successor lanes (branches) offers its node nearest to the agent.
+  struct Upstream {
+    LaneId lane;
+    LaneId came_from;       // the successor we walked back from, kNoId on the assigned lane
+    double remaining_m;     // look-back distance left at this lane's end
+  };
+  const LaneNode& start = graph.node(assigned);
+  std::vector<Upstream> frontier;
+  std::vector<LaneId> visited = {start.lane};
+  const double left_at_start = params.backwards_look_m - start.arc_length_m;
+  if (left_at_start >= 0.0) {
+    for (LaneId pred : graph.lane(start.lane).predecessors) frontier.push_back({pred, start.lane, left_at_start});
+  }
+  while (!frontier.empty()) {
+    const Upstream up = frontier.back();
+    frontier.pop_back();
+    if (std::find(visited.begin(), visited.end(), up.lane) != visited.end()) continue;
+    visited.push_back(up.lane);
+    const Lane& lane = graph.lane(up.lane);
+    if (!lane.permitted.contains(AgentClass::vehicle)) continue;
+    for (LaneId branch : lane.successors) {
+      if (branch == up.came_from || !graph.lane(branch).permitted.contains(AgentClass::vehicle)) continue;
+      const NodeId candidate = graph.nearest_node_on_lane(branch, agent.position_m);
+      if ((graph.node(candidate).position - agent.position_m).norm() > params.max_distance_m) continue;
+      if (!aligned(graph, candidate, agent.heading_rad, params.max_heading_diff_rad)) continue;
+      if (std::find(result.start_nodes.begin(), result.start_nodes.end(), candidate) == result.start_nodes.end()) {
+        result.start_nodes.push_back(candidate);
+      }
+    }
+    const double left = up.remaining_m - graph.node(lane.last_node()).arc_length_m;
+    if (left >= 0.0) {
+      for (LaneId pred : lane.predecessors) frontier.push_back({pred, up.lane, left});
+    }
+  }
+  return result;
+}
+
+RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& starts, const RoadGraphParams& params) {
+  RoadGraph out;
+  if (starts.empty()) return out;
+  // Sparse bookkeeping: a road graph touches a few thousand of a city's 10^5+ nodes.
+  struct Label {
+    double time_s;
+    NodeId parent;
+    bool settled;
+  };
+  std::unordered_map<NodeId, Label> labels;
+  labels.reserve(8192);
+  using Entry = std::pair<double, NodeId>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
+  for (NodeId s : starts) {
+    if (!graph.lane(graph.node(s).lane).permitted.contains(AgentClass::vehicle)) continue;
+    labels[s] = {0.0, kNoId, false};
+    queue.emplace(0.0, s);
+  }
+  auto relax = [&](NodeId from, double from_time, double speed_mps, NodeId to) {
+    if (!graph.lane(graph.node(to).lane).permitted.contains(AgentClass::vehicle)) return;
+    const double t = from_time + (graph.node(to).position - graph.node(from).position).norm() / speed_mps;
+    if (t > params.horizon_s) return;
+    auto [it, fresh] = labels.try_emplace(to, Label{t, from, false});
+    if (!fresh) {
+      if (it->second.settled || it->second.time_s <= t) return;
+      it->second = {t, from, false};
+    }
+    queue.emplace(t, to);
+  };
+  while (!queue.empty()) {
+    const auto [time_s, node] = queue.top();
+    queue.pop();
+    Label& label = labels[node];
+    if (label.settled || time_s > label.time_s) continue;
+    label.settled = true;
+    out.nodes.push_back({node, time_s, label.parent});
+
+    const LaneNode& n = graph.node(node);
+    const Lane& lane = graph.lane(n.lane);
+    const double speed = lane.speed_limit_mps + params.speed_margin_mps;
+    if (!(speed > 0.0)) continue;
+    if (node < lane.last_node()) {
+      relax(node, time_s, speed, node + 1);
+    } else {
+      for (LaneId next : lane.successors) relax(node, time_s, speed, graph.lane(next).first_node);
+    }
+    if (params.lane_changes) {
+      for (const LaneChange* change : {&lane.left, &lane.right}) {
+        if (change->lane == kNoId || !change->permitted.contains(AgentClass::vehicle)) continue;
+        relax(node, time_s, speed, graph.nearest_node_on_lane(change->lane, n.position));
+      }
+    }
+  }
+  return out;
+}
+
+double road_graph_deviation_m(const LaneGraph& graph, const RoadGraph& road_graph, const Eigen::Vector2d& point_m) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const ReachedNode& r : road_graph.nodes) {
+    const Eigen::Vector2d a = graph.node(r.node).position;
+    best = std::min(best, (a - point_m).norm());
+    // Segments only along a lane or into a successor lane; a lane change is a
+    // jump between lanes, not road.
+    if (r.parent == kNoId) continue;
+    const LaneNode& pn = graph.node(r.parent);
+    const LaneNode& rn = graph.node(r.node);
+    const bool along = pn.lane == rn.lane ||
+                       (graph.lane(pn.lane).last_node() == r.parent && graph.lane(rn.lane).first_node == r.node);
+    if (!along) continue;
+    const Eigen::Vector2d b = pn.position;
+    const Eigen::Vector2d ab = b - a;
+    const double len_sq = ab.squaredNorm();
+    const double t = len_sq > 0.0 ? std::clamp((point_m - a).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
+    best = std::min(best, (a + t * ab - point_m).norm());
+  }
+  return best;
+}
+
+}  // namespace intentloop
