@@ -141,9 +141,9 @@ void save_static_intents(const StaticIntents& intents, const std::filesystem::pa
 const StaticIntents& default_static_intents() {
   static const StaticIntents intents = [] {
     ClassEndpoints endpoints;
-    endpoints[static_cast<std::size_t>(AgentClass::vehicle)] = prior_endpoints({20.0, 2.0, 3.0, 0.5, 3.0}, 1, 6000);
-    endpoints[static_cast<std::size_t>(AgentClass::cyclist)] = prior_endpoints({8.0, 1.0, 2.0, 0.6, 2.0}, 2, 6000);
-    endpoints[static_cast<std::size_t>(AgentClass::pedestrian)] = prior_endpoints({2.2, 0.5, 1.0, 0.6, 1.0}, 3, 6000);
+    endpoints[static_cast<std::size_t>(AgentClass::vehicle)] = prior_endpoints({20.0, 2.0, 3.0, 0.25, 3.0}, 1, 6000);
+    endpoints[static_cast<std::size_t>(AgentClass::cyclist)] = prior_endpoints({8.0, 1.0, 2.0, 0.35, 2.0}, 2, 6000);
+    endpoints[static_cast<std::size_t>(AgentClass::pedestrian)] = prior_endpoints({2.2, 0.5, 1.0, 0.4, 1.0}, 3, 6000);
     return fit_static_intents(endpoints, {.k = 64, .seed = 0},
                               "built-in kinematic prior (constant acceleration and yaw rate over 8 s, seeded); "
                               "replace with `intentloop intents fit-static` on recorded data");

@@ -87,5 +87,75 @@ TEST_F(Cli, DemoRunsOnTheDefaultScenario) {
   EXPECT_GT(j["lanes"].get<int>(), 100);
 }
 
+TEST_F(Cli, IntentsGenJsonOnAGeneratedNet) {
+  const auto net = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2"});
+  // A2A1_0 runs south along x = -4.8 from y = 193.6 to 110.4 (netgenerate's 3x3 grid, 2 lanes).
+  for (const char* mode : {"static", "dynamic", "mixed"}) {
+    const ProcessResult r = cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90",
+                                 "--speed-mps", "10", "--class", "vehicle", "--mode", mode, "--json"});
+    ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+    const auto j = nlohmann::json::parse(r.stdout_text);
+    EXPECT_EQ(j["mode_requested"], mode);
+    EXPECT_EQ(j["mode_used"], mode);
+    EXPECT_EQ(j["fallback_reason"], "none");
+    ASSERT_EQ(j["points"].size(), 64u);
+    EXPECT_EQ(j["points"][0].size(), 2u);
+    if (std::string(mode) != "static") {
+      EXPECT_EQ(j["start_nodes"].size(), 1u);
+      EXPECT_GT(j["road_graph_nodes"].get<int>(), 100);
+    }
+  }
+  // Turned around: dynamic falls back with the reason.
+  const ProcessResult turned = cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "90",
+                                    "--mode", "dynamic", "--json"});
+  ASSERT_EQ(turned.exit_code, 0) << turned.stderr_text;
+  const auto j = nlohmann::json::parse(turned.stdout_text);
+  EXPECT_EQ(j["mode_used"], "static");
+  EXPECT_EQ(j["fallback_reason"], "heading_misaligned");
+  // Same arguments, same bytes.
+  EXPECT_EQ(cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90", "--mode", "mixed",
+                 "--json"}).stdout_text,
+            cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90", "--mode", "mixed",
+                 "--json"}).stdout_text);
+}
+
+TEST_F(Cli, IntentsShowAndFitStatic) {
+  const auto net = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2"});
+  const auto fig = dir / "intents.png";
+  const ProcessResult show = cli({"intents", "show", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90",
+                                  "-o", fig.string()});
+  ASSERT_EQ(show.exit_code, 0) << show.stderr_text;
+  EXPECT_GT(std::filesystem::file_size(fig), 1000u);
+
+  std::string csv = "class,x_m,y_m\n";
+  for (int i = 0; i < 300; ++i) {
+    csv += "vehicle," + std::to_string(5 + i % 90) + "," + std::to_string(i % 9 - 4) + "\n";
+    csv += "cyclist," + std::to_string(2 + i % 40) + "," + std::to_string(i % 5 - 2) + "\n";
+    csv += "pedestrian," + std::to_string(1 + i % 12) + "," + std::to_string(i % 3 - 1) + "\n";
+  }
+  const auto endpoints = test::write_text(dir.path(), "endpoints.csv", csv);
+  const auto fitted = dir / "static.json";
+  const ProcessResult fit = cli({"intents", "fit-static", endpoints.string(), "-o", fitted.string()});
+  ASSERT_EQ(fit.exit_code, 0) << fit.stderr_text;
+  const ProcessResult gen = cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90",
+                                 "--mode", "static", "--static", fitted.string(), "--json"});
+  ASSERT_EQ(gen.exit_code, 0) << gen.stderr_text;
+  const auto j = nlohmann::json::parse(gen.stdout_text);
+  for (const auto& p : j["points"]) EXPECT_LE(p[0].get<double>(), 94.0 + 1e-9);  // from the fitted set, not the prior
+
+  // A broken endpoints file and a broken static file fail with the file named, and write nothing.
+  const auto bad_csv = test::write_text(dir.path(), "bad.csv", "class,x_m,y_m\nvehicle,1,oops\n");
+  const auto out = dir / "never.json";
+  const ProcessResult bad_fit = cli({"intents", "fit-static", bad_csv.string(), "-o", out.string()});
+  EXPECT_NE(bad_fit.exit_code, 0);
+  EXPECT_NE(bad_fit.stderr_text.find("bad.csv:2"), std::string::npos) << bad_fit.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const auto bad_static = test::write_text(dir.path(), "bad_static.json", R"({"format":"intentloop-static-intents"})");
+  const ProcessResult bad_gen = cli({"intents", "gen", net.string(), "--x", "0", "--y", "0", "--heading-deg", "0",
+                                     "--static", bad_static.string()});
+  EXPECT_NE(bad_gen.exit_code, 0);
+  EXPECT_NE(bad_gen.stderr_text.find("bad_static.json"), std::string::npos) << bad_gen.stderr_text;
+}
+
 }  // namespace
 }  // namespace intentloop

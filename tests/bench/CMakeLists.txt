@@ -2,3 +2,7 @@ find_package(benchmark REQUIRED)
 
 add_executable(bench_net_convert bench_net_convert.cpp)
 target_link_libraries(bench_net_convert PRIVATE bridge benchmark::benchmark intentloop_warnings)
+
+add_executable(bench_intents bench_intents.cpp)
+target_link_libraries(bench_intents PRIVATE bridge nlohmann_json::nlohmann_json intentloop_warnings)
+target_compile_definitions(bench_intents PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
