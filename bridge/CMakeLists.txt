@@ -1,7 +1,14 @@
 # bridge: SUMO net -> lane graph, SUMO sessions and sampling, DDS, scoring.
 add_library(bridge
+  dataset.cpp
+  libsumo_session.cpp
+  libtraci_session.cpp
   process.cpp
   sumo_net.cpp
+  sumo_session.cpp
+  track_store.cpp
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(bridge PUBLIC predictor PRIVATE pugixml::pugixml intentloop_warnings)
+target_link_libraries(bridge PUBLIC predictor PRIVATE pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
+# SUMO's headers are not warning-clean under our flags.
+set_source_files_properties(libsumo_session.cpp libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

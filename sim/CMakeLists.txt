@@ -4,15 +4,20 @@ add_library(sim
   figure.cpp
   intents_view.cpp
   map_view.cpp
+  progress.cpp
+  record.cpp
+  scenario.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json PRIVATE PkgConfig::CAIRO intentloop_warnings)
+find_package(Threads REQUIRED)
+target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::CAIRO yaml-cpp intentloop_warnings)
 
 add_executable(intentloop
   cli/main.cpp
   cli/demo_command.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp
+  cli/sumo_commands.cpp
 )
 target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)
 # The brief promises build/intentloop.

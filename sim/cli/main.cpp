@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "intentloop 0.1.0");
   intentloop::cli::register_map_commands(app);
   intentloop::cli::register_intents_commands(app);
+  intentloop::cli::register_sumo_commands(app);
   intentloop::cli::register_demo_command(app);
   try {
     app.parse(argc, argv);

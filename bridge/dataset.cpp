@@ -1,0 +1,492 @@
+#include "bridge/dataset.hpp"
+
+#include <hdf5.h>
+
+#include <algorithm>
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <utility>
+
+#include "predictor/atomic_file.hpp"
+
+namespace intentloop {
+namespace {
+
+constexpr const char* kFormat = "intentloop-dataset";
+constexpr hsize_t kChunkRows = 256;
+
+// An hid_t closed by the given function when it goes out of scope.
+class Handle {
+ public:
+  Handle() = default;
+  Handle(hid_t id, herr_t (*close)(hid_t), const std::string& what) : id_(id), close_(close) {
+    if (id_ < 0) throw std::runtime_error("HDF5: cannot " + what);
+  }
+  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
+  Handle& operator=(Handle&& o) noexcept {
+    reset();
+    id_ = std::exchange(o.id_, -1);
+    close_ = o.close_;
+    return *this;
+  }
+  ~Handle() { reset(); }
+  void reset() {
+    if (id_ >= 0 && close_ != nullptr) close_(id_);
+    id_ = -1;
+  }
+  hid_t get() const { return id_; }
+
+ private:
+  hid_t id_ = -1;
+  herr_t (*close_)(hid_t) = nullptr;
+};
+
+void check(herr_t status, const std::string& what) {
+  if (status < 0) throw std::runtime_error("HDF5: cannot " + what);
+}
+
+Handle string_type() {
+  Handle t(H5Tcopy(H5T_C_S1), H5Tclose, "copy the string type");
+  check(H5Tset_size(t.get(), H5T_VARIABLE), "make a variable-length string type");
+  check(H5Tset_cset(t.get(), H5T_CSET_UTF8), "set UTF-8");
+  return t;
+}
+
+// Object times off: the same samples must give the same bytes.
+Handle group_props() {
+  Handle p(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "create group properties");
+  check(H5Pset_obj_track_times(p.get(), false), "turn off group times");
+  return p;
+}
+
+// A dataset of rows of shape `row` that grows along its first dimension.
+class Column {
+ public:
+  Column() = default;
+  Column(hid_t parent, const std::string& name, hid_t type, std::vector<hsize_t> row, bool compress)
+      : name_(name), type_(type), row_(std::move(row)) {
+    std::vector<hsize_t> dims = {0}, max = {H5S_UNLIMITED}, chunk = {kChunkRows};
+    for (hsize_t d : row_) {
+      dims.push_back(d);
+      max.push_back(d);
+      chunk.push_back(d);
+    }
+    Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), max.data()), H5Sclose, "create a dataspace");
+    Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create dataset properties");
+    check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "chunk " + name);
+    check(H5Pset_obj_track_times(dcpl.get(), false), "turn off times of " + name);
+    if (compress) {
+      check(H5Pset_shuffle(dcpl.get()), "shuffle " + name);
+      check(H5Pset_deflate(dcpl.get(), 1), "compress " + name);  // level 1: most of the gain, a fraction of the time
+    }
+    dataset_ = Handle(H5Dcreate2(parent, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
+                      "create dataset " + name);
+  }
+
+  void append(const void* data, hsize_t rows) {
+    if (rows == 0) return;
+    std::vector<hsize_t> size = {rows_ + rows}, start = {rows_}, count = {rows};
+    for (hsize_t d : row_) {
+      size.push_back(d);
+      start.push_back(0);
+      count.push_back(d);
+    }
+    check(H5Dset_extent(dataset_.get(), size.data()), "extend " + name_);
+    Handle file_space(H5Dget_space(dataset_.get()), H5Sclose, "get the space of " + name_);
+    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
+          "select rows of " + name_);
+    Handle mem_space(H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), H5Sclose, "create a memory space");
+    check(H5Dwrite(dataset_.get(), type_, mem_space.get(), file_space.get(), H5P_DEFAULT, data), "write " + name_);
+    rows_ += rows;
+  }
+
+ private:
+  std::string name_;
+  hid_t type_ = -1;
+  std::vector<hsize_t> row_;
+  hsize_t rows_ = 0;
+  Handle dataset_;
+};
+
+void write_attribute(hid_t object, const char* name, hid_t type, const void* value) {
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose, "create a scalar space");
+  Handle attr(H5Acreate2(object, name, type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+              std::string("create attribute ") + name);
+  check(H5Awrite(attr.get(), type, value), std::string("write attribute ") + name);
+}
+
+void write_string_attribute(hid_t object, const char* name, const std::string& value) {
+  const Handle t = string_type();
+  const char* p = value.c_str();
+  write_attribute(object, name, t.get(), &p);
+}
+
+std::vector<const char*> c_strings(const std::vector<std::string>& v) {
+  std::vector<const char*> out;
+  out.reserve(v.size());
+  for (const auto& s : v) out.push_back(s.c_str());
+  return out;
+}
+
+}  // namespace
+
+struct DatasetWriter::Impl {
+  std::filesystem::path destination, temp;
+  DatasetMeta meta;
+  Handle file, samples, neighbours, str;
+  Column agent_id, agent_class, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
+      neighbour_begin, neighbour_count;
+  Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
+  std::vector<DatasetRun> runs;
+  std::size_t written = 0, agents_written = 0, refs_written = 0;
+  bool committed = false;
+};
+
+DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta) : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.destination = std::move(destination);
+  if (m.destination.has_parent_path()) std::filesystem::create_directories(m.destination.parent_path());
+  m.temp = temporary_sibling(m.destination);
+  m.meta = meta;
+  Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, "create file properties");
+  check(H5Pset_obj_track_times(fcpl.get(), false), "turn off root times");
+  m.file = Handle(H5Fcreate(m.temp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose, "create " + m.temp.string());
+  const Handle gcpl = group_props();
+  m.samples = Handle(H5Gcreate2(m.file.get(), "samples", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /samples");
+  m.neighbours = Handle(H5Gcreate2(m.file.get(), "agents", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose,
+                        "create /agents");
+  m.str = string_type();
+  const hid_t s = m.samples.get(), n = m.neighbours.get();
+  const hsize_t h = kHistorySteps, f = kFutureSteps, k = kStateFields;
+  m.agent_id = Column(s, "agent_id", m.str.get(), {}, false);
+  m.agent_class = Column(s, "class", H5T_NATIVE_UINT8, {}, true);
+  m.time_s = Column(s, "time_s", H5T_NATIVE_DOUBLE, {}, true);
+  m.run = Column(s, "run", H5T_NATIVE_UINT16, {}, true);
+  m.lane_id = Column(s, "lane_id", m.str.get(), {}, false);
+  m.history = Column(s, "history", H5T_NATIVE_FLOAT, {h, k}, true);
+  m.history_valid = Column(s, "history_valid", H5T_NATIVE_UINT8, {h}, true);
+  m.future = Column(s, "future", H5T_NATIVE_FLOAT, {f, k}, true);
+  m.future_valid = Column(s, "future_valid", H5T_NATIVE_UINT8, {f}, true);
+  m.agent_row = Column(s, "agent_row", H5T_NATIVE_UINT64, {}, true);
+  m.neighbour_begin = Column(s, "neighbour_begin", H5T_NATIVE_UINT64, {}, true);
+  m.neighbour_count = Column(s, "neighbour_count", H5T_NATIVE_UINT32, {}, true);
+  m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
+  m.a_class = Column(n, "class", H5T_NATIVE_UINT8, {}, true);
+  m.a_history = Column(n, "history", H5T_NATIVE_FLOAT, {h, k}, true);
+  m.a_history_valid = Column(n, "history_valid", H5T_NATIVE_UINT8, {h}, true);
+  m.neighbour_rows = Column(m.file.get(), "neighbour_rows", H5T_NATIVE_UINT64, {}, true);
+}
+
+DatasetWriter::~DatasetWriter() {
+  if (impl_->committed) return;
+  const auto temp = impl_->temp;
+  impl_.reset();  // closes every handle before the file is removed
+  std::error_code ignored;
+  std::filesystem::remove(temp, ignored);
+}
+
+std::uint16_t DatasetWriter::add_run(const DatasetRun& run) {
+  if (impl_->runs.size() >= 65535) throw std::runtime_error("a dataset holds at most 65535 runs");
+  impl_->runs.push_back(run);
+  return static_cast<std::uint16_t>(impl_->runs.size() - 1);
+}
+
+std::size_t DatasetWriter::samples_written() const { return impl_->written; }
+
+void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
+  Impl& m = *impl_;
+  const auto n = static_cast<hsize_t>(batch.size());
+  if (n == 0) return;
+  // Agents are stored once per (run, time) in /agents; a sample names its
+  // neighbours by row there, so the histories are not repeated per sample.
+  std::map<std::pair<double, std::string>, std::uint64_t> agent_row;
+  std::vector<std::string> a_ids;
+  std::vector<std::uint8_t> a_classes, a_valid;
+  std::vector<StateRow> a_hist;
+  auto row_of = [&](double time_s, const std::string& id, AgentClass c, const Track& track) {
+    auto [it, fresh] = agent_row.try_emplace({time_s, id}, m.agents_written + a_ids.size());
+    if (fresh) {
+      a_ids.push_back(id);
+      a_classes.push_back(static_cast<std::uint8_t>(c));
+      a_hist.insert(a_hist.end(), track.history.begin(), track.history.end());
+      a_valid.insert(a_valid.end(), track.history_valid.begin(), track.history_valid.end());
+    }
+    return it->second;
+  };
+  std::vector<std::string> ids, lanes;
+  std::vector<std::uint8_t> classes, hist_valid, fut_valid;
+  std::vector<double> times;
+  std::vector<std::uint16_t> runs(batch.size(), run);
+  std::vector<StateRow> hist, fut;
+  std::vector<std::uint64_t> rows, begins, refs;
+  std::vector<std::uint32_t> counts;
+  for (const Sample& s : batch) {
+    ids.push_back(s.agent_id);
+    lanes.push_back(s.lane_id);
+    classes.push_back(static_cast<std::uint8_t>(s.agent_class));
+    times.push_back(s.time_s);
+    hist.insert(hist.end(), s.track.history.begin(), s.track.history.end());
+    hist_valid.insert(hist_valid.end(), s.track.history_valid.begin(), s.track.history_valid.end());
+    fut.insert(fut.end(), s.future.begin(), s.future.end());
+    fut_valid.insert(fut_valid.end(), s.future_valid.begin(), s.future_valid.end());
+    rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.track));
+    begins.push_back(m.refs_written + refs.size());
+    counts.push_back(static_cast<std::uint32_t>(s.neighbours.size()));
+    for (const NeighbourTrack& nb : s.neighbours) refs.push_back(row_of(s.time_s, nb.id, nb.agent_class, nb.track));
+  }
+  static_assert(sizeof(StateRow) == kStateFields * sizeof(float), "StateRow must be packed floats");
+  const auto id_ptrs = c_strings(ids), lane_ptrs = c_strings(lanes), a_id_ptrs = c_strings(a_ids);
+  m.agent_id.append(id_ptrs.data(), n);
+  m.agent_class.append(classes.data(), n);
+  m.time_s.append(times.data(), n);
+  m.run.append(runs.data(), n);
+  m.lane_id.append(lane_ptrs.data(), n);
+  m.history.append(hist.data(), n);
+  m.history_valid.append(hist_valid.data(), n);
+  m.future.append(fut.data(), n);
+  m.future_valid.append(fut_valid.data(), n);
+  m.agent_row.append(rows.data(), n);
+  m.neighbour_begin.append(begins.data(), n);
+  m.neighbour_count.append(counts.data(), n);
+  const auto na = static_cast<hsize_t>(a_ids.size());
+  m.a_agent_id.append(a_id_ptrs.data(), na);
+  m.a_class.append(a_classes.data(), na);
+  m.a_history.append(a_hist.data(), na);
+  m.a_history_valid.append(a_valid.data(), na);
+  m.neighbour_rows.append(refs.data(), static_cast<hsize_t>(refs.size()));
+  m.written += batch.size();
+  m.agents_written += a_ids.size();
+  m.refs_written += refs.size();
+}
+
+void DatasetWriter::commit() {
+  Impl& m = *impl_;
+  const hid_t root = m.file.get();
+  write_string_attribute(root, "format", kFormat);
+  const int version = kDatasetSchemaVersion;
+  write_attribute(root, "schema_version", H5T_NATIVE_INT, &version);
+  write_attribute(root, "step_length_s", H5T_NATIVE_DOUBLE, &m.meta.step_length_s);
+  write_attribute(root, "sample_every_s", H5T_NATIVE_DOUBLE, &m.meta.sample_every_s);
+  write_attribute(root, "neighbour_radius_m", H5T_NATIVE_DOUBLE, &m.meta.neighbour_radius_m);
+  const int hist = kHistorySteps, fut = kFutureSteps;
+  write_attribute(root, "history_steps", H5T_NATIVE_INT, &hist);
+  write_attribute(root, "future_steps", H5T_NATIVE_INT, &fut);
+  std::string fields;
+  for (const char* f : kStateFieldNames) fields += (fields.empty() ? "" : ",") + std::string(f);
+  write_string_attribute(root, "state_fields", fields);
+  write_string_attribute(root, "classes", "0=vehicle,1=cyclist,2=pedestrian");
+
+  const Handle gcpl = group_props();
+  Handle runs(H5Gcreate2(root, "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /runs");
+  std::vector<std::string> names, hashes, nets, files;
+  std::vector<std::uint64_t> seeds;
+  for (const DatasetRun& r : m.runs) {
+    names.push_back(r.scenario);
+    hashes.push_back(r.scenario_hash);
+    nets.push_back(r.net_file);
+    files.push_back(r.scenario_file);
+    seeds.push_back(r.seed);
+  }
+  const auto rows = static_cast<hsize_t>(m.runs.size());
+  const auto a = c_strings(names), b = c_strings(hashes), c = c_strings(nets), d = c_strings(files);
+  Column(runs.get(), "scenario", m.str.get(), {}, false).append(a.data(), rows);
+  Column(runs.get(), "scenario_hash", m.str.get(), {}, false).append(b.data(), rows);
+  Column(runs.get(), "net_file", m.str.get(), {}, false).append(c.data(), rows);
+  Column(runs.get(), "scenario_file", m.str.get(), {}, false).append(d.data(), rows);
+  Column(runs.get(), "seed", H5T_NATIVE_UINT64, {}, true).append(seeds.data(), rows);
+  runs.reset();
+
+  // Close everything, then move the finished file into place.
+  const auto temp = m.temp, destination = m.destination;
+  for (Column* column : {&m.agent_id, &m.agent_class, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
+                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.a_agent_id, &m.a_class,
+                    &m.a_history, &m.a_history_valid, &m.neighbour_rows}) {
+    *column = Column();
+  }
+  m.samples.reset();
+  m.neighbours.reset();
+  m.str.reset();
+  check(H5Fflush(m.file.get(), H5F_SCOPE_GLOBAL), "flush " + temp.string());
+  m.file.reset();
+  std::filesystem::rename(temp, destination);
+  m.committed = true;
+}
+
+namespace {
+
+class Reader {
+ public:
+  explicit Reader(const std::filesystem::path& path) : path_(path.string()) {
+    if (!std::filesystem::exists(path)) throw std::runtime_error(path_ + ": dataset does not exist");
+    // HDF5 prints its own error stack on failure; ours is clearer.
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    file_ = Handle(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, "open " + path_ + " (not an HDF5 file?)");
+    if (read_string_attribute("format") != kFormat) throw std::runtime_error(path_ + ": not an intentloop dataset");
+    version_ = read_int_attribute("schema_version");
+    if (version_ != kDatasetSchemaVersion) {
+      throw std::runtime_error(path_ + ": schema version " + std::to_string(version_) + ", this build reads " +
+                               std::to_string(kDatasetSchemaVersion));
+    }
+  }
+
+  int version() const { return version_; }
+
+  std::string read_string_attribute(const char* name) {
+    if (H5Aexists(file_.get(), name) <= 0) throw std::runtime_error(path_ + ": attribute '" + name + "' is missing");
+    Handle attr(H5Aopen(file_.get(), name, H5P_DEFAULT), H5Aclose, std::string("open attribute ") + name);
+    const Handle t = string_type();
+    char* value = nullptr;
+    check(H5Aread(attr.get(), t.get(), &value), std::string("read attribute ") + name);
+    std::string out = value != nullptr ? value : "";
+    H5free_memory(value);
+    return out;
+  }
+
+  int read_int_attribute(const char* name) { return static_cast<int>(read_number_attribute(name)); }
+
+  double read_number_attribute(const char* name) {
+    if (H5Aexists(file_.get(), name) <= 0) throw std::runtime_error(path_ + ": attribute '" + name + "' is missing");
+    Handle attr(H5Aopen(file_.get(), name, H5P_DEFAULT), H5Aclose, std::string("open attribute ") + name);
+    double v = 0;
+    check(H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &v), std::string("read attribute ") + name);
+    return v;
+  }
+
+  Handle open(const std::string& name, hsize_t& rows) {
+    if (H5Lexists(file_.get(), name.c_str(), H5P_DEFAULT) <= 0) throw std::runtime_error(path_ + ": '" + name + "' is missing");
+    Handle d(H5Dopen2(file_.get(), name.c_str(), H5P_DEFAULT), H5Dclose, "open " + name);
+    Handle space(H5Dget_space(d.get()), H5Sclose, "get the space of " + name);
+    hsize_t dims[3] = {0, 0, 0};
+    H5Sget_simple_extent_dims(space.get(), dims, nullptr);
+    rows = dims[0];
+    return d;
+  }
+
+  template <class T>
+  std::vector<T> numbers(const std::string& name, hid_t type, std::size_t per_row, std::size_t expect_rows = SIZE_MAX) {
+    hsize_t rows = 0;
+    const Handle d = open(name, rows);
+    if (expect_rows != SIZE_MAX && rows != expect_rows) {
+      throw std::runtime_error(path_ + ": '" + name + "' has " + std::to_string(rows) + " rows, expected " +
+                               std::to_string(expect_rows));
+    }
+    std::vector<T> out(rows * per_row);
+    if (rows > 0) check(H5Dread(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), "read " + name);
+    return out;
+  }
+
+  std::vector<std::string> strings(const std::string& name, std::size_t expect_rows = SIZE_MAX) {
+    hsize_t rows = 0;
+    const Handle d = open(name, rows);
+    if (expect_rows != SIZE_MAX && rows != expect_rows) {
+      throw std::runtime_error(path_ + ": '" + name + "' has " + std::to_string(rows) + " rows, expected " +
+                               std::to_string(expect_rows));
+    }
+    std::vector<char*> raw(rows, nullptr);
+    const Handle t = string_type();
+    if (rows > 0) check(H5Dread(d.get(), t.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()), "read " + name);
+    std::vector<std::string> out;
+    out.reserve(rows);
+    for (char* s : raw) {
+      out.emplace_back(s != nullptr ? s : "");
+      H5free_memory(s);
+    }
+    return out;
+  }
+
+  std::vector<DatasetRun> runs() {
+    const auto names = strings("runs/scenario");
+    const auto hashes = strings("runs/scenario_hash", names.size());
+    const auto nets = strings("runs/net_file", names.size());
+    const auto files = strings("runs/scenario_file", names.size());
+    const auto seeds = numbers<std::uint64_t>("runs/seed", H5T_NATIVE_UINT64, 1, names.size());
+    std::vector<DatasetRun> out;
+    for (std::size_t i = 0; i < names.size(); ++i) out.push_back({names[i], hashes[i], seeds[i], nets[i], files[i]});
+    return out;
+  }
+
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  Handle file_;
+  int version_ = 0;
+};
+
+}  // namespace
+
+Dataset read_dataset(const std::filesystem::path& path) {
+  Reader r(path);
+  Dataset ds;
+  ds.meta.step_length_s = r.read_number_attribute("step_length_s");
+  ds.meta.sample_every_s = r.read_number_attribute("sample_every_s");
+  ds.meta.neighbour_radius_m = r.read_number_attribute("neighbour_radius_m");
+  ds.runs = r.runs();
+  const auto ids = r.strings("samples/agent_id");
+  const std::size_t n = ids.size();
+  const auto classes = r.numbers<std::uint8_t>("samples/class", H5T_NATIVE_UINT8, 1, n);
+  const auto times = r.numbers<double>("samples/time_s", H5T_NATIVE_DOUBLE, 1, n);
+  ds.sample_run = r.numbers<std::uint16_t>("samples/run", H5T_NATIVE_UINT16, 1, n);
+  const auto lanes = r.strings("samples/lane_id", n);
+  const auto hist = r.numbers<StateRow>("samples/history", H5T_NATIVE_FLOAT, kHistorySteps, n);
+  const auto hist_valid = r.numbers<std::uint8_t>("samples/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n);
+  const auto fut = r.numbers<StateRow>("samples/future", H5T_NATIVE_FLOAT, kFutureSteps, n);
+  const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
+  const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
+  const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
+  const auto n_ids = r.strings("agents/agent_id");
+  const auto n_classes = r.numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n_ids.size());
+  const auto n_hist = r.numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n_ids.size());
+  const auto n_hist_valid = r.numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n_ids.size());
+  const auto refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
+  ds.samples.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    Sample& s = ds.samples[i];
+    s.agent_id = ids[i];
+    if (classes[i] > 2) throw std::runtime_error(r.path() + ": samples/class[" + std::to_string(i) + "] is not 0, 1 or 2");
+    s.agent_class = static_cast<AgentClass>(classes[i]);
+    s.time_s = times[i];
+    if (ds.sample_run[i] >= ds.runs.size()) throw std::runtime_error(r.path() + ": samples/run[" + std::to_string(i) + "] names no run");
+    s.seed = ds.runs[ds.sample_run[i]].seed;
+    s.lane_id = lanes[i];
+    std::copy_n(hist.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history.begin());
+    std::copy_n(hist_valid.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history_valid.begin());
+    std::copy_n(fut.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future.begin());
+    std::copy_n(fut_valid.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future_valid.begin());
+    if (begins[i] + counts[i] > refs.size()) {
+      throw std::runtime_error(r.path() + ": sample " + std::to_string(i) + "'s neighbours run past /neighbour_rows");
+    }
+    for (std::uint64_t ref = begins[i]; ref < begins[i] + counts[i]; ++ref) {
+      const std::uint64_t j = refs[ref];
+      if (j >= n_ids.size()) throw std::runtime_error(r.path() + ": neighbour_rows[" + std::to_string(ref) + "] names no agent");
+      NeighbourTrack nb;
+      nb.id = n_ids[j];
+      nb.agent_class = static_cast<AgentClass>(std::min<std::uint8_t>(n_classes[j], 2));
+      std::copy_n(n_hist.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps, nb.track.history.begin());
+      std::copy_n(n_hist_valid.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps,
+                  nb.track.history_valid.begin());
+      s.neighbours.push_back(std::move(nb));
+    }
+  }
+  return ds;
+}
+
+DatasetSummary summarize_dataset(const std::filesystem::path& path) {
+  Reader r(path);
+  DatasetSummary s;
+  s.schema_version = r.version();
+  s.runs = r.runs();
+  const auto classes = r.numbers<std::uint8_t>("samples/class", H5T_NATIVE_UINT8, 1);
+  s.samples = classes.size();
+  for (std::uint8_t c : classes) {
+    if (c > 2) throw std::runtime_error(r.path() + ": samples/class holds " + std::to_string(c) + ", not 0, 1 or 2");
+    ++s.samples_by_class[c];
+  }
+  std::set<std::uint64_t> seeds;
+  for (const auto& run : s.runs) seeds.insert(run.seed);
+  s.seeds.assign(seeds.begin(), seeds.end());
+  return s;
+}
+
+}  // namespace intentloop

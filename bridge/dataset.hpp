@@ -1,0 +1,74 @@
+#pragma once
+// Sample datasets in HDF5, schema in bridge/DATASET.md. Written incrementally
+// to a temporary file and renamed into place on commit, so a failed or killed
+// recording leaves no file behind.
+
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bridge/track_store.hpp"
+
+namespace intentloop {
+
+inline constexpr int kDatasetSchemaVersion = 1;
+
+/// One simulated run (a scenario at a seed) that samples came from.
+struct DatasetRun {
+  std::string scenario;       ///< Scenario name.
+  std::string scenario_hash;  ///< Content hash of the compiled scenario (without the seed).
+  std::uint64_t seed = 0;
+  std::string net_file;       ///< The map the samples refer to.
+  std::string scenario_file;
+};
+
+struct DatasetMeta {
+  double step_length_s = 0.1;
+  double sample_every_s = 1.0;
+  double neighbour_radius_m = 100.0;
+};
+
+class DatasetWriter {
+ public:
+  explicit DatasetWriter(std::filesystem::path destination, DatasetMeta meta);
+  ~DatasetWriter();  ///< Without commit(): the temporary file is removed.
+  DatasetWriter(const DatasetWriter&) = delete;
+  DatasetWriter& operator=(const DatasetWriter&) = delete;
+
+  /// Registers a run; returns its index for write().
+  std::uint16_t add_run(const DatasetRun& run);
+  void write(const std::vector<Sample>& samples, std::uint16_t run);
+  std::size_t samples_written() const;
+  /// Writes the run table, closes the file and renames it onto the destination.
+  void commit();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct Dataset {
+  DatasetMeta meta;
+  std::vector<DatasetRun> runs;
+  std::vector<Sample> samples;
+  std::vector<std::uint16_t> sample_run;  ///< Run index of each sample.
+};
+
+/// Reads a whole dataset. Throws std::runtime_error naming the file and the
+/// object for a file that is not an intentloop dataset of a known schema.
+Dataset read_dataset(const std::filesystem::path& path);
+
+struct DatasetSummary {
+  std::size_t samples = 0;
+  std::array<std::size_t, 3> samples_by_class{};
+  std::vector<std::uint64_t> seeds;         ///< Distinct, ascending.
+  std::vector<DatasetRun> runs;
+  int schema_version = 0;
+};
+
+/// Counts without reading the trajectories.
+DatasetSummary summarize_dataset(const std::filesystem::path& path);
+
+}  // namespace intentloop

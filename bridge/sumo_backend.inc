@@ -1,0 +1,368 @@
+// The SumoSession implementation, written once and compiled twice: by
+// libsumo_session.cpp (USE_LIBSUMO, namespace libsumo) and by
+// libtraci_session.cpp (namespace libtraci). The two headers must not meet in
+// one translation unit.
+
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <sstream>
+#include <unordered_map>
+
+#include "bridge/process.hpp"
+#include "bridge/sumo_session.hpp"
+
+extern char** environ;
+
+namespace intentloop::detail {
+namespace {
+
+namespace api = SUMO_API;
+using libsumo::TraCIDouble;
+using libsumo::TraCIPosition;
+using libsumo::TraCIResults;
+using libsumo::TraCIString;
+using libsumo::TraCIStringList;
+
+AgentClass class_of_vclass(const std::string& vclass) {
+  if (vclass == "bicycle") return AgentClass::cyclist;
+  if (vclass == "pedestrian") return AgentClass::pedestrian;
+  return AgentClass::vehicle;
+}
+
+double as_double(const TraCIResults& r, int var) {
+  const auto it = r.find(var);
+  if (it == r.end()) return std::nan("");
+  return static_cast<const TraCIDouble&>(*it->second).value;
+}
+
+std::string as_string(const TraCIResults& r, int var) {
+  const auto it = r.find(var);
+  if (it == r.end()) return {};
+  return static_cast<const TraCIString&>(*it->second).value;
+}
+
+std::string read_text(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  std::string text = s.str();
+  while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
+  return text;
+}
+
+// SUMO's navigational degrees (0 = north, clockwise) -> radians, math convention.
+double heading_from_sumo_angle(double angle_deg) {
+  return std::remainder((90.0 - angle_deg) * std::numbers::pi / 180.0, 2.0 * std::numbers::pi);
+}
+
+// As few variables as the samples need: every subscribed value costs an
+// allocation per agent per step. Acceleration is the speed change over the step,
+// which is what SUMO reports as the last step's acceleration.
+const std::vector<int> kAgentVars = {libsumo::VAR_POSITION, libsumo::VAR_ANGLE, libsumo::VAR_SPEED, libsumo::VAR_LANE_ID};
+
+#ifdef USE_LIBSUMO
+std::atomic<bool> g_libsumo_open{false};
+#endif
+
+#ifndef USE_LIBSUMO
+int free_loopback_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  socklen_t len = sizeof addr;
+  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 ||
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) {
+    if (fd >= 0) ::close(fd);
+    throw SumoError("cannot find a free loopback port for SUMO");
+  }
+  const int port = ntohs(addr.sin_port);
+  ::close(fd);
+  return port;
+}
+#endif
+
+#ifndef USE_LIBSUMO
+// libtraci sleeps a whole second after a refused first connect. Probing the
+// port with a connection would take SUMO's one client slot, so the kernel's
+// socket table is read instead: is anything listening on `port`?
+bool port_listening(int port) {
+  char wanted[8];
+  std::snprintf(wanted, sizeof wanted, ":%04X", port);
+  for (const char* table : {"/proc/net/tcp", "/proc/net/tcp6"}) {
+    std::ifstream in(table);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      std::istringstream row(line);
+      std::string slot, local, remote, state;
+      row >> slot >> local >> remote >> state;
+      if (state == "0A" && local.size() >= 5 && local.compare(local.size() - 5, 5, wanted) == 0) return true;
+    }
+  }
+  return false;
+}
+#endif
+
+class Session final : public SumoSession {
+ public:
+  Session(const std::filesystem::path& sumocfg, const SessionOptions& options) : cfg_(sumocfg) {
+    log_ = sumocfg.parent_path() / ("sumo-errors." + std::to_string(::getpid()) + ".log");
+    std::vector<std::string> args = {options.gui ? "sumo-gui" : "sumo", "-c", sumocfg.string(), "--error-log", log_.string()};
+    args.insert(args.end(), options.extra_args.begin(), options.extra_args.end());
+#ifdef USE_LIBSUMO
+    if (options.gui) throw SumoError("--gui needs the libtraci backend (sumo-gui runs as its own process)");
+    if (g_libsumo_open.exchange(true)) throw SumoError("libsumo allows one simulation per process, and one is open");
+    try {
+      api::Simulation::start(args);
+    } catch (const std::exception& e) {
+      // libsumo may need a close() to be started again after a failed start.
+      open_ = true;
+      die("SUMO failed to start", e.what());
+    }
+    pid_ = ::getpid();
+#else
+    // Spawned by us rather than by libtraci so that the pid is known and SUMO's
+    // output goes to its log, not to our terminal.
+    const int port = free_loopback_port();
+    args.insert(args.end(), {"--remote-port", std::to_string(port)});
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+    // SUMO's errors reach us through --error-log; its stderr would only repeat them.
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    pid_t pid = -1;
+    const int err = ::posix_spawnp(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (err != 0) throw SumoError("cannot start '" + args[0] + "': " + std::strerror(err));
+    pid_ = pid;
+    try {
+      wait_for_listener(port);
+      api::Simulation::init(port, 60, "localhost", "intentloop-" + std::to_string(port));
+    } catch (const std::exception& e) {
+      die("SUMO failed to start", e.what());
+    }
+#endif
+    open_ = true;
+    try {
+      api::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS});
+      for (const std::string& tl : api::TrafficLight::getIDList()) {
+        api::TrafficLight::subscribe(tl, std::vector<int>{libsumo::TL_RED_YELLOW_GREEN_STATE});
+      }
+    } catch (const std::exception& e) {
+      die("SUMO failed after start", e.what());
+    }
+  }
+
+  ~Session() override { shutdown(); }
+
+  Frame step() override {
+    Frame frame;
+    try {
+      api::Simulation::step();
+      frame.step = ++steps_;
+      frame.time_s = api::Simulation::getTime();
+      time_s_ = frame.time_s;
+      const TraCIResults sim = api::Simulation::getSubscriptionResults();
+      subscribe_new(sim, libsumo::VAR_DEPARTED_VEHICLES_IDS, false);
+      subscribe_new(sim, libsumo::VAR_DEPARTED_PERSONS_IDS, true);
+      const auto vehicles = api::Vehicle::getAllSubscriptionResults();
+      const auto persons = api::Person::getAllSubscriptionResults();
+      frame.agents.reserve(vehicles.size() + persons.size());
+      for (const auto& [id, r] : vehicles) frame.agents.push_back(state_of(id, r, false));
+      for (const auto& [id, r] : persons) frame.agents.push_back(state_of(id, r, true));
+      std::sort(frame.agents.begin(), frame.agents.end(), [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
+      for (const auto& [id, r] : api::TrafficLight::getAllSubscriptionResults()) {
+        frame.signals.push_back({id, as_string(r, libsumo::TL_RED_YELLOW_GREEN_STATE)});
+      }
+      forget_departed(vehicles, persons);
+    } catch (const SumoError&) {
+      throw;
+    } catch (const std::exception& e) {
+      die("SUMO (pid " + std::to_string(pid_) + ") failed at t = " + std::to_string(time_s_) + " s", e.what());
+    }
+    return frame;
+  }
+
+  int expected_agents() override {
+    try {
+      return api::Simulation::getMinExpectedNumber();
+    } catch (const std::exception& e) {
+      die("SUMO (pid " + std::to_string(pid_) + ") failed at t = " + std::to_string(time_s_) + " s", e.what());
+    }
+  }
+
+  double time_s() const override { return time_s_; }
+  long sumo_pid() const override { return pid_; }
+
+ private:
+  struct Known {
+    AgentClass agent_class;
+    double length_m, width_m;
+    double last_speed_mps = 0.0;
+    bool seen = false;
+  };
+
+  void subscribe_new(const TraCIResults& sim, int var, bool persons) {
+    const auto it = sim.find(var);
+    if (it == sim.end()) return;
+    for (const std::string& id : static_cast<const TraCIStringList&>(*it->second).value) {
+      Known k{};
+      if (persons) {
+        api::Person::subscribe(id, kAgentVars);
+        k = {AgentClass::pedestrian, api::Person::getLength(id), api::Person::getWidth(id)};
+      } else {
+        api::Vehicle::subscribe(id, kAgentVars);
+        k = {class_of_vclass(api::Vehicle::getVehicleClass(id)), api::Vehicle::getLength(id), api::Vehicle::getWidth(id)};
+      }
+      known_[id] = k;
+    }
+  }
+
+  AgentState state_of(const std::string& id, const TraCIResults& r, bool person) {
+    Known& k = known_.at(id);
+    AgentState s;
+    s.id = id;
+    s.agent_class = k.agent_class;
+    s.length_m = k.length_m;
+    s.width_m = k.width_m;
+    const auto pos = r.find(libsumo::VAR_POSITION);
+    const auto& p = static_cast<const TraCIPosition&>(*pos->second);
+    s.heading_rad = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
+    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
+    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
+    s.centre_m = Eigen::Vector2d(p.x, p.y) - (person ? 0.0 : 0.5 * k.length_m) * forward;
+    s.speed_mps = as_double(r, libsumo::VAR_SPEED);
+    s.velocity_mps = s.speed_mps * forward;
+    s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
+    s.lane_id = as_string(r, libsumo::VAR_LANE_ID);
+    k.last_speed_mps = s.speed_mps;
+    k.seen = true;
+    return s;
+  }
+
+  double step_length() {
+    if (step_length_s_ <= 0.0) step_length_s_ = api::Simulation::getDeltaT();
+    return step_length_s_;
+  }
+
+  // Drops cached facts of agents that have left, so ids are not kept forever.
+  template <class Map>
+  void forget_departed(const Map& vehicles, const Map& persons) {
+    if (known_.size() < 2 * (vehicles.size() + persons.size()) + 64) return;
+    for (auto it = known_.begin(); it != known_.end();) {
+      if (!vehicles.contains(it->first) && !persons.contains(it->first)) it = known_.erase(it);
+      else ++it;
+    }
+  }
+
+  // Ends the session and throws, with what SUMO wrote to its error log.
+  [[noreturn]] void die(const std::string& what, const std::string& detail) {
+    reap_if_dead();
+    std::string message = what + died_ + " (" + cfg_.string() + "): " + detail;
+    const std::string log = read_text(log_);
+    if (!log.empty()) message += "\nSUMO said:\n" + log;
+    shutdown();
+    throw SumoError(message);
+  }
+
+#ifndef USE_LIBSUMO
+  // Waits until SUMO listens, or dies, or 60 s pass.
+  void wait_for_listener(int port) {
+    for (int i = 0; i < 6000; ++i) {
+      int status = 0;
+      if (::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG) == static_cast<pid_t>(pid_)) {
+        pid_ = -1;
+        throw SumoError("SUMO exited before accepting connections");
+      }
+      if (port_listening(port)) return;
+      ::usleep(10000);
+    }
+  }
+#endif
+
+  // A SUMO child that died (killed, crashed) is named by its exit status.
+  void reap_if_dead() {
+#ifndef USE_LIBSUMO
+    int status = 0;
+    if (pid_ > 0 && ::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG) == static_cast<pid_t>(pid_)) {
+      if (WIFSIGNALED(status)) died_ = " (SUMO was killed by signal " + std::to_string(WTERMSIG(status)) + ")";
+      else if (WIFEXITED(status)) died_ = " (SUMO exited with status " + std::to_string(WEXITSTATUS(status)) + ")";
+      pid_ = -1;
+    }
+#endif
+  }
+
+  void reap() {
+#ifndef USE_LIBSUMO
+    if (pid_ > 0) {
+      ::kill(static_cast<pid_t>(pid_), SIGTERM);
+      int status = 0;
+      ::waitpid(static_cast<pid_t>(pid_), &status, 0);
+      pid_ = -1;
+    }
+#endif
+  }
+
+  void shutdown() {
+    if (open_) {
+      open_ = false;
+      try {
+        api::Simulation::close();
+      } catch (...) {
+        // Closing a dead connection fails; the session is over either way.
+      }
+#ifdef USE_LIBSUMO
+      g_libsumo_open = false;
+#endif
+    }
+#ifndef USE_LIBSUMO
+    if (pid_ > 0) {
+      int status = 0;
+      // SUMO exits after close; a killed or hung one is stopped here.
+      if (::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG) == 0) {
+        for (int i = 0; i < 50 && ::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG) == 0; ++i) ::usleep(20000);
+        reap();
+      }
+      pid_ = -1;
+    }
+#endif
+    std::error_code ignored;
+    std::filesystem::remove(log_, ignored);
+  }
+
+  std::filesystem::path cfg_, log_;
+  std::string died_;
+  long pid_ = -1;
+  bool open_ = false;
+  std::int64_t steps_ = 0;
+  double time_s_ = 0.0;
+  double step_length_s_ = 0.0;
+  std::unordered_map<std::string, Known> known_;
+};
+
+}  // namespace
+
+std::unique_ptr<SumoSession> SESSION_FACTORY(const std::filesystem::path& sumocfg, const SessionOptions& options) {
+  return std::make_unique<Session>(sumocfg, options);
+}
+
+}  // namespace intentloop::detail

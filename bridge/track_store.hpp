@@ -1,0 +1,100 @@
+#pragma once
+// Per-agent ring buffers of sampled states, cut into training/scoring samples:
+// one target agent at time t with 11 history steps (t - 1.0 s … t), 80 future
+// steps (t + 0.1 s … t + 8.0 s) and the other agents' histories within a radius.
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "bridge/sumo_session.hpp"
+
+namespace intentloop {
+
+inline constexpr int kHistorySteps = 11;
+inline constexpr int kFutureSteps = 80;
+
+/// One agent state as stored in samples, map frame. The field order is the
+/// dataset's (bridge/DATASET.md).
+struct StateRow {
+  float x_m = 0, y_m = 0, heading_rad = 0, vx_mps = 0, vy_mps = 0, speed_mps = 0, accel_mps2 = 0, length_m = 0, width_m = 0;
+};
+inline constexpr int kStateFields = 9;
+inline constexpr std::array<const char*, kStateFields> kStateFieldNames = {
+    "x_m", "y_m", "heading_rad", "vx_mps", "vy_mps", "speed_mps", "accel_mps2", "length_m", "width_m"};
+
+struct Track {
+  std::array<StateRow, kHistorySteps> history{};
+  std::array<std::uint8_t, kHistorySteps> history_valid{};
+};
+
+struct NeighbourTrack {
+  std::string id;
+  AgentClass agent_class = AgentClass::vehicle;
+  Track track;
+};
+
+struct Sample {
+  std::string agent_id;
+  AgentClass agent_class = AgentClass::vehicle;
+  double time_s = 0.0;
+  std::uint64_t seed = 0;
+  std::string lane_id;  ///< At t.
+  Track track;
+  std::array<StateRow, kFutureSteps> future{};
+  std::array<std::uint8_t, kFutureSteps> future_valid{};  ///< 0 where the agent has left the simulation.
+  std::vector<NeighbourTrack> neighbours;                  ///< Sorted by id.
+};
+
+struct TrackStoreParams {
+  double step_length_s = 0.1;
+  double sample_every_s = 1.0;
+  double warmup_s = 0.0;
+  double end_s = 0.0;            ///< No sample whose future window would pass this time.
+  double neighbour_radius_m = 100.0;
+  std::uint64_t seed = 0;
+};
+
+/// Consumes frames in step order and emits each sample as soon as its future
+/// window has been simulated. Samples at one time come out sorted by agent id,
+/// so the output is deterministic.
+class TrackStore {
+ public:
+  explicit TrackStore(TrackStoreParams params);
+
+  /// Adds a frame. Throws std::invalid_argument naming the agent for a non-finite
+  /// state, and for frames out of step order.
+  void push(const Frame& frame);
+
+  /// Samples completed since the last call.
+  std::vector<Sample> take_ready();
+
+  /// Samples at `time` for every agent with a full history (futures as known so far).
+  std::vector<Sample> samples_at(std::int64_t step) const;
+
+ private:
+  struct Entry {
+    std::int64_t step;
+    StateRow row;
+    std::string lane_id;
+  };
+  struct AgentTrack {
+    AgentClass agent_class = AgentClass::vehicle;
+    std::deque<Entry> entries;  // consecutive steps are not guaranteed: SUMO may teleport agents away and back
+  };
+
+  static const Entry* at(const AgentTrack& t, std::int64_t step);
+  static Track history_of(const AgentTrack& t, std::int64_t step);
+
+  TrackStoreParams params_;
+  std::int64_t every_steps_ = 10;
+  std::int64_t warmup_steps_ = 0;
+  std::int64_t last_step_ = -1;
+  std::map<std::string, AgentTrack> tracks_;
+  std::vector<Sample> ready_;
+};
+
+}  // namespace intentloop

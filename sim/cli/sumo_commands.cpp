@@ -1,0 +1,113 @@
+// intentloop scenario build | record | dataset info
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "bridge/dataset.hpp"
+#include "sim/cli/commands.hpp"
+#include "sim/record.hpp"
+#include "sim/scenario.hpp"
+
+namespace intentloop::cli {
+
+void register_sumo_commands(CLI::App& app) {
+  CLI::App* scenario = app.add_subcommand("scenario", "Scenario files: compile them into SUMO inputs");
+  scenario->require_subcommand(1);
+  struct BuildArgs {
+    std::string file;
+    std::string cache = "build/cache";
+    std::string seeds;
+  };
+  auto build_args = std::make_shared<BuildArgs>();
+  CLI::App* build = scenario->add_subcommand("build", "Compile a scenario into a content-hashed cache folder (net, routes, sumocfg)");
+  build->add_option("FILE", build_args->file, "Scenario YAML")->required();
+  build->add_option("--cache", build_args->cache, "Cache folder")->capture_default_str();
+  build->add_option("--seeds", build_args->seeds, "Seeds to build, e.g. 1-10 (default: the scenario's seed)");
+  build->callback([build_args] {
+    const Scenario s = load_scenario(build_args->file);
+    const auto seeds = build_args->seeds.empty() ? std::vector<std::uint64_t>{s.seed} : parse_seed_list(build_args->seeds);
+    for (std::uint64_t seed : seeds) {
+      const CompiledScenario c = build_scenario(s, seed, build_args->cache);
+      std::printf("%s seed %llu  hash %s\n  net     %s\n  sumocfg %s\n", c.name.c_str(),
+                  static_cast<unsigned long long>(seed), c.hash.c_str(), c.net_file.c_str(), c.sumocfg.c_str());
+    }
+  });
+
+  struct RecordArgs {
+    std::string file;
+    std::string output;
+    std::string seeds;
+    std::string backend = "libsumo";
+    std::string cache = "build/cache";
+    bool gui = false;
+    bool quiet = false;
+  };
+  auto rec = std::make_shared<RecordArgs>();
+  CLI::App* record = app.add_subcommand("record", "Run a scenario in SUMO and record samples (HDF5, bridge/DATASET.md)");
+  record->add_option("FILE", rec->file, "Scenario YAML")->required();
+  record->add_option("-o,--output", rec->output, "Output dataset (.h5)")->required();
+  record->add_option("--seeds", rec->seeds, "Seeds, e.g. 1-10 or 1,3,5 (default: the scenario's seed)");
+  record->add_option("--backend", rec->backend, "libsumo (embedded) or libtraci (SUMO over TCP)")
+      ->capture_default_str()->check(CLI::IsMember({"libsumo", "libtraci"}));
+  record->add_option("--cache", rec->cache, "Cache folder for compiled scenarios")->capture_default_str();
+  record->add_flag("--gui", rec->gui, "Run sumo-gui for a person to watch (uses libtraci)");
+  record->add_flag("-q,--quiet", rec->quiet, "No progress bar");
+  record->callback([rec] {
+    const Scenario s = load_scenario(rec->file);
+    RecordOptions options;
+    if (!rec->seeds.empty()) options.seeds = parse_seed_list(rec->seeds);
+    options.session.backend = rec->backend == "libtraci" || rec->gui ? SumoBackend::libtraci : SumoBackend::libsumo;
+    options.session.gui = rec->gui;
+    if (rec->gui) options.session.extra_args = {"--start", "--quit-on-end"};
+    options.cache_dir = rec->cache;
+    options.progress = !rec->quiet;
+    const RecordStats stats = record_dataset(s, options, rec->output);
+    std::printf("wrote %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", rec->output.c_str(), stats.samples,
+                stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
+    std::printf("time: SUMO + TraCI %.1f s, samples %.1f s, waiting for HDF5 %.1f s\n", stats.simulate_s, stats.samples_s, stats.write_s);
+  });
+
+  CLI::App* dataset = app.add_subcommand("dataset", "Inspect recorded datasets");
+  dataset->require_subcommand(1);
+  struct InfoArgs {
+    std::string file;
+    bool json = false;
+  };
+  auto info_args = std::make_shared<InfoArgs>();
+  CLI::App* info = dataset->add_subcommand("info", "Sample counts, seeds and scenario hashes of a dataset");
+  info->add_option("FILE", info_args->file, "Dataset (.h5)")->required();
+  info->add_flag("--json", info_args->json, "Print JSON");
+  info->callback([info_args] {
+    const DatasetSummary s = summarize_dataset(info_args->file);
+    nlohmann::ordered_json j;
+    j["samples"] = s.samples;
+    j["samples_by_class"] = {{"vehicle", s.samples_by_class[0]}, {"cyclist", s.samples_by_class[1]},
+                             {"pedestrian", s.samples_by_class[2]}};
+    j["seeds"] = s.seeds;
+    j["scenario_hashes"] = nlohmann::ordered_json::array();
+    j["runs"] = nlohmann::ordered_json::array();
+    for (const auto& r : s.runs) {
+      if (std::find(j["scenario_hashes"].begin(), j["scenario_hashes"].end(), r.scenario_hash) == j["scenario_hashes"].end()) {
+        j["scenario_hashes"].push_back(r.scenario_hash);
+      }
+      j["runs"].push_back({{"scenario", r.scenario}, {"hash", r.scenario_hash}, {"seed", r.seed}, {"net_file", r.net_file}});
+    }
+    j["schema_version"] = s.schema_version;
+    if (info_args->json) {
+      std::cout << j.dump(2) << '\n';
+      return;
+    }
+    std::printf("%s (schema %d)\n  samples %zu: vehicle %zu, cyclist %zu, pedestrian %zu\n  runs %zu\n",
+                info_args->file.c_str(), s.schema_version, s.samples, s.samples_by_class[0], s.samples_by_class[1],
+                s.samples_by_class[2], s.runs.size());
+    for (const auto& r : s.runs) {
+      std::printf("    %s seed %llu hash %s\n", r.scenario.c_str(), static_cast<unsigned long long>(r.seed),
+                  r.scenario_hash.c_str());
+    }
+  });
+}
+
+}  // namespace intentloop::cli

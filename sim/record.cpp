@@ -1,0 +1,153 @@
+#include "sim/record.hpp"
+
+#include <chrono>
+#include <cmath>
+
+#include "bridge/dataset.hpp"
+#include "bridge/track_store.hpp"
+#include "sim/progress.hpp"
+
+#include <condition_variable>
+#include <deque>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+namespace intentloop {
+namespace {
+
+// Compressing and writing HDF5 costs about as much as simulating; on a second
+// core it overlaps the simulation instead of adding to it. Only the worker
+// thread touches the HDF5 file.
+class BackgroundWriter {
+ public:
+  explicit BackgroundWriter(DatasetWriter& writer) : writer_(writer), worker_([this] { run(); }) {}
+  ~BackgroundWriter() { stop(); }
+
+  void write(std::vector<Sample> samples, std::uint16_t run) {
+    if (samples.empty()) return;
+    std::unique_lock lock(mutex_);
+    // Bounded: a slow disk throttles the simulation rather than filling memory.
+    space_.wait(lock, [&] { return queue_.size() < 64 || error_; });
+    rethrow_locked();
+    queue_.push_back({std::move(samples), run});
+    ready_.notify_one();
+  }
+
+  /// Waits for everything queued to be written; rethrows a writer failure.
+  void finish() {
+    stop();
+    std::unique_lock lock(mutex_);
+    rethrow_locked();
+  }
+
+ private:
+  struct Job {
+    std::vector<Sample> samples;
+    std::uint16_t run;
+  };
+
+  void run() {
+    for (;;) {
+      Job job;
+      {
+        std::unique_lock lock(mutex_);
+        ready_.wait(lock, [&] { return !queue_.empty() || done_; });
+        if (queue_.empty()) return;
+        job = std::move(queue_.front());
+        queue_.pop_front();
+        space_.notify_one();
+      }
+      try {
+        writer_.write(job.samples, job.run);
+      } catch (...) {
+        std::unique_lock lock(mutex_);
+        error_ = std::current_exception();
+        queue_.clear();
+        space_.notify_all();
+        return;
+      }
+    }
+  }
+
+  void stop() {
+    {
+      std::unique_lock lock(mutex_);
+      done_ = true;
+      ready_.notify_all();
+    }
+    if (worker_.joinable()) worker_.join();
+  }
+
+  void rethrow_locked() {
+    if (error_) std::rethrow_exception(error_);
+  }
+
+  DatasetWriter& writer_;
+  std::mutex mutex_;
+  std::condition_variable ready_, space_;
+  std::deque<Job> queue_;
+  bool done_ = false;
+  std::exception_ptr error_;
+  std::thread worker_;
+};
+
+}  // namespace
+
+RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output) {
+  const std::vector<std::uint64_t> seeds = options.seeds.empty() ? std::vector<std::uint64_t>{scenario.seed} : options.seeds;
+  DatasetWriter writer(output, {.step_length_s = scenario.step_length_s,
+                                .sample_every_s = scenario.sample_every_s,
+                                .neighbour_radius_m = options.neighbour_radius_m});
+  RecordStats stats;
+  BackgroundWriter background(writer);
+  const auto steps_per_run = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
+  Progress progress("record " + scenario.name, static_cast<double>(steps_per_run * static_cast<std::int64_t>(seeds.size())),
+                    options.progress);
+  for (std::size_t r = 0; r < seeds.size(); ++r) {
+    const CompiledScenario compiled = build_scenario(scenario, seeds[r], options.cache_dir);
+    const std::uint16_t run = writer.add_run({scenario.name, compiled.hash, seeds[r], compiled.net_file.string(),
+                                              std::filesystem::absolute(scenario.source).string()});
+    TrackStore store({.step_length_s = scenario.step_length_s,
+                      .sample_every_s = scenario.sample_every_s,
+                      .warmup_s = scenario.warmup_s,
+                      .end_s = scenario.duration_s,
+                      .neighbour_radius_m = options.neighbour_radius_m,
+                      .seed = seeds[r]});
+    std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
+    using Clock = std::chrono::steady_clock;
+    auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+    for (std::int64_t step = 1; step <= steps_per_run; ++step) {
+      const auto t0 = Clock::now();
+      const Frame frame = session->step();
+      const auto t1 = Clock::now();
+      try {
+        store.push(frame);
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seeds[r]) + ": " + e.what());
+      }
+      std::vector<Sample> ready = store.take_ready();
+      const auto t2 = Clock::now();
+      for (const Sample& s : ready) ++stats.samples_by_class[static_cast<std::size_t>(s.agent_class)];
+      stats.samples += ready.size();
+      background.write(std::move(ready), run);
+      const auto t3 = Clock::now();
+      stats.simulate_s += seconds(t0, t1);
+      stats.samples_s += seconds(t1, t2);
+      stats.write_s += seconds(t2, t3);
+      ++stats.steps;
+      // Stop early once the demand is exhausted (checked sparsely: it is a TraCI call).
+      if (step % 50 == 0 && session->expected_agents() == 0) break;
+      progress.update(static_cast<double>(r) * static_cast<double>(steps_per_run) + static_cast<double>(step),
+                      "seed " + std::to_string(seeds[r]) + ", " + std::to_string(stats.samples) + " samples");
+    }
+  }
+  const auto wait_start = std::chrono::steady_clock::now();
+  background.finish();
+  stats.write_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
+  writer.commit();
+  progress.finish(std::to_string(stats.samples) + " samples");
+  return stats;
+}
+
+}  // namespace intentloop

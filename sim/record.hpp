@@ -1,0 +1,35 @@
+#pragma once
+// Runs a scenario in SUMO for one or more seeds and records samples to HDF5.
+
+#include <array>
+#include <filesystem>
+#include <vector>
+
+#include "bridge/sumo_session.hpp"
+#include "sim/scenario.hpp"
+
+namespace intentloop {
+
+struct RecordOptions {
+  std::vector<std::uint64_t> seeds;  ///< Empty: the scenario's own seed.
+  SessionOptions session;
+  std::filesystem::path cache_dir = "build/cache";
+  double neighbour_radius_m = 100.0;
+  bool progress = true;
+};
+
+struct RecordStats {
+  std::size_t samples = 0;
+  std::array<std::size_t, 3> samples_by_class{};
+  std::int64_t steps = 0;
+  double simulate_s = 0.0;  ///< Wall time in SUMO steps and TraCI reads.
+  double samples_s = 0.0;   ///< Wall time cutting samples (track store).
+  double write_s = 0.0;     ///< Wall time the simulation waited for HDF5 writing (which runs on its own thread).
+};
+
+/// Records every agent with a full history every `sample_every` seconds after
+/// warm-up, for each seed in turn, into `output` (written atomically: a failure
+/// anywhere leaves no file). SUMO errors are SumoErrors naming the run.
+RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output);
+
+}  // namespace intentloop

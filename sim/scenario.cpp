@@ -1,0 +1,423 @@
+#include "sim/scenario.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <functional>
+#include <map>
+#include <fstream>
+#include <iomanip>
+#include <set>
+#include <sstream>
+
+#include "bridge/process.hpp"
+#include "predictor/atomic_file.hpp"
+
+namespace intentloop {
+namespace {
+
+// A YAML mapping whose keys must all be known: every read marks a key as used,
+// and finish() reports the first key nobody read.
+class Fields {
+ public:
+  Fields(const YAML::Node& node, std::string file, std::string path) : node_(node), file_(std::move(file)), path_(std::move(path)) {
+    if (!node_.IsMap()) fail(node_, "'" + path_ + "' must be a mapping");
+  }
+
+  [[noreturn]] void fail(const YAML::Node& at, const std::string& message) const {
+    const int line = at.Mark().line >= 0 ? at.Mark().line + 1 : 0;
+    throw ScenarioError(file_ + (line > 0 ? ":" + std::to_string(line) : "") + ": " + message);
+  }
+
+  bool has(const std::string& key) const { return static_cast<bool>(node_[key]); }
+
+  YAML::Node take(const std::string& key) {
+    known_.insert(key);
+    return node_[key];
+  }
+
+  template <class T>
+  T get(const std::string& key, T fallback) {
+    const YAML::Node v = take(key);
+    if (!v) return fallback;
+    try {
+      return v.as<T>();
+    } catch (const YAML::Exception&) {
+      fail(v, "'" + name(key) + "' has a bad value '" + (v.IsScalar() ? v.Scalar() : std::string("<not a scalar>")) + "'");
+    }
+  }
+
+  double positive(const std::string& key, double fallback, bool allow_zero = false) {
+    const double v = get<double>(key, fallback);
+    if (!std::isfinite(v) || v < 0.0 || (!allow_zero && v == 0.0)) {
+      fail(node_[key], "'" + name(key) + "' must be " + (allow_zero ? "non-negative" : "positive") + ", got " + std::to_string(v));
+    }
+    return v;
+  }
+
+  int count(const std::string& key, int fallback, int min) {
+    const int v = get<int>(key, fallback);
+    if (v < min) fail(node_[key], "'" + name(key) + "' must be at least " + std::to_string(min) + ", got " + std::to_string(v));
+    return v;
+  }
+
+  Fields child(const std::string& key) { return Fields(take(key), file_, name(key)); }
+
+  void finish() const {
+    for (const auto& kv : node_) {
+      const std::string key = kv.first.as<std::string>();
+      if (!known_.contains(key)) {
+        std::string allowed;
+        for (const auto& k : known_) allowed += (allowed.empty() ? "" : ", ") + k;
+        fail(kv.first, "unknown key '" + name(key) + "' (known here: " + allowed + ")");
+      }
+    }
+  }
+
+  std::string name(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+  const std::string& file() const { return file_; }
+
+ private:
+  YAML::Node node_;
+  std::string file_;
+  std::string path_;
+  std::set<std::string> known_;
+};
+
+// $SUMO_HOME and ${SUMO_HOME} are expanded; relative paths are taken from the scenario's folder.
+std::filesystem::path resolve_path(const std::string& text, const std::filesystem::path& base) {
+  std::string s = text;
+  for (const std::string token : {"${SUMO_HOME}", "$SUMO_HOME"}) {
+    for (std::size_t pos; (pos = s.find(token)) != std::string::npos;) s.replace(pos, token.size(), sumo_home().string());
+  }
+  std::filesystem::path p(s);
+  return p.is_absolute() ? p : base / p;
+}
+
+ClassDemand read_demand(Fields& demand, const std::string& key, const std::filesystem::path& base) {
+  ClassDemand d;
+  if (!demand.has(key)) {
+    demand.take(key);
+    return d;
+  }
+  Fields f = demand.child(key);
+  d.period_s = f.positive("period", 0.0, true);
+  d.min_distance_m = f.positive("min_distance", 0.0, true);
+  const YAML::Node routes = f.take("routes");
+  if (routes) {
+    if (!routes.IsSequence()) f.fail(routes, "'" + f.name("routes") + "' must be a list of route files");
+    for (const auto& r : routes) {
+      const auto path = resolve_path(r.as<std::string>(), base);
+      if (!std::filesystem::exists(path)) f.fail(r, "route file '" + path.string() + "' does not exist");
+      d.route_files.push_back(path);
+    }
+  }
+  if (d.period_s > 0.0 && !d.route_files.empty()) {
+    f.fail(routes, "'" + f.name("routes") + "' and '" + f.name("period") + "' exclude each other");
+  }
+  f.finish();
+  return d;
+}
+
+// FNV-1a, 64 bit: a stable content hash with no dependency.
+class Hasher {
+ public:
+  void add(std::string_view bytes) {
+    for (unsigned char c : bytes) {
+      state_ ^= c;
+      state_ *= 0x100000001b3ULL;
+    }
+    add_separator();
+  }
+  void add_file(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream s;
+    s << in.rdbuf();
+    add(s.str());
+  }
+  std::string hex() const {
+    std::ostringstream out;
+    out << std::hex << std::setw(16) << std::setfill('0') << state_;
+    return out.str();
+  }
+
+ private:
+  void add_separator() {
+    state_ ^= 0xff;
+    state_ *= 0x100000001b3ULL;
+  }
+  std::uint64_t state_ = 0xcbf29ce484222325ULL;
+};
+
+std::string fmt(double v) {
+  std::ostringstream out;
+  out << std::setprecision(17) << v;
+  return out.str();
+}
+
+std::string network_key(const NetworkSpec& n) {
+  std::ostringstream k;
+  k << "gen=" << n.generate << ";size=" << n.size << ";len=" << fmt(n.block_length_m) << ";circles=" << n.circles
+    << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
+    << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
+    << ";file=" << n.file.string() << ";esw=" << n.enrich_sidewalks << ";ecr=" << n.enrich_crossings
+    << ";eop=" << n.enrich_opposites;
+  return k.str();
+}
+
+std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
+
+// Builds `final_dir` by calling `fill(tmp_dir)`; renamed into place only on success.
+void build_folder(const std::filesystem::path& final_dir, const std::function<void(const std::filesystem::path&)>& fill) {
+  if (std::filesystem::exists(final_dir)) return;
+  const auto tmp = temporary_sibling(final_dir);
+  std::filesystem::create_directories(tmp);
+  try {
+    fill(tmp);
+    std::error_code ec;
+    std::filesystem::rename(tmp, final_dir, ec);
+    if (ec) {
+      // Another process built it first: theirs is as good as ours.
+      std::filesystem::remove_all(tmp);
+      if (!std::filesystem::exists(final_dir)) throw std::filesystem::filesystem_error("rename", tmp, final_dir, ec);
+    }
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove_all(tmp, ignored);
+    throw;
+  }
+}
+
+void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
+  std::filesystem::path net = out;
+  if (!n.generate.empty()) {
+    std::vector<std::string> argv = {"netgenerate"};
+    if (n.generate == "grid") {
+      argv.insert(argv.end(), {"--grid", "--grid.number", std::to_string(n.size), "--grid.length", fmt(n.block_length_m)});
+    } else if (n.generate == "spider") {
+      argv.insert(argv.end(), {"--spider", "--spider.arm-number", std::to_string(n.size), "--spider.circle-number",
+                               std::to_string(n.circles), "--spider.space-radius", fmt(n.block_length_m)});
+    } else {
+      argv.insert(argv.end(), {"--rand", "--rand.iterations", std::to_string(n.size), "--rand.min-distance",
+                               fmt(n.block_length_m), "--rand.grid", "--seed", "1"});
+    }
+    argv.insert(argv.end(), {"--default.lanenumber", std::to_string(n.lanes), "--default.speed", fmt(n.speed_mps),
+                             "--default-junction-type", n.junction_type});
+    if (n.sidewalks) argv.push_back("--sidewalks.guess");
+    if (n.bike_lanes) argv.push_back("--bikelanes.guess");
+    if (n.crossings) argv.push_back("--crossings.guess");
+    if (n.turn_lanes > 0) argv.insert(argv.end(), {"--turn-lanes", std::to_string(n.turn_lanes)});
+    if (!n.turnarounds) argv.push_back("--no-turnarounds");
+    argv.insert(argv.end(), {"--output-file", out.string()});
+    run_process(argv, {.environment = tool_env()});
+    net = out;
+  }
+  if (n.enrich_sidewalks || n.enrich_crossings || n.enrich_opposites) {
+    const std::filesystem::path in = n.generate.empty() ? n.file : std::filesystem::path(out.string() + ".plain.net.xml");
+    if (!n.generate.empty()) std::filesystem::rename(out, in);
+    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
+    if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
+    if (n.enrich_crossings) argv.push_back("--crossings.guess");
+    if (n.enrich_opposites) argv.push_back("--opposites.guess");
+    argv.insert(argv.end(), {"--output-file", out.string()});
+    run_process(argv, {.environment = tool_env()});
+    if (!n.generate.empty()) std::filesystem::remove(in);
+  } else if (n.generate.empty()) {
+    std::filesystem::copy_file(n.file, out);
+  }
+}
+
+void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::path& net, const std::filesystem::path& dir,
+                  std::vector<std::filesystem::path>& route_files) {
+  struct ClassRun {
+    const ClassDemand* demand;
+    const char* name;
+    std::vector<std::string> extra;
+  };
+  const std::vector<ClassRun> runs = {
+      {&s.vehicle, "vehicle", {"--vehicle-class", "passenger", "--vclass", "passenger", "--prefix", "veh"}},
+      {&s.cyclist, "cyclist", {"--vehicle-class", "bicycle", "--vclass", "bicycle", "--prefix", "bike"}},
+      {&s.pedestrian, "pedestrian", {"--pedestrians", "--prefix", "ped"}},
+  };
+  const auto random_trips = (sumo_home() / "tools/randomTrips.py").string();
+  int stream = 0;
+  for (const ClassRun& run : runs) {
+    ++stream;
+    if (!run.demand->route_files.empty()) {
+      for (const auto& r : run.demand->route_files) route_files.push_back(r);
+      continue;
+    }
+    if (!(run.demand->period_s > 0.0)) continue;
+    const auto routes = dir / (std::string(run.name) + ".rou.xml");
+    std::vector<std::string> argv = {system_python(), random_trips, "--net-file", net.string(),
+                                     "--route-file", routes.string(), "--output-trip-file",
+                                     (dir / (std::string(run.name) + ".trips.xml")).string(), "--begin", "0", "--end",
+                                     fmt(s.duration_s), "--period", fmt(run.demand->period_s), "--seed",
+                                     // Each class its own stream, so adding cyclists leaves the cars unchanged.
+                                     std::to_string(seed * 3 + static_cast<std::uint64_t>(stream)), "--validate"};
+    if (run.demand->min_distance_m > 0.0) argv.insert(argv.end(), {"--min-distance", fmt(run.demand->min_distance_m)});
+    argv.insert(argv.end(), run.extra.begin(), run.extra.end());
+    run_process(argv, {.working_directory = dir, .environment = tool_env()});
+    if (!std::filesystem::exists(routes)) {
+      throw ScenarioError(s.source.string() + ": randomTrips wrote no routes for " + run.name + " (no valid trips on this net?)");
+    }
+    route_files.push_back(routes);
+  }
+}
+
+}  // namespace
+
+Scenario load_scenario(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) throw ScenarioError(path.string() + ": scenario file does not exist");
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path.string());
+  } catch (const YAML::Exception& e) {
+    throw ScenarioError(path.string() + ":" + std::to_string(e.mark.line + 1) + ": malformed YAML: " + e.msg);
+  }
+  Scenario s;
+  s.source = path;
+  const auto base = path.parent_path().empty() ? std::filesystem::path(".") : path.parent_path();
+  Fields top(root, path.string(), "");
+  s.name = top.get<std::string>("name", path.stem().string());
+  s.duration_s = top.positive("duration", s.duration_s);
+  s.warmup_s = top.positive("warmup", s.warmup_s, true);
+  s.step_length_s = top.positive("step_length", s.step_length_s);
+  s.seed = top.get<std::uint64_t>("seed", s.seed);
+  s.sample_every_s = top.positive("sample_every", s.sample_every_s);
+  if (s.warmup_s >= s.duration_s) top.fail(root["warmup"], "'warmup' must be shorter than 'duration'");
+  const double steps_per_sample = s.sample_every_s / s.step_length_s;
+  if (std::abs(steps_per_sample - std::round(steps_per_sample)) > 1e-6) {
+    top.fail(root["sample_every"], "'sample_every' must be a multiple of 'step_length'");
+  }
+
+  if (!top.has("network")) top.fail(root, "missing key 'network'");
+  Fields net = top.child("network");
+  NetworkSpec& n = s.network;
+  n.generate = net.get<std::string>("generate", "");
+  const YAML::Node file = net.take("file");
+  if (file) n.file = resolve_path(file.as<std::string>(), base);
+  if (n.generate.empty() == n.file.empty()) {
+    net.fail(root["network"], "'network' needs exactly one of 'generate' (grid, spider, random) and 'file'");
+  }
+  if (!n.generate.empty() && n.generate != "grid" && n.generate != "spider" && n.generate != "random") {
+    net.fail(root["network"]["generate"], "'network.generate' must be grid, spider or random, got '" + n.generate + "'");
+  }
+  if (!n.file.empty() && !std::filesystem::exists(n.file)) {
+    net.fail(file, "'network.file' " + n.file.string() + " does not exist");
+  }
+  n.size = net.count("size", n.size, 2);
+  n.block_length_m = net.positive("block_length", n.block_length_m);
+  n.circles = net.count("circles", n.circles, 1);
+  n.lanes = net.count("lanes", n.lanes, 1);
+  n.junction_type = net.get<std::string>("junction_type", n.junction_type);
+  n.sidewalks = net.get<bool>("sidewalks", n.sidewalks);
+  n.bike_lanes = net.get<bool>("bike_lanes", n.bike_lanes);
+  n.crossings = net.get<bool>("crossings", n.crossings);
+  n.turn_lanes = net.count("turn_lanes", n.turn_lanes, 0);
+  n.turnarounds = net.get<bool>("turnarounds", n.turnarounds);
+  n.speed_mps = net.positive("speed", n.speed_mps);
+  if (net.has("enrich")) {
+    Fields e = net.child("enrich");
+    n.enrich_sidewalks = e.get<bool>("sidewalks", false);
+    n.enrich_crossings = e.get<bool>("crossings", false);
+    n.enrich_opposites = e.get<bool>("opposites", false);
+    e.finish();
+  } else {
+    net.take("enrich");
+  }
+  net.finish();
+
+  if (!top.has("demand")) top.fail(root, "missing key 'demand'");
+  Fields demand = top.child("demand");
+  s.vehicle = read_demand(demand, "vehicle", base);
+  s.cyclist = read_demand(demand, "cyclist", base);
+  s.pedestrian = read_demand(demand, "pedestrian", base);
+  demand.finish();
+  if (!s.vehicle.any() && !s.cyclist.any() && !s.pedestrian.any()) top.fail(root["demand"], "'demand' has no class with traffic");
+  top.finish();
+  return s;
+}
+
+CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std::filesystem::path& cache_root) {
+  Hasher net_hash;
+  net_hash.add(network_key(s.network));
+  if (!s.network.file.empty()) net_hash.add_file(s.network.file);
+  const std::filesystem::path scenario_dir = cache_root / (s.name + "-net-" + net_hash.hex());
+  build_folder(scenario_dir, [&](const std::filesystem::path& tmp) { build_net(s.network, tmp / "net.net.xml"); });
+  const auto net = scenario_dir / "net.net.xml";
+
+  Hasher h;
+  h.add(net_hash.hex());
+  h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
+  for (const ClassDemand* d : {&s.vehicle, &s.cyclist, &s.pedestrian}) {
+    h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
+    for (const auto& r : d->route_files) h.add_file(r);
+  }
+  CompiledScenario c;
+  c.name = s.name;
+  c.hash = h.hex();
+  c.seed = seed;
+  c.dir = cache_root / (s.name + "-" + c.hash) / ("seed-" + std::to_string(seed));
+  c.net_file = net;
+  c.sumocfg = c.dir / "run.sumocfg";
+  c.duration_s = s.duration_s;
+  c.warmup_s = s.warmup_s;
+  c.step_length_s = s.step_length_s;
+  c.sample_every_s = s.sample_every_s;
+  std::filesystem::create_directories(c.dir.parent_path());
+  build_folder(c.dir, [&](const std::filesystem::path& tmp) {
+    std::vector<std::filesystem::path> routes;
+    build_demand(s, seed, net, tmp, routes);
+    std::string route_list;
+    for (const auto& r : routes) {
+      // Files made here are referenced by name: the folder is renamed after this.
+      const auto shown = r.parent_path() == tmp ? r.filename() : r;
+      route_list += (route_list.empty() ? "" : ",") + shown.string();
+    }
+    std::ostringstream cfg;
+    cfg << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<configuration>\n"
+        << "  <input>\n    <net-file value=\"" << net.string() << "\"/>\n"
+        << "    <route-files value=\"" << route_list << "\"/>\n  </input>\n"
+        << "  <time>\n    <begin value=\"0\"/>\n    <end value=\"" << fmt(s.duration_s) << "\"/>\n"
+        << "    <step-length value=\"" << fmt(s.step_length_s) << "\"/>\n  </time>\n"
+        << "  <random_number>\n    <seed value=\"" << seed << "\"/>\n  </random_number>\n"
+        << "  <processing>\n    <collision.action value=\"warn\"/>\n  </processing>\n"
+        << "  <report>\n    <no-step-log value=\"true\"/>\n    <duration-log.disable value=\"true\"/>\n"
+        << "    <no-warnings value=\"true\"/>\n  </report>\n</configuration>\n";
+    write_file_atomically(tmp / "run.sumocfg", cfg.str());
+  });
+  return c;
+}
+
+std::vector<std::uint64_t> parse_seed_list(const std::string& text) {
+  std::vector<std::uint64_t> seeds;
+  std::stringstream parts(text);
+  std::string part;
+  auto number = [&](const std::string& s) {
+    std::size_t used = 0;
+    unsigned long long v = 0;
+    try {
+      v = std::stoull(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != s.size() || s.empty()) throw std::invalid_argument("bad seed list '" + text + "': '" + s + "' is not a number");
+    return static_cast<std::uint64_t>(v);
+  };
+  while (std::getline(parts, part, ',')) {
+    const auto dash = part.find('-');
+    if (dash == std::string::npos) {
+      seeds.push_back(number(part));
+      continue;
+    }
+    const auto lo = number(part.substr(0, dash)), hi = number(part.substr(dash + 1));
+    if (hi < lo || hi - lo > 100000) throw std::invalid_argument("bad seed range '" + part + "' in '" + text + "'");
+    for (auto v = lo; v <= hi; ++v) seeds.push_back(v);
+  }
+  if (seeds.empty()) throw std::invalid_argument("empty seed list");
+  return seeds;
+}
+
+}  // namespace intentloop
