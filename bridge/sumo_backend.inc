@@ -138,6 +138,9 @@ class Session final : public SumoSession {
 #else
     // Spawned by us rather than by libtraci so that the pid is known and SUMO's
     // output goes to its log, not to our terminal.
+    // A SUMO that dies mid-run must surface as an error from the next TraCI
+    // call, not as a SIGPIPE that kills this process.
+    ::signal(SIGPIPE, SIG_IGN);
     const int port = free_loopback_port();
     args.insert(args.end(), {"--remote-port", std::to_string(port)});
     posix_spawn_file_actions_t actions;
@@ -299,15 +302,23 @@ class Session final : public SumoSession {
   }
 #endif
 
-  // A SUMO child that died (killed, crashed) is named by its exit status.
+  // After a failed TraCI call SUMO is exiting or gone: wait for it (2 s at most,
+  // then stop it) so that its exit status and its whole error log are known.
   void reap_if_dead() {
 #ifndef USE_LIBSUMO
+    if (pid_ <= 0) return;
     int status = 0;
-    if (pid_ > 0 && ::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG) == static_cast<pid_t>(pid_)) {
+    pid_t done = 0;
+    for (int i = 0; i < 200 && (done = ::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG)) == 0; ++i) ::usleep(10000);
+    if (done == 0) {
+      ::kill(static_cast<pid_t>(pid_), SIGKILL);
+      ::waitpid(static_cast<pid_t>(pid_), &status, 0);
+      died_ = " (SUMO hung and was stopped)";
+    } else if (done == static_cast<pid_t>(pid_)) {
       if (WIFSIGNALED(status)) died_ = " (SUMO was killed by signal " + std::to_string(WTERMSIG(status)) + ")";
-      else if (WIFEXITED(status)) died_ = " (SUMO exited with status " + std::to_string(WEXITSTATUS(status)) + ")";
-      pid_ = -1;
+      else if (WIFEXITED(status) && WEXITSTATUS(status) != 0) died_ = " (SUMO exited with status " + std::to_string(WEXITSTATUS(status)) + ")";
     }
+    pid_ = -1;
 #endif
   }
 

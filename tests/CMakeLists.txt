@@ -12,11 +12,14 @@ add_executable(intentloop_tests
   lane_graph_test.cpp
   sumo_net_test.cpp
   sumo_net_real_test.cpp
+  bridge_test.cpp
+  bumper_test.cpp
   cli_test.cpp
   intents_test.cpp
   kmeans_test.cpp
 )
-target_link_libraries(intentloop_tests PRIVATE test_support sim GTest::gtest_main intentloop_warnings)
+target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp GTest::gtest_main intentloop_warnings)
+set_source_files_properties(bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 add_dependencies(intentloop_tests intentloop)
 gtest_discover_tests(intentloop_tests
   DISCOVERY_TIMEOUT 60

@@ -24,7 +24,7 @@ class Cli : public ::testing::Test {
 TEST_F(Cli, HelpListsSubcommands) {
   const ProcessResult r = cli({"--help"});
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* sub : {"map", "demo"}) EXPECT_NE(r.stdout_text.find(sub), std::string::npos) << sub;
+  for (const char* sub : {"map", "intents", "scenario", "record", "dataset", "demo"}) EXPECT_NE(r.stdout_text.find(sub), std::string::npos) << sub;
   EXPECT_EQ(cli({"map", "--help"}).exit_code, 0);
   EXPECT_NE(cli({"no-such-command"}).exit_code, 0);
 }
@@ -155,6 +155,54 @@ TEST_F(Cli, IntentsShowAndFitStatic) {
                                      "--static", bad_static.string()});
   EXPECT_NE(bad_gen.exit_code, 0);
   EXPECT_NE(bad_gen.stderr_text.find("bad_static.json"), std::string::npos) << bad_gen.stderr_text;
+}
+
+TEST_F(Cli, RecordAndDatasetInfo) {
+  const auto scenario = test::write_text(dir.path(), "s.yaml", R"(name: cli
+network: {generate: grid, size: 3, block_length: 80, lanes: 1, sidewalks: true, crossings: true}
+demand:
+  vehicle: {period: 1.5}
+  cyclist: {period: 5.0}
+  pedestrian: {period: 3.0}
+duration: 20
+warmup: 1
+)");
+  const auto out = dir / "data.h5";
+  const ProcessResult rec = cli({"record", scenario.string(), "--seeds", "1-2", "-o", out.string(), "--cache",
+                                 (dir / "cache").string()});
+  ASSERT_EQ(rec.exit_code, 0) << rec.stderr_text;
+  EXPECT_NE(rec.stderr_text.find("100%"), std::string::npos) << "progress is shown";
+  const ProcessResult info = cli({"dataset", "info", out.string(), "--json"});
+  ASSERT_EQ(info.exit_code, 0) << info.stderr_text;
+  const auto j = nlohmann::json::parse(info.stdout_text);
+  EXPECT_GT(j["samples"].get<int>(), 0);
+  int by_class = 0;
+  for (const char* c : {"vehicle", "cyclist", "pedestrian"}) by_class += j["samples_by_class"][c].get<int>();
+  EXPECT_EQ(by_class, j["samples"].get<int>());
+  EXPECT_GT(j["samples_by_class"]["vehicle"].get<int>(), 0);
+  EXPECT_EQ(j["seeds"], nlohmann::json::parse("[1, 2]"));
+  EXPECT_EQ(j["scenario_hashes"].size(), 1u);
+  // Python users read it with h5py (Debian's python3-h5py).
+  const ProcessResult py = run_process({system_python(), "-c",
+                                        "import h5py,sys; f=h5py.File(sys.argv[1],'r'); "
+                                        "print(f['samples/future'].shape[1], f['samples/history'].shape[2], f.attrs['schema_version'])",
+                                        out.string()},
+                                       {.check = false});
+  ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
+  EXPECT_EQ(py.stdout_text, "80 9 1\n");
+}
+
+TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
+  const auto scenario = test::write_text(dir.path(), "bad.yaml", "network: {generate: grid}\ndemand: {vehicle: {period: 1}}\nduraton: 5\n");
+  const auto out = dir / "never.h5";
+  const ProcessResult r = cli({"record", scenario.string(), "-o", out.string(), "--cache", (dir / "cache").string()});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.stderr_text.find("bad.yaml:3"), std::string::npos) << r.stderr_text;
+  EXPECT_NE(r.stderr_text.find("duraton"), std::string::npos) << r.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const ProcessResult info = cli({"dataset", "info", scenario.string()});
+  EXPECT_NE(info.exit_code, 0);
+  EXPECT_NE(info.stderr_text.find("bad.yaml"), std::string::npos) << info.stderr_text;
 }
 
 }  // namespace

@@ -6,3 +6,7 @@ target_link_libraries(bench_net_convert PRIVATE bridge benchmark::benchmark inte
 add_executable(bench_intents bench_intents.cpp)
 target_link_libraries(bench_intents PRIVATE bridge nlohmann_json::nlohmann_json intentloop_warnings)
 target_compile_definitions(bench_intents PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(bench_record bench_record.cpp)
+target_link_libraries(bench_record PRIVATE sim intentloop_warnings)
+target_compile_definitions(bench_record PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

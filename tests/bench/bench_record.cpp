@@ -1,0 +1,64 @@
+// `record` on a scenario (default grid_urban, 600 simulated s) against a bare
+// `sumo -c` of the same compiled sumocfg, in the same run: wall-time ratios with
+// sampling and HDF5 writing included, for libsumo and libtraci.
+//
+//   build/tests/bench/bench_record [--scenario FILE] [--cache DIR]
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "bridge/process.hpp"
+#include "sim/record.hpp"
+
+using namespace intentloop;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scenario_file = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_urban.yaml";
+  std::string cache = "build/cache";
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--scenario") == 0) scenario_file = argv[i + 1];
+    else if (std::strcmp(argv[i], "--cache") == 0) cache = argv[i + 1];
+  }
+  const Scenario scenario = load_scenario(scenario_file);
+  const CompiledScenario compiled = build_scenario(scenario, scenario.seed, cache);
+  const std::string out = "/tmp/intentloop-bench-record-" + std::to_string(::getpid()) + ".h5";
+
+  auto t = std::chrono::steady_clock::now();
+  run_process({"sumo", "-c", compiled.sumocfg.string()}, {.environment = {{"SUMO_HOME", sumo_home().string()}}});
+  const double bare_s = seconds_since(t);
+
+  RecordOptions options;
+  options.cache_dir = cache;
+  options.progress = false;
+  RecordStats stats[2];
+  double wall[2];
+  for (int b = 0; b < 2; ++b) {
+    options.session.backend = b == 0 ? SumoBackend::libsumo : SumoBackend::libtraci;
+    t = std::chrono::steady_clock::now();
+    stats[b] = record_dataset(scenario, options, out);
+    wall[b] = seconds_since(t);
+  }
+  std::remove(out.c_str());
+
+  std::printf("scenario: %s, %.0f simulated s, %zu samples\n", scenario.name.c_str(), scenario.duration_s, stats[0].samples);
+  std::printf("bare sumo -c                : %7.2f s\n", bare_s);
+  for (int b = 0; b < 2; ++b) {
+    std::printf("record (%-8s)           : %7.2f s  ratio %.2fx  (SUMO + TraCI %.2f s, samples %.2f s, waiting for HDF5 %.2f s)\n",
+                b == 0 ? "libsumo" : "libtraci", wall[b], wall[b] / bare_s, stats[b].simulate_s, stats[b].samples_s,
+                stats[b].write_s);
+  }
+  std::printf("target: libsumo ratio <= 1.5x\n");
+  return 0;
+}

@@ -1,0 +1,326 @@
+// The SUMO bridge with real SUMO: scenarios, both backends, sampling, datasets
+// and failures. Each test simulates a few seconds.
+
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/types.h>
+
+#include <atomic>
+#include <cstring>
+#include <chrono>
+#include <fstream>
+#include <thread>
+
+#include "bridge/dataset.hpp"
+#include "bridge/sumo_session.hpp"
+#include "bridge/track_store.hpp"
+#include "sim/record.hpp"
+#include "sim/scenario.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+using test::ScratchDir;
+
+constexpr const char* kSmallScenario = R"(name: tiny
+network:
+  generate: grid
+  size: 3
+  block_length: 80
+  lanes: 2
+  junction_type: traffic_light
+  sidewalks: true
+  crossings: true
+demand:
+  vehicle: {period: 1.0}
+  pedestrian: {period: 3.0}
+duration: 20
+warmup: 2
+step_length: 0.1
+sample_every: 1.0
+seed: 7
+)";
+
+class Bridge : public ::testing::Test {
+ protected:
+  ScratchDir dir{"bridge"};
+  std::filesystem::path scenario_file(const std::string& text = kSmallScenario) {
+    return test::write_text(dir.path(), "scenario.yaml", text);
+  }
+  std::filesystem::path cache() const { return dir / "cache"; }
+  bool leftovers(const std::filesystem::path& folder) const {
+    for (const auto& e : std::filesystem::recursive_directory_iterator(folder)) {
+      if (e.path().string().find(".tmp.") != std::string::npos) return true;
+    }
+    return false;
+  }
+};
+
+std::vector<Sample> run_samples(const CompiledScenario& c, SumoBackend backend) {
+  auto session = open_session(c.sumocfg, {.backend = backend});
+  TrackStore store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s,
+                    .end_s = c.duration_s, .seed = c.seed});
+  std::vector<Sample> all;
+  const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
+  for (int i = 0; i < steps; ++i) {
+    store.push(session->step());
+    for (Sample& s : store.take_ready()) all.push_back(std::move(s));
+  }
+  return all;
+}
+
+// Field by field: Track has padding bytes that memcmp would compare.
+bool same_track(const Track& a, const Track& b) {
+  return std::memcmp(a.history.data(), b.history.data(), sizeof(a.history)) == 0 && a.history_valid == b.history_valid;
+}
+
+void expect_same(const Sample& a, const Sample& b) {
+  ASSERT_EQ(a.agent_id, b.agent_id);
+  EXPECT_EQ(a.agent_class, b.agent_class);
+  EXPECT_DOUBLE_EQ(a.time_s, b.time_s);
+  EXPECT_EQ(a.lane_id, b.lane_id);
+  EXPECT_TRUE(same_track(a.track, b.track)) << a.agent_id;
+  EXPECT_EQ(std::memcmp(a.future.data(), b.future.data(), sizeof(a.future)), 0) << a.agent_id;
+  EXPECT_EQ(a.future_valid, b.future_valid);
+  ASSERT_EQ(a.neighbours.size(), b.neighbours.size());
+  for (std::size_t i = 0; i < a.neighbours.size(); ++i) {
+    EXPECT_EQ(a.neighbours[i].id, b.neighbours[i].id);
+    EXPECT_TRUE(same_track(a.neighbours[i].track, b.neighbours[i].track)) << a.neighbours[i].id;
+  }
+}
+
+TEST_F(Bridge, ScenarioBuildIsCachedAndHashed) {
+  const Scenario s = load_scenario(scenario_file());
+  const CompiledScenario a = build_scenario(s, 1, cache());
+  const auto stamp = std::filesystem::last_write_time(a.sumocfg);
+  const CompiledScenario b = build_scenario(s, 1, cache());
+  EXPECT_EQ(a.dir, b.dir);
+  EXPECT_EQ(std::filesystem::last_write_time(b.sumocfg), stamp);  // reused, not rebuilt
+  const CompiledScenario c = build_scenario(s, 2, cache());
+  EXPECT_NE(a.dir, c.dir);
+  EXPECT_EQ(a.net_file, c.net_file);  // one net for every seed
+  EXPECT_TRUE(std::filesystem::exists(a.dir / "vehicle.rou.xml"));
+  EXPECT_TRUE(std::filesystem::exists(a.dir / "pedestrian.rou.xml"));
+  EXPECT_FALSE(leftovers(cache()));
+}
+
+TEST_F(Bridge, BothBackendsGiveIdenticalSamples) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  const auto embedded = run_samples(c, SumoBackend::libsumo);
+  const auto socket = run_samples(c, SumoBackend::libtraci);
+  ASSERT_GT(embedded.size(), 50u);
+  ASSERT_EQ(embedded.size(), socket.size());
+  for (std::size_t i = 0; i < embedded.size(); ++i) expect_same(embedded[i], socket[i]);
+  // Pedestrians are sampled too, with plausible walking speeds.
+  bool pedestrian = false;
+  for (const Sample& s : embedded) {
+    if (s.agent_class != AgentClass::pedestrian) continue;
+    pedestrian = true;
+    EXPECT_LT(s.track.history.back().speed_mps, 3.0f);
+  }
+  EXPECT_TRUE(pedestrian);
+}
+
+TEST_F(Bridge, SameSeedSameBytesOtherSeedOtherBytes) {
+  const Scenario s = load_scenario(scenario_file());
+  RecordOptions options;
+  options.cache_dir = cache();
+  options.progress = false;
+  options.seeds = {3, 4};
+  record_dataset(s, options, dir / "a.h5");
+  record_dataset(s, options, dir / "b.h5");
+  options.seeds = {5, 4};
+  record_dataset(s, options, dir / "c.h5");
+  auto bytes = [](const std::filesystem::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_EQ(bytes(dir / "a.h5"), bytes(dir / "b.h5"));
+  EXPECT_NE(bytes(dir / "a.h5"), bytes(dir / "c.h5"));
+  const DatasetSummary summary = summarize_dataset(dir / "a.h5");
+  EXPECT_EQ(summary.seeds, (std::vector<std::uint64_t>{3, 4}));
+  EXPECT_GT(summary.samples_by_class[0], 0u);
+  EXPECT_GT(summary.samples_by_class[2], 0u);
+}
+
+TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  const auto samples = run_samples(c, SumoBackend::libsumo);
+  ASSERT_GT(samples.size(), 50u);
+  {
+    DatasetWriter w(dir / "d.h5", {.step_length_s = 0.1, .sample_every_s = 1.0});
+    const auto run = w.add_run({"tiny", c.hash, 7, c.net_file.string(), "scenario.yaml"});
+    // Batches by sample time, as record writes them.
+    std::vector<Sample> batch;
+    for (const Sample& s : samples) {
+      if (!batch.empty() && batch.back().time_s != s.time_s) {
+        w.write(batch, run);
+        batch.clear();
+      }
+      batch.push_back(s);
+    }
+    w.write(batch, run);
+    w.commit();
+  }
+  const Dataset ds = read_dataset(dir / "d.h5");
+  ASSERT_EQ(ds.samples.size(), samples.size());
+  ASSERT_EQ(ds.runs.size(), 1u);
+  EXPECT_EQ(ds.runs[0].scenario_hash, c.hash);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    expect_same(samples[i], ds.samples[i]);
+    EXPECT_EQ(ds.samples[i].seed, 7u);
+  }
+}
+
+TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {
+  // One car on a 150 m road: it leaves the simulation mid-way through later samples' futures.
+  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="150" y="0"/></nodes>)");
+  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/></edges>)");
+  const auto net = test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files",
+                                                         (dir / "e.edg.xml").string()});
+  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  <vType id="car" length="5.0" maxSpeed="10" accel="10" decel="10" sigma="0"/>
+  <vehicle id="car0" type="car" depart="0" departSpeed="10"><route edges="ab"/></vehicle>
+</routes>)");
+  const std::string scenario = "name: arrive\nnetwork: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\n"
+                               "duration: 30\nwarmup: 0\nstep_length: 0.1\nsample_every: 1.0\n";
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file(scenario)), 1, cache());
+  const auto samples = run_samples(c, SumoBackend::libsumo);
+  ASSERT_GE(samples.size(), 5u);
+  // About 15 s on the road at 10 m/s: the sample at t = 8 s sees the car leave after ~6-7 s.
+  const Sample* late = nullptr;
+  for (const Sample& s : samples) {
+    if (s.time_s > 7.5 && s.time_s < 8.5) late = &s;
+  }
+  ASSERT_NE(late, nullptr);
+  int valid = 0;
+  for (int i = 0; i < kFutureSteps; ++i) valid += late->future_valid[static_cast<std::size_t>(i)];
+  EXPECT_GT(valid, 30);
+  EXPECT_LT(valid, 80);
+  // Valid steps come first, then only invalid ones.
+  for (int i = 0; i < kFutureSteps; ++i) EXPECT_EQ(late->future_valid[static_cast<std::size_t>(i)], i < valid ? 1 : 0);
+  // While valid, the car moves at 10 m/s along +x.
+  EXPECT_NEAR(late->future[9].x_m - late->track.history.back().x_m, 10.0, 0.05);
+  EXPECT_NEAR(late->track.history.back().heading_rad, 0.0, 1e-6);
+}
+
+TEST_F(Bridge, UnknownKeysAndBadValuesNameTheKeyAndLine) {
+  auto expect_error = [&](const std::string& text, const std::vector<std::string>& fragments) {
+    try {
+      load_scenario(scenario_file(text));
+      ADD_FAILURE() << "expected a ScenarioError";
+    } catch (const ScenarioError& e) {
+      for (const auto& f : fragments) EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+    }
+  };
+  std::string typo = kSmallScenario;
+  typo.replace(typo.find("  lanes: 2"), 10, "  lane: 2");
+  expect_error(typo, {"scenario.yaml:6", "unknown key 'network.lane'"});
+  std::string bad = kSmallScenario;
+  bad.replace(bad.find("duration: 20"), 12, "duration: soon");
+  expect_error(bad, {"scenario.yaml:13", "'duration'", "soon"});
+  expect_error("network: {file: nowhere.net.xml}\ndemand: {vehicle: {period: 1}}\n", {"nowhere.net.xml", "does not exist"});
+  expect_error("network: {generate: hexagon}\ndemand: {vehicle: {period: 1}}\n", {"'network.generate'"});
+  expect_error("network: {generate: grid}\n", {"missing key 'demand'"});
+  expect_error("network: {generate: grid}\ndemand: {vehicle: {period: 1}}\nwarmup: 100\nduration: 50\n", {"'warmup'"});
+  expect_error("[1, 2", {"malformed YAML"});
+  EXPECT_THROW(load_scenario(dir / "missing.yaml"), ScenarioError);
+}
+
+TEST_F(Bridge, BrokenRouteFileFailsWithSumosMessageAndNoOutput) {
+  test::write_text(dir.path(), "broken.rou.xml", "<routes><vehicle id=\"v\" depart=\"0\"><route edges=\"nosuchedge\"/></vehicle></routes>");
+  std::string text = kSmallScenario;
+  text.replace(text.find("  vehicle: {period: 1.0}"), 24, "  vehicle: {routes: [broken.rou.xml]}");
+  const Scenario s = load_scenario(scenario_file(text));
+  for (SumoBackend backend : {SumoBackend::libsumo, SumoBackend::libtraci}) {
+    RecordOptions options;
+    options.cache_dir = cache();
+    options.progress = false;
+    options.session.backend = backend;
+    try {
+      record_dataset(s, options, dir / "out.h5");
+      ADD_FAILURE() << "expected a SumoError";
+    } catch (const SumoError& e) {
+      EXPECT_NE(std::string(e.what()).find("nosuchedge"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir / "out.h5"));
+    EXPECT_FALSE(leftovers(dir.path()));
+  }
+}
+
+// The pid of a `sumo` child of this process, or -1.
+pid_t sumo_child() {
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    std::ifstream stat(entry.path() / "stat");
+    std::string pid, comm, state;
+    long ppid = 0;
+    if (!(stat >> pid >> comm >> state >> ppid)) continue;
+    if (ppid == ::getpid() && comm == "(sumo)") return static_cast<pid_t>(std::stol(pid));
+  }
+  return -1;
+}
+
+TEST_F(Bridge, SumoKilledMidRunIsAClearErrorAndLeavesNoFile) {
+  std::string text = kSmallScenario;
+  text.replace(text.find("duration: 20"), 12, "duration: 600");
+  const Scenario s = load_scenario(scenario_file(text));
+  build_scenario(s, 7, cache());  // so that the kill lands while simulating
+  std::atomic<bool> killed{false};
+  std::thread killer([&] {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (const pid_t pid = sumo_child(); pid > 0) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(800));
+        ::kill(pid, SIGKILL);
+        killed = true;
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+  RecordOptions options;
+  options.cache_dir = cache();
+  options.progress = false;
+  options.seeds = {7};
+  options.session.backend = SumoBackend::libtraci;
+  std::string message;
+  try {
+    record_dataset(s, options, dir / "killed.h5");
+  } catch (const SumoError& e) {
+    message = e.what();
+  }
+  killer.join();
+  ASSERT_TRUE(killed);
+  EXPECT_NE(message.find("killed by signal 9"), std::string::npos) << message;
+  EXPECT_NE(message.find("failed at t ="), std::string::npos) << message;
+  EXPECT_FALSE(std::filesystem::exists(dir / "killed.h5"));
+  EXPECT_FALSE(leftovers(dir.path()));
+}
+
+TEST_F(Bridge, NonFiniteStatesNameTheAgent) {
+  TrackStore store({});
+  Frame f;
+  f.step = 1;
+  f.time_s = 0.1;
+  AgentState a;
+  a.id = "veh7";
+  a.centre_m.x() = std::nan("");
+  f.agents.push_back(a);
+  try {
+    store.push(f);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("veh7"), std::string::npos);
+  }
+}
+
+TEST(SeedList, Parses) {
+  EXPECT_EQ(parse_seed_list("1-3,7"), (std::vector<std::uint64_t>{1, 2, 3, 7}));
+  EXPECT_THROW(parse_seed_list("3-1"), std::invalid_argument);
+  EXPECT_THROW(parse_seed_list("x"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace intentloop
