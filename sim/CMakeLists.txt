@@ -1,6 +1,5 @@
 # sim: scenarios, violations, ego, runs and sweeps, figures, and the intentloop CLI.
 add_library(sim
-  default_scenario.cpp
   figure.cpp
   intents_view.cpp
   map_view.cpp
@@ -22,3 +21,5 @@ add_executable(intentloop
 target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)
 # The brief promises build/intentloop.
 set_target_properties(intentloop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# The demo's built-in default scenario lives in the source tree.
+target_compile_definitions(intentloop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,65 +1,102 @@
-// intentloop demo: the quick start's main job on the built-in default scenario.
+// intentloop demo: the quick start's main job on the built-in default scenario
+// (scenarios/grid_small.yaml): compile it, record it in SUMO, and show the
+// static, dynamic and mixed intention points of a recorded vehicle with its
+// ground-truth future.
 
 #include <cstdio>
-#include <fstream>
 #include <memory>
 
+#include "bridge/dataset.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
-#include "sim/cli/commands.hpp"
-#include "sim/default_scenario.hpp"
 #include "predictor/intent_generator.hpp"
+#include "sim/cli/commands.hpp"
 #include "sim/intents_view.hpp"
 #include "sim/map_view.hpp"
+#include "sim/record.hpp"
 
 namespace intentloop::cli {
+namespace {
+
+// The last valid future position of a sample (its ground-truth endpoint).
+std::optional<Eigen::Vector2d> endpoint_of(const Sample& s) {
+  for (int i = kFutureSteps - 1; i >= 0; --i) {
+    if (s.future_valid[static_cast<std::size_t>(i)]) return Eigen::Vector2d(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
 
 void register_demo_command(CLI::App& app) {
   struct DemoArgs {
+    std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml";
     std::string out_dir = "out/demo";
     std::string cache_dir = "build/cache";
   };
   auto args = std::make_shared<DemoArgs>();
-  CLI::App* demo = app.add_subcommand("demo", "Run the main job on the built-in default scenario (a 4x4 grid)");
+  CLI::App* demo = app.add_subcommand("demo", "Run the main job on the built-in default scenario (grid_small)");
+  demo->add_option("--scenario", args->scenario, "Scenario file")->capture_default_str();
   demo->add_option("-o,--out", args->out_dir, "Output folder")->capture_default_str();
-  demo->add_option("--cache", args->cache_dir, "Folder for generated networks")->capture_default_str();
+  demo->add_option("--cache", args->cache_dir, "Cache folder for compiled scenarios")->capture_default_str();
   demo->callback([args] {
     const std::filesystem::path out(args->out_dir);
-    std::printf("[1/4] default scenario network\n");
-    const auto net_path = default_scenario_net(args->cache_dir);
-    std::printf("      %s\n", net_path.c_str());
-    std::printf("[2/4] lane graph\n");
-    const SumoNet net = load_sumo_net(net_path);
+    const Scenario scenario = load_scenario(args->scenario);
+    std::printf("[1/4] scenario %s: compiling the net and routes\n", scenario.name.c_str());
+    const CompiledScenario compiled = build_scenario(scenario, scenario.seed, args->cache_dir);
+    const SumoNet net = load_sumo_net(compiled.net_file);
     const nlohmann::json summary = lane_graph_summary(net.graph);
     write_file_atomically(out / "map_info.json", summary.dump(2) + "\n");
-    std::printf("      %zu lanes, %zu nodes, %zu successor links -> %s\n", summary["lanes"].get<std::size_t>(),
-                summary["nodes"].get<std::size_t>(), summary["successor_links"].get<std::size_t>(),
-                (out / "map_info.json").c_str());
-    std::printf("[3/4] map figure\n");
+    std::printf("      %zu lanes, %zu nodes, %zu successor links\n", summary["lanes"].get<std::size_t>(),
+                summary["nodes"].get<std::size_t>(), summary["successor_links"].get<std::size_t>());
+
+    std::printf("[2/4] map figure\n");
     render_lane_graph(net.graph, out / "map.png");
     std::printf("      %s\n", (out / "map.png").c_str());
 
-    std::printf("[4/4] static, dynamic and mixed intention points of a vehicle approaching a junction\n");
-    const LaneGraph& g = net.graph;
-    const auto lane_id = g.find_lane("B1C1_2");
-    if (!lane_id) throw std::runtime_error(net_path.string() + ": the default grid has no lane B1C1_2");
-    const LaneNode& node = g.node(g.node_at(*lane_id, 30.0));
-    IntentFigure fig;
-    fig.agent = {.position_m = node.position, .heading_rad = node.heading_rad, .speed_mps = 10.0};
-    const IntentGenerator generator(g, default_static_intents());
-    nlohmann::json modes;
-    for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) {
-      fig.intents.push_back(generator.generate(fig.agent, m));
-      const Intents& in = fig.intents.back();
-      modes[std::string(to_string(m))] = {{"mode_used", to_string(in.mode_used)},
-                                         {"road_graph_nodes", in.road_graph.nodes.size()},
-                                         {"start_nodes", in.start_nodes.size()}};
-      std::printf("      %-8s -> %-8s road graph %5zu nodes\n", std::string(to_string(m)).c_str(),
-                  std::string(to_string(in.mode_used)).c_str(), in.road_graph.nodes.size());
+    std::printf("[3/4] recording %.0f s of SUMO at 10 Hz\n", scenario.duration_s);
+    RecordOptions options;
+    options.cache_dir = args->cache_dir;
+    const auto dataset_path = out / (scenario.name + ".h5");
+    const RecordStats stats = record_dataset(scenario, options, dataset_path);
+    std::printf("      %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", dataset_path.c_str(), stats.samples,
+                stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
+
+    std::printf("[4/4] static, dynamic and mixed intention points of a recorded vehicle\n");
+    const Dataset ds = read_dataset(dataset_path);
+    const IntentGenerator generator(net.graph, default_static_intents());
+    // The first vehicle sample, well into the run, that moves and gets dynamic points.
+    for (const Sample& s : ds.samples) {
+      const StateRow& now = s.track.history.back();
+      const auto end = endpoint_of(s);
+      if (s.agent_class != AgentClass::vehicle || s.time_s < scenario.warmup_s + 10.0 || now.speed_mps < 5.0 || !end) continue;
+      IntentFigure fig;
+      fig.agent = {.position_m = {now.x_m, now.y_m}, .heading_rad = now.heading_rad, .speed_mps = now.speed_mps};
+      fig.agent_length_m = now.length_m;
+      fig.agent_width_m = now.width_m;
+      for (int i = 0; i < kFutureSteps; ++i) {
+        if (s.future_valid[static_cast<std::size_t>(i)]) fig.ground_truth.emplace_back(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
+      }
+      nlohmann::json modes;
+      for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(generator.generate(fig.agent, m));
+      if (fig.intents[1].mode_used != IntentMode::dynamic) continue;
+      for (const Intents& in : fig.intents) {
+        const Eigen::Vector2d local_end = to_agent_frame(fig.agent, *end);
+        const double nearest = (in.points.colwise() - local_end).colwise().norm().minCoeff();
+        modes[std::string(to_string(in.mode_requested))] = {{"mode_used", to_string(in.mode_used)},
+                                                           {"nearest_point_to_endpoint_m", nearest}};
+        std::printf("      %-8s nearest intention point to the ground-truth endpoint: %5.2f m\n",
+                    std::string(to_string(in.mode_requested)).c_str(), nearest);
+      }
+      modes["agent"] = s.agent_id;
+      modes["time_s"] = s.time_s;
+      modes["endpoint_road_graph_deviation_m"] = road_graph_deviation_m(net.graph, fig.intents[1].road_graph, *end);
+      render_intents(net.graph, fig, out / "intents.png");
+      write_file_atomically(out / "intents.json", modes.dump(2) + "\n");
+      std::printf("      %s (agent %s at t = %.1f s)\n", (out / "intents.png").c_str(), s.agent_id.c_str(), s.time_s);
+      return;
     }
-    render_intents(g, fig, out / "intents.png");
-    write_file_atomically(out / "intents.json", modes.dump(2) + "\n");
-    std::printf("      %s\n", (out / "intents.png").c_str());
+    throw std::runtime_error(dataset_path.string() + ": no moving, lane-associated vehicle sample to show");
   });
 }
 
