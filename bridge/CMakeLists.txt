@@ -2,6 +2,7 @@
 add_library(bridge
   dataset.cpp
   libsumo_session.cpp
+  motion_metrics.cpp
   libtraci_session.cpp
   process.cpp
   sumo_net.cpp

@@ -1,0 +1,244 @@
+#include "bridge/motion_metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace intentloop {
+namespace {
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+
+// 10 Hz future index of 2 Hz prediction step p.
+int future_index_of(int prediction_step) { return 5 * (prediction_step + 1) - 1; }
+
+double normalize_angle(double a) {
+  double d = std::remainder(a, 2.0 * std::numbers::pi);
+  if (d <= -std::numbers::pi) d += 2.0 * std::numbers::pi;
+  return d;
+}
+
+// Mean over cells that have a value (count > 0).
+double mean_of(const std::array<MetricCell, 3>& cells, double MetricCell::*field, std::size_t MetricCell::*count) {
+  double sum = 0.0;
+  int n = 0;
+  for (const MetricCell& c : cells) {
+    if (c.*count == 0 || std::isnan(c.*field)) continue;
+    sum += c.*field;
+    ++n;
+  }
+  return n > 0 ? sum / n : kNan;
+}
+
+}  // namespace
+
+const char* to_string(TrajectoryBucket bucket) {
+  static constexpr const char* kNames[] = {"stationary", "straight",  "straight_left", "straight_right",
+                                           "left_u_turn", "left_turn", "right_u_turn",  "right_turn"};
+  return kNames[static_cast<int>(bucket)];
+}
+
+bool classify_trajectory(const GtState& current, const std::array<GtState, 80>& future, TrajectoryBucket& bucket) {
+  if (!current.valid) return false;
+  int last = -1;
+  for (int i = 79; i >= 0; --i) {
+    if (future[static_cast<std::size_t>(i)].valid) {
+      last = i;
+      break;
+    }
+  }
+  if (last < 0) return false;
+  const GtState& end = future[static_cast<std::size_t>(last)];
+  const Eigen::Vector2d delta = end.xy - current.xy;
+  const double c = std::cos(current.heading_rad), s = std::sin(current.heading_rad);
+  const double dx = c * delta.x() + s * delta.y();
+  const double dy = -s * delta.x() + c * delta.y();
+  const double distance = delta.norm();
+  const double heading_change = normalize_angle(end.heading_rad - current.heading_rad);
+  const double max_speed = std::max(current.velocity_mps.norm(), end.velocity_mps.norm());
+  constexpr double kMaxStationarySpeed = 2.0, kMaxStationaryDistance = 3.0, kMaxStraightLateral = 2.5;
+  constexpr double kMaxStraightHeading = std::numbers::pi / 6.0, kUTurnLongitudinal = 0.0;
+  if (max_speed < kMaxStationarySpeed && distance < kMaxStationaryDistance) {
+    bucket = TrajectoryBucket::stationary;
+  } else if (std::abs(heading_change) < kMaxStraightHeading) {
+    bucket = std::abs(dy) < kMaxStraightLateral ? TrajectoryBucket::straight
+             : dy < 0.0                         ? TrajectoryBucket::straight_right
+                                                : TrajectoryBucket::straight_left;
+  } else if (dy < 0.0) {
+    bucket = dx < kUTurnLongitudinal ? TrajectoryBucket::right_u_turn : TrajectoryBucket::right_turn;
+  } else {
+    bucket = dx < kUTurnLongitudinal ? TrajectoryBucket::left_u_turn : TrajectoryBucket::left_turn;
+  }
+  return true;
+}
+
+double speed_scale(double speed_mps) {
+  constexpr double kLowSpeed = 1.4, kHighSpeed = 11.0, kLowScale = 0.5, kHighScale = 1.0;
+  if (speed_mps < kLowSpeed) return kLowScale;
+  if (speed_mps > kHighSpeed) return kHighScale;
+  return kLowScale + (kHighScale - kLowScale) * (speed_mps - kLowSpeed) / (kHighSpeed - kLowSpeed);
+}
+
+bool is_match(const Eigen::Vector2d& predicted, const GtState& gt, double lateral_threshold_m, double longitudinal_threshold_m,
+              double scale) {
+  const Eigen::Vector2d d = predicted - gt.xy;
+  const double c = std::cos(gt.heading_rad), s = std::sin(gt.heading_rad);
+  const double longitudinal = c * d.x() + s * d.y();
+  const double lateral = -s * d.x() + c * d.y();
+  // The official code divides the errors by the scale; the same as scaling the thresholds.
+  return std::abs(lateral) / scale <= lateral_threshold_m && std::abs(longitudinal) / scale <= longitudinal_threshold_m;
+}
+
+double average_precision(std::vector<PrEntry> entries, std::size_t ground_truths) {
+  if (ground_truths == 0) return kNan;
+  std::stable_sort(entries.begin(), entries.end(), [](const PrEntry& a, const PrEntry& b) {
+    if (a.score != b.score) return a.score > b.score;
+    return !a.true_positive && b.true_positive;  // ties: false positives first
+  });
+  std::vector<double> precision, recall;
+  std::size_t tp = 0;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    tp += entries[i].true_positive ? 1 : 0;
+    precision.push_back(static_cast<double>(tp) / static_cast<double>(i + 1));
+    recall.push_back(static_cast<double>(tp) / static_cast<double>(ground_truths));
+  }
+  // Monotone envelope from the right, then the area of the step function in recall.
+  for (std::size_t i = precision.size(); i-- > 1;) precision[i - 1] = std::max(precision[i - 1], precision[i]);
+  double ap = 0.0, previous_recall = 0.0;
+  for (std::size_t i = 0; i < recall.size(); ++i) {
+    ap += (recall[i] - previous_recall) * precision[i];
+    previous_recall = recall[i];
+  }
+  return ap;
+}
+
+MetricCell MotionMetrics::class_mean(AgentClass c) const {
+  const auto& row = cells[static_cast<std::size_t>(c)];
+  MetricCell m;
+  m.min_ade_m = mean_of(row, &MetricCell::min_ade_m, &MetricCell::ade_count);
+  m.min_fde_m = mean_of(row, &MetricCell::min_fde_m, &MetricCell::fde_count);
+  m.miss_rate = mean_of(row, &MetricCell::miss_rate, &MetricCell::mr_count);
+  m.map = mean_of(row, &MetricCell::map, &MetricCell::mr_count);
+  m.soft_map = mean_of(row, &MetricCell::soft_map, &MetricCell::mr_count);
+  for (const MetricCell& cell : row) {
+    m.ade_count += cell.ade_count;
+    m.fde_count += cell.fde_count;
+    m.mr_count += cell.mr_count;
+  }
+  m.bucket_ap.fill(kNan);
+  return m;
+}
+
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
+  struct Accumulator {
+    double ade_sum = 0, fde_sum = 0, miss_sum = 0;
+    std::size_t ade_n = 0, fde_n = 0, mr_n = 0;
+    std::array<std::vector<PrEntry>, kBucketCount> pr, soft_pr;
+    std::array<std::size_t, kBucketCount> gt{};
+  };
+  std::array<std::array<Accumulator, 3>, 3> acc;
+
+  for (const ObjectPrediction& obj : objects) {
+    if (!obj.current.valid) continue;
+    const std::size_t k = std::min<std::size_t>(obj.predictions.size(), kMaxModes);
+    if (k == 0) continue;
+    double total = 0.0;
+    for (std::size_t m = 0; m < k; ++m) total += obj.predictions[m].score;
+    std::vector<double> score(k);
+    for (std::size_t m = 0; m < k; ++m) score[m] = total > 0.0 ? obj.predictions[m].score / total : 1.0 / static_cast<double>(k);
+    const double scale = speed_scale(obj.current.velocity_mps.norm());
+    TrajectoryBucket bucket{};
+    const bool bucketed = classify_trajectory(obj.current, obj.future, bucket);
+    // Right U-turns are scored with right turns (2024 evaluation).
+    if (bucketed && bucket == TrajectoryBucket::right_u_turn) bucket = TrajectoryBucket::right_turn;
+
+    for (std::size_t h = 0; h < kHorizons.size(); ++h) {
+      const Horizon& horizon = kHorizons[h];
+      Accumulator& a = acc[static_cast<std::size_t>(obj.agent_class)][h];
+      // minADE over the 2 Hz steps 0..p with valid ground truth.
+      double best_ade = std::numeric_limits<double>::infinity();
+      for (std::size_t m = 0; m < k; ++m) {
+        double sum = 0.0;
+        int n = 0;
+        for (int p = 0; p <= horizon.prediction_step; ++p) {
+          const GtState& gt = obj.future[static_cast<std::size_t>(future_index_of(p))];
+          if (!gt.valid) continue;
+          sum += (obj.predictions[m].xy[static_cast<std::size_t>(p)] - gt.xy).norm();
+          ++n;
+        }
+        if (n > 0) best_ade = std::min(best_ade, sum / n);
+      }
+      if (std::isfinite(best_ade)) {
+        a.ade_sum += best_ade;
+        ++a.ade_n;
+      }
+      const GtState& gt = obj.future[static_cast<std::size_t>(horizon.future_index())];
+      if (!gt.valid) continue;  // minFDE, miss rate and mAP need the ground truth at the horizon
+      double best_fde = std::numeric_limits<double>::infinity();
+      bool matched = false;
+      for (std::size_t m = 0; m < k; ++m) {
+        const Eigen::Vector2d& end = obj.predictions[m].xy[static_cast<std::size_t>(horizon.prediction_step)];
+        best_fde = std::min(best_fde, (end - gt.xy).norm());
+        matched |= is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, scale);
+      }
+      a.fde_sum += best_fde;
+      ++a.fde_n;
+      a.miss_sum += matched ? 0.0 : 1.0;
+      ++a.mr_n;
+      if (!bucketed) continue;
+      // mAP: predictions by score; the first match is a TP, later matches are FPs
+      // (dropped for soft mAP), non-matches FPs.
+      std::vector<std::size_t> order(k);
+      for (std::size_t m = 0; m < k; ++m) order[m] = m;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return score[x] > score[y]; });
+      bool found = false;
+      const auto b = static_cast<std::size_t>(bucket);
+      for (std::size_t m : order) {
+        const Eigen::Vector2d& end = obj.predictions[m].xy[static_cast<std::size_t>(horizon.prediction_step)];
+        const bool match = is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, scale);
+        if (match && !found) {
+          a.pr[b].push_back({score[m], true});
+          a.soft_pr[b].push_back({score[m], true});
+          found = true;
+        } else if (match) {
+          a.pr[b].push_back({score[m], false});
+        } else {
+          a.pr[b].push_back({score[m], false});
+          a.soft_pr[b].push_back({score[m], false});
+        }
+      }
+      ++a.gt[b];
+    }
+  }
+
+  MotionMetrics out;
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (std::size_t h = 0; h < 3; ++h) {
+      const Accumulator& a = acc[c][h];
+      MetricCell& cell = out.cells[c][h];
+      cell.ade_count = a.ade_n;
+      cell.fde_count = a.fde_n;
+      cell.mr_count = a.mr_n;
+      cell.min_ade_m = a.ade_n > 0 ? a.ade_sum / static_cast<double>(a.ade_n) : kNan;
+      cell.min_fde_m = a.fde_n > 0 ? a.fde_sum / static_cast<double>(a.fde_n) : kNan;
+      cell.miss_rate = a.mr_n > 0 ? a.miss_sum / static_cast<double>(a.mr_n) : kNan;
+      double map_sum = 0.0, soft_sum = 0.0;
+      int buckets = 0;
+      for (int b = 0; b < kBucketCount; ++b) {
+        const auto bi = static_cast<std::size_t>(b);
+        cell.bucket_count[bi] = a.gt[bi];
+        cell.bucket_ap[bi] = average_precision(a.pr[bi], a.gt[bi]);
+        if (a.gt[bi] == 0) continue;
+        map_sum += cell.bucket_ap[bi];
+        soft_sum += average_precision(a.soft_pr[bi], a.gt[bi]);
+        ++buckets;
+      }
+      cell.map = buckets > 0 ? map_sum / buckets : kNan;
+      cell.soft_map = buckets > 0 ? soft_sum / buckets : kNan;
+    }
+  }
+  return out;
+}
+
+}  // namespace intentloop

@@ -1,0 +1,100 @@
+#pragma once
+// Waymo Open Motion Dataset metrics, as the official code computes them
+// (waymo-open-dataset motion_metrics.cc, challenge config; trajectory buckets of
+// the March 2024 classifier with right U-turns binned with right turns). Every
+// definition is spelled out in bridge/METRICS.md.
+
+#include <Eigen/Core>
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "predictor/agent_class.hpp"
+
+namespace intentloop {
+
+inline constexpr int kPredictionSteps = 16;  ///< 2 Hz: 0.5 s … 8.0 s.
+inline constexpr int kMaxModes = 6;          ///< Top-K predictions scored.
+
+/// The three measurement horizons: prediction step, seconds, and miss thresholds.
+struct Horizon {
+  int prediction_step;  ///< 0-based 2 Hz index: 5, 9, 15.
+  double seconds;       ///< 3, 5, 8.
+  double lateral_threshold_m;
+  double longitudinal_threshold_m;
+  int future_index() const { return 5 * (prediction_step + 1) - 1; }  ///< 0-based 10 Hz future index: 29, 49, 79.
+};
+inline constexpr std::array<Horizon, 3> kHorizons = {Horizon{5, 3.0, 1.0, 2.0}, Horizon{9, 5.0, 1.8, 3.6},
+                                                     Horizon{15, 8.0, 3.0, 6.0}};
+
+/// Ground-truth state at one 10 Hz step.
+struct GtState {
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();
+  double heading_rad = 0.0;
+  Eigen::Vector2d velocity_mps = Eigen::Vector2d::Zero();
+  bool valid = false;
+};
+
+struct PredictedTrajectory {
+  std::array<Eigen::Vector2d, kPredictionSteps> xy;  ///< Map frame, 0.5 s … 8.0 s.
+  double score = 0.0;                                ///< Confidence, compared across objects for mAP.
+};
+
+/// One predicted object: its class, its current and future ground truth, and
+/// the predictions in the order the predictor ranks them (only the first 6 count).
+struct ObjectPrediction {
+  AgentClass agent_class = AgentClass::vehicle;
+  GtState current;                       ///< At t (must be valid).
+  std::array<GtState, 80> future;        ///< t + 0.1 s … t + 8.0 s.
+  std::vector<PredictedTrajectory> predictions;
+};
+
+enum class TrajectoryBucket : std::uint8_t {
+  stationary, straight, straight_left, straight_right, left_u_turn, left_turn, right_u_turn, right_turn
+};
+inline constexpr int kBucketCount = 8;
+const char* to_string(TrajectoryBucket bucket);
+
+/// The 2024 classifier (ClassifyTrack): start = current state, end = last valid
+/// future state. Returns false (no bucket) without a valid future state.
+bool classify_trajectory(const GtState& current, const std::array<GtState, 80>& future, TrajectoryBucket& bucket);
+
+/// 0.5 below 1.4 m/s, 1.0 above 11 m/s, linear in between.
+double speed_scale(double speed_mps);
+
+/// Lateral and longitudinal error of `predicted` against `gt` in the frame of
+/// the ground-truth heading, each within its threshold times `scale`.
+bool is_match(const Eigen::Vector2d& predicted, const GtState& gt, double lateral_threshold_m,
+              double longitudinal_threshold_m, double scale);
+
+/// One entry of a precision-recall curve.
+struct PrEntry {
+  double score;
+  bool true_positive;
+};
+/// PASCAL VOC "all points" AP: entries sorted by score descending with false
+/// positives first on ties, precision made monotone from the right.
+double average_precision(std::vector<PrEntry> entries, std::size_t ground_truths);
+
+/// One (class, horizon) cell.
+struct MetricCell {
+  double min_ade_m = 0, min_fde_m = 0, miss_rate = 0, map = 0, soft_map = 0;
+  std::size_t ade_count = 0, fde_count = 0, mr_count = 0;
+  std::array<double, kBucketCount> bucket_ap{};       ///< NaN for empty buckets.
+  std::array<std::size_t, kBucketCount> bucket_count{};
+};
+
+struct MotionMetrics {
+  /// [class][horizon]
+  std::array<std::array<MetricCell, 3>, 3> cells;
+  /// Mean over the three horizons of a class (NaN where no horizon has data).
+  MetricCell class_mean(AgentClass c) const;
+};
+
+/// Evaluates objects: minADE, minFDE, miss rate, mAP and soft mAP per class and
+/// horizon. Each object's first 6 scores are normalised to sum to 1 (uniform when
+/// they sum to 0), as MTR's evaluation does, before they are compared across objects.
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects);
+
+}  // namespace intentloop
