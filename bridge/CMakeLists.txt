@@ -5,6 +5,7 @@ add_library(bridge
   motion_metrics.cpp
   libtraci_session.cpp
   process.cpp
+  scoring.cpp
   sumo_net.cpp
   sumo_session.cpp
   track_store.cpp

@@ -2,6 +2,8 @@
 
 #include <hdf5.h>
 
+#include "bridge/hdf5_util.hpp"
+
 #include <algorithm>
 #include <map>
 #include <set>
@@ -13,122 +15,9 @@
 namespace intentloop {
 namespace {
 
+using namespace hdf5;
+
 constexpr const char* kFormat = "intentloop-dataset";
-constexpr hsize_t kChunkRows = 256;
-
-// An hid_t closed by the given function when it goes out of scope.
-class Handle {
- public:
-  Handle() = default;
-  Handle(hid_t id, herr_t (*close)(hid_t), const std::string& what) : id_(id), close_(close) {
-    if (id_ < 0) throw std::runtime_error("HDF5: cannot " + what);
-  }
-  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Handle& operator=(Handle&& o) noexcept {
-    reset();
-    id_ = std::exchange(o.id_, -1);
-    close_ = o.close_;
-    return *this;
-  }
-  ~Handle() { reset(); }
-  void reset() {
-    if (id_ >= 0 && close_ != nullptr) close_(id_);
-    id_ = -1;
-  }
-  hid_t get() const { return id_; }
-
- private:
-  hid_t id_ = -1;
-  herr_t (*close_)(hid_t) = nullptr;
-};
-
-void check(herr_t status, const std::string& what) {
-  if (status < 0) throw std::runtime_error("HDF5: cannot " + what);
-}
-
-Handle string_type() {
-  Handle t(H5Tcopy(H5T_C_S1), H5Tclose, "copy the string type");
-  check(H5Tset_size(t.get(), H5T_VARIABLE), "make a variable-length string type");
-  check(H5Tset_cset(t.get(), H5T_CSET_UTF8), "set UTF-8");
-  return t;
-}
-
-// Object times off: the same samples must give the same bytes.
-Handle group_props() {
-  Handle p(H5Pcreate(H5P_GROUP_CREATE), H5Pclose, "create group properties");
-  check(H5Pset_obj_track_times(p.get(), false), "turn off group times");
-  return p;
-}
-
-// A dataset of rows of shape `row` that grows along its first dimension.
-class Column {
- public:
-  Column() = default;
-  Column(hid_t parent, const std::string& name, hid_t type, std::vector<hsize_t> row, bool compress)
-      : name_(name), type_(type), row_(std::move(row)) {
-    std::vector<hsize_t> dims = {0}, max = {H5S_UNLIMITED}, chunk = {kChunkRows};
-    for (hsize_t d : row_) {
-      dims.push_back(d);
-      max.push_back(d);
-      chunk.push_back(d);
-    }
-    Handle space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), max.data()), H5Sclose, "create a dataspace");
-    Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create dataset properties");
-    check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "chunk " + name);
-    check(H5Pset_obj_track_times(dcpl.get(), false), "turn off times of " + name);
-    if (compress) {
-      check(H5Pset_shuffle(dcpl.get()), "shuffle " + name);
-      check(H5Pset_deflate(dcpl.get(), 1), "compress " + name);  // level 1: most of the gain, a fraction of the time
-    }
-    dataset_ = Handle(H5Dcreate2(parent, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
-                      "create dataset " + name);
-  }
-
-  void append(const void* data, hsize_t rows) {
-    if (rows == 0) return;
-    std::vector<hsize_t> size = {rows_ + rows}, start = {rows_}, count = {rows};
-    for (hsize_t d : row_) {
-      size.push_back(d);
-      start.push_back(0);
-      count.push_back(d);
-    }
-    check(H5Dset_extent(dataset_.get(), size.data()), "extend " + name_);
-    Handle file_space(H5Dget_space(dataset_.get()), H5Sclose, "get the space of " + name_);
-    check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
-          "select rows of " + name_);
-    Handle mem_space(H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), H5Sclose, "create a memory space");
-    check(H5Dwrite(dataset_.get(), type_, mem_space.get(), file_space.get(), H5P_DEFAULT, data), "write " + name_);
-    rows_ += rows;
-  }
-
- private:
-  std::string name_;
-  hid_t type_ = -1;
-  std::vector<hsize_t> row_;
-  hsize_t rows_ = 0;
-  Handle dataset_;
-};
-
-void write_attribute(hid_t object, const char* name, hid_t type, const void* value) {
-  Handle space(H5Screate(H5S_SCALAR), H5Sclose, "create a scalar space");
-  Handle attr(H5Acreate2(object, name, type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
-              std::string("create attribute ") + name);
-  check(H5Awrite(attr.get(), type, value), std::string("write attribute ") + name);
-}
-
-void write_string_attribute(hid_t object, const char* name, const std::string& value) {
-  const Handle t = string_type();
-  const char* p = value.c_str();
-  write_attribute(object, name, t.get(), &p);
-}
-
-std::vector<const char*> c_strings(const std::vector<std::string>& v) {
-  std::vector<const char*> out;
-  out.reserve(v.size());
-  for (const auto& s : v) out.push_back(s.c_str());
-  return out;
-}
-
 }  // namespace
 
 struct DatasetWriter::Impl {
@@ -315,6 +204,8 @@ void DatasetWriter::commit() {
 
 namespace {
 
+using namespace hdf5;
+
 class Reader {
  public:
   explicit Reader(const std::filesystem::path& path) : path_(path.string()) {
@@ -416,7 +307,7 @@ class Reader {
 
 }  // namespace
 
-Dataset read_dataset(const std::filesystem::path& path) {
+Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   Reader r(path);
   Dataset ds;
   ds.meta.step_length_s = r.read_number_attribute("step_length_s");
@@ -435,11 +326,17 @@ Dataset read_dataset(const std::filesystem::path& path) {
   const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
   const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
   const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
-  const auto n_ids = r.strings("agents/agent_id");
-  const auto n_classes = r.numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n_ids.size());
-  const auto n_hist = r.numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n_ids.size());
-  const auto n_hist_valid = r.numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n_ids.size());
-  const auto refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
+  std::vector<std::string> n_ids;
+  std::vector<std::uint8_t> n_classes, n_hist_valid;
+  std::vector<StateRow> n_hist;
+  std::vector<std::uint64_t> refs;
+  if (with_neighbours) {
+    n_ids = r.strings("agents/agent_id");
+    n_classes = r.numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n_ids.size());
+    n_hist = r.numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n_ids.size());
+    n_hist_valid = r.numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n_ids.size());
+    refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
+  }
   ds.samples.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     Sample& s = ds.samples[i];
@@ -454,6 +351,7 @@ Dataset read_dataset(const std::filesystem::path& path) {
     std::copy_n(hist_valid.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history_valid.begin());
     std::copy_n(fut.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future.begin());
     std::copy_n(fut_valid.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future_valid.begin());
+    if (!with_neighbours) continue;
     if (begins[i] + counts[i] > refs.size()) {
       throw std::runtime_error(r.path() + ": sample " + std::to_string(i) + "'s neighbours run past /neighbour_rows");
     }

@@ -58,7 +58,8 @@ struct Dataset {
 
 /// Reads a whole dataset. Throws std::runtime_error naming the file and the
 /// object for a file that is not an intentloop dataset of a known schema.
-Dataset read_dataset(const std::filesystem::path& path);
+/// `with_neighbours = false` skips the neighbour histories (most of the file).
+Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours = true);
 
 struct DatasetSummary {
   std::size_t samples = 0;

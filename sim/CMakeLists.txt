@@ -1,5 +1,6 @@
 # sim: scenarios, violations, ego, runs and sweeps, figures, and the intentloop CLI.
 add_library(sim
+  eval.cpp
   figure.cpp
   intents_view.cpp
   map_view.cpp
@@ -14,6 +15,7 @@ target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json T
 add_executable(intentloop
   cli/main.cpp
   cli/demo_command.cpp
+  cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp
   cli/sumo_commands.cpp
@@ -23,3 +25,4 @@ target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)
 set_target_properties(intentloop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 # The demo's built-in default scenario lives in the source tree.
 target_compile_definitions(intentloop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(sim PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

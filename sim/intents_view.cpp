@@ -31,6 +31,9 @@ void render_intents(const LaneGraph& graph, const IntentFigure& fig, const std::
     for (const ReachedNode& r : in.road_graph.nodes) grow(graph.node(r.node).position);
   }
   for (const auto& p : fig.ground_truth) grow(p);
+  for (const auto& t : fig.predictions) {
+    for (const auto& p : t) grow(p);
+  }
   lo -= Eigen::Vector2d(15, 15);
   hi += Eigen::Vector2d(15, 15);
 
@@ -45,6 +48,7 @@ void render_intents(const LaneGraph& graph, const IntentFigure& fig, const std::
     }
     break;
   }
+  for (const auto& p : fig.predictions) figure.polyline(p, {0.1, 0.1, 0.15, 0.8}, 1.8);
   if (fig.ground_truth.size() >= 2) figure.polyline(fig.ground_truth, {0.85, 0.1, 0.1, 0.9}, 3.0);
   figure.box(fig.agent.position_m, fig.agent.heading_rad, fig.agent_length_m, fig.agent_width_m, {0.9, 0.15, 0.15, 0.9},
              {0.4, 0, 0, 1});
@@ -72,6 +76,7 @@ void render_intents(const LaneGraph& graph, const IntentFigure& fig, const std::
   }
   legend.emplace_back("road graph (8 s)", Rgba{0.45, 0.65, 1.0, 1.0});
   legend.emplace_back("agent / ground truth", Rgba{0.9, 0.15, 0.15, 1.0});
+  if (!fig.predictions.empty()) legend.emplace_back("predictions", Rgba{0.1, 0.1, 0.15, 1.0});
   figure.legend(legend);
   figure.scale_bar();
   figure.save(path);

@@ -15,6 +15,7 @@ struct IntentFigure {
   double agent_width_m = 1.8;
   std::vector<Intents> intents;               ///< Any of static, dynamic, mixed.
   std::vector<Eigen::Vector2d> ground_truth;  ///< Map frame; drawn in red when given.
+  std::vector<std::vector<Eigen::Vector2d>> predictions;  ///< Predicted trajectories (map frame), drawn dark.
 };
 
 /// Lanes around the agent, the road graph, the agent box and the points of each

@@ -9,6 +9,7 @@ namespace intentloop::cli {
 void register_map_commands(CLI::App& app);
 void register_intents_commands(CLI::App& app);
 void register_sumo_commands(CLI::App& app);
+void register_eval_commands(CLI::App& app);
 void register_demo_command(CLI::App& app);
 
 }  // namespace intentloop::cli

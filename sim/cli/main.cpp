@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   intentloop::cli::register_map_commands(app);
   intentloop::cli::register_intents_commands(app);
   intentloop::cli::register_sumo_commands(app);
+  intentloop::cli::register_eval_commands(app);
   intentloop::cli::register_demo_command(app);
   try {
     app.parse(argc, argv);

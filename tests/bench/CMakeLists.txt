@@ -10,3 +10,6 @@ target_compile_definitions(bench_intents PRIVATE INTENTLOOP_SOURCE_DIR="${PROJEC
 add_executable(bench_record bench_record.cpp)
 target_link_libraries(bench_record PRIVATE sim intentloop_warnings)
 target_compile_definitions(bench_record PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(bench_metrics bench_metrics.cpp)
+target_link_libraries(bench_metrics PRIVATE bridge intentloop_warnings)

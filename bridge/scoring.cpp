@@ -1,0 +1,130 @@
+#include "bridge/scoring.hpp"
+
+#include <cmath>
+
+#include "bridge/hdf5_util.hpp"
+#include "predictor/atomic_file.hpp"
+
+namespace intentloop {
+
+AgentHistory history_of(const Sample& s) {
+  AgentHistory h;
+  h.agent_class = s.agent_class;
+  for (int i = 0; i < kHistoryLength; ++i) {
+    const StateRow& r = s.track.history[static_cast<std::size_t>(i)];
+    h.xy[static_cast<std::size_t>(i)] = {r.x_m, r.y_m};
+    h.heading_rad[static_cast<std::size_t>(i)] = r.heading_rad;
+    h.speed_mps[static_cast<std::size_t>(i)] = r.speed_mps;
+    h.valid[static_cast<std::size_t>(i)] = s.track.history_valid[static_cast<std::size_t>(i)] != 0;
+  }
+  h.length_m = s.track.history.back().length_m;
+  h.width_m = s.track.history.back().width_m;
+  return h;
+}
+
+namespace {
+
+GtState gt_of(const StateRow& r, bool valid) {
+  return {{r.x_m, r.y_m}, r.heading_rad, {r.vx_mps, r.vy_mps}, valid};
+}
+
+}  // namespace
+
+ObjectPrediction object_of(const Sample& s, const PredictionResult& prediction) {
+  ObjectPrediction o;
+  o.agent_class = s.agent_class;
+  o.current = gt_of(s.track.history.back(), s.track.history_valid.back() != 0);
+  for (int i = 0; i < kFutureSteps; ++i) {
+    o.future[static_cast<std::size_t>(i)] = gt_of(s.future[static_cast<std::size_t>(i)], s.future_valid[static_cast<std::size_t>(i)] != 0);
+  }
+  for (const Trajectory& t : prediction.modes) {
+    PredictedTrajectory p;
+    for (int step = 0; step < kPredictionSteps; ++step) p.xy[static_cast<std::size_t>(step)] = t.xy[static_cast<std::size_t>(5 * (step + 1) - 1)];
+    p.score = t.score;
+    o.predictions.push_back(p);
+  }
+  return o;
+}
+
+std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {
+  for (int i = kFutureSteps - 1; i >= 0; --i) {
+    if (s.future_valid[static_cast<std::size_t>(i)]) return Eigen::Vector2d(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
+  }
+  return std::nullopt;
+}
+
+SampleScore score_object(const ObjectPrediction& o) {
+  // The same numbers evaluate_motion accumulates, for one object.
+  SampleScore score;
+  score.agent_class = o.agent_class;
+  const MotionMetrics m = evaluate_motion({o});
+  for (std::size_t h = 0; h < kHorizons.size(); ++h) {
+    const MetricCell& cell = m.cells[static_cast<std::size_t>(o.agent_class)][h];
+    score.min_ade_m[h] = cell.ade_count > 0 ? cell.min_ade_m : std::nan("");
+    score.min_fde_m[h] = cell.fde_count > 0 ? cell.min_fde_m : std::nan("");
+    score.miss[h] = cell.mr_count > 0 ? static_cast<int>(cell.miss_rate) : -1;
+  }
+  return score;
+}
+
+EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores) {
+  EvalTables t;
+  t.overall = evaluate_motion(objects);
+  std::map<std::string, std::vector<ObjectPrediction>> groups;
+  for (std::size_t i = 0; i < objects.size(); ++i) groups[scores[i].violation].push_back(objects[i]);
+  if (!groups.contains("none")) groups["none"];
+  for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(group);
+  return t;
+}
+
+void dump_predictions(const std::filesystem::path& path, const std::vector<ObjectPrediction>& objects) {
+  using namespace hdf5;
+  write_atomically(path, [&](const std::filesystem::path& tmp) {
+    Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose, "create file properties");
+    check(H5Pset_obj_track_times(fcpl.get(), false), "turn off root times");
+    Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose, "create " + tmp.string());
+    const auto n = static_cast<hsize_t>(objects.size());
+    std::vector<double> pred_xy(objects.size() * kMaxModes * kPredictionSteps * 2, 0.0), score(objects.size() * kMaxModes, 0.0);
+    std::vector<double> gt_xy(objects.size() * 80 * 2, 0.0), gt_heading(objects.size() * 80, 0.0), current(objects.size() * 5, 0.0);
+    std::vector<std::uint8_t> gt_valid(objects.size() * 80, 0), classes(objects.size(), 0), count(objects.size(), 0);
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      const ObjectPrediction& o = objects[i];
+      classes[i] = static_cast<std::uint8_t>(o.agent_class);
+      const std::size_t k = std::min<std::size_t>(o.predictions.size(), kMaxModes);
+      count[i] = static_cast<std::uint8_t>(k);
+      for (std::size_t m = 0; m < k; ++m) {
+        score[i * kMaxModes + m] = o.predictions[m].score;
+        for (int s = 0; s < kPredictionSteps; ++s) {
+          const std::size_t at = ((i * kMaxModes + m) * kPredictionSteps + static_cast<std::size_t>(s)) * 2;
+          pred_xy[at] = o.predictions[m].xy[static_cast<std::size_t>(s)].x();
+          pred_xy[at + 1] = o.predictions[m].xy[static_cast<std::size_t>(s)].y();
+        }
+      }
+      for (int f = 0; f < 80; ++f) {
+        const GtState& g = o.future[static_cast<std::size_t>(f)];
+        gt_xy[(i * 80 + static_cast<std::size_t>(f)) * 2] = g.xy.x();
+        gt_xy[(i * 80 + static_cast<std::size_t>(f)) * 2 + 1] = g.xy.y();
+        gt_heading[i * 80 + static_cast<std::size_t>(f)] = g.heading_rad;
+        gt_valid[i * 80 + static_cast<std::size_t>(f)] = g.valid ? 1 : 0;
+      }
+      const double cur[5] = {o.current.xy.x(), o.current.xy.y(), o.current.heading_rad, o.current.velocity_mps.x(),
+                             o.current.velocity_mps.y()};
+      std::copy(cur, cur + 5, current.begin() + static_cast<std::ptrdiff_t>(i * 5));
+    }
+    const hsize_t modes = kMaxModes, steps = kPredictionSteps;
+    Column(file.get(), "class", H5T_NATIVE_UINT8, {}, true).append(classes.data(), n);
+    Column(file.get(), "prediction_count", H5T_NATIVE_UINT8, {}, true).append(count.data(), n);
+    Column(file.get(), "prediction_xy", H5T_NATIVE_DOUBLE, {modes, steps, 2}, true).append(pred_xy.data(), n);
+    Column(file.get(), "prediction_score", H5T_NATIVE_DOUBLE, {modes}, true).append(score.data(), n);
+    Column(file.get(), "gt_xy", H5T_NATIVE_DOUBLE, {80, 2}, true).append(gt_xy.data(), n);
+    Column(file.get(), "gt_heading", H5T_NATIVE_DOUBLE, {80}, true).append(gt_heading.data(), n);
+    Column(file.get(), "gt_valid", H5T_NATIVE_UINT8, {80}, true).append(gt_valid.data(), n);
+    Column(file.get(), "current", H5T_NATIVE_DOUBLE, {5}, true).append(current.data(), n);
+    write_string_attribute(file.get(), "format", "intentloop-predictions");
+    const int version = 1;
+    write_attribute(file.get(), "schema_version", H5T_NATIVE_INT, &version);
+    write_string_attribute(file.get(), "current_fields", "x_m,y_m,heading_rad,vx_mps,vy_mps");
+  });
+}
+
+}  // namespace intentloop

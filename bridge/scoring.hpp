@@ -1,0 +1,56 @@
+#pragma once
+// Scoring predictions against recorded futures: conversions from dataset samples,
+// per-sample numbers for the legality analysis, metrics split by violation label,
+// and a dump of every prediction for outside checks.
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "bridge/motion_metrics.hpp"
+#include "bridge/track_store.hpp"
+#include "predictor/predictor.hpp"
+
+namespace intentloop {
+
+/// The predictor's view of a sample (its 1 s history).
+AgentHistory history_of(const Sample& sample);
+
+/// A sample and a prediction as the metrics take them: ground truth from the
+/// sample, the 10 Hz modes subsampled to the 2 Hz prediction steps.
+ObjectPrediction object_of(const Sample& sample, const PredictionResult& prediction);
+
+/// The sample's ground-truth endpoint: its last valid future position.
+std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
+
+struct SampleScore {
+  std::size_t index = 0;
+  std::string agent_id;
+  AgentClass agent_class = AgentClass::vehicle;
+  double time_s = 0;
+  std::uint16_t run = 0;
+  std::string violation = "none";
+  double deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< GT endpoint to the road graph (vehicles).
+  std::string mode_used;     ///< Intent mode after fallback ("" without intents).
+  std::string fallback;      ///< Fallback reason ("none" when not needed).
+  std::array<double, 3> min_ade_m{}, min_fde_m{};  ///< Per horizon; NaN where not evaluable.
+  std::array<int, 3> miss{};                       ///< 1 miss, 0 hit, -1 not evaluable.
+};
+
+/// minADE, minFDE and miss of one object, per horizon, as evaluate_motion counts them.
+SampleScore score_object(const ObjectPrediction& object);
+
+struct EvalTables {
+  MotionMetrics overall;
+  std::map<std::string, MotionMetrics> by_violation;  ///< "none" and each violation type present.
+};
+
+EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores);
+
+/// predictions.h5: every object's 6 predictions at 2 Hz with scores and its
+/// ground truth, so that the metrics can be recomputed outside (schema in
+/// bridge/METRICS.md). Written atomically.
+void dump_predictions(const std::filesystem::path& path, const std::vector<ObjectPrediction>& objects);
+
+}  // namespace intentloop

@@ -1,0 +1,169 @@
+#include <algorithm>
+#include <cmath>
+
+#include "predictor/predictor.hpp"
+
+namespace intentloop {
+
+AgentPose AgentHistory::current_pose() const {
+  AgentPose pose;
+  pose.position_m = xy[kHistoryLength - 1];
+  pose.heading_rad = heading_rad[kHistoryLength - 1];
+  pose.speed_mps = speed_mps[kHistoryLength - 1];
+  pose.agent_class = agent_class;
+  return pose;
+}
+
+namespace {
+
+// Integrates speed and yaw rate (with acceleration) forward from t.
+Trajectory roll_out(const AgentHistory& a, double accel_mps2, double yaw_rate_rps) {
+  Trajectory traj;
+  Eigen::Vector2d p = a.xy[kHistoryLength - 1];
+  double heading = a.heading_rad[kHistoryLength - 1];
+  double v = a.speed_mps[kHistoryLength - 1];
+  for (int i = 0; i < kFutureLength; ++i) {
+    const double v_next = std::max(0.0, v + accel_mps2 * kStepS);
+    const double v_mid = 0.5 * (v + v_next);
+    const double h_mid = heading + 0.5 * yaw_rate_rps * kStepS;
+    p += v_mid * kStepS * Eigen::Vector2d(std::cos(h_mid), std::sin(h_mid));
+    heading += yaw_rate_rps * kStepS;
+    v = v_next;
+    traj.xy[static_cast<std::size_t>(i)] = p;
+  }
+  return traj;
+}
+
+class ConstantVelocity final : public Predictor {
+ public:
+  std::string name() const override { return "cv"; }
+  PredictionResult predict(const AgentHistory& a) const override { return {{roll_out(a, 0.0, 0.0)}, std::nullopt}; }
+};
+
+class Ctra final : public Predictor {
+ public:
+  std::string name() const override { return "ctra"; }
+  PredictionResult predict(const AgentHistory& a) const override {
+    // Rates over the last 0.5 s (5 steps), where the history is valid.
+    constexpr int kNow = kHistoryLength - 1, kBack = kHistoryLength - 6;
+    double accel = 0.0, yaw_rate = 0.0;
+    if (a.valid[kNow] && a.valid[kBack]) {
+      const double dt = (kNow - kBack) * kStepS;
+      accel = (a.speed_mps[kNow] - a.speed_mps[kBack]) / dt;
+      yaw_rate = angle_difference_rad(a.heading_rad[kNow], a.heading_rad[kBack]) / dt;
+    }
+    return {{roll_out(a, accel, yaw_rate)}, std::nullopt};
+  }
+};
+
+class IntentKinematic final : public Predictor {
+ public:
+  IntentKinematic(const IntentGenerator& generator, IntentMode mode, IntentKinematicParams params)
+      : generator_(generator), mode_(mode), params_(params) {}
+
+  std::string name() const override { return "intent-kinematic"; }
+
+  PredictionResult predict(const AgentHistory& a) const override {
+    const AgentPose pose = a.current_pose();
+    Intents intents = generator_.generate(pose, mode_);
+    std::vector<Candidate> candidates;
+    candidates.reserve(static_cast<std::size_t>(intents.points.cols()));
+    for (Eigen::Index i = 0; i < intents.points.cols(); ++i) {
+      candidates.push_back(follow(pose, intents.points.col(i)));
+    }
+    // Best first, then NMS on endpoints: keep a candidate only if it is farther
+    // than nms_distance_m from every kept one.
+    std::vector<std::size_t> order(candidates.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t x, std::size_t y) { return candidates[x].traj.score > candidates[y].traj.score; });
+    PredictionResult result;
+    std::vector<bool> kept(candidates.size(), false);
+    std::vector<Eigen::Vector2d> kept_ends;
+    for (std::size_t i : order) {
+      const Candidate& c = candidates[i];
+      const bool near = std::any_of(kept_ends.begin(), kept_ends.end(),
+                                    [&](const Eigen::Vector2d& e) { return (e - c.end).norm() < params_.nms_distance_m; });
+      if (near) continue;
+      kept[i] = true;
+      kept_ends.push_back(c.end);
+      result.modes.push_back(c.traj);
+      if (result.modes.size() == 6) break;
+    }
+    // Fewer than 6 survive NMS: fill with the best suppressed ones, as MTR does.
+    for (std::size_t i : order) {
+      if (result.modes.size() == 6) break;
+      if (!kept[i]) result.modes.push_back(candidates[i].traj);
+    }
+    result.intents = std::move(intents);
+    return result;
+  }
+
+ private:
+  struct Candidate {
+    Trajectory traj;
+    Eigen::Vector2d end;
+  };
+
+  Candidate follow(const AgentPose& pose, const Eigen::Vector2d& goal_local) const {
+    // Quadratic Bézier in the agent frame: start at the origin along +x, end at
+    // the goal; the control point on the x axis keeps the start tangent.
+    const double control = std::max(0.5 * goal_local.norm(), 0.1);
+    const Eigen::Vector2d c(control, 0.0);
+    constexpr int kSamples = 64;
+    std::array<Eigen::Vector2d, kSamples + 1> path;
+    std::array<double, kSamples + 1> arc{};
+    for (int k = 0; k <= kSamples; ++k) {
+      const double u = static_cast<double>(k) / kSamples;
+      path[static_cast<std::size_t>(k)] = 2 * (1 - u) * u * c + u * u * goal_local;
+      if (k > 0) arc[static_cast<std::size_t>(k)] = arc[static_cast<std::size_t>(k - 1)] +
+                                                    (path[static_cast<std::size_t>(k)] - path[static_cast<std::size_t>(k - 1)]).norm();
+    }
+    const double length = arc.back();
+    const double horizon = kFutureLength * kStepS;
+    const double v0 = pose.speed_mps;
+    const double accel = std::clamp(2.0 * (length - v0 * horizon) / (horizon * horizon), -params_.max_decel_mps2,
+                                    params_.max_accel_mps2);
+    // Curvature of the path, from the heading change over its length.
+    double turn = 0.0;
+    for (int k = 1; k < kSamples; ++k) {
+      const Eigen::Vector2d d1 = path[static_cast<std::size_t>(k)] - path[static_cast<std::size_t>(k - 1)];
+      const Eigen::Vector2d d2 = path[static_cast<std::size_t>(k + 1)] - path[static_cast<std::size_t>(k)];
+      turn += std::abs(angle_difference_rad(std::atan2(d2.y(), d2.x()), std::atan2(d1.y(), d1.x())));
+    }
+    const double mean_speed = std::max(0.0, length / horizon);
+    const double lateral = length > 1e-6 ? mean_speed * mean_speed * turn / length : 0.0;
+    Candidate out;
+    out.traj.score = std::exp(-0.5 * std::pow(accel / params_.comfortable_accel_mps2, 2) -
+                              0.5 * std::pow(lateral / params_.comfortable_lateral_mps2, 2));
+    double s = 0.0, v = v0;
+    std::size_t k = 0;
+    for (int i = 0; i < kFutureLength; ++i) {
+      const double v_next = std::max(0.0, v + accel * kStepS);
+      s = std::min(length, s + 0.5 * (v + v_next) * kStepS);
+      v = v_next;
+      while (k + 1 < arc.size() && arc[k + 1] < s) ++k;
+      const double seg = k + 1 < arc.size() ? arc[k + 1] - arc[k] : 0.0;
+      const double t = seg > 0.0 ? (s - arc[k]) / seg : 0.0;
+      const Eigen::Vector2d local = k + 1 < path.size() ? path[k] + t * (path[k + 1] - path[k]) : path.back();
+      out.traj.xy[static_cast<std::size_t>(i)] = to_map_frame(pose, local);
+    }
+    out.end = out.traj.xy.back();
+    return out;
+  }
+
+  const IntentGenerator& generator_;
+  IntentMode mode_;
+  IntentKinematicParams params_;
+};
+
+}  // namespace
+
+std::unique_ptr<Predictor> make_constant_velocity() { return std::make_unique<ConstantVelocity>(); }
+std::unique_ptr<Predictor> make_ctra() { return std::make_unique<Ctra>(); }
+std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
+                                                 IntentKinematicParams params) {
+  return std::make_unique<IntentKinematic>(generator, mode, params);
+}
+
+}  // namespace intentloop

@@ -1,0 +1,76 @@
+#pragma once
+// The Predictor interface every predictor implements (baselines now, the learned
+// model later), and the baselines: constant velocity, constant turn rate and
+// acceleration, and an intent-following kinematic predictor.
+
+#include <Eigen/Core>
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "predictor/intent_generator.hpp"
+
+namespace intentloop {
+
+inline constexpr int kHistoryLength = 11;  ///< t - 1.0 s … t at 10 Hz.
+inline constexpr int kFutureLength = 80;   ///< t + 0.1 s … t + 8.0 s.
+inline constexpr double kStepS = 0.1;
+
+/// What a predictor sees of its target: the 1 s history in the map frame.
+struct AgentHistory {
+  AgentClass agent_class = AgentClass::vehicle;
+  std::array<Eigen::Vector2d, kHistoryLength> xy{};
+  std::array<double, kHistoryLength> heading_rad{};
+  std::array<double, kHistoryLength> speed_mps{};
+  std::array<bool, kHistoryLength> valid{};
+  double length_m = 4.5, width_m = 1.8;
+
+  /// The pose at t (index 10) as the intent generator takes it.
+  AgentPose current_pose() const;
+};
+
+/// One predicted future at 10 Hz in the map frame, with its confidence.
+struct Trajectory {
+  std::array<Eigen::Vector2d, kFutureLength> xy{};
+  double score = 1.0;
+};
+
+struct PredictionResult {
+  std::vector<Trajectory> modes;  ///< At most 6, best first.
+  /// The intention points used, when the predictor uses them (agent frame).
+  std::optional<Intents> intents;
+};
+
+class Predictor {
+ public:
+  virtual ~Predictor() = default;
+  virtual std::string name() const = 0;
+  virtual PredictionResult predict(const AgentHistory& agent) const = 0;
+};
+
+/// The velocity at t, held for 8 s. One mode.
+std::unique_ptr<Predictor> make_constant_velocity();
+
+/// Yaw rate and acceleration from the last 0.5 s of history, held for 8 s (speed
+/// never negative). One mode.
+std::unique_ptr<Predictor> make_ctra();
+
+struct IntentKinematicParams {
+  double nms_distance_m = 2.5;       ///< MTR's endpoint NMS.
+  double max_accel_mps2 = 3.0;       ///< Speed profiles are clamped to these.
+  double max_decel_mps2 = 5.0;
+  double comfortable_lateral_mps2 = 3.0;  ///< Scale of the curvature penalty in the score.
+  double comfortable_accel_mps2 = 1.5;    ///< Scale of the acceleration penalty in the score.
+};
+
+/// One trajectory per intention point: a quadratic Bézier path from the agent,
+/// tangent to its heading, to the point, driven with the constant acceleration
+/// that reaches it at 8 s (clamped). Scored by how gentle that is (acceleration
+/// and curvature), then NMS at 2.5 m on endpoints down to 6.
+std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
+                                                 IntentKinematicParams params = {});
+
+}  // namespace intentloop

@@ -1,0 +1,58 @@
+// intentloop eval | report
+
+#include <cstdio>
+#include <memory>
+
+#include "sim/cli/commands.hpp"
+#include "sim/eval.hpp"
+
+namespace intentloop::cli {
+
+void register_eval_commands(CLI::App& app) {
+  struct EvalArgs {
+    std::string dataset, output, predictor = "intent-kinematic", intents = "mixed", static_file;
+    bool dump = false, no_plots = false, quiet = false;
+    std::size_t window = 0;
+  };
+  auto a = std::make_shared<EvalArgs>();
+  CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
+  eval->add_option("DATASET", a->dataset, "Recorded dataset (.h5)")->required();
+  eval->add_option("-o,--output", a->output, "Output folder")->required();
+  eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic")
+      ->capture_default_str()->check(CLI::IsMember({"cv", "ctra", "intent-kinematic"}));
+  eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
+      ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  eval->add_option("--static", a->static_file, "Static intention points JSON (default: built-in)");
+  eval->add_flag("--dump-predictions", a->dump, "Also write predictions.h5 (every prediction and the ground truth)");
+  eval->add_flag("--no-plots", a->no_plots, "Skip the PNG plots");
+  eval->add_option("--window", a->window, "Deviation-curve moving-average window in samples (default: n/20, at most 7500)");
+  eval->add_flag("-q,--quiet", a->quiet, "No progress bar");
+  eval->callback([a] {
+    EvalOptions o;
+    o.predictor = a->predictor;
+    o.intents = *parse_intent_mode(a->intents);
+    o.static_intents = a->static_file;
+    o.dump_predictions = a->dump;
+    o.plots = !a->no_plots;
+    o.progress = !a->quiet;
+    o.deviation_window = a->window;
+    run_eval(a->dataset, o, a->output);
+    std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
+  });
+
+  struct ReportArgs {
+    std::vector<std::string> dirs;
+    std::string output;
+  };
+  auto r = std::make_shared<ReportArgs>();
+  CLI::App* report = app.add_subcommand("report", "Compare several eval folders side by side");
+  report->add_option("DIR", r->dirs, "Eval folders")->required();
+  report->add_option("-o,--output", r->output, "Output markdown")->required();
+  report->callback([r] {
+    std::vector<std::filesystem::path> dirs(r->dirs.begin(), r->dirs.end());
+    write_comparison(dirs, r->output);
+    std::printf("wrote %s\n", r->output.c_str());
+  });
+}
+
+}  // namespace intentloop::cli

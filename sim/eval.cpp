@@ -1,0 +1,268 @@
+#include "sim/eval.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "bridge/dataset.hpp"
+#include "bridge/process.hpp"
+#include "bridge/scoring.hpp"
+#include "bridge/sumo_net.hpp"
+#include "predictor/atomic_file.hpp"
+#include "sim/intents_view.hpp"
+#include "sim/progress.hpp"
+
+namespace intentloop {
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+Json cell_json(const MetricCell& c) {
+  auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
+  return {{"min_ade_m", num(c.min_ade_m)}, {"min_fde_m", num(c.min_fde_m)}, {"miss_rate", num(c.miss_rate)},
+          {"map", num(c.map)},             {"soft_map", num(c.soft_map)},   {"objects", c.fde_count}};
+}
+
+// The leaderboard's aggregation: per class the mean over horizons, then the mean over classes with data.
+MetricCell overall_of(const MotionMetrics& m) {
+  MetricCell out;
+  double* fields[] = {&out.min_ade_m, &out.min_fde_m, &out.miss_rate, &out.map, &out.soft_map};
+  double MetricCell::*members[] = {&MetricCell::min_ade_m, &MetricCell::min_fde_m, &MetricCell::miss_rate, &MetricCell::map,
+                                   &MetricCell::soft_map};
+  for (int f = 0; f < 5; ++f) {
+    double sum = 0.0;
+    int n = 0;
+    for (AgentClass c : kAgentClasses) {
+      const double v = m.class_mean(c).*members[f];
+      if (std::isfinite(v)) {
+        sum += v;
+        ++n;
+      }
+    }
+    *fields[f] = n > 0 ? sum / n : std::nan("");
+  }
+  for (AgentClass c : kAgentClasses) out.fde_count += m.class_mean(c).fde_count / 3;  // objects (counted per horizon)
+  return out;
+}
+
+Json metrics_json(const MotionMetrics& m) {
+  Json j;
+  j["overall"] = cell_json(overall_of(m));
+  for (AgentClass c : kAgentClasses) {
+    Json& cj = j["classes"][std::string(to_string(c))];
+    MetricCell mean = m.class_mean(c);
+    mean.fde_count = m.cells[static_cast<std::size_t>(c)][2].fde_count;
+    cj["mean"] = cell_json(mean);
+    for (std::size_t h = 0; h < kHorizons.size(); ++h) {
+      const MetricCell& cell = m.cells[static_cast<std::size_t>(c)][h];
+      Json hj = cell_json(cell);
+      for (int b = 0; b < kBucketCount; ++b) {
+        if (cell.bucket_count[static_cast<std::size_t>(b)] == 0) continue;
+        hj["buckets"][to_string(static_cast<TrajectoryBucket>(b))] = {{"ap", cell.bucket_ap[static_cast<std::size_t>(b)]},
+                                                                      {"objects", cell.bucket_count[static_cast<std::size_t>(b)]}};
+      }
+      cj[std::to_string(static_cast<int>(kHorizons[h].seconds)) + "s"] = hj;
+    }
+  }
+  return j;
+}
+
+std::string fmt(const Json& v, int digits = 3) {
+  if (v.is_null()) return "–";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v.get<double>();
+  return s.str();
+}
+
+void table_row(std::ostringstream& md, const std::string& label, const Json& c) {
+  md << "| " << label << " | " << fmt(c["min_ade_m"]) << " | " << fmt(c["min_fde_m"]) << " | " << fmt(c["miss_rate"])
+     << " | " << fmt(c["map"]) << " | " << fmt(c["soft_map"]) << " | " << c["objects"].get<std::size_t>() << " |\n";
+}
+
+constexpr const char* kTableHead = "| | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | objects |\n|---|---|---|---|---|---|---|\n";
+
+std::string report_markdown(const Json& metrics) {
+  std::ostringstream md;
+  md << "# " << metrics["predictor"].get<std::string>() << " with " << metrics["intents"].get<std::string>()
+     << " intention points\n\n"
+     << "Dataset `" << metrics["dataset"].get<std::string>() << "`, " << metrics["samples"].get<std::size_t>()
+     << " samples. WOMD metrics (top 6, 3/5/8 s; mAP buckets of the 2024 classifier), definitions in bridge/METRICS.md.\n\n";
+  md << "## Overall\n\nMean over classes of the mean over 3, 5 and 8 s.\n\n" << kTableHead;
+  table_row(md, "all", metrics["overall"]);
+  md << "\n## Per class (mean over 3, 5 and 8 s)\n\n" << kTableHead;
+  for (const auto& [name, c] : metrics["classes"].items()) table_row(md, name, c["mean"]);
+  md << "\n## Per class and horizon\n\n" << kTableHead;
+  for (const auto& [name, c] : metrics["classes"].items()) {
+    for (const char* h : {"3s", "5s", "8s"}) table_row(md, name + " " + h, c[h]);
+  }
+  md << "\n## Per violation type\n\n" << kTableHead;
+  for (const auto& [label, v] : metrics["by_violation"].items()) table_row(md, label, v["overall"]);
+  md << "\n## Plots\n\n![deviation curve](deviation_curve.png)\n\n![per horizon](horizons.png)\n";
+  return md.str();
+}
+
+struct RunContext {
+  std::unique_ptr<SumoNet> net;
+  std::unique_ptr<IntentGenerator> generator;
+  std::unique_ptr<Predictor> predictor;
+};
+
+std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode) {
+  if (name == "cv") return make_constant_velocity();
+  if (name == "ctra") return make_ctra();
+  if (name == "intent-kinematic") return make_intent_kinematic(generator, mode);
+  throw std::runtime_error("unknown predictor '" + name + "' (cv, ctra, intent-kinematic; learned models come later)");
+}
+
+}  // namespace
+
+void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
+  const Dataset ds = read_dataset(dataset_path, /*with_neighbours=*/false);
+  if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
+  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
+  std::map<std::string, RunContext> contexts;  // by net file
+  std::vector<RunContext*> context_of_run;
+  for (const DatasetRun& run : ds.runs) {
+    RunContext& ctx = contexts[run.net_file];
+    if (!ctx.net) {
+      ctx.net = std::make_unique<SumoNet>(load_sumo_net(run.net_file));
+      ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
+      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents);
+    }
+    context_of_run.push_back(&ctx);
+  }
+
+  std::vector<ObjectPrediction> objects;
+  std::vector<SampleScore> scores;
+  objects.reserve(ds.samples.size());
+  scores.reserve(ds.samples.size());
+  std::vector<std::size_t> scene_candidates;
+  Progress progress("eval " + options.predictor, static_cast<double>(ds.samples.size()), options.progress);
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    const Sample& s = ds.samples[i];
+    const RunContext& ctx = *context_of_run[ds.sample_run[i]];
+    const AgentHistory history = history_of(s);
+    const PredictionResult result = ctx.predictor->predict(history);
+    objects.push_back(object_of(s, result));
+    SampleScore score = score_object(objects.back());
+    score.index = i;
+    score.agent_id = s.agent_id;
+    score.time_s = s.time_s;
+    score.run = ds.sample_run[i];
+    if (result.intents) {
+      score.mode_used = std::string(to_string(result.intents->mode_used));
+      score.fallback = result.intents->mode_used == result.intents->mode_requested ? "none" : std::string(to_string(result.intents->fallback));
+    }
+    const auto endpoint = ground_truth_endpoint(s);
+    if (s.agent_class == AgentClass::vehicle && endpoint) {
+      // The paper's deviation: the ground-truth endpoint's distance from the road graph.
+      const LaneAssociation assoc = associate_lane(ctx.net->graph, history.current_pose());
+      if (assoc.ok()) {
+        score.deviation_m = road_graph_deviation_m(ctx.net->graph, expand_road_graph(ctx.net->graph, assoc.start_nodes), *endpoint);
+        if (scene_candidates.size() < options.example_scenes && s.track.history.back().speed_mps > 4.0 &&
+            (scene_candidates.empty() || s.time_s > ds.samples[scene_candidates.back()].time_s + 5.0)) {
+          scene_candidates.push_back(i);
+        }
+      }
+    }
+    scores.push_back(std::move(score));
+    if (i % 64 == 0) progress.update(static_cast<double>(i), std::to_string(i) + " samples");
+  }
+  progress.finish(std::to_string(ds.samples.size()) + " samples");
+
+  const EvalTables tables = evaluate_split(objects, scores);
+  Json metrics;
+  metrics["format"] = "intentloop-eval";
+  metrics["version"] = 1;
+  metrics["predictor"] = options.predictor;
+  // Only the intent-following predictor uses intention points.
+  metrics["intents"] = options.predictor == "intent-kinematic" ? std::string(to_string(options.intents)) : std::string("none");
+  metrics["dataset"] = dataset_path.string();
+  metrics["samples"] = ds.samples.size();
+  const Json all = metrics_json(tables.overall);
+  metrics["overall"] = all["overall"];
+  metrics["classes"] = all["classes"];
+  for (const auto& [label, m] : tables.by_violation) metrics["by_violation"][label] = metrics_json(m);
+
+  std::filesystem::create_directories(out_dir);
+  write_file_atomically(out_dir / "metrics.json", metrics.dump(2) + "\n");
+  std::ostringstream csv;
+  csv << "index,agent_id,class,time_s,run,violation,deviation_m,mode_used,fallback";
+  for (const char* h : {"3s", "5s", "8s"}) csv << ",min_ade_" << h << "_m,min_fde_" << h << "_m,miss_" << h;
+  csv << "\n" << std::setprecision(9);
+  auto num = [](double v) { return std::isfinite(v) ? std::to_string(v) : std::string(); };
+  for (const SampleScore& s : scores) {
+    csv << s.index << ',' << s.agent_id << ',' << to_string(s.agent_class) << ',' << s.time_s << ',' << s.run << ','
+        << s.violation << ',' << num(s.deviation_m) << ',' << s.mode_used << ',' << s.fallback;
+    for (std::size_t h = 0; h < 3; ++h) {
+      csv << ',' << num(s.min_ade_m[h]) << ',' << num(s.min_fde_m[h]) << ',' << (s.miss[h] < 0 ? std::string() : std::to_string(s.miss[h]));
+    }
+    csv << '\n';
+  }
+  write_file_atomically(out_dir / "samples.csv", csv.str());
+  write_file_atomically(out_dir / "report.md", report_markdown(metrics));
+  if (options.dump_predictions) dump_predictions(out_dir / "predictions.h5", objects);
+
+  if (!options.plots) return;
+  // Example scenes: static, dynamic and mixed points, the predictions and the ground truth.
+  for (std::size_t n = 0; n < scene_candidates.size(); ++n) {
+    const Sample& s = ds.samples[scene_candidates[n]];
+    const RunContext& ctx = *context_of_run[ds.sample_run[scene_candidates[n]]];
+    const AgentHistory history = history_of(s);
+    IntentFigure fig;
+    fig.agent = history.current_pose();
+    fig.agent_length_m = history.length_m;
+    fig.agent_width_m = history.width_m;
+    for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(ctx.generator->generate(fig.agent, m));
+    for (int f = 0; f < kFutureSteps; ++f) {
+      if (s.future_valid[static_cast<std::size_t>(f)]) fig.ground_truth.emplace_back(s.future[static_cast<std::size_t>(f)].x_m, s.future[static_cast<std::size_t>(f)].y_m);
+    }
+    for (const Trajectory& t : ctx.predictor->predict(history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
+    render_intents(ctx.net->graph, fig, out_dir / ("scene_" + std::to_string(n + 1) + ".png"), 900);
+  }
+  const std::size_t window = options.deviation_window > 0 ? options.deviation_window
+                                                          : std::clamp<std::size_t>(ds.samples.size() / 20, 10, 7500);
+  const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "scripts/plot_eval.py";
+  run_process({system_python(), script.string(), out_dir.string(), "--window", std::to_string(window)});
+}
+
+void write_comparison(const std::vector<std::filesystem::path>& dirs, const std::filesystem::path& output) {
+  std::vector<Json> evals;
+  for (const auto& d : dirs) {
+    std::ifstream in(d / "metrics.json");
+    if (!in) throw std::runtime_error((d / "metrics.json").string() + ": not found (run `intentloop eval` first)");
+    try {
+      evals.push_back(Json::parse(in));
+    } catch (const Json::parse_error& e) {
+      throw std::runtime_error((d / "metrics.json").string() + ": not valid JSON: " + e.what());
+    }
+    if (evals.back().value("format", "") != "intentloop-eval") throw std::runtime_error((d / "metrics.json").string() + ": not an intentloop eval");
+  }
+  std::ostringstream md;
+  md << "# Comparison\n\n";
+  auto section = [&](const std::string& title, auto cell_of) {
+    md << "## " << title << "\n\n| eval | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | objects |\n|---|---|---|---|---|---|---|\n";
+    for (std::size_t i = 0; i < evals.size(); ++i) {
+      const Json* c = cell_of(evals[i]);
+      if (c == nullptr) continue;
+      table_row(md, evals[i]["predictor"].get<std::string>() + " / " + evals[i]["intents"].get<std::string>() + " (" +
+                        dirs[i].filename().string() + ")",
+                *c);
+    }
+    md << "\n";
+  };
+  section("Overall", [](const Json& e) { return &e["overall"]; });
+  for (const char* c : {"vehicle", "cyclist", "pedestrian"}) {
+    for (const char* h : {"3s", "5s", "8s"}) {
+      section(std::string(c) + " " + h, [&](const Json& e) { return &e["classes"][c][h]; });
+    }
+  }
+  write_file_atomically(output, md.str());
+}
+
+}  // namespace intentloop

@@ -1,0 +1,32 @@
+#pragma once
+// `intentloop eval`: a predictor under an intent mode on a recorded dataset,
+// scored with the WOMD metrics, split by violation label, with the paper's
+// deviation curve; and `intentloop report` to compare evaluations.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "predictor/intent_generator.hpp"
+
+namespace intentloop {
+
+struct EvalOptions {
+  std::string predictor = "intent-kinematic";  ///< cv | ctra | intent-kinematic
+  IntentMode intents = IntentMode::mixed;
+  std::filesystem::path static_intents;        ///< Empty: the built-in set.
+  bool dump_predictions = false;
+  bool plots = true;
+  bool progress = true;
+  std::size_t example_scenes = 3;
+  std::size_t deviation_window = 0;            ///< Moving-average window in samples; 0: n / 20, at most 7,500 (the paper's).
+};
+
+/// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots
+/// into `out_dir`. Throws naming the dataset or run on bad input.
+void run_eval(const std::filesystem::path& dataset, const EvalOptions& options, const std::filesystem::path& out_dir);
+
+/// Side-by-side tables of several eval folders (their metrics.json).
+void write_comparison(const std::vector<std::filesystem::path>& eval_dirs, const std::filesystem::path& output);
+
+}  // namespace intentloop

@@ -1,0 +1,198 @@
+// Baselines and scoring: the Predictor interface, constant velocity scoring zero
+// on constant-velocity motion, and the eval command cross-checked by numpy.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "bridge/process.hpp"
+#include "bridge/scoring.hpp"
+#include "bridge/sumo_net.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+// A vehicle at 12 m/s heading 30 degrees, history and future exactly constant velocity.
+Sample constant_velocity_sample() {
+  Sample s;
+  s.agent_id = "cv";
+  const double h = 0.5235987755982988, v = 12.0;
+  auto state = [&](double t) {
+    StateRow r;
+    r.x_m = static_cast<float>(100 + v * t * std::cos(h));
+    r.y_m = static_cast<float>(50 + v * t * std::sin(h));
+    r.heading_rad = static_cast<float>(h);
+    r.vx_mps = static_cast<float>(v * std::cos(h));
+    r.vy_mps = static_cast<float>(v * std::sin(h));
+    r.speed_mps = static_cast<float>(v);
+    r.length_m = 4.5f;
+    r.width_m = 1.8f;
+    return r;
+  };
+  for (int i = 0; i < kHistorySteps; ++i) {
+    s.track.history[static_cast<std::size_t>(i)] = state(0.1 * (i - 10));
+    s.track.history_valid[static_cast<std::size_t>(i)] = 1;
+  }
+  for (int i = 0; i < kFutureSteps; ++i) {
+    s.future[static_cast<std::size_t>(i)] = state(0.1 * (i + 1));
+    s.future_valid[static_cast<std::size_t>(i)] = 1;
+  }
+  return s;
+}
+
+TEST(Scoring, ConstantVelocityScoresZeroOnConstantVelocityMotion) {
+  const Sample s = constant_velocity_sample();
+  for (const auto& predictor : {make_constant_velocity(), make_ctra()}) {
+    const PredictionResult r = predictor->predict(history_of(s));
+    ASSERT_EQ(r.modes.size(), 1u) << predictor->name();
+    const MotionMetrics m = evaluate_motion({object_of(s, r)});
+    for (std::size_t h = 0; h < 3; ++h) {
+      EXPECT_LT(m.cells[0][h].min_ade_m, 1e-3) << predictor->name();
+      EXPECT_LT(m.cells[0][h].min_fde_m, 1e-3) << predictor->name();
+      EXPECT_EQ(m.cells[0][h].miss_rate, 0.0);
+      EXPECT_EQ(m.cells[0][h].map, 1.0);
+    }
+  }
+}
+
+TEST(Scoring, CtraFollowsATurn) {
+  // Constant yaw rate 0.2 rad/s at 8 m/s in the history: CTRA keeps turning, CV does not.
+  Sample s;
+  for (int i = 0; i < kHistorySteps; ++i) {
+    const double t = 0.1 * (i - 10), h = 0.2 * t;
+    StateRow& r = s.track.history[static_cast<std::size_t>(i)];
+    r.x_m = static_cast<float>(40.0 * std::sin(h));
+    r.y_m = static_cast<float>(40.0 * (1 - std::cos(h)));
+    r.heading_rad = static_cast<float>(h);
+    r.speed_mps = 8.0f;
+    s.track.history_valid[static_cast<std::size_t>(i)] = 1;
+  }
+  const auto ctra = make_ctra()->predict(history_of(s)).modes[0].xy.back();
+  const double h8 = 0.2 * 8.0;
+  EXPECT_NEAR(ctra.x(), 40.0 * std::sin(h8), 0.5);
+  EXPECT_NEAR(ctra.y(), 40.0 * (1 - std::cos(h8)), 0.5);
+}
+
+TEST(Scoring, IntentKinematicGivesSixRankedSeparatedModes) {
+  test::ScratchDir dir("scoring");
+  const SumoNet net = load_sumo_net(test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2"}));
+  const IntentGenerator gen(net.graph, default_static_intents());
+  // On A2A1_0 (x = -4.8, heading south) at 10 m/s.
+  AgentHistory h;
+  for (int i = 0; i < kHistoryLength; ++i) {
+    h.xy[static_cast<std::size_t>(i)] = {-4.8, 160.0 + 1.0 * (10 - i)};
+    h.heading_rad[static_cast<std::size_t>(i)] = -1.5707963267948966;
+    h.speed_mps[static_cast<std::size_t>(i)] = 10.0;
+    h.valid[static_cast<std::size_t>(i)] = true;
+  }
+  for (IntentMode mode : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) {
+    const auto predictor = make_intent_kinematic(gen, mode);
+    const PredictionResult r = predictor->predict(h);
+    ASSERT_EQ(r.modes.size(), 6u);
+    ASSERT_TRUE(r.intents.has_value());
+    EXPECT_EQ(r.intents->mode_used, mode);
+    for (std::size_t i = 1; i < r.modes.size(); ++i) EXPECT_GE(r.modes[i - 1].score, r.modes[i].score);
+    for (std::size_t i = 0; i < r.modes.size(); ++i) {
+      for (std::size_t j = i + 1; j < r.modes.size(); ++j) {
+        EXPECT_GE((r.modes[i].xy.back() - r.modes[j].xy.back()).norm(), 2.5) << to_string(mode);
+      }
+      // Every mode starts where the agent is, moving along its heading.
+      EXPECT_LT((r.modes[i].xy[0] - h.xy.back()).norm(), 2.0);
+    }
+  }
+}
+
+class Eval : public ::testing::Test {
+ protected:
+  test::ScratchDir dir{"eval"};
+  ProcessResult cli(const std::vector<std::string>& args) {
+    std::vector<std::string> argv = {INTENTLOOP_CLI};
+    argv.insert(argv.end(), args.begin(), args.end());
+    return run_process(argv, {.check = false});
+  }
+  std::filesystem::path record() {
+    const auto scenario = test::write_text(dir.path(), "s.yaml", R"(name: evaltest
+network: {generate: grid, size: 3, block_length: 100, lanes: 2, sidewalks: true, crossings: true, turnarounds: false}
+demand:
+  vehicle: {period: 1.2}
+  cyclist: {period: 6.0}
+  pedestrian: {period: 3.0}
+duration: 40
+warmup: 2
+)");
+    const auto out = dir / "data.h5";
+    const ProcessResult r = cli({"record", scenario.string(), "-o", out.string(), "--cache", (dir / "cache").string(), "-q"});
+    EXPECT_EQ(r.exit_code, 0) << r.stderr_text;
+    return out;
+  }
+};
+
+TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
+  const auto data = record();
+  std::vector<std::string> dirs;
+  const std::vector<std::pair<std::string, std::string>> runs = {
+      {"cv", "static"}, {"ctra", "static"}, {"intent-kinematic", "static"}, {"intent-kinematic", "dynamic"}, {"intent-kinematic", "mixed"}};
+  for (const auto& [predictor, intents] : runs) {
+    const auto out = dir / (predictor + "-" + intents);
+    const bool full = predictor == "intent-kinematic" && intents == "mixed";
+    std::vector<std::string> args = {"eval", data.string(), "-o", out.string(), "--predictor", predictor, "--intents", intents, "-q"};
+    if (full) args.push_back("--dump-predictions");
+    else args.push_back("--no-plots");
+    const ProcessResult r = cli(args);
+    ASSERT_EQ(r.exit_code, 0) << predictor << " " << intents << ": " << r.stderr_text;
+    const auto metrics = nlohmann::json::parse(std::ifstream(out / "metrics.json"));
+    EXPECT_GT(metrics["samples"].get<int>(), 100);
+    EXPECT_TRUE(metrics["overall"]["min_fde_m"].is_number());
+    for (const char* c : {"vehicle", "pedestrian"}) {
+      for (const char* h : {"3s", "5s", "8s"}) EXPECT_TRUE(metrics["classes"][c][h]["miss_rate"].is_number()) << c << h;
+    }
+    EXPECT_TRUE(metrics["by_violation"].contains("none"));
+    // One CSV row per sample, and a report with the paper's tables.
+    std::ifstream csv(out / "samples.csv");
+    std::size_t lines = 0;
+    for (std::string line; std::getline(csv, line);) ++lines;
+    EXPECT_EQ(lines, metrics["samples"].get<std::size_t>() + 1);
+    std::ifstream md(out / "report.md");
+    const std::string report((std::istreambuf_iterator<char>(md)), {});
+    for (const char* section : {"## Overall", "## Per class", "## Per class and horizon", "## Per violation type"}) {
+      EXPECT_NE(report.find(section), std::string::npos) << section;
+    }
+    if (full) {
+      for (const char* png : {"deviation_curve.png", "horizons.png", "scene_1.png"}) {
+        EXPECT_TRUE(std::filesystem::exists(out / png)) << png;
+      }
+      const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "tests/tools/check_metrics.py";
+      const ProcessResult check = run_process({system_python(), script.string(), (out / "predictions.h5").string(),
+                                               (out / "metrics.json").string()},
+                                              {.check = false});
+      EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
+      EXPECT_NE(check.stdout_text.find("ok"), std::string::npos) << check.stdout_text;
+    }
+    dirs.push_back(out.string());
+  }
+  std::vector<std::string> args = {"report"};
+  args.insert(args.end(), dirs.begin(), dirs.end());
+  args.insert(args.end(), {"-o", (dir / "compare.md").string()});
+  const ProcessResult r = cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  std::ifstream md(dir / "compare.md");
+  const std::string text((std::istreambuf_iterator<char>(md)), {});
+  EXPECT_NE(text.find("intent-kinematic / dynamic"), std::string::npos);
+  EXPECT_NE(text.find("vehicle 8s"), std::string::npos);
+}
+
+TEST_F(Eval, BadInputFailsCleanly) {
+  const auto junk = test::write_text(dir.path(), "junk.h5", "not hdf5");
+  const ProcessResult r = cli({"eval", junk.string(), "-o", (dir / "out").string(), "-q"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.stderr_text.find("junk.h5"), std::string::npos) << r.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out" / "metrics.json"));
+  const ProcessResult rep = cli({"report", (dir / "nothing").string(), "-o", (dir / "c.md").string()});
+  EXPECT_NE(rep.exit_code, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir / "c.md"));
+}
+
+}  // namespace
+}  // namespace intentloop
