@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numbers>
 
 namespace intentloop {
@@ -113,6 +114,59 @@ double average_precision(std::vector<PrEntry> entries, std::size_t ground_truths
   return ap;
 }
 
+bool boxes_overlap(const Eigen::Vector2d& ca, double ha, double la, double wa, const Eigen::Vector2d& cb, double hb, double lb,
+                   double wb) {
+  // Separating-axis test on the four edge normals; strict, so touching boxes do not overlap.
+  const Eigen::Vector2d axes[4] = {{std::cos(ha), std::sin(ha)}, {-std::sin(ha), std::cos(ha)},
+                                   {std::cos(hb), std::sin(hb)}, {-std::sin(hb), std::cos(hb)}};
+  const Eigen::Vector2d d = cb - ca;
+  for (const Eigen::Vector2d& axis : axes) {
+    const double ra = 0.5 * la * std::abs(axis.dot(axes[0])) + 0.5 * wa * std::abs(axis.dot(axes[1]));
+    const double rb = 0.5 * lb * std::abs(axis.dot(axes[2])) + 0.5 * wb * std::abs(axis.dot(axes[3]));
+    if (std::abs(d.dot(axis)) >= ra + rb) return false;
+  }
+  return true;
+}
+
+namespace {
+
+// Heading of a predicted trajectory at 2 Hz step s: forward difference at the
+// first step, backward at the last, the mean direction of both in between.
+double predicted_heading(const PredictedTrajectory& p, int s, int last) {
+  const auto at = [&](int i) { return p.xy[static_cast<std::size_t>(i)]; };
+  Eigen::Vector2d dir;
+  if (s == 0) dir = at(1) - at(0);
+  else if (s == last) dir = at(last) - at(last - 1);
+  else dir = (at(s + 1) - at(s)).normalized() + (at(s) - at(s - 1)).normalized();
+  return std::atan2(dir.y(), dir.x());
+}
+
+// Overlap of object `i`'s top prediction with the others of its scene at steps 0..p.
+// Returns -1 when not evaluable.
+int overlaps(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>& scene, std::size_t i, int p,
+             std::size_t top) {
+  const ObjectPrediction& o = objects[i];
+  const PredictedTrajectory& pred = o.predictions[top];
+  for (int s = 0; s <= p; ++s) {
+    const double heading = predicted_heading(pred, s, kPredictionSteps - 1);
+    const std::size_t f = static_cast<std::size_t>(5 * (s + 1) - 1);
+    for (std::size_t j : scene) {
+      if (j == i || !objects[j].current.valid || !objects[j].future[f].valid) continue;
+      const GtState& other = objects[j].future[f];
+      // Boxes farther apart than their half diagonals cannot touch: skip the SAT.
+      const double reach = 0.5 * (std::hypot(o.length_m, o.width_m) + std::hypot(objects[j].length_m, objects[j].width_m));
+      if ((pred.xy[static_cast<std::size_t>(s)] - other.xy).squaredNorm() >= reach * reach) continue;
+      if (boxes_overlap(pred.xy[static_cast<std::size_t>(s)], heading, o.length_m, o.width_m, other.xy, other.heading_rad,
+                        objects[j].length_m, objects[j].width_m)) {
+        return 1;
+      }
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
 MetricCell MotionMetrics::class_mean(AgentClass c) const {
   const auto& row = cells[static_cast<std::size_t>(c)];
   MetricCell m;
@@ -121,6 +175,7 @@ MetricCell MotionMetrics::class_mean(AgentClass c) const {
   m.miss_rate = mean_of(row, &MetricCell::miss_rate, &MetricCell::mr_count);
   m.map = mean_of(row, &MetricCell::map, &MetricCell::mr_count);
   m.soft_map = mean_of(row, &MetricCell::soft_map, &MetricCell::mr_count);
+  m.overlap_rate = mean_of(row, &MetricCell::overlap_rate, &MetricCell::overlap_count);
   for (const MetricCell& cell : row) {
     m.ade_count += cell.ade_count;
     m.fde_count += cell.fde_count;
@@ -132,14 +187,19 @@ MetricCell MotionMetrics::class_mean(AgentClass c) const {
 
 MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
   struct Accumulator {
-    double ade_sum = 0, fde_sum = 0, miss_sum = 0;
-    std::size_t ade_n = 0, fde_n = 0, mr_n = 0;
+    double ade_sum = 0, fde_sum = 0, miss_sum = 0, overlap_sum = 0;
+    std::size_t ade_n = 0, fde_n = 0, mr_n = 0, overlap_n = 0;
     std::array<std::vector<PrEntry>, kBucketCount> pr, soft_pr;
     std::array<std::size_t, kBucketCount> gt{};
   };
   std::array<std::array<Accumulator, 3>, 3> acc;
+  std::map<std::int64_t, std::vector<std::size_t>> scenes;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    if (objects[i].scene >= 0) scenes[objects[i].scene].push_back(i);
+  }
 
-  for (const ObjectPrediction& obj : objects) {
+  for (std::size_t index = 0; index < objects.size(); ++index) {
+    const ObjectPrediction& obj = objects[index];
     if (!obj.current.valid) continue;
     const std::size_t k = std::min<std::size_t>(obj.predictions.size(), kMaxModes);
     if (k == 0) continue;
@@ -148,6 +208,7 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
     std::vector<double> score(k);
     for (std::size_t m = 0; m < k; ++m) score[m] = total > 0.0 ? obj.predictions[m].score / total : 1.0 / static_cast<double>(k);
     const double scale = speed_scale(obj.current.velocity_mps.norm());
+    const std::size_t top = static_cast<std::size_t>(std::max_element(score.begin(), score.end()) - score.begin());
     TrajectoryBucket bucket{};
     const bool bucketed = classify_trajectory(obj.current, obj.future, bucket);
     // Right U-turns are scored with right turns (2024 evaluation).
@@ -172,6 +233,10 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
       if (std::isfinite(best_ade)) {
         a.ade_sum += best_ade;
         ++a.ade_n;
+      }
+      if (obj.scene >= 0) {
+        a.overlap_sum += overlaps(objects, scenes[obj.scene], index, horizon.prediction_step, top);
+        ++a.overlap_n;
       }
       const GtState& gt = obj.future[static_cast<std::size_t>(horizon.future_index())];
       if (!gt.valid) continue;  // minFDE, miss rate and mAP need the ground truth at the horizon
@@ -223,6 +288,8 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
       cell.min_ade_m = a.ade_n > 0 ? a.ade_sum / static_cast<double>(a.ade_n) : kNan;
       cell.min_fde_m = a.fde_n > 0 ? a.fde_sum / static_cast<double>(a.fde_n) : kNan;
       cell.miss_rate = a.mr_n > 0 ? a.miss_sum / static_cast<double>(a.mr_n) : kNan;
+      cell.overlap_count = a.overlap_n;
+      cell.overlap_rate = a.overlap_n > 0 ? a.overlap_sum / static_cast<double>(a.overlap_n) : kNan;
       double map_sum = 0.0, soft_sum = 0.0;
       int buckets = 0;
       for (int b = 0; b < kBucketCount; ++b) {

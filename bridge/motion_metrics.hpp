@@ -48,6 +48,10 @@ struct ObjectPrediction {
   GtState current;                       ///< At t (must be valid).
   std::array<GtState, 80> future;        ///< t + 0.1 s … t + 8.0 s.
   std::vector<PredictedTrajectory> predictions;
+  double length_m = 0.0, width_m = 0.0;  ///< Box of the object, for overlap.
+  /// Objects with the same scene id (>= 0) were predicted at the same time in the
+  /// same run; overlap is checked against the others' ground truth. -1: none.
+  std::int64_t scene = -1;
 };
 
 enum class TrajectoryBucket : std::uint8_t {
@@ -79,8 +83,8 @@ double average_precision(std::vector<PrEntry> entries, std::size_t ground_truths
 
 /// One (class, horizon) cell.
 struct MetricCell {
-  double min_ade_m = 0, min_fde_m = 0, miss_rate = 0, map = 0, soft_map = 0;
-  std::size_t ade_count = 0, fde_count = 0, mr_count = 0;
+  double min_ade_m = 0, min_fde_m = 0, miss_rate = 0, map = 0, soft_map = 0, overlap_rate = 0;
+  std::size_t ade_count = 0, fde_count = 0, mr_count = 0, overlap_count = 0;
   std::array<double, kBucketCount> bucket_ap{};       ///< NaN for empty buckets.
   std::array<std::size_t, kBucketCount> bucket_count{};
 };
@@ -92,7 +96,11 @@ struct MotionMetrics {
   MetricCell class_mean(AgentClass c) const;
 };
 
-/// Evaluates objects: minADE, minFDE, miss rate, mAP and soft mAP per class and
+/// Whether two oriented boxes overlap with positive area (touching is not overlap).
+bool boxes_overlap(const Eigen::Vector2d& centre_a, double heading_a, double length_a, double width_a,
+                   const Eigen::Vector2d& centre_b, double heading_b, double length_b, double width_b);
+
+/// Evaluates objects: minADE, minFDE, miss rate, mAP, soft mAP and overlap rate per class and
 /// horizon. Each object's first 6 scores are normalised to sum to 1 (uniform when
 /// they sum to 0), as MTR's evaluation does, before they are compared across objects.
 MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects);

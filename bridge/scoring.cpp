@@ -33,6 +33,8 @@ GtState gt_of(const StateRow& r, bool valid) {
 ObjectPrediction object_of(const Sample& s, const PredictionResult& prediction) {
   ObjectPrediction o;
   o.agent_class = s.agent_class;
+  o.length_m = s.track.history.back().length_m;
+  o.width_m = s.track.history.back().width_m;
   o.current = gt_of(s.track.history.back(), s.track.history_valid.back() != 0);
   for (int i = 0; i < kFutureSteps; ++i) {
     o.future[static_cast<std::size_t>(i)] = gt_of(s.future[static_cast<std::size_t>(i)], s.future_valid[static_cast<std::size_t>(i)] != 0);

@@ -25,16 +25,17 @@ using Json = nlohmann::ordered_json;
 Json cell_json(const MetricCell& c) {
   auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
   return {{"min_ade_m", num(c.min_ade_m)}, {"min_fde_m", num(c.min_fde_m)}, {"miss_rate", num(c.miss_rate)},
-          {"map", num(c.map)},             {"soft_map", num(c.soft_map)},   {"objects", c.fde_count}};
+          {"map", num(c.map)},             {"soft_map", num(c.soft_map)},   {"overlap_rate", num(c.overlap_rate)},
+          {"objects", c.fde_count}};
 }
 
 // The leaderboard's aggregation: per class the mean over horizons, then the mean over classes with data.
 MetricCell overall_of(const MotionMetrics& m) {
   MetricCell out;
-  double* fields[] = {&out.min_ade_m, &out.min_fde_m, &out.miss_rate, &out.map, &out.soft_map};
+  double* fields[] = {&out.min_ade_m, &out.min_fde_m, &out.miss_rate, &out.map, &out.soft_map, &out.overlap_rate};
   double MetricCell::*members[] = {&MetricCell::min_ade_m, &MetricCell::min_fde_m, &MetricCell::miss_rate, &MetricCell::map,
-                                   &MetricCell::soft_map};
-  for (int f = 0; f < 5; ++f) {
+                                   &MetricCell::soft_map, &MetricCell::overlap_rate};
+  for (int f = 0; f < 6; ++f) {
     double sum = 0.0;
     int n = 0;
     for (AgentClass c : kAgentClasses) {
@@ -81,10 +82,12 @@ std::string fmt(const Json& v, int digits = 3) {
 
 void table_row(std::ostringstream& md, const std::string& label, const Json& c) {
   md << "| " << label << " | " << fmt(c["min_ade_m"]) << " | " << fmt(c["min_fde_m"]) << " | " << fmt(c["miss_rate"])
-     << " | " << fmt(c["map"]) << " | " << fmt(c["soft_map"]) << " | " << c["objects"].get<std::size_t>() << " |\n";
+     << " | " << fmt(c["map"]) << " | " << fmt(c["soft_map"]) << " | " << fmt(c["overlap_rate"]) << " | "
+     << c["objects"].get<std::size_t>() << " |\n";
 }
 
-constexpr const char* kTableHead = "| | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | objects |\n|---|---|---|---|---|---|---|\n";
+constexpr const char* kTableHead =
+    "| | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | overlap rate | objects |\n|---|---|---|---|---|---|---|---|\n";
 
 std::string report_markdown(const Json& metrics) {
   std::ostringstream md;
@@ -149,6 +152,8 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     const AgentHistory history = history_of(s);
     const PredictionResult result = ctx.predictor->predict(history);
     objects.push_back(object_of(s, result));
+    // A scene: one run at one sample time (overlap is checked among its objects).
+    objects.back().scene = static_cast<std::int64_t>(ds.sample_run[i]) * 100000000 + std::llround(s.time_s * 10.0);
     SampleScore score = score_object(objects.back());
     score.index = i;
     score.agent_id = s.agent_id;
@@ -246,7 +251,8 @@ void write_comparison(const std::vector<std::filesystem::path>& dirs, const std:
   std::ostringstream md;
   md << "# Comparison\n\n";
   auto section = [&](const std::string& title, auto cell_of) {
-    md << "## " << title << "\n\n| eval | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | objects |\n|---|---|---|---|---|---|---|\n";
+    md << "## " << title << "\n\n| eval | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | overlap rate | objects |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
     for (std::size_t i = 0; i < evals.size(); ++i) {
       const Json* c = cell_of(evals[i]);
       if (c == nullptr) continue;

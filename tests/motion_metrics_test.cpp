@@ -202,5 +202,44 @@ TEST(MotionMetrics, InvariantToRotatingAndTranslatingTheScene) {
   }
 }
 
+TEST(MotionMetrics, BoxOverlap) {
+  // Two 4 x 2 boxes side by side: 2 m apart touch, 1.99 m apart overlap.
+  EXPECT_FALSE(boxes_overlap({0, 0}, 0, 4, 2, {0, 2.0}, 0, 4, 2));
+  EXPECT_TRUE(boxes_overlap({0, 0}, 0, 4, 2, {0, 1.99}, 0, 4, 2));
+  EXPECT_FALSE(boxes_overlap({0, 0}, 0, 4, 2, {4.01, 0}, 0, 4, 2));
+  // Rotated 45 degrees: its corner reaches sqrt(2) * 1.5 ~ 2.12 m along x.
+  EXPECT_TRUE(boxes_overlap({0, 0}, 0, 2, 2, {3.0, 0}, std::numbers::pi / 4, 3, 3));
+  EXPECT_FALSE(boxes_overlap({0, 0}, 0, 2, 2, {3.2, 0}, std::numbers::pi / 4, 3, 3));
+}
+
+TEST(MotionMetrics, OverlapRateAgainstTheOthersGroundTruth) {
+  // Object a drives along y = 0 and really stops at x = 30, behind b parked at
+  // x = 40. a's top prediction drives on through b; its second mode stops at 30.
+  ObjectPrediction a = straight_object(10.0), b = straight_object(0.0);
+  for (GtState& s : a.future) s.xy.x() = std::min(s.xy.x(), 30.0);
+  for (ObjectPrediction* o : {&a, &b}) {
+    o->length_m = 4.5;
+    o->width_m = 1.8;
+    o->scene = 7;
+  }
+  for (GtState& s : b.future) s.xy = {40.0, 0.0};
+  b.current.xy = {40.0, 0.0};
+  a.predictions = {offset_prediction(a, {0, 0}, 0.9), offset_prediction(a, {0, 0}, 0.1)};
+  for (int st = 0; st < kPredictionSteps; ++st) a.predictions[0].xy[static_cast<std::size_t>(st)].x() = 10.0 * 0.5 * (st + 1);
+  b.predictions = {offset_prediction(b, {0, 0}, 1.0)};
+  // a reaches x = 40 at 4 s: no overlap within 3 s, overlap by 5 s and 8 s.
+  const MotionMetrics m = evaluate_motion({a, b});
+  EXPECT_EQ(m.cells[0][0].overlap_rate, 0.0 / 2.0);  // b never moves into a either
+  EXPECT_EQ(m.cells[0][1].overlap_rate, 0.5);
+  EXPECT_EQ(m.cells[0][2].overlap_rate, 0.5);
+  // The same objects in different scenes never overlap.
+  b.scene = 8;
+  EXPECT_EQ(evaluate_motion({a, b}).cells[0][2].overlap_rate, 0.0);
+  // Top prediction by score: swap the scores and a stops short.
+  b.scene = 7;
+  std::swap(a.predictions[0].score, a.predictions[1].score);
+  EXPECT_EQ(evaluate_motion({a, b}).cells[0][2].overlap_rate, 0.0);
+}
+
 }  // namespace
 }  // namespace intentloop
