@@ -139,6 +139,18 @@ struct ClusterState {
   std::vector<int> assignment;
 };
 
+void move_member(const Points& p, ClusterState& s, std::size_t i, int to) {
+  const auto from = static_cast<std::size_t>(s.assignment[i]);
+  const auto dest = static_cast<std::size_t>(to);
+  s.sx[from] -= p.w[i] * p.x[i];
+  s.sy[from] -= p.w[i] * p.y[i];
+  s.sw[from] -= p.w[i];
+  s.sx[dest] += p.w[i] * p.x[i];
+  s.sy[dest] += p.w[i] * p.y[i];
+  s.sw[dest] += p.w[i];
+  s.assignment[i] = to;
+}
+
 // Moves centres to the weighted means of their members. An empty cluster takes
 // the point with the largest weighted squared distance to its own centre.
 // Returns how far each centre moved; sets `reseeded` when a cluster was empty.
@@ -162,14 +174,7 @@ std::vector<double> update_centres(const Points& p, ClusterState& s, bool& resee
       }
     }
     if (far_d < 0.0) continue;  // no point can move; keep the centre where it is
-    const auto from = static_cast<std::size_t>(s.assignment[far]);
-    s.sx[from] -= p.w[far] * p.x[far];
-    s.sy[from] -= p.w[far] * p.y[far];
-    s.sw[from] -= p.w[far];
-    s.sx[j] += p.w[far] * p.x[far];
-    s.sy[j] += p.w[far] * p.y[far];
-    s.sw[j] += p.w[far];
-    s.assignment[far] = static_cast<int>(j);
+    move_member(p, s, far, static_cast<int>(j));
     reseeded = true;
   }
   for (std::size_t j = 0; j < k; ++j) {
@@ -180,18 +185,6 @@ std::vector<double> update_centres(const Points& p, ClusterState& s, bool& resee
     s.cy[j] = ny;
   }
   return moved;
-}
-
-void move_member(const Points& p, ClusterState& s, std::size_t i, int to) {
-  const auto from = static_cast<std::size_t>(s.assignment[i]);
-  const auto dest = static_cast<std::size_t>(to);
-  s.sx[from] -= p.w[i] * p.x[i];
-  s.sy[from] -= p.w[i] * p.y[i];
-  s.sw[from] -= p.w[i];
-  s.sx[dest] += p.w[i] * p.x[i];
-  s.sy[dest] += p.w[i] * p.y[i];
-  s.sw[dest] += p.w[i];
-  s.assignment[i] = to;
 }
 
 void recompute_sums(const Points& p, ClusterState& s) {

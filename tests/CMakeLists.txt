@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(test_support STATIC support/nets.cpp)
+add_library(test_support STATIC support/nets.cpp support/net_checks.cpp)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_support PUBLIC bridge nlohmann_json::nlohmann_json GTest::gtest)
 target_compile_definitions(test_support PUBLIC

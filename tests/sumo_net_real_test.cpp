@@ -2,9 +2,8 @@
 
 #include <gtest/gtest.h>
 
-#include <set>
-
 #include "bridge/sumo_net.hpp"
+#include "tests/support/net_checks.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -16,33 +15,8 @@ TEST_P(RealNet, MatchesIndependentReading) {
   const auto path = test::shipped_net(GetParam());
   ASSERT_TRUE(std::filesystem::exists(path)) << path;
   const SumoNet net = load_sumo_net(path);
-  const nlohmann::json facts = test::net_facts(path);
-  const LaneGraphCounts c = net.graph.counts();
-  EXPECT_EQ(c.lanes, facts["lanes"].get<std::size_t>());
-  for (int f = 0; f < kLaneFunctionCount; ++f) {
-    const char* name = to_string(static_cast<LaneFunction>(f));
-    EXPECT_EQ(c.lanes_by_function[f], facts["lanes_by_function"][name].get<std::size_t>()) << name;
-  }
-  for (AgentClass ac : kAgentClasses) {
-    const std::string name(to_string(ac));
-    EXPECT_EQ(c.lanes_by_class[static_cast<int>(ac)], facts["lanes_by_class"][name].get<std::size_t>()) << name;
-  }
-  std::size_t mismatches = 0, opposite = 0;
-  for (const Lane& lane : net.graph.lanes()) {
-    std::set<std::string> ours;
-    for (LaneId s : lane.successors) ours.insert(net.graph.lane(s).id);
-    if (ours != facts["successors"][lane.id].get<std::set<std::string>>() && ++mismatches <= 5) {
-      ADD_FAILURE() << "successors of " << lane.id << " differ from sumolib";
-    }
-    opposite += lane.opposites.size();
-  }
-  EXPECT_EQ(mismatches, 0u);
-  EXPECT_EQ(opposite, facts["opposites"].size());
-  for (const Lane& lane : net.graph.lanes()) {
-    for (NodeId n = lane.first_node; n < lane.last_node(); ++n) {
-      ASSERT_LE((net.graph.node(n + 1).position - net.graph.node(n).position).norm(), 1.0 + 1e-6) << lane.id;
-    }
-  }
+  test::expect_matches_independent_reading(net);
+  test::expect_well_resampled(net.graph);
 }
 
 INSTANTIATE_TEST_SUITE_P(Shipped, RealNet,
