@@ -47,7 +47,8 @@ MetricCell overall_of(const MotionMetrics& m) {
     }
     *fields[f] = n > 0 ? sum / n : std::nan("");
   }
-  for (AgentClass c : kAgentClasses) out.fde_count += m.class_mean(c).fde_count / 3;  // objects (counted per horizon)
+  // Objects: those with any valid future step (scored for minADE at 8 s).
+  for (AgentClass c : kAgentClasses) out.fde_count += m.cells[static_cast<std::size_t>(c)][2].ade_count;
   return out;
 }
 
@@ -57,7 +58,7 @@ Json metrics_json(const MotionMetrics& m) {
   for (AgentClass c : kAgentClasses) {
     Json& cj = j["classes"][std::string(to_string(c))];
     MetricCell mean = m.class_mean(c);
-    mean.fde_count = m.cells[static_cast<std::size_t>(c)][2].fde_count;
+    mean.fde_count = m.cells[static_cast<std::size_t>(c)][2].ade_count;  // objects, as in overall_of
     cj["mean"] = cell_json(mean);
     for (std::size_t h = 0; h < kHorizons.size(); ++h) {
       const MetricCell& cell = m.cells[static_cast<std::size_t>(c)][h];
