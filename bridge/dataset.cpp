@@ -28,6 +28,8 @@ struct DatasetWriter::Impl {
       neighbour_begin, neighbour_count;
   Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
+  std::vector<DatasetEvent> events;
+  std::vector<std::uint16_t> event_runs;
   std::size_t written = 0, agents_written = 0, refs_written = 0;
   bool committed = false;
 };
@@ -82,6 +84,11 @@ std::uint16_t DatasetWriter::add_run(const DatasetRun& run) {
 }
 
 std::size_t DatasetWriter::samples_written() const { return impl_->written; }
+
+void DatasetWriter::add_events(const std::vector<DatasetEvent>& events, std::uint16_t run) {
+  impl_->events.insert(impl_->events.end(), events.begin(), events.end());
+  impl_->event_runs.insert(impl_->event_runs.end(), events.size(), run);
+}
 
 void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   Impl& m = *impl_;
@@ -186,6 +193,24 @@ void DatasetWriter::commit() {
   Column(runs.get(), "seed", H5T_NATIVE_UINT64, {}, true).append(seeds.data(), rows);
   runs.reset();
 
+  Handle events(H5Gcreate2(root, "events", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /events");
+  std::vector<double> event_times;
+  std::vector<std::string> event_types, event_agents, event_others;
+  for (const DatasetEvent& e : m.events) {
+    event_times.push_back(e.time_s);
+    event_types.push_back(e.type);
+    event_agents.push_back(e.agent);
+    event_others.push_back(e.other);
+  }
+  const auto event_rows = static_cast<hsize_t>(m.events.size());
+  const auto et = c_strings(event_types), ea = c_strings(event_agents), eo = c_strings(event_others);
+  Column(events.get(), "time_s", H5T_NATIVE_DOUBLE, {}, true).append(event_times.data(), event_rows);
+  Column(events.get(), "run", H5T_NATIVE_UINT16, {}, true).append(m.event_runs.data(), event_rows);
+  Column(events.get(), "type", m.str.get(), {}, false).append(et.data(), event_rows);
+  Column(events.get(), "agent", m.str.get(), {}, false).append(ea.data(), event_rows);
+  Column(events.get(), "other", m.str.get(), {}, false).append(eo.data(), event_rows);
+  events.reset();
+
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
   for (Column* column : {&m.agent_id, &m.agent_class, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
@@ -215,8 +240,8 @@ class Reader {
     file_ = Handle(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, "open " + path_ + " (not an HDF5 file?)");
     if (read_string_attribute("format") != kFormat) throw std::runtime_error(path_ + ": not an intentloop dataset");
     version_ = read_int_attribute("schema_version");
-    if (version_ != kDatasetSchemaVersion) {
-      throw std::runtime_error(path_ + ": schema version " + std::to_string(version_) + ", this build reads " +
+    if (version_ < 1 || version_ > kDatasetSchemaVersion) {
+      throw std::runtime_error(path_ + ": schema version " + std::to_string(version_) + ", this build reads 1 to " +
                                std::to_string(kDatasetSchemaVersion));
     }
   }
@@ -380,6 +405,9 @@ DatasetSummary summarize_dataset(const std::filesystem::path& path) {
   for (std::uint8_t c : classes) {
     if (c > 2) throw std::runtime_error(r.path() + ": samples/class holds " + std::to_string(c) + ", not 0, 1 or 2");
     ++s.samples_by_class[c];
+  }
+  if (s.schema_version >= 2) {
+    for (const std::string& type : r.strings("events/type")) ++s.events_by_type[type];
   }
   std::set<std::uint64_t> seeds;
   for (const auto& run : s.runs) seeds.insert(run.seed);

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -13,7 +14,7 @@
 
 namespace intentloop {
 
-inline constexpr int kDatasetSchemaVersion = 1;
+inline constexpr int kDatasetSchemaVersion = 2;  ///< 2 added /events; version 1 files are still read.
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {
@@ -22,6 +23,14 @@ struct DatasetRun {
   std::uint64_t seed = 0;
   std::string net_file;       ///< The map the samples refer to.
   std::string scenario_file;
+};
+
+/// A per-step event of a run (our own collision and off-road checks).
+struct DatasetEvent {
+  double time_s = 0.0;
+  std::string type;   ///< "collision" or "offroad".
+  std::string agent;
+  std::string other;  ///< The other agent of a collision, "" otherwise.
 };
 
 struct DatasetMeta {
@@ -41,6 +50,8 @@ class DatasetWriter {
   std::uint16_t add_run(const DatasetRun& run);
   void write(const std::vector<Sample>& samples, std::uint16_t run);
   std::size_t samples_written() const;
+  /// Events are kept and written with the run table at commit.
+  void add_events(const std::vector<DatasetEvent>& events, std::uint16_t run);
   /// Writes the run table, closes the file and renames it onto the destination.
   void commit();
 
@@ -66,6 +77,7 @@ struct DatasetSummary {
   std::array<std::size_t, 3> samples_by_class{};
   std::vector<std::uint64_t> seeds;         ///< Distinct, ascending.
   std::vector<DatasetRun> runs;
+  std::map<std::string, std::size_t> events_by_type;  ///< Per-step collision and off-road events.
   int schema_version = 0;
 };
 

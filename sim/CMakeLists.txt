@@ -6,6 +6,7 @@ add_library(sim
   map_view.cpp
   progress.cpp
   record.cpp
+  safety_checks.cpp
   scenario.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include "bridge/dataset.hpp"
+#include "bridge/sumo_net.hpp"
+#include "sim/safety_checks.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/progress.hpp"
 
@@ -114,6 +116,8 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                       .end_s = scenario.duration_s,
                       .neighbour_radius_m = options.neighbour_radius_m,
                       .seed = seeds[r]});
+    const SumoNet net = load_sumo_net(compiled.net_file);
+    std::vector<DatasetEvent> events;
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
     auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
@@ -127,6 +131,10 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
         throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seeds[r]) + ": " + e.what());
       }
       std::vector<Sample> ready = store.take_ready();
+      for (const SafetyEvent& e : check_safety(frame, net.graph)) {
+        events.push_back({e.time_s, to_string(e.type), e.agent, e.other});
+        ++stats.events_by_type[to_string(e.type)];
+      }
       const auto t2 = Clock::now();
       for (const Sample& s : ready) ++stats.samples_by_class[static_cast<std::size_t>(s.agent_class)];
       stats.samples += ready.size();
@@ -141,6 +149,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
       progress.update(static_cast<double>(r) * static_cast<double>(steps_per_run) + static_cast<double>(step),
                       "seed " + std::to_string(seeds[r]) + ", " + std::to_string(stats.samples) + " samples");
     }
+    writer.add_events(events, run);
   }
   const auto wait_start = std::chrono::steady_clock::now();
   background.finish();

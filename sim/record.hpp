@@ -3,6 +3,8 @@
 
 #include <array>
 #include <filesystem>
+#include <map>
+#include <string>
 #include <vector>
 
 #include "bridge/sumo_session.hpp"
@@ -22,8 +24,9 @@ struct RecordStats {
   std::size_t samples = 0;
   std::array<std::size_t, 3> samples_by_class{};
   std::int64_t steps = 0;
+  std::map<std::string, std::size_t> events_by_type;  ///< Collision and off-road events (per step).
   double simulate_s = 0.0;  ///< Wall time in SUMO steps and TraCI reads.
-  double samples_s = 0.0;   ///< Wall time cutting samples (track store).
+  double samples_s = 0.0;   ///< Wall time cutting samples (track store) and the safety checks.
   double write_s = 0.0;     ///< Wall time the simulation waited for HDF5 writing (which runs on its own thread).
 };
 

@@ -11,6 +11,7 @@ target_compile_definitions(test_support PUBLIC
 add_executable(intentloop_tests
   lane_graph_test.cpp
   motion_metrics_test.cpp
+  safety_checks_test.cpp
   scoring_test.cpp
   sumo_net_test.cpp
   sumo_net_real_test.cpp

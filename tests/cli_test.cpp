@@ -189,7 +189,8 @@ warmup: 1
                                         out.string()},
                                        {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "80 9 1\n");
+  EXPECT_EQ(py.stdout_text, "80 9 2\n");
+  EXPECT_TRUE(j.contains("events_by_type"));
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {

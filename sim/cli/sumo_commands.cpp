@@ -67,6 +67,7 @@ void register_sumo_commands(CLI::App& app) {
     const RecordStats stats = record_dataset(s, options, rec->output);
     std::printf("wrote %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", rec->output.c_str(), stats.samples,
                 stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
+    for (const auto& [type, n] : stats.events_by_type) std::printf("%s events (agent-steps): %zu\n", type.c_str(), n);
     std::printf("time: SUMO + TraCI %.1f s, samples %.1f s, waiting for HDF5 %.1f s\n", stats.simulate_s, stats.samples_s, stats.write_s);
   });
 
@@ -95,6 +96,7 @@ void register_sumo_commands(CLI::App& app) {
       }
       j["runs"].push_back({{"scenario", r.scenario}, {"hash", r.scenario_hash}, {"seed", r.seed}, {"net_file", r.net_file}});
     }
+    j["events_by_type"] = s.events_by_type;
     j["schema_version"] = s.schema_version;
     if (info_args->json) {
       std::cout << j.dump(2) << '\n';
