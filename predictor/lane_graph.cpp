@@ -356,7 +356,17 @@ bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
   const double radius = std::sqrt(0.25 * spacing * spacing + max_vehicle_half_width_m_ * max_vehicle_half_width_m_) + 1e-9;
   const auto& vehicle = index_->tree_for(AgentClass::vehicle, lanes_, nodes_);
   const double query[2] = {point.x(), point.y()};
-  std::vector<std::pair<std::uint32_t, double>> found;
+  // Fast path, the common case of an agent on its lane: within half a lane width
+  // of the nearest node is inside that lane's polygon (round joins).
+  std::uint32_t nearest = 0;
+  double nearest_sq = 0.0;
+  if (vehicle.tree->knnSearch(query, 1, &nearest, &nearest_sq) == 0) return false;
+  const NodeId nearest_node = vehicle.cloud.ids[nearest];
+  const double nearest_half_width = 0.5 * lanes_[nodes_[nearest_node].lane].width_m;
+  if (nearest_sq <= nearest_half_width * nearest_half_width) return true;
+  if (nearest_sq > radius * radius) return false;
+  thread_local std::vector<std::pair<std::uint32_t, double>> found;  // reused: this runs per agent per step
+  found.clear();
   vehicle.tree->radiusSearch(query, radius * radius, found, nanoflann::SearchParams(32, 0.0f, false));
   for (const auto& [i, dsq] : found) {
     const NodeId n = vehicle.cloud.ids[i];
