@@ -55,6 +55,14 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {
   return std::nullopt;
 }
 
+std::vector<Eigen::Vector2d> ground_truth_path(const Sample& s) {
+  std::vector<Eigen::Vector2d> path;
+  for (int i = 0; i < kFutureSteps; ++i) {
+    if (s.future_valid[static_cast<std::size_t>(i)]) path.emplace_back(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
+  }
+  return path;
+}
+
 SampleScore score_object(const ObjectPrediction& o) {
   // The same numbers evaluate_motion accumulates, for one object.
   SampleScore score;

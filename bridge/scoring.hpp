@@ -24,6 +24,9 @@ ObjectPrediction object_of(const Sample& sample, const PredictionResult& predict
 /// The sample's ground-truth endpoint: its last valid future position.
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 
+/// The sample's valid future positions in order (map frame), for figures.
+std::vector<Eigen::Vector2d> ground_truth_path(const Sample& sample);
+
 struct SampleScore {
   std::size_t index = 0;
   std::string agent_id;

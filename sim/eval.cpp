@@ -166,10 +166,18 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     }
     const auto endpoint = ground_truth_endpoint(s);
     if (s.agent_class == AgentClass::vehicle && endpoint) {
-      // The paper's deviation: the ground-truth endpoint's distance from the road graph.
-      const LaneAssociation assoc = associate_lane(ctx.net->graph, history.current_pose());
-      if (assoc.ok()) {
-        score.deviation_m = road_graph_deviation_m(ctx.net->graph, expand_road_graph(ctx.net->graph, assoc.start_nodes), *endpoint);
+      // The paper's deviation: the ground-truth endpoint's distance from the road
+      // graph. Dynamic and mixed predictions already expanded it; reuse theirs.
+      RoadGraph own;
+      const RoadGraph* road_graph = nullptr;
+      if (result.intents && result.intents->mode_used != IntentMode::static_points) {
+        road_graph = &result.intents->road_graph;
+      } else if (const LaneAssociation assoc = associate_lane(ctx.net->graph, history.current_pose()); assoc.ok()) {
+        own = expand_road_graph(ctx.net->graph, assoc.start_nodes);
+        road_graph = &own;
+      }
+      if (road_graph != nullptr) {
+        score.deviation_m = road_graph_deviation_m(ctx.net->graph, *road_graph, *endpoint);
         if (scene_candidates.size() < options.example_scenes && s.track.history.back().speed_mps > 4.0 &&
             (scene_candidates.empty() || s.time_s > ds.samples[scene_candidates.back()].time_s + 5.0)) {
           scene_candidates.push_back(i);
@@ -225,9 +233,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     fig.agent_length_m = history.length_m;
     fig.agent_width_m = history.width_m;
     for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(ctx.generator->generate(fig.agent, m));
-    for (int f = 0; f < kFutureSteps; ++f) {
-      if (s.future_valid[static_cast<std::size_t>(f)]) fig.ground_truth.emplace_back(s.future[static_cast<std::size_t>(f)].x_m, s.future[static_cast<std::size_t>(f)].y_m);
-    }
+    fig.ground_truth = ground_truth_path(s);
     for (const Trajectory& t : ctx.predictor->predict(history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
     render_intents(ctx.net->graph, fig, out_dir / ("scene_" + std::to_string(n + 1) + ".png"), 900);
   }

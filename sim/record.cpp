@@ -103,6 +103,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                                 .neighbour_radius_m = options.neighbour_radius_m});
   RecordStats stats;
   BackgroundWriter background(writer);
+  std::unique_ptr<SumoNet> net;
   const auto steps_per_run = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("record " + scenario.name, static_cast<double>(steps_per_run * static_cast<std::int64_t>(seeds.size())),
                     options.progress);
@@ -116,7 +117,8 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                       .end_s = scenario.duration_s,
                       .neighbour_radius_m = options.neighbour_radius_m,
                       .seed = seeds[r]});
-    const SumoNet net = load_sumo_net(compiled.net_file);
+    // One net serves every seed of a scenario: load it once.
+    if (!net || net->path != compiled.net_file) net = std::make_unique<SumoNet>(load_sumo_net(compiled.net_file));
     std::vector<DatasetEvent> events;
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
@@ -131,7 +133,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
         throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seeds[r]) + ": " + e.what());
       }
       std::vector<Sample> ready = store.take_ready();
-      for (const SafetyEvent& e : check_safety(frame, net.graph)) {
+      for (const SafetyEvent& e : check_safety(frame, net->graph)) {
         events.push_back({e.time_s, to_string(e.type), e.agent, e.other});
         ++stats.events_by_type[to_string(e.type)];
       }

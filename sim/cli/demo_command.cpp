@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "bridge/dataset.hpp"
+#include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
 #include "predictor/intent_generator.hpp"
@@ -16,18 +17,6 @@
 #include "sim/record.hpp"
 
 namespace intentloop::cli {
-namespace {
-
-// The last valid future position of a sample (its ground-truth endpoint).
-std::optional<Eigen::Vector2d> endpoint_of(const Sample& s) {
-  for (int i = kFutureSteps - 1; i >= 0; --i) {
-    if (s.future_valid[static_cast<std::size_t>(i)]) return Eigen::Vector2d(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
-  }
-  return std::nullopt;
-}
-
-}  // namespace
-
 void register_demo_command(CLI::App& app) {
   struct DemoArgs {
     std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml";
@@ -68,15 +57,13 @@ void register_demo_command(CLI::App& app) {
     // The first vehicle sample, well into the run, that moves and gets dynamic points.
     for (const Sample& s : ds.samples) {
       const StateRow& now = s.track.history.back();
-      const auto end = endpoint_of(s);
+      const auto end = ground_truth_endpoint(s);
       if (s.agent_class != AgentClass::vehicle || s.time_s < scenario.warmup_s + 10.0 || now.speed_mps < 5.0 || !end) continue;
       IntentFigure fig;
       fig.agent = {.position_m = {now.x_m, now.y_m}, .heading_rad = now.heading_rad, .speed_mps = now.speed_mps};
       fig.agent_length_m = now.length_m;
       fig.agent_width_m = now.width_m;
-      for (int i = 0; i < kFutureSteps; ++i) {
-        if (s.future_valid[static_cast<std::size_t>(i)]) fig.ground_truth.emplace_back(s.future[static_cast<std::size_t>(i)].x_m, s.future[static_cast<std::size_t>(i)].y_m);
-      }
+      fig.ground_truth = ground_truth_path(s);
       nlohmann::json modes;
       for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(generator.generate(fig.agent, m));
       if (fig.intents[1].mode_used != IntentMode::dynamic) continue;
