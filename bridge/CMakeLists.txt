@@ -9,6 +9,7 @@ add_library(bridge
   sumo_net.cpp
   sumo_session.cpp
   track_store.cpp
+  violation_label.cpp
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(bridge PUBLIC predictor PRIVATE pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)

@@ -5,6 +5,7 @@
 #include "bridge/hdf5_util.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -25,11 +26,13 @@ struct DatasetWriter::Impl {
   DatasetMeta meta;
   Handle file, samples, neighbours, str;
   Column agent_id, agent_class, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
-      neighbour_begin, neighbour_count;
+      neighbour_begin, neighbour_count, violation, violation_start_s, deviation_m;
   Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
   std::vector<DatasetEvent> events;
   std::vector<std::uint16_t> event_runs;
+  std::vector<DatasetViolation> violations;
+  std::vector<std::uint16_t> violation_runs;
   std::size_t written = 0, agents_written = 0, refs_written = 0;
   bool committed = false;
 };
@@ -62,6 +65,9 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.agent_row = Column(s, "agent_row", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_begin = Column(s, "neighbour_begin", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_count = Column(s, "neighbour_count", H5T_NATIVE_UINT32, {}, true);
+  m.violation = Column(s, "violation", H5T_NATIVE_UINT8, {}, true);
+  m.violation_start_s = Column(s, "violation_start_s", H5T_NATIVE_DOUBLE, {}, true);
+  m.deviation_m = Column(s, "deviation_m", H5T_NATIVE_FLOAT, {}, true);
   m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
   m.a_class = Column(n, "class", H5T_NATIVE_UINT8, {}, true);
   m.a_history = Column(n, "history", H5T_NATIVE_FLOAT, {h, k}, true);
@@ -88,6 +94,11 @@ std::size_t DatasetWriter::samples_written() const { return impl_->written; }
 void DatasetWriter::add_events(const std::vector<DatasetEvent>& events, std::uint16_t run) {
   impl_->events.insert(impl_->events.end(), events.begin(), events.end());
   impl_->event_runs.insert(impl_->event_runs.end(), events.size(), run);
+}
+
+void DatasetWriter::add_violations(const std::vector<DatasetViolation>& violations, std::uint16_t run) {
+  impl_->violations.insert(impl_->violations.end(), violations.begin(), violations.end());
+  impl_->violation_runs.insert(impl_->violation_runs.end(), violations.size(), run);
 }
 
 void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
@@ -117,7 +128,13 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   std::vector<StateRow> hist, fut;
   std::vector<std::uint64_t> rows, begins, refs;
   std::vector<std::uint32_t> counts;
+  std::vector<std::uint8_t> violations;
+  std::vector<double> violation_starts;
+  std::vector<float> deviations;
   for (const Sample& s : batch) {
+    violations.push_back(static_cast<std::uint8_t>(s.violation));
+    violation_starts.push_back(s.violation_start_s);
+    deviations.push_back(static_cast<float>(s.deviation_m));
     ids.push_back(s.agent_id);
     lanes.push_back(s.lane_id);
     classes.push_back(static_cast<std::uint8_t>(s.agent_class));
@@ -145,6 +162,9 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   m.agent_row.append(rows.data(), n);
   m.neighbour_begin.append(begins.data(), n);
   m.neighbour_count.append(counts.data(), n);
+  m.violation.append(violations.data(), n);
+  m.violation_start_s.append(violation_starts.data(), n);
+  m.deviation_m.append(deviations.data(), n);
   const auto na = static_cast<hsize_t>(a_ids.size());
   m.a_agent_id.append(a_id_ptrs.data(), na);
   m.a_class.append(a_classes.data(), na);
@@ -211,10 +231,31 @@ void DatasetWriter::commit() {
   Column(events.get(), "other", m.str.get(), {}, false).append(eo.data(), event_rows);
   events.reset();
 
+  Handle violations(H5Gcreate2(root, "violations", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /violations");
+  std::vector<std::string> v_agents, v_types, v_details;
+  std::vector<double> v_starts, v_ends;
+  for (const DatasetViolation& v : m.violations) {
+    v_agents.push_back(v.agent);
+    v_types.emplace_back(to_string(v.type));
+    v_details.push_back(v.detail);
+    v_starts.push_back(v.start_s);
+    v_ends.push_back(v.end_s);
+  }
+  const auto v_rows = static_cast<hsize_t>(m.violations.size());
+  const auto va = c_strings(v_agents), vt = c_strings(v_types), vd = c_strings(v_details);
+  Column(violations.get(), "run", H5T_NATIVE_UINT16, {}, true).append(m.violation_runs.data(), v_rows);
+  Column(violations.get(), "agent", m.str.get(), {}, false).append(va.data(), v_rows);
+  Column(violations.get(), "type", m.str.get(), {}, false).append(vt.data(), v_rows);
+  Column(violations.get(), "start_s", H5T_NATIVE_DOUBLE, {}, true).append(v_starts.data(), v_rows);
+  Column(violations.get(), "end_s", H5T_NATIVE_DOUBLE, {}, true).append(v_ends.data(), v_rows);
+  Column(violations.get(), "detail", m.str.get(), {}, false).append(vd.data(), v_rows);
+  violations.reset();
+
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
   for (Column* column : {&m.agent_id, &m.agent_class, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
-                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.a_agent_id, &m.a_class,
+                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation,
+                    &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class,
                     &m.a_history, &m.a_history_valid, &m.neighbour_rows}) {
     *column = Column();
   }
@@ -322,6 +363,20 @@ class Reader {
     return out;
   }
 
+  void violations(std::vector<DatasetViolation>& out, std::vector<std::uint16_t>& runs_of) {
+    const auto agents = strings("violations/agent");
+    const auto types = strings("violations/type", agents.size());
+    const auto details = strings("violations/detail", agents.size());
+    const auto starts = numbers<double>("violations/start_s", H5T_NATIVE_DOUBLE, 1, agents.size());
+    const auto ends = numbers<double>("violations/end_s", H5T_NATIVE_DOUBLE, 1, agents.size());
+    runs_of = numbers<std::uint16_t>("violations/run", H5T_NATIVE_UINT16, 1, agents.size());
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      const auto type = violation_from_string(types[i]);
+      if (!type) throw std::runtime_error(path_ + ": violations/type[" + std::to_string(i) + "] is '" + types[i] + "', not a violation type");
+      out.push_back({agents[i], *type, starts[i], ends[i], details[i]});
+    }
+  }
+
   const std::string& path() const { return path_; }
 
  private:
@@ -351,6 +406,15 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
   const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
   const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
+  std::vector<std::uint8_t> violations(n, 0);
+  std::vector<double> violation_starts(n, std::numeric_limits<double>::quiet_NaN());
+  std::vector<float> deviations(n, std::numeric_limits<float>::quiet_NaN());
+  if (r.version() >= 3) {
+    violations = r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, n);
+    violation_starts = r.numbers<double>("samples/violation_start_s", H5T_NATIVE_DOUBLE, 1, n);
+    deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
+    r.violations(ds.violations, ds.violation_run);
+  }
   std::vector<std::string> n_ids;
   std::vector<std::uint8_t> n_classes, n_hist_valid;
   std::vector<StateRow> n_hist;
@@ -372,6 +436,13 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     if (ds.sample_run[i] >= ds.runs.size()) throw std::runtime_error(r.path() + ": samples/run[" + std::to_string(i) + "] names no run");
     s.seed = ds.runs[ds.sample_run[i]].seed;
     s.lane_id = lanes[i];
+    if (violations[i] >= kViolationTypeCount) {
+      throw std::runtime_error(r.path() + ": samples/violation[" + std::to_string(i) + "] holds " +
+                               std::to_string(violations[i]) + ", not a violation type (0 to 5)");
+    }
+    s.violation = static_cast<ViolationType>(violations[i]);
+    s.violation_start_s = violation_starts[i];
+    s.deviation_m = deviations[i];
     std::copy_n(hist.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history.begin());
     std::copy_n(hist_valid.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history_valid.begin());
     std::copy_n(fut.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future.begin());
@@ -408,6 +479,18 @@ DatasetSummary summarize_dataset(const std::filesystem::path& path) {
   }
   if (s.schema_version >= 2) {
     for (const std::string& type : r.strings("events/type")) ++s.events_by_type[type];
+  }
+  if (s.schema_version >= 3) {
+    for (std::uint8_t v : r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, s.samples)) {
+      if (v >= kViolationTypeCount) throw std::runtime_error(r.path() + ": samples/violation holds " + std::to_string(v) + ", not 0 to 5");
+      ++s.samples_by_violation[v];
+    }
+    std::vector<DatasetViolation> violations;
+    std::vector<std::uint16_t> runs_of;
+    r.violations(violations, runs_of);
+    for (const auto& v : violations) ++s.violations_by_type[static_cast<std::size_t>(v.type)];
+  } else {
+    s.samples_by_violation[0] = s.samples;
   }
   std::set<std::uint64_t> seeds;
   for (const auto& run : s.runs) seeds.insert(run.seed);

@@ -14,7 +14,9 @@
 
 namespace intentloop {
 
-inline constexpr int kDatasetSchemaVersion = 2;  ///< 2 added /events; version 1 files are still read.
+/// 2 added /events; 3 added the violation labels and deviation per sample and
+/// /violations. Older files are still read (their samples read as "none").
+inline constexpr int kDatasetSchemaVersion = 3;
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {
@@ -31,6 +33,15 @@ struct DatasetEvent {
   std::string type;   ///< "collision" or "offroad".
   std::string agent;
   std::string other;  ///< The other agent of a collision, "" otherwise.
+};
+
+/// An injected violation of a run.
+struct DatasetViolation {
+  std::string agent;
+  ViolationType type = ViolationType::none;
+  double start_s = 0.0;
+  double end_s = 0.0;
+  std::string detail;
 };
 
 struct DatasetMeta {
@@ -52,6 +63,8 @@ class DatasetWriter {
   std::size_t samples_written() const;
   /// Events are kept and written with the run table at commit.
   void add_events(const std::vector<DatasetEvent>& events, std::uint16_t run);
+  /// Likewise the run's injected violations.
+  void add_violations(const std::vector<DatasetViolation>& violations, std::uint16_t run);
   /// Writes the run table, closes the file and renames it onto the destination.
   void commit();
 
@@ -65,6 +78,8 @@ struct Dataset {
   std::vector<DatasetRun> runs;
   std::vector<Sample> samples;
   std::vector<std::uint16_t> sample_run;  ///< Run index of each sample.
+  std::vector<DatasetViolation> violations;
+  std::vector<std::uint16_t> violation_run;
 };
 
 /// Reads a whole dataset. Throws std::runtime_error naming the file and the
@@ -78,6 +93,8 @@ struct DatasetSummary {
   std::vector<std::uint64_t> seeds;         ///< Distinct, ascending.
   std::vector<DatasetRun> runs;
   std::map<std::string, std::size_t> events_by_type;  ///< Per-step collision and off-road events.
+  std::array<std::size_t, kViolationTypeCount> samples_by_violation{};  ///< By the label's ViolationType.
+  std::array<std::size_t, kViolationTypeCount> violations_by_type{};    ///< Injected violations (/violations).
   int schema_version = 0;
 };
 

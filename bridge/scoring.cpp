@@ -55,6 +55,14 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {
   return std::nullopt;
 }
 
+double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s) {
+  const auto endpoint = ground_truth_endpoint(s);
+  if (s.agent_class != AgentClass::vehicle || !endpoint) return std::numeric_limits<double>::quiet_NaN();
+  const LaneAssociation association = associate_lane(graph, history_of(s).current_pose());
+  if (!association.ok()) return std::numeric_limits<double>::quiet_NaN();
+  return road_graph_deviation_m(graph, expand_road_graph(graph, association.start_nodes), *endpoint);
+}
+
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& s) {
   std::vector<Eigen::Vector2d> path;
   for (int i = 0; i < kFutureSteps; ++i) {

@@ -11,6 +11,7 @@
 #include "bridge/motion_metrics.hpp"
 #include "bridge/track_store.hpp"
 #include "predictor/predictor.hpp"
+#include "predictor/road_graph.hpp"
 
 namespace intentloop {
 
@@ -23,6 +24,12 @@ ObjectPrediction object_of(const Sample& sample, const PredictionResult& predict
 
 /// The sample's ground-truth endpoint: its last valid future position.
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
+
+/// The paper's deviation label: the distance of the sample's ground-truth
+/// endpoint from the road graph expanded at its pose at t. NaN for cyclists,
+/// pedestrians, a sample without a valid future, or a vehicle that no lane is
+/// associated with (it would fall back to static points).
+double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample);
 
 /// The sample's valid future positions in order (map frame), for figures.
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& sample);

@@ -216,6 +216,78 @@ class Session final : public SumoSession {
   double time_s() const override { return time_s_; }
   long sumo_pid() const override { return pid_; }
 
+  void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) override {
+    const auto known = known_.find(id);
+    const double half_length_m = known == known_.end() ? 0.0 : 0.5 * known->second.length_m;
+    // TraCI positions are front-bumper centres; angles are navigational degrees.
+    const Eigen::Vector2d front = centre_m + half_length_m * Eigen::Vector2d(std::cos(heading_rad), std::sin(heading_rad));
+    const double angle_deg = std::fmod(90.0 - heading_rad * 180.0 / std::numbers::pi + 720.0, 360.0);
+    control(id, "place vehicle", [&] {
+      // The speed keeps SUMO's followers and the later hand-back in line with the motion.
+      api::Vehicle::setSpeed(id, speed_mps);
+      api::Vehicle::moveToXY(id, "", -1, front.x(), front.y(), angle_deg, 2);
+    });
+    placed_speed_[id] = speed_mps;
+  }
+  void release_vehicle(const std::string& id) override {
+    control(id, "release vehicle", [&] { api::Vehicle::setSpeed(id, -1.0); });
+  }
+  void set_speed_mode(const std::string& id, int mode) override {
+    control(id, "set the speed mode of vehicle", [&] { api::Vehicle::setSpeedMode(id, mode); });
+  }
+  void set_speed_factor(const std::string& id, double factor) override {
+    control(id, "set the speed factor of vehicle", [&] { api::Vehicle::setSpeedFactor(id, factor); });
+  }
+  double speed_factor(const std::string& id) override {
+    double v = 1.0;
+    control(id, "read the speed factor of vehicle", [&] { v = api::Vehicle::getSpeedFactor(id); });
+    return v;
+  }
+  void set_max_accel(const std::string& id, double accel_mps2) override {
+    control(id, "set the acceleration of vehicle", [&] { api::Vehicle::setAccel(id, accel_mps2); });
+  }
+  double max_accel(const std::string& id) override {
+    double v = 0.0;
+    control(id, "read the acceleration of vehicle", [&] { v = api::Vehicle::getAccel(id); });
+    return v;
+  }
+  std::vector<NextSignal> next_signals(const std::string& id) override {
+    std::vector<NextSignal> out;
+    control(id, "read the next signals of vehicle", [&] {
+      for (const auto& tls : api::Vehicle::getNextTLS(id)) out.push_back({tls.id, tls.tlIndex, tls.dist, tls.state});
+    });
+    return out;
+  }
+  std::optional<Leader> leader(const std::string& id, double lookahead_m) override {
+    std::optional<Leader> out;
+    control(id, "read the leader of vehicle", [&] {
+      const auto [leader_id, gap] = api::Vehicle::getLeader(id, lookahead_m);
+      if (!leader_id.empty()) out = Leader{leader_id, gap};
+    });
+    return out;
+  }
+  std::vector<std::string> route(const std::string& id) override {
+    std::vector<std::string> out;
+    control(id, "read the route of vehicle", [&] { out = api::Vehicle::getRoute(id); });
+    return out;
+  }
+  double next_switch_s(const std::string& traffic_light) override {
+    double v = 0.0;
+    control(traffic_light, "read the next switch of traffic light", [&] { v = api::TrafficLight::getNextSwitch(traffic_light); });
+    return v;
+  }
+  bool change_target(const std::string& id, const std::string& edge) override {
+    try {
+      api::Vehicle::changeTarget(id, edge);
+      return true;
+    } catch (const libsumo::TraCIException&) {
+      // SUMO found no route, and said so; the vehicle keeps its route.
+      return false;
+    } catch (const std::exception& e) {
+      die("SUMO (pid " + std::to_string(pid_) + ") failed to reroute vehicle '" + id + "'", e.what());
+    }
+  }
+
  private:
   struct Known {
     AgentClass agent_class;
@@ -254,6 +326,10 @@ class Session final : public SumoSession {
     // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
     s.centre_m = Eigen::Vector2d(p.x, p.y) - (person ? 0.0 : 0.5 * k.length_m) * forward;
     s.speed_mps = as_double(r, libsumo::VAR_SPEED);
+    if (const auto placed = placed_speed_.find(id); placed != placed_speed_.end()) {
+      s.speed_mps = placed->second;
+      placed_speed_.erase(placed);
+    }
     s.velocity_mps = s.speed_mps * forward;
     s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
     s.lane_id = as_string(r, libsumo::VAR_LANE_ID);
@@ -274,6 +350,20 @@ class Session final : public SumoSession {
     for (auto it = known_.begin(); it != known_.end();) {
       if (!vehicles.contains(it->first) && !persons.contains(it->first)) it = known_.erase(it);
       else ++it;
+    }
+  }
+
+  // A TraCI command on one vehicle: SUMO rejecting it names the vehicle; a lost
+  // connection ends the session like a failed step.
+  template <class Call>
+  void control(const std::string& id, const char* what, Call&& call) {
+    try {
+      call();
+    } catch (const libsumo::TraCIException& e) {
+      throw SumoError(std::string("SUMO refused to ") + what + " '" + id + "' at t = " + std::to_string(time_s_) +
+                      " s: " + e.what());
+    } catch (const std::exception& e) {
+      die("SUMO (pid " + std::to_string(pid_) + ") failed to " + what + " '" + id + "'", e.what());
     }
   }
 
@@ -368,6 +458,7 @@ class Session final : public SumoSession {
   double time_s_ = 0.0;
   double step_length_s_ = 0.0;
   std::unordered_map<std::string, Known> known_;
+  std::unordered_map<std::string, double> placed_speed_;  // vehicles placed for the coming step
 };
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -54,6 +55,19 @@ struct Frame {
   std::vector<SignalState> signals;  ///< Sorted by id.
 };
 
+/// The next traffic light on a vehicle's route (TraCI getNextTLS).
+struct NextSignal {
+  std::string traffic_light;
+  int link_index = -1;
+  double distance_m = 0.0;  ///< From the vehicle's front to the stop line.
+  char state = 'o';         ///< The link's current state: r, y, g, G, ...
+};
+
+struct Leader {
+  std::string id;
+  double gap_m = 0.0;  ///< Front of this vehicle to the back of the leader, minus minGap.
+};
+
 struct SessionOptions {
   SumoBackend backend = SumoBackend::libsumo;
   bool gui = false;                     ///< Run sumo-gui (libtraci only) for a person to watch.
@@ -70,6 +84,33 @@ class SumoSession {
   virtual double time_s() const = 0;
   /// The SUMO process id (libtraci), or this process's (libsumo).
   virtual long sumo_pid() const = 0;
+
+  // Vehicle control, for injected violations. Each call takes effect in the next
+  // step() and throws SumoError naming the vehicle when SUMO rejects it.
+
+  /// Puts a vehicle's centre at `centre_m` with heading `heading_rad` (math
+  /// convention), on or off the lanes (moveToXY, keepRoute 2). SUMO drops a
+  /// vehicle left off the lanes, so one kept off-road must be placed every step.
+  /// The vehicle's reported speed is then `speed_mps` (SUMO's own speed of a
+  /// vehicle moved this way is its planner's, not the motion's).
+  virtual void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) = 0;
+  /// Hands a placed vehicle back to SUMO's driver.
+  virtual void release_vehicle(const std::string& id) = 0;
+  /// SUMO's speed mode bits (31 default; 7 ignores right of way and red lights).
+  virtual void set_speed_mode(const std::string& id, int mode) = 0;
+  /// The factor on the speed limit that the driver aims for.
+  virtual void set_speed_factor(const std::string& id, double factor) = 0;
+  virtual double speed_factor(const std::string& id) = 0;
+  virtual void set_max_accel(const std::string& id, double accel_mps2) = 0;
+  virtual double max_accel(const std::string& id) = 0;
+  virtual std::vector<NextSignal> next_signals(const std::string& id) = 0;
+  /// The vehicle ahead on the route within `lookahead_m`, if any.
+  virtual std::optional<Leader> leader(const std::string& id, double lookahead_m) = 0;
+  virtual std::vector<std::string> route(const std::string& id) = 0;
+  /// Simulation time of the traffic light's next phase switch.
+  virtual double next_switch_s(const std::string& traffic_light) = 0;
+  /// Reroutes to `edge`; false when SUMO finds no route there.
+  virtual bool change_target(const std::string& id, const std::string& edge) = 0;
 };
 
 /// Starts `sumo -c sumocfg`. Throws SumoError with SUMO's message if it fails,

@@ -6,11 +6,13 @@
 #include <array>
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
 
 #include "bridge/sumo_session.hpp"
+#include "bridge/violation_label.hpp"
 
 namespace intentloop {
 
@@ -47,6 +49,10 @@ struct Sample {
   std::array<StateRow, kFutureSteps> future{};
   std::array<std::uint8_t, kFutureSteps> future_valid{};  ///< 0 where the agent has left the simulation.
   std::vector<NeighbourTrack> neighbours;                  ///< Sorted by id.
+  // Labels (bridge/DATASET.md).
+  ViolationType violation = ViolationType::none;  ///< Injected violation active in (t, t + 8 s].
+  double violation_start_s = std::numeric_limits<double>::quiet_NaN();
+  double deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< GT endpoint to the road graph at t (vehicles).
 };
 
 struct TrackStoreParams {

@@ -19,3 +19,10 @@ warmup: 120
 step_length: 0.1
 sample_every: 1.0
 seed: 1
+# Injected rule violations at the default rates (scenarios/README.md).
+violations:
+  illegal_uturn:
+  lane_cut:
+  offroad:
+  speeding:
+  red_light:

@@ -8,6 +8,8 @@ add_library(sim
   record.cpp
   safety_checks.cpp
   scenario.cpp
+  maneuver.cpp
+  violations.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(Threads REQUIRED)

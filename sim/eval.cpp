@@ -160,6 +160,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     score.agent_id = s.agent_id;
     score.time_s = s.time_s;
     score.run = ds.sample_run[i];
+    score.violation = std::string(to_string(s.violation));
     if (result.intents) {
       score.mode_used = std::string(to_string(result.intents->mode_used));
       score.fallback = result.intents->mode_used == result.intents->mode_requested ? "none" : std::string(to_string(result.intents->fallback));
@@ -168,16 +169,14 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     if (s.agent_class == AgentClass::vehicle && endpoint) {
       // The paper's deviation: the ground-truth endpoint's distance from the road
       // graph. Dynamic and mixed predictions already expanded it; reuse theirs.
-      RoadGraph own;
-      const RoadGraph* road_graph = nullptr;
       if (result.intents && result.intents->mode_used != IntentMode::static_points) {
-        road_graph = &result.intents->road_graph;
-      } else if (const LaneAssociation assoc = associate_lane(ctx.net->graph, history.current_pose()); assoc.ok()) {
-        own = expand_road_graph(ctx.net->graph, assoc.start_nodes);
-        road_graph = &own;
+        score.deviation_m = road_graph_deviation_m(ctx.net->graph, result.intents->road_graph, *endpoint);
+      } else if (std::isfinite(s.deviation_m)) {
+        score.deviation_m = s.deviation_m;  // recorded with the sample
+      } else {
+        score.deviation_m = ground_truth_deviation_m(ctx.net->graph, s);
       }
-      if (road_graph != nullptr) {
-        score.deviation_m = road_graph_deviation_m(ctx.net->graph, *road_graph, *endpoint);
+      if (std::isfinite(score.deviation_m)) {
         if (scene_candidates.size() < options.example_scenes && s.track.history.back().speed_mps > 4.0 &&
             (scene_candidates.empty() || s.time_s > ds.samples[scene_candidates.back()].time_s + 5.0)) {
           scene_candidates.push_back(i);

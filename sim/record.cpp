@@ -4,12 +4,15 @@
 #include <cmath>
 
 #include "bridge/dataset.hpp"
+#include "bridge/scoring.hpp"
+#include "sim/violations.hpp"
 #include "bridge/sumo_net.hpp"
 #include "sim/safety_checks.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/progress.hpp"
 
 #include <condition_variable>
+#include <functional>
 #include <deque>
 #include <exception>
 #include <mutex>
@@ -23,7 +26,10 @@ namespace {
 // thread touches the HDF5 file.
 class BackgroundWriter {
  public:
-  explicit BackgroundWriter(DatasetWriter& writer) : writer_(writer), worker_([this] { run(); }) {}
+  using Prepare = std::function<void(std::vector<Sample>&)>;
+  /// `prepare` runs on the worker thread on each batch before it is written.
+  BackgroundWriter(DatasetWriter& writer, Prepare prepare)
+      : writer_(writer), prepare_(std::move(prepare)), worker_([this] { run(); }) {}
   ~BackgroundWriter() { stop(); }
 
   void write(std::vector<Sample> samples, std::uint16_t run) {
@@ -34,6 +40,13 @@ class BackgroundWriter {
     rethrow_locked();
     queue_.push_back({std::move(samples), run});
     ready_.notify_one();
+  }
+
+  /// Waits until the queue is empty; rethrows a writer failure.
+  void drain() {
+    std::unique_lock lock(mutex_);
+    space_.wait(lock, [&] { return (queue_.empty() && !busy_) || error_; });
+    rethrow_locked();
   }
 
   /// Waits for everything queued to be written; rethrows a writer failure.
@@ -58,10 +71,15 @@ class BackgroundWriter {
         if (queue_.empty()) return;
         job = std::move(queue_.front());
         queue_.pop_front();
-        space_.notify_one();
+        busy_ = true;
+        space_.notify_all();
       }
       try {
+        if (prepare_) prepare_(job.samples);
         writer_.write(job.samples, job.run);
+        std::unique_lock lock(mutex_);
+        busy_ = false;
+        space_.notify_all();
       } catch (...) {
         std::unique_lock lock(mutex_);
         error_ = std::current_exception();
@@ -86,10 +104,11 @@ class BackgroundWriter {
   }
 
   DatasetWriter& writer_;
+  Prepare prepare_;
   std::mutex mutex_;
   std::condition_variable ready_, space_;
   std::deque<Job> queue_;
-  bool done_ = false;
+  bool done_ = false, busy_ = false;
   std::exception_ptr error_;
   std::thread worker_;
 };
@@ -102,8 +121,20 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                                 .sample_every_s = scenario.sample_every_s,
                                 .neighbour_radius_m = options.neighbour_radius_m});
   RecordStats stats;
-  BackgroundWriter background(writer);
   std::unique_ptr<SumoNet> net;
+  // The deviation label needs a road-graph expansion per vehicle sample: done
+  // on the writer's thread, where it overlaps the simulation. The net is only
+  // read there (the lane graph's lazy indexes are built once, thread-safely).
+  const SumoNet* labelling_net = nullptr;
+  std::mutex labelling_net_mutex;
+  BackgroundWriter background(writer, [&](std::vector<Sample>& samples) {
+    const SumoNet* current = nullptr;
+    {
+      std::lock_guard lock(labelling_net_mutex);
+      current = labelling_net;
+    }
+    for (Sample& s : samples) s.deviation_m = ground_truth_deviation_m(current->graph, s);
+  });
   const auto steps_per_run = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("record " + scenario.name, static_cast<double>(steps_per_run * static_cast<std::int64_t>(seeds.size())),
                     options.progress);
@@ -118,7 +149,19 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                       .neighbour_radius_m = options.neighbour_radius_m,
                       .seed = seeds[r]});
     // One net serves every seed of a scenario: load it once.
-    if (!net || net->path != compiled.net_file) net = std::make_unique<SumoNet>(load_sumo_net(compiled.net_file));
+    if (!net || net->path != compiled.net_file) {
+      // A new net only after the previous run's samples have been labelled.
+      background.drain();
+      auto loaded = std::make_unique<SumoNet>(load_sumo_net(compiled.net_file));
+      std::lock_guard lock(labelling_net_mutex);
+      net = std::move(loaded);
+      labelling_net = net.get();
+    }
+    std::unique_ptr<ViolationInjector> injector;
+    if (scenario.violations.any()) {
+      injector = std::make_unique<ViolationInjector>(scenario.violations, *net, seeds[r], scenario.step_length_s);
+    }
+    const double horizon_s = kFutureSteps * scenario.step_length_s;
     std::vector<DatasetEvent> events;
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
@@ -126,6 +169,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
     for (std::int64_t step = 1; step <= steps_per_run; ++step) {
       const auto t0 = Clock::now();
       const Frame frame = session->step();
+      if (injector) injector->act(frame, *session);
       const auto t1 = Clock::now();
       try {
         store.push(frame);
@@ -133,6 +177,14 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
         throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seeds[r]) + ": " + e.what());
       }
       std::vector<Sample> ready = store.take_ready();
+      for (Sample& s : ready) {
+        if (injector) {
+          const ViolationLabel label = injector->label(s.agent_id, s.time_s, horizon_s);
+          s.violation = label.type;
+          s.violation_start_s = label.start_s;
+        }
+        ++stats.samples_by_violation[std::string(to_string(s.violation))];
+      }
       for (const SafetyEvent& e : check_safety(frame, net->graph)) {
         events.push_back({e.time_s, to_string(e.type), e.agent, e.other});
         ++stats.events_by_type[to_string(e.type)];
@@ -152,6 +204,16 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                       "seed " + std::to_string(seeds[r]) + ", " + std::to_string(stats.samples) + " samples");
     }
     writer.add_events(events, run);
+    if (injector) {
+      injector->finish(session->time_s());
+      std::vector<DatasetViolation> violations;
+      for (const ViolationRecord& v : injector->records()) {
+        violations.push_back({v.agent, v.type, v.start_s, v.end_s, v.detail});
+        ++stats.violations_by_type[std::string(to_string(v.type))];
+      }
+      stats.red_light_misses += injector->red_light_misses();
+      writer.add_violations(violations, run);
+    }
   }
   const auto wait_start = std::chrono::steady_clock::now();
   background.finish();

@@ -25,6 +25,9 @@ struct RecordStats {
   std::array<std::size_t, 3> samples_by_class{};
   std::int64_t steps = 0;
   std::map<std::string, std::size_t> events_by_type;  ///< Collision and off-road events (per step).
+  std::map<std::string, std::size_t> violations_by_type;   ///< Injected violations.
+  std::map<std::string, std::size_t> samples_by_violation; ///< Sample labels, "none" included.
+  std::size_t red_light_misses = 0;  ///< Red-light runs that met a light that was no longer red.
   double simulate_s = 0.0;  ///< Wall time in SUMO steps and TraCI reads.
   double samples_s = 0.0;   ///< Wall time cutting samples (track store) and the safety checks.
   double write_s = 0.0;     ///< Wall time the simulation waited for HDF5 writing (which runs on its own thread).

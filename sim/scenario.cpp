@@ -17,6 +17,8 @@
 namespace intentloop {
 namespace {
 
+constexpr double kLaneChangeDuration_s = 3.0;
+
 // A YAML mapping whose keys must all be known: every read marks a key as used,
 // and finish() reports the first key nobody read.
 class Fields {
@@ -268,6 +270,80 @@ void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::
 
 }  // namespace
 
+ViolationSpec read_violation(Fields& section, ViolationType type) {
+  const std::string key(to_string(type));
+  ViolationSpec v = default_violation_spec(type);
+  if (section.take(key).IsNull()) return v;  // `type:` with nothing after it: the defaults
+  Fields f = section.child(key);
+  const bool has_fraction = f.has("fraction"), has_per_hour = f.has("per_hour");
+  if (has_fraction && has_per_hour) f.fail(section.take(key), "'violations." + key + "' takes one of 'fraction' and 'per_hour', not both");
+  if (has_fraction || has_per_hour) v.fraction = v.per_hour = 0.0;
+  v.fraction = f.positive("fraction", v.fraction, true);
+  if (v.fraction > 1.0) f.fail(section.take(key)["fraction"], "'violations." + key + ".fraction' must be at most 1, got " + std::to_string(v.fraction));
+  v.per_hour = f.positive("per_hour", v.per_hour, true);
+  v.after_s = f.get<double>("after", v.after_s);
+  v.min_lanes = f.count("min_lanes", v.min_lanes, 1);
+  v.min_speed_limit_mps = f.positive("min_speed_limit", v.min_speed_limit_mps, true);
+  if (f.has("max_speed_limit")) v.max_speed_limit_mps = f.positive("max_speed_limit", v.max_speed_limit_mps);
+  else f.take("max_speed_limit");  // unbounded
+  v.min_speed_mps = f.positive("min_speed", v.min_speed_mps, true);
+  KinematicLimits& k = v.limits;
+  switch (type) {
+    case ViolationType::illegal_uturn:
+    case ViolationType::lane_cut:
+    case ViolationType::offroad:
+      k.max_speed_mps = f.positive("max_speed", k.max_speed_mps);
+      k.max_accel_mps2 = f.positive("max_accel", k.max_accel_mps2);
+      k.max_decel_mps2 = f.positive("max_decel", k.max_decel_mps2);
+      k.max_lateral_accel_mps2 = f.positive("max_lateral_accel", k.max_lateral_accel_mps2);
+      k.max_yaw_rate_rad_s = f.positive("max_yaw_rate", k.max_yaw_rate_rad_s);
+      k.min_turn_radius_m = f.positive("min_turn_radius", k.min_turn_radius_m);
+      break;
+    default:
+      break;
+  }
+  if (type == ViolationType::lane_cut) {
+    v.lanes = f.count("lanes", v.lanes, 1);
+    v.hold_s = f.positive("hold", v.hold_s, true);
+    const YAML::Node target = f.take("target");
+    if (target) {
+      const std::string t = target.as<std::string>();
+      if (t == "any") v.target = LaneCutTarget::any;
+      else if (t == "same_direction") v.target = LaneCutTarget::same_direction;
+      else if (t == "oncoming") v.target = LaneCutTarget::oncoming;
+      else f.fail(target, "'violations.lane_cut.target' must be any, same_direction or oncoming, got '" + t + "'");
+    }
+  } else if (type == ViolationType::offroad) {
+    v.clearance_m = f.positive("clearance", v.clearance_m);
+    v.park_s = f.positive("park", v.park_s, true);
+  } else if (type == ViolationType::speeding) {
+    v.over_limit_mps = f.positive("over_limit", v.over_limit_mps);
+    k.max_accel_mps2 = f.positive("max_accel", k.max_accel_mps2);
+    v.duration_s = f.positive("duration", v.duration_s);
+  } else if (type == ViolationType::red_light) {
+    v.max_distance_m = f.positive("max_distance", v.max_distance_m);
+  }
+  f.finish();
+  if (v.min_speed_limit_mps > v.max_speed_limit_mps) {
+    f.fail(section.take(key), "'violations." + key + "': min_speed_limit is above max_speed_limit");
+  }
+  return v;
+}
+
+ViolationsSpec read_violations(Fields& top) {
+  ViolationsSpec out;
+  if (!top.has("violations")) {
+    top.take("violations");
+    return out;
+  }
+  Fields section = top.child("violations");
+  for (ViolationType type : kInjectedViolations) {
+    if (section.has(std::string(to_string(type)))) out.types.push_back(read_violation(section, type));
+  }
+  section.finish();
+  return out;
+}
+
 Scenario load_scenario(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path)) throw ScenarioError(path.string() + ": scenario file does not exist");
   YAML::Node root;
@@ -336,11 +412,17 @@ Scenario load_scenario(const std::filesystem::path& path) {
   s.pedestrian = read_demand(demand, "pedestrian", base);
   demand.finish();
   if (!s.vehicle.any() && !s.cyclist.any() && !s.pedestrian.any()) top.fail(root["demand"], "'demand' has no class with traffic");
+  s.violations = read_violations(top);
+  for (ViolationSpec& v : s.violations.types) {
+    if (v.after_s < 0.0) v.after_s = s.warmup_s;
+  }
   top.finish();
   return s;
 }
 
-CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std::filesystem::path& cache_root) {
+CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std::filesystem::path& cache_root_arg) {
+  // Absolute, because the demand tools run inside the seed's folder.
+  const std::filesystem::path cache_root = std::filesystem::absolute(cache_root_arg);
   Hasher net_hash;
   net_hash.add(network_key(s.network));
   if (!s.network.file.empty()) net_hash.add_file(s.network.file);
@@ -351,6 +433,7 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
   Hasher h;
   h.add(net_hash.hex());
   h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
+  h.add("sumocfg=2;lanechange.duration=" + fmt(kLaneChangeDuration_s));  // what run.sumocfg sets beyond the inputs
   for (const ClassDemand* d : {&s.vehicle, &s.cyclist, &s.pedestrian}) {
     h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
     for (const auto& r : d->route_files) h.add_file(r);
@@ -383,7 +466,10 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
         << "  <time>\n    <begin value=\"0\"/>\n    <end value=\"" << fmt(s.duration_s) << "\"/>\n"
         << "    <step-length value=\"" << fmt(s.step_length_s) << "\"/>\n  </time>\n"
         << "  <random_number>\n    <seed value=\"" << seed << "\"/>\n  </random_number>\n"
-        << "  <processing>\n    <collision.action value=\"warn\"/>\n  </processing>\n"
+        // Lane changes take time, as on real roads; SUMO's default moves a
+        // vehicle a whole lane width within one step.
+        << "  <processing>\n    <collision.action value=\"warn\"/>\n"
+        << "    <lanechange.duration value=\"" << fmt(kLaneChangeDuration_s) << "\"/>\n  </processing>\n"
         << "  <report>\n    <no-step-log value=\"true\"/>\n    <duration-log.disable value=\"true\"/>\n"
         << "    <no-warnings value=\"true\"/>\n  </report>\n</configuration>\n";
     write_file_atomically(tmp / "run.sumocfg", cfg.str());

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "sim/violation_spec.hpp"
+
 namespace intentloop {
 
 /// A malformed scenario. The message names the file, the line and the key.
@@ -55,6 +57,7 @@ struct Scenario {
   double step_length_s = 0.1;
   std::uint64_t seed = 1;
   double sample_every_s = 1.0;  ///< Spacing of sample times.
+  ViolationsSpec violations;    ///< Injected rule violations; none by default.
 };
 
 /// Parses and validates a scenario file. Unknown keys and bad values are

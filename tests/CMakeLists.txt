@@ -12,6 +12,7 @@ add_executable(intentloop_tests
   lane_graph_test.cpp
   motion_metrics_test.cpp
   safety_checks_test.cpp
+  violations_test.cpp
   scoring_test.cpp
   sumo_net_test.cpp
   sumo_net_real_test.cpp

@@ -44,6 +44,7 @@ void register_sumo_commands(CLI::App& app) {
     std::string cache = "build/cache";
     bool gui = false;
     bool quiet = false;
+    double duration_s = 0.0;
   };
   auto rec = std::make_shared<RecordArgs>();
   CLI::App* record = app.add_subcommand("record", "Run a scenario in SUMO and record samples (HDF5, bridge/DATASET.md)");
@@ -55,8 +56,13 @@ void register_sumo_commands(CLI::App& app) {
   record->add_option("--cache", rec->cache, "Cache folder for compiled scenarios")->capture_default_str();
   record->add_flag("--gui", rec->gui, "Run sumo-gui for a person to watch (uses libtraci)");
   record->add_flag("-q,--quiet", rec->quiet, "No progress bar");
+  record->add_option("--duration", rec->duration_s, "Simulated seconds, instead of the scenario's duration")->check(CLI::PositiveNumber);
   record->callback([rec] {
-    const Scenario s = load_scenario(rec->file);
+    Scenario s = load_scenario(rec->file);
+    if (rec->duration_s > 0.0) {
+      if (rec->duration_s <= s.warmup_s) throw std::invalid_argument("--duration must be longer than the scenario's warm-up");
+      s.duration_s = rec->duration_s;
+    }
     RecordOptions options;
     if (!rec->seeds.empty()) options.seeds = parse_seed_list(rec->seeds);
     options.session.backend = rec->backend == "libtraci" || rec->gui ? SumoBackend::libtraci : SumoBackend::libsumo;
@@ -68,6 +74,8 @@ void register_sumo_commands(CLI::App& app) {
     std::printf("wrote %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", rec->output.c_str(), stats.samples,
                 stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
     for (const auto& [type, n] : stats.events_by_type) std::printf("%s events (agent-steps): %zu\n", type.c_str(), n);
+    for (const auto& [type, n] : stats.violations_by_type) std::printf("injected %s: %zu\n", type.c_str(), n);
+    for (const auto& [type, n] : stats.samples_by_violation) std::printf("samples labelled %s: %zu\n", type.c_str(), n);
     std::printf("time: SUMO + TraCI %.1f s, samples %.1f s, waiting for HDF5 %.1f s\n", stats.simulate_s, stats.samples_s, stats.write_s);
   });
 
@@ -97,6 +105,13 @@ void register_sumo_commands(CLI::App& app) {
       j["runs"].push_back({{"scenario", r.scenario}, {"hash", r.scenario_hash}, {"seed", r.seed}, {"net_file", r.net_file}});
     }
     j["events_by_type"] = s.events_by_type;
+    j["samples_by_violation"] = nlohmann::ordered_json::object();
+    j["violations_by_type"] = nlohmann::ordered_json::object();
+    for (int v = 0; v < kViolationTypeCount; ++v) {
+      const std::string name(to_string(static_cast<ViolationType>(v)));
+      j["samples_by_violation"][name] = s.samples_by_violation[static_cast<std::size_t>(v)];
+      if (v > 0) j["violations_by_type"][name] = s.violations_by_type[static_cast<std::size_t>(v)];
+    }
     j["schema_version"] = s.schema_version;
     if (info_args->json) {
       std::cout << j.dump(2) << '\n';
@@ -105,6 +120,11 @@ void register_sumo_commands(CLI::App& app) {
     std::printf("%s (schema %d)\n  samples %zu: vehicle %zu, cyclist %zu, pedestrian %zu\n  runs %zu\n",
                 info_args->file.c_str(), s.schema_version, s.samples, s.samples_by_class[0], s.samples_by_class[1],
                 s.samples_by_class[2], s.runs.size());
+    std::printf("  samples by violation:");
+    for (int v = 0; v < kViolationTypeCount; ++v) {
+      std::printf(" %s %zu", std::string(to_string(static_cast<ViolationType>(v))).c_str(), s.samples_by_violation[static_cast<std::size_t>(v)]);
+    }
+    std::printf("\n");
     for (const auto& r : s.runs) {
       std::printf("    %s seed %llu hash %s\n", r.scenario.c_str(), static_cast<unsigned long long>(r.seed),
                   r.scenario_hash.c_str());

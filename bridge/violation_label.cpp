@@ -1,0 +1,18 @@
+#include "bridge/violation_label.hpp"
+
+namespace intentloop {
+namespace {
+constexpr std::array<std::string_view, kViolationTypeCount> kNames = {"none",     "illegal_uturn", "lane_cut",
+                                                                      "offroad",  "speeding",      "red_light"};
+}  // namespace
+
+std::string_view to_string(ViolationType type) { return kNames.at(static_cast<std::size_t>(type)); }
+
+std::optional<ViolationType> violation_from_string(std::string_view name) {
+  for (std::size_t i = 0; i < kNames.size(); ++i) {
+    if (kNames[i] == name) return static_cast<ViolationType>(i);
+  }
+  return std::nullopt;
+}
+
+}  // namespace intentloop

@@ -1,0 +1,57 @@
+#pragma once
+// Injected rule violations: picks vehicles by the scenario's rates, drives them
+// through TraCI (scripted paths for U-turns, lane cuts and off-road stops;
+// SUMO's own driver with changed settings for speeding and red lights) and
+// keeps the record that labels the samples.
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bridge/sumo_net.hpp"
+#include "bridge/sumo_session.hpp"
+#include "sim/violation_spec.hpp"
+
+namespace intentloop {
+
+/// One injected violation of one vehicle.
+struct ViolationRecord {
+  std::string agent;
+  ViolationType type = ViolationType::none;
+  double start_s = 0.0;
+  double end_s = std::numeric_limits<double>::infinity();  ///< Infinite while it lasts.
+  std::string detail;  ///< What it did, for people: edges, lanes, the light.
+};
+
+struct ViolationLabel {
+  ViolationType type = ViolationType::none;
+  double start_s = std::numeric_limits<double>::quiet_NaN();
+};
+
+class ViolationInjector {
+ public:
+  ViolationInjector(const ViolationsSpec& spec, const SumoNet& net, std::uint64_t seed, double step_length_s);
+  ~ViolationInjector();
+  ViolationInjector(const ViolationInjector&) = delete;
+  ViolationInjector& operator=(const ViolationInjector&) = delete;
+
+  /// Call with each frame as it comes from the session: advances running
+  /// violations and starts new ones. The commands take effect in the next step.
+  void act(const Frame& frame, SumoSession& session);
+  /// Ends what still runs at the end of the run.
+  void finish(double time_s);
+
+  const std::vector<ViolationRecord>& records() const;
+  /// The violation of `agent` active in the window (time_s, time_s + horizon_s].
+  ViolationLabel label(const std::string& agent, double time_s, double horizon_s) const;
+  /// Red-light runs whose vehicle did not enter the junction on red after all.
+  std::size_t red_light_misses() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace intentloop
