@@ -185,12 +185,21 @@ warmup: 1
   // Python users read it with h5py (Debian's python3-h5py).
   const ProcessResult py = run_process({system_python(), "-c",
                                         "import h5py,sys; f=h5py.File(sys.argv[1],'r'); "
-                                        "print(f['samples/future'].shape[1], f['samples/history'].shape[2], f.attrs['schema_version'])",
+                                        "print(f['samples/future'].shape[1], f['samples/history'].shape[2], f.attrs['schema_version'], "
+                                        "f['samples/violation'].shape[0] == f['samples/time_s'].shape[0], len(f['violations/type']))",
                                         out.string()},
                                        {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "80 9 2\n");
+  EXPECT_EQ(py.stdout_text, "80 9 3 True 0\n");
   EXPECT_TRUE(j.contains("events_by_type"));
+  // No violations section: every sample is labelled "none", and every type is listed.
+  int by_violation = 0;
+  for (const char* v : {"none", "illegal_uturn", "lane_cut", "offroad", "speeding", "red_light"}) {
+    ASSERT_TRUE(j["samples_by_violation"].contains(v)) << v;
+    by_violation += j["samples_by_violation"][v].get<int>();
+  }
+  EXPECT_EQ(by_violation, j["samples"].get<int>());
+  EXPECT_EQ(j["samples_by_violation"]["none"].get<int>(), j["samples"].get<int>());
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
