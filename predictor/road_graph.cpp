@@ -94,36 +94,52 @@ LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, c
 RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& starts, const RoadGraphParams& params) {
   RoadGraph out;
   if (starts.empty()) return out;
-  // Sparse bookkeeping: a road graph touches a few thousand of a city's 10^5+ nodes.
+  // Dense labels indexed by node, reused across calls on this thread and
+  // invalidated by a stamp: no hashing and no allocation per expansion (this
+  // runs for every vehicle sample).
   struct Label {
     double time_s;
     NodeId parent;
     bool settled;
   };
-  std::unordered_map<NodeId, Label> labels;
-  labels.reserve(8192);
+  struct Scratch {
+    const LaneGraph* graph = nullptr;
+    std::vector<Label> labels;
+    std::vector<std::uint32_t> stamp;
+    std::uint32_t current = 0;
+  };
+  thread_local Scratch scratch;
+  if (scratch.graph != &graph || scratch.labels.size() != graph.nodes().size() || scratch.current == UINT32_MAX) {
+    scratch.graph = &graph;
+    scratch.labels.assign(graph.nodes().size(), Label{});
+    scratch.stamp.assign(graph.nodes().size(), 0);
+    scratch.current = 0;
+  }
+  const std::uint32_t stamp = ++scratch.current;
+  auto label_of = [&](NodeId n) -> Label* { return scratch.stamp[n] == stamp ? &scratch.labels[n] : nullptr; };
+  auto set_label = [&](NodeId n, Label l) {
+    scratch.stamp[n] = stamp;
+    scratch.labels[n] = l;
+  };
   using Entry = std::pair<double, NodeId>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
   for (NodeId s : starts) {
     if (!graph.lane(graph.node(s).lane).permitted.contains(AgentClass::vehicle)) continue;
-    labels[s] = {0.0, kNoId, false};
+    set_label(s, {0.0, kNoId, false});
     queue.emplace(0.0, s);
   }
   auto relax = [&](NodeId from, double from_time, double speed_mps, NodeId to) {
     if (!graph.lane(graph.node(to).lane).permitted.contains(AgentClass::vehicle)) return;
     const double t = from_time + (graph.node(to).position - graph.node(from).position).norm() / speed_mps;
     if (t > params.horizon_s) return;
-    auto [it, fresh] = labels.try_emplace(to, Label{t, from, false});
-    if (!fresh) {
-      if (it->second.settled || it->second.time_s <= t) return;
-      it->second = {t, from, false};
-    }
+    if (const Label* l = label_of(to); l != nullptr && (l->settled || l->time_s <= t)) return;
+    set_label(to, {t, from, false});
     queue.emplace(t, to);
   };
   while (!queue.empty()) {
     const auto [time_s, node] = queue.top();
     queue.pop();
-    Label& label = labels[node];
+    Label& label = *label_of(node);
     if (label.settled || time_s > label.time_s) continue;
     label.settled = true;
     out.nodes.push_back({node, time_s, label.parent});

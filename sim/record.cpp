@@ -113,6 +113,42 @@ class BackgroundWriter {
   std::thread worker_;
 };
 
+// The deviation label of vehicle samples. A vehicle waiting in a queue is
+// associated with the same lane nodes second after second, so recent road
+// graphs are kept and reused: the expansion is most of the labelling's cost.
+class DeviationLabeller {
+ public:
+  void label(const LaneGraph& graph, std::vector<Sample>& samples) {
+    if (&graph != graph_) {
+      graph_ = &graph;
+      cache_.clear();
+      order_.clear();
+    }
+    for (Sample& s : samples) {
+      const auto endpoint = ground_truth_endpoint(s);
+      if (s.agent_class != AgentClass::vehicle || !endpoint) continue;
+      const LaneAssociation association = associate_lane(graph, history_of(s).current_pose());
+      if (!association.ok()) continue;
+      auto it = cache_.find(association.start_nodes);
+      if (it == cache_.end()) {
+        if (order_.size() >= kCapacity) {
+          cache_.erase(order_.front());
+          order_.pop_front();
+        }
+        it = cache_.emplace(association.start_nodes, expand_road_graph(graph, association.start_nodes)).first;
+        order_.push_back(association.start_nodes);
+      }
+      s.deviation_m = road_graph_deviation_m(graph, it->second, *endpoint);
+    }
+  }
+
+ private:
+  static constexpr std::size_t kCapacity = 1024;  // road graphs of a few thousand nodes each
+  const LaneGraph* graph_ = nullptr;
+  std::map<std::vector<NodeId>, RoadGraph> cache_;
+  std::deque<std::vector<NodeId>> order_;
+};
+
 }  // namespace
 
 RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output) {
@@ -127,13 +163,14 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
   // read there (the lane graph's lazy indexes are built once, thread-safely).
   const SumoNet* labelling_net = nullptr;
   std::mutex labelling_net_mutex;
+  DeviationLabeller deviations;
   BackgroundWriter background(writer, [&](std::vector<Sample>& samples) {
     const SumoNet* current = nullptr;
     {
       std::lock_guard lock(labelling_net_mutex);
       current = labelling_net;
     }
-    for (Sample& s : samples) s.deviation_m = ground_truth_deviation_m(current->graph, s);
+    deviations.label(current->graph, samples);
   });
   const auto steps_per_run = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("record " + scenario.name, static_cast<double>(steps_per_run * static_cast<std::int64_t>(seeds.size())),

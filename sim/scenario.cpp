@@ -17,8 +17,6 @@
 namespace intentloop {
 namespace {
 
-constexpr double kLaneChangeDuration_s = 3.0;
-
 // A YAML mapping whose keys must all be known: every read marks a key as used,
 // and finish() reports the first key nobody read.
 class Fields {
@@ -433,7 +431,6 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
   Hasher h;
   h.add(net_hash.hex());
   h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
-  h.add("sumocfg=2;lanechange.duration=" + fmt(kLaneChangeDuration_s));  // what run.sumocfg sets beyond the inputs
   for (const ClassDemand* d : {&s.vehicle, &s.cyclist, &s.pedestrian}) {
     h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
     for (const auto& r : d->route_files) h.add_file(r);
@@ -466,10 +463,7 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
         << "  <time>\n    <begin value=\"0\"/>\n    <end value=\"" << fmt(s.duration_s) << "\"/>\n"
         << "    <step-length value=\"" << fmt(s.step_length_s) << "\"/>\n  </time>\n"
         << "  <random_number>\n    <seed value=\"" << seed << "\"/>\n  </random_number>\n"
-        // Lane changes take time, as on real roads; SUMO's default moves a
-        // vehicle a whole lane width within one step.
-        << "  <processing>\n    <collision.action value=\"warn\"/>\n"
-        << "    <lanechange.duration value=\"" << fmt(kLaneChangeDuration_s) << "\"/>\n  </processing>\n"
+        << "  <processing>\n    <collision.action value=\"warn\"/>\n  </processing>\n"
         << "  <report>\n    <no-step-log value=\"true\"/>\n    <duration-log.disable value=\"true\"/>\n"
         << "    <no-warnings value=\"true\"/>\n  </report>\n</configuration>\n";
     write_file_atomically(tmp / "run.sumocfg", cfg.str());

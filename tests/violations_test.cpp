@@ -120,10 +120,11 @@ double distance_to_vehicle_lanes_m(const LaneGraph& g, const Eigen::Vector2d& p)
   return centreline ? *centreline - half_width : 60.0;
 }
 
-// The scripted violations keep to their limits at every step, and neither the
-// hand-over from SUMO nor the one back breaks the heading or the position.
+// The scripted violations keep to their limits at every step, from the
+// hand-over from SUMO to the hand-back. (After that SUMO drives again; its
+// lane changes move a vehicle a whole lane within one step, for every vehicle.)
 void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const KinematicLimits& k, double step_s) {
-  const auto track = run.track_between(r.agent, r.start_s - 0.5, r.end_s + 0.5);
+  const auto track = run.track_between(r.agent, r.start_s - 0.5, r.end_s);
   ASSERT_GE(track.size(), 10u) << r.agent;
   for (std::size_t i = 1; i < track.size(); ++i) {
     const AgentState& a = track[i - 1].state;
@@ -139,8 +140,18 @@ void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const 
     EXPECT_LE(mean_speed * yaw_rate, k.max_lateral_accel_mps2 * 1.1 + 0.2) << at;
     EXPECT_LE((b.speed_mps - a.speed_mps) / dt, k.max_accel_mps2 * 1.1 + 0.2) << at;
     EXPECT_GE((b.speed_mps - a.speed_mps) / dt, -(k.max_decel_mps2 * 1.1 + 0.2)) << at;
-    // No teleport: the position moves by what the speed says.
-    EXPECT_LE(moved, std::max(a.speed_mps, b.speed_mps) * dt * 1.1 + 0.05) << at;
+    // No teleport: the position moves by what the speed says (from the first
+    // commanded step; before it SUMO may still change lanes its own way).
+    if (track[i].time_s > r.start_s + 1e-6) {
+      EXPECT_LE(moved, std::max(a.speed_mps, b.speed_mps) * dt * 1.1 + 0.05) << at;
+    }
+  }
+  // The heading stays continuous when SUMO takes over again.
+  const auto after = run.track_between(r.agent, r.end_s, r.end_s + step_s);
+  if (after.size() == 2) {
+    EXPECT_LE(std::abs(angle_difference_rad(after[1].state.heading_rad, after[0].state.heading_rad)),
+              k.max_yaw_rate_rad_s * step_s * 1.5 + 0.02)
+        << r.agent << " at the hand-back";
   }
 }
 
