@@ -1,6 +1,8 @@
 // `record` on a scenario (default grid_urban, 600 simulated s) against a bare
 // `sumo -c` of the same compiled sumocfg, in the same run: wall-time ratios with
-// sampling and HDF5 writing included, for libsumo and libtraci.
+// sampling and HDF5 writing included, for libsumo and libtraci, in plain
+// traffic (the scenario's violations switched off). When the scenario injects
+// violations, a last libsumo run with them gives their extra cost.
 //
 //   build/tests/bench/bench_record [--scenario FILE] [--cache DIR]
 
@@ -31,7 +33,9 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--scenario") == 0) scenario_file = argv[i + 1];
     else if (std::strcmp(argv[i], "--cache") == 0) cache = argv[i + 1];
   }
-  const Scenario scenario = load_scenario(scenario_file);
+  const Scenario with_violations = load_scenario(scenario_file);
+  Scenario scenario = with_violations;
+  scenario.violations = {};
   const CompiledScenario compiled = build_scenario(scenario, scenario.seed, cache);
   const std::string out = "/tmp/intentloop-bench-record-" + std::to_string(::getpid()) + ".h5";
 
@@ -50,6 +54,14 @@ int main(int argc, char** argv) {
     stats[b] = record_dataset(scenario, options, out);
     wall[b] = seconds_since(t);
   }
+  double violations_wall = 0.0;
+  RecordStats violations_stats;
+  if (with_violations.violations.any()) {
+    options.session.backend = SumoBackend::libsumo;
+    t = std::chrono::steady_clock::now();
+    violations_stats = record_dataset(with_violations, options, out);
+    violations_wall = seconds_since(t);
+  }
   std::remove(out.c_str());
 
   std::printf("scenario: %s, %.0f simulated s, %zu samples\n", scenario.name.c_str(), scenario.duration_s, stats[0].samples);
@@ -58,6 +70,12 @@ int main(int argc, char** argv) {
     std::printf("record (%-8s)           : %7.2f s  ratio %.2fx  (SUMO + TraCI %.2f s, samples %.2f s, waiting for HDF5 %.2f s)\n",
                 b == 0 ? "libsumo" : "libtraci", wall[b], wall[b] / bare_s, stats[b].simulate_s, stats[b].samples_s,
                 stats[b].write_s);
+  }
+  if (violations_wall > 0.0) {
+    std::size_t injected = 0;
+    for (const auto& [type, n] : violations_stats.violations_by_type) injected += n;
+    std::printf("record (libsumo, violations): %7.2f s  ratio %.2fx  (%zu injected; %.2fx plain libsumo)\n", violations_wall,
+                violations_wall / bare_s, injected, violations_wall / wall[0]);
   }
   std::printf("target: libsumo ratio <= 1.5x\n");
   return 0;
