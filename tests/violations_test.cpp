@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <numbers>
 #include <optional>
@@ -401,18 +403,26 @@ TEST_F(Violations, AllFiveTypesAreLabelledInTheDataset) {
   }
 }
 
-TEST_F(Violations, SameSeedSameViolations) {
-  // The injector's draws depend on the seed and the ids only.
-  const Scenario s = scenario("  illegal_uturn: {fraction: 0.2}\n  speeding: {fraction: 0.2}\n", 60.0);
-  const SimRun a = run(s, SumoBackend::libtraci);
-  const SimRun b = run(s, SumoBackend::libtraci);
-  ASSERT_EQ(a.records.size(), b.records.size());
-  ASSERT_FALSE(a.records.empty());
-  for (std::size_t i = 0; i < a.records.size(); ++i) {
-    EXPECT_EQ(a.records[i].agent, b.records[i].agent);
-    EXPECT_EQ(a.records[i].start_s, b.records[i].start_s);
-    EXPECT_EQ(a.records[i].detail, b.records[i].detail);
-  }
+TEST_F(Violations, SameSeedSameBytes) {
+  // The injector's draws depend on the seed and the ids only, and the labels
+  // are computed in a fixed order: two recordings are identical files.
+  const auto file = test::write_text(dir.path(), "det.yaml",
+                                     scenario_text("  illegal_uturn: {fraction: 0.2}\n  offroad: {per_hour: 300}\n"
+                                                   "  speeding: {fraction: 0.2}\n",
+                                                   60.0));
+  RecordOptions options;
+  options.cache_dir = dir / "cache";
+  options.progress = false;
+  options.session.backend = SumoBackend::libtraci;  // two simulations in one process
+  const RecordStats a = record_dataset(load_scenario(file), options, dir / "a.h5");
+  record_dataset(load_scenario(file), options, dir / "b.h5");
+  std::size_t injected = 0;
+  for (const auto& [type, n] : a.violations_by_type) injected += n;
+  EXPECT_GE(injected, 2u);
+  std::ifstream fa(dir / "a.h5", std::ios::binary), fb(dir / "b.h5", std::ios::binary);
+  const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}), bytes_b((std::istreambuf_iterator<char>(fb)), {});
+  ASSERT_FALSE(bytes_a.empty());
+  EXPECT_TRUE(bytes_a == bytes_b) << "the two recordings differ";
 }
 
 TEST(ViolationSpecs, BadValuesNameTheKeyAndLine) {
