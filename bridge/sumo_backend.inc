@@ -190,8 +190,12 @@ class Session final : public SumoSession {
       const auto vehicles = api::Vehicle::getAllSubscriptionResults();
       const auto persons = api::Person::getAllSubscriptionResults();
       frame.agents.reserve(vehicles.size() + persons.size());
-      for (const auto& [id, r] : vehicles) frame.agents.push_back(state_of(id, r, false));
-      for (const auto& [id, r] : persons) frame.agents.push_back(state_of(id, r, true));
+      for (const auto& [id, r] : vehicles) {
+        if (on_map(r)) frame.agents.push_back(state_of(id, r, false));
+      }
+      for (const auto& [id, r] : persons) {
+        if (on_map(r)) frame.agents.push_back(state_of(id, r, true));
+      }
       std::sort(frame.agents.begin(), frame.agents.end(), [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
       for (const auto& [id, r] : api::TrafficLight::getAllSubscriptionResults()) {
         frame.signals.push_back({id, as_string(r, libsumo::TL_RED_YELLOW_GREEN_STATE)});
@@ -231,6 +235,14 @@ class Session final : public SumoSession {
   }
   void release_vehicle(const std::string& id) override {
     control(id, "release vehicle", [&] { api::Vehicle::setSpeed(id, -1.0); });
+  }
+  void remove_vehicle(const std::string& id) override {
+    control(id, "remove vehicle", [&] {
+      // Unsubscribed first: SUMO would otherwise look the removed vehicle up
+      // for its subscription in the next step, and fail.
+      api::Vehicle::unsubscribe(id);
+      api::Vehicle::remove(id);
+    });
   }
   void set_speed_mode(const std::string& id, int mode) override {
     control(id, "set the speed mode of vehicle", [&] { api::Vehicle::setSpeedMode(id, mode); });
@@ -310,6 +322,15 @@ class Session final : public SumoSession {
       }
       known_[id] = k;
     }
+  }
+
+  // SUMO keeps a vehicle that was moved off the lanes and then left alone for a
+  // while, reporting its position as INVALID_DOUBLE_VALUE: it is not in the scene.
+  static bool on_map(const TraCIResults& r) {
+    const auto pos = r.find(libsumo::VAR_POSITION);
+    if (pos == r.end()) return false;
+    const auto& p = static_cast<const TraCIPosition&>(*pos->second);
+    return p.x != libsumo::INVALID_DOUBLE_VALUE && p.y != libsumo::INVALID_DOUBLE_VALUE;
   }
 
   AgentState state_of(const std::string& id, const TraCIResults& r, bool person) {

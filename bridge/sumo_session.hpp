@@ -96,6 +96,8 @@ class SumoSession {
   virtual void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) = 0;
   /// Hands a placed vehicle back to SUMO's driver.
   virtual void release_vehicle(const std::string& id) = 0;
+  /// Takes a vehicle out of the simulation (it leaves the frames, as on arrival).
+  virtual void remove_vehicle(const std::string& id) = 0;
   /// SUMO's speed mode bits (31 default; 7 ignores right of way and red lights).
   virtual void set_speed_mode(const std::string& id, int mode) = 0;
   /// The factor on the speed limit that the driver aims for.

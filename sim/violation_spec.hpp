@@ -30,7 +30,7 @@ struct ViolationSpec {
   LaneCutTarget target = LaneCutTarget::any;  ///< lane_cut: a same-direction lane `lanes` over, or the oncoming lane.
   double hold_s = 1.5;                        ///< lane_cut (oncoming): time on the oncoming lane before cutting back.
   double clearance_m = 7.0;                   ///< offroad: from the stop to every vehicle lane's edge.
-  double park_s = 120.0;                      ///< offroad: how long to stay parked (then SUMO removes it); 0: to the end of the run.
+  double park_s = 120.0;                      ///< offroad: how long to stay parked, then it leaves the simulation; 0: to the end of the run.
   double over_limit_mps = 8.5;                ///< speeding: the speed aimed for above the limit.
   double duration_s = 12.0;                   ///< speeding: how long.
   double max_distance_m = 50.0;               ///< red_light: from the stop line when it starts.

@@ -457,7 +457,8 @@ struct ViolationInjector::Impl {
           return true;
         }
         if (act.type == ViolationType::offroad) {
-          if (t >= act.park_until_s) {  // released: SUMO removes a vehicle left off the road
+          if (t >= act.park_until_s) {  // it leaves, rather than lingering off the map
+            session.remove_vehicle(id);
             record.end_s = t;
             return false;
           }

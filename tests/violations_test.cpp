@@ -250,25 +250,33 @@ TEST_F(Violations, LaneCutAcrossTwoSameDirectionLanesWithLibtraci) {
 }
 
 TEST_F(Violations, OffroadStopsFarFromEveryLaneAndStaysInTheScene) {
-  const Scenario s = scenario("  offroad: {fraction: 0.2}\n");
+  const Scenario s = scenario("  offroad: {fraction: 0.2, park: 15}\n");
   const SimRun r = run(s);
-  const auto offroads = r.of_type(ViolationType::offroad);
-  ASSERT_GE(offroads.size(), 2u);
-  for (const ViolationRecord* v : offroads) {
-    if (v->start_s > s.duration_s - 30.0) continue;  // still pulling off when the run ends
+  const auto [low, high] = r.net->graph.bounding_box();
+  std::size_t checked = 0;
+  for (const ViolationRecord* v : r.of_type(ViolationType::offroad)) {
+    if (v->start_s > s.duration_s - 45.0) continue;  // still pulling off or parked when the run ends
+    ++checked;
     const auto track = r.track_between(v->agent, v->start_s, 1e9);
     ASSERT_FALSE(track.empty());
+    for (const auto& ts : track) {
+      // A real place near the map, never SUMO's "invalid position" sentinel.
+      ASSERT_TRUE(ts.state.centre_m.x() > low.x() - 50.0 && ts.state.centre_m.x() < high.x() + 50.0 &&
+                  ts.state.centre_m.y() > low.y() - 50.0 && ts.state.centre_m.y() < high.y() + 50.0)
+          << v->agent << " at " << ts.time_s << ": " << ts.state.centre_m.transpose();
+    }
     const Eigen::Vector2d stop = track.back().state.centre_m;
     EXPECT_GT(distance_to_vehicle_lanes_m(r.net->graph, stop), 5.0) << v->agent << " (" << v->detail << ")";
-    // Parked there (still in the frames, not moving) for at least 10 s.
+    // Parked there (in every frame, not moving) for at least 10 s, then gone.
     double parked_s = 0.0;
     for (auto it = track.rbegin(); it != track.rend() && (it->state.centre_m - stop).norm() < 0.05; ++it) {
       parked_s = track.back().time_s - it->time_s;
     }
     EXPECT_GE(parked_s, 10.0) << v->agent << " stopped at " << track.back().time_s;
-    EXPECT_NEAR(track.back().time_s, r.frames.back().time_s, 1e-6) << v->agent << " left the scene";
+    EXPECT_NEAR(track.back().time_s, v->end_s - s.step_length_s, 0.11) << v->agent << " should leave when the parking ends";
     expect_kinematic_bounds(r, *v, s.violations.types[0].limits, s.step_length_s);
   }
+  EXPECT_GE(checked, 2u);
 }
 
 TEST_F(Violations, SpeedingExceedsTheLimitBy15MphForThreeSeconds) {
