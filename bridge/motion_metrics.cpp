@@ -185,7 +185,7 @@ MetricCell MotionMetrics::class_mean(AgentClass c) const {
   return m;
 }
 
-MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset) {
   struct Accumulator {
     double ade_sum = 0, fde_sum = 0, miss_sum = 0, overlap_sum = 0;
     std::size_t ade_n = 0, fde_n = 0, mr_n = 0, overlap_n = 0;
@@ -198,8 +198,10 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects) {
     if (objects[i].scene >= 0) scenes[objects[i].scene].push_back(i);
   }
 
-  for (std::size_t index = 0; index < objects.size(); ++index) {
-    const ObjectPrediction& obj = objects[index];
+  const std::size_t scored = subset != nullptr ? subset->size() : objects.size();
+  for (std::size_t s = 0; s < scored; ++s) {
+    const std::size_t index = subset != nullptr ? (*subset)[s] : s;
+    const ObjectPrediction& obj = objects.at(index);
     if (!obj.current.valid) continue;
     const std::size_t k = std::min<std::size_t>(obj.predictions.size(), kMaxModes);
     if (k == 0) continue;

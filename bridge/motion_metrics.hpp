@@ -103,6 +103,9 @@ bool boxes_overlap(const Eigen::Vector2d& centre_a, double heading_a, double len
 /// Evaluates objects: minADE, minFDE, miss rate, mAP, soft mAP and overlap rate per class and
 /// horizon. Each object's first 6 scores are normalised to sum to 1 (uniform when
 /// they sum to 0), as MTR's evaluation does, before they are compared across objects.
-MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects);
+/// With `subset`, only those objects are scored, but overlap is still checked
+/// against every object of the same scene (a split by label must not hide the
+/// agents its objects run into).
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset = nullptr);
 
 }  // namespace intentloop

@@ -88,10 +88,10 @@ SampleScore score_object(const ObjectPrediction& o) {
 EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores) {
   EvalTables t;
   t.overall = evaluate_motion(objects);
-  std::map<std::string, std::vector<ObjectPrediction>> groups;
-  for (std::size_t i = 0; i < objects.size(); ++i) groups[scores[i].violation].push_back(objects[i]);
+  std::map<std::string, std::vector<std::size_t>> groups;
+  for (std::size_t i = 0; i < objects.size(); ++i) groups[scores[i].violation].push_back(i);
   if (!groups.contains("none")) groups["none"];
-  for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(group);
+  for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(objects, &group);
   return t;
 }
 

@@ -7,6 +7,7 @@
 #include <iomanip>
 #include <map>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "bridge/dataset.hpp"
@@ -273,6 +274,32 @@ void write_comparison(const std::vector<std::filesystem::path>& dirs, const std:
     for (const char* h : {"3s", "5s", "8s"}) {
       section(std::string(c) + " " + h, [&](const Json& e) { return &e["classes"][c][h]; });
     }
+  }
+  // Injected violations are vehicles': their split is where intent designs differ.
+  std::set<std::string> labels;
+  for (const Json& e : evals) {
+    if (e.contains("by_violation")) {
+      for (const auto& [label, v] : e["by_violation"].items()) labels.insert(label);
+    }
+  }
+  const bool any_violation = labels.size() > 1 || (labels.size() == 1 && !labels.contains("none"));
+  if (any_violation) {
+    for (const std::string& label : labels) {
+      for (const char* h : {"mean", "8s"}) {
+        section("vehicles labelled " + label + (std::string(h) == "mean" ? " (mean over 3, 5 and 8 s)" : " at 8 s"),
+                [&](const Json& e) -> const Json* {
+                  if (!e.contains("by_violation") || !e["by_violation"].contains(label)) return nullptr;
+                  const Json& c = e["by_violation"][label]["classes"]["vehicle"][h];
+                  return c.value("objects", 0) > 0 ? &c : nullptr;
+                });
+      }
+    }
+    const auto figure = output.parent_path() / (output.stem().string() + "_by_violation.png");
+    std::vector<std::string> argv = {system_python(), (std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "scripts/plot_report.py").string(),
+                                     figure.string()};
+    for (const auto& d : dirs) argv.push_back(d.string());
+    run_process(argv);
+    md << "![by violation label](" << figure.filename().string() << ")\n";
   }
   write_file_atomically(output, md.str());
 }

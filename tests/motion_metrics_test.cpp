@@ -232,6 +232,11 @@ TEST(MotionMetrics, OverlapRateAgainstTheOthersGroundTruth) {
   EXPECT_EQ(m.cells[0][0].overlap_rate, 0.0 / 2.0);  // b never moves into a either
   EXPECT_EQ(m.cells[0][1].overlap_rate, 0.5);
   EXPECT_EQ(m.cells[0][2].overlap_rate, 0.5);
+  // Scoring a alone (a split by label) still checks it against b.
+  const std::vector<std::size_t> only_a = {0};
+  const MotionMetrics split = evaluate_motion({a, b}, &only_a);
+  EXPECT_EQ(split.cells[0][2].overlap_rate, 1.0);
+  EXPECT_EQ(split.cells[0][2].fde_count, 1u);
   // The same objects in different scenes never overlap.
   b.scene = 8;
   EXPECT_EQ(evaluate_motion({a, b}).cells[0][2].overlap_rate, 0.0);
