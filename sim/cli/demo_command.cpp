@@ -31,7 +31,7 @@ void register_demo_command(CLI::App& app) {
   demo->callback([args] {
     const std::filesystem::path out(args->out_dir);
     const Scenario scenario = load_scenario(args->scenario);
-    std::printf("[1/4] scenario %s: compiling the net and routes\n", scenario.name.c_str());
+    std::printf("[1/5] scenario %s: compiling the net and routes\n", scenario.name.c_str());
     const CompiledScenario compiled = build_scenario(scenario, scenario.seed, args->cache_dir);
     const SumoNet net = load_sumo_net(compiled.net_file);
     const nlohmann::json summary = lane_graph_summary(net.graph);
@@ -39,11 +39,11 @@ void register_demo_command(CLI::App& app) {
     std::printf("      %zu lanes, %zu nodes, %zu successor links\n", summary["lanes"].get<std::size_t>(),
                 summary["nodes"].get<std::size_t>(), summary["successor_links"].get<std::size_t>());
 
-    std::printf("[2/4] map figure\n");
+    std::printf("[2/5] map figure\n");
     render_lane_graph(net.graph, out / "map.png");
     std::printf("      %s\n", (out / "map.png").c_str());
 
-    std::printf("[3/4] recording %.0f s of SUMO at 10 Hz\n", scenario.duration_s);
+    std::printf("[3/5] recording %.0f s of SUMO at 10 Hz\n", scenario.duration_s);
     RecordOptions options;
     options.cache_dir = args->cache_dir;
     const auto dataset_path = out / (scenario.name + ".h5");
@@ -51,22 +51,22 @@ void register_demo_command(CLI::App& app) {
     std::printf("      %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", dataset_path.c_str(), stats.samples,
                 stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
 
-    std::printf("[4/4] static, dynamic and mixed intention points of a recorded vehicle\n");
+    std::printf("[4/5] static, dynamic and mixed intention points of a recorded vehicle\n");
     const Dataset ds = read_dataset(dataset_path);
     const IntentGenerator generator(net.graph, default_static_intents());
-    // The first vehicle sample, well into the run, that moves and gets dynamic points.
-    for (const Sample& s : ds.samples) {
+    // The figure and JSON of one sample, if its vehicle gets dynamic points.
+    auto show = [&](const Sample& s, const std::string& stem) {
       const StateRow& now = s.track.history.back();
       const auto end = ground_truth_endpoint(s);
-      if (s.agent_class != AgentClass::vehicle || s.time_s < scenario.warmup_s + 10.0 || now.speed_mps < 5.0 || !end) continue;
+      if (!end) return false;
       IntentFigure fig;
       fig.agent = {.position_m = {now.x_m, now.y_m}, .heading_rad = now.heading_rad, .speed_mps = now.speed_mps};
       fig.agent_length_m = now.length_m;
       fig.agent_width_m = now.width_m;
       fig.ground_truth = ground_truth_path(s);
-      nlohmann::json modes;
       for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(generator.generate(fig.agent, m));
-      if (fig.intents[1].mode_used != IntentMode::dynamic) continue;
+      if (fig.intents[1].mode_used != IntentMode::dynamic) return false;
+      nlohmann::json modes;
       for (const Intents& in : fig.intents) {
         const Eigen::Vector2d local_end = to_agent_frame(fig.agent, *end);
         const double nearest = (in.points.colwise() - local_end).colwise().norm().minCoeff();
@@ -77,13 +77,41 @@ void register_demo_command(CLI::App& app) {
       }
       modes["agent"] = s.agent_id;
       modes["time_s"] = s.time_s;
+      modes["violation"] = to_string(s.violation);
       modes["endpoint_road_graph_deviation_m"] = road_graph_deviation_m(net.graph, fig.intents[1].road_graph, *end);
-      render_intents(net.graph, fig, out / "intents.png");
-      write_file_atomically(out / "intents.json", modes.dump(2) + "\n");
-      std::printf("      %s (agent %s at t = %.1f s)\n", (out / "intents.png").c_str(), s.agent_id.c_str(), s.time_s);
-      return;
+      render_intents(net.graph, fig, out / (stem + ".png"));
+      write_file_atomically(out / (stem + ".json"), modes.dump(2) + "\n");
+      std::printf("      %s (agent %s at t = %.1f s, %s)\n", (out / (stem + ".png")).c_str(), s.agent_id.c_str(), s.time_s,
+                  std::string(to_string(s.violation)).c_str());
+      return true;
+    };
+    // The first vehicle sample, well into the run, that moves on the map.
+    bool shown = false;
+    for (const Sample& s : ds.samples) {
+      const StateRow& now = s.track.history.back();
+      if (s.agent_class != AgentClass::vehicle || s.violation != ViolationType::none || s.time_s < scenario.warmup_s + 10.0 ||
+          now.speed_mps < 5.0) {
+        continue;
+      }
+      if ((shown = show(s, "intents"))) break;
     }
-    throw std::runtime_error(dataset_path.string() + ": no moving, lane-associated vehicle sample to show");
+    if (!shown) throw std::runtime_error(dataset_path.string() + ": no moving, lane-associated vehicle sample to show");
+
+    // The paper's point: a road graph has no anchor for an illegal manoeuvre.
+    std::printf("[5/5] the same for a vehicle about to violate a rule (injected)\n");
+    for (const auto& [type, n] : stats.violations_by_type) std::printf("      injected %s: %zu\n", type.c_str(), n);
+    const Sample* pick = nullptr;
+    for (ViolationType wanted : {ViolationType::illegal_uturn, ViolationType::offroad, ViolationType::lane_cut}) {
+      for (const Sample& s : ds.samples) {
+        if (s.violation == wanted && s.violation_start_s >= s.time_s && s.violation_start_s <= s.time_s + 2.0) {
+          pick = &s;
+          break;
+        }
+      }
+      if (pick != nullptr && show(*pick, "intents_violation")) break;
+      pick = nullptr;
+    }
+    if (pick == nullptr) std::printf("      no U-turn, off-road or lane-cut sample in this run\n");
   });
 }
 
