@@ -428,6 +428,13 @@ struct ViolationInjector::Impl {
   bool try_start(const ViolationSpec& v, const AgentState& a, SumoSession& session, double t) {
     const auto w = where_is(a);
     if (!w || !eligible_road(v, a, *w)) return false;
+    // A scripted path starts along the lane: not while the vehicle still turns
+    // out of a junction or changes lanes its own way.
+    const bool scripted = v.type == ViolationType::illegal_uturn || v.type == ViolationType::lane_cut || v.type == ViolationType::offroad;
+    if (scripted && (std::abs(angle_difference_rad(a.heading_rad, net.graph.node(w->node).heading_rad)) > 3.0 * std::numbers::pi / 180.0 ||
+                     std::abs(w->lateral_m) > 0.5)) {
+      return false;
+    }
     switch (v.type) {
       case ViolationType::illegal_uturn: return try_uturn(v, a, *w, session, t);
       case ViolationType::lane_cut: return try_lane_cut(v, a, *w, t);

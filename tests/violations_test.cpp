@@ -126,7 +126,9 @@ double distance_to_vehicle_lanes_m(const LaneGraph& g, const Eigen::Vector2d& p)
 // hand-over from SUMO to the hand-back. (After that SUMO drives again; its
 // lane changes move a vehicle a whole lane within one step, for every vehicle.)
 void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const KinematicLimits& k, double step_s) {
-  const auto track = run.track_between(r.agent, r.start_s - 0.5, r.end_s);
+  // From the frame the manoeuvre started in (SUMO's last state) to the last
+  // scripted step; before it SUMO drives, with its own geometry.
+  const auto track = run.track_between(r.agent, r.start_s, r.end_s);
   ASSERT_GE(track.size(), 10u) << r.agent;
   for (std::size_t i = 1; i < track.size(); ++i) {
     const AgentState& a = track[i - 1].state;
@@ -136,17 +138,14 @@ void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const 
     const double yaw_rate = std::abs(angle_difference_rad(b.heading_rad, a.heading_rad)) / dt;
     const double mean_speed = 0.5 * (a.speed_mps + b.speed_mps);
     const double moved = (b.centre_m - a.centre_m).norm();
-    const std::string at = r.agent + " at t = " + std::to_string(track[i].time_s) + " s, lanes " + a.lane_id + " -> " + b.lane_id + ", speeds " + std::to_string(a.speed_mps) + " -> " + std::to_string(b.speed_mps) + ", end " + std::to_string(r.end_s);
+    const std::string at = std::string(to_string(r.type)) + " (" + r.detail + ", from " + std::to_string(r.start_s) + " s) " + r.agent + " at t = " + std::to_string(track[i].time_s) + " s, lanes " + a.lane_id + " -> " + b.lane_id + ", speeds " + std::to_string(a.speed_mps) + " -> " + std::to_string(b.speed_mps) + ", end " + std::to_string(r.end_s);
     EXPECT_LE(b.speed_mps, k.max_speed_mps + 1e-6) << at;
     EXPECT_LE(yaw_rate, k.max_yaw_rate_rad_s * 1.05 + 0.05) << at;
     EXPECT_LE(mean_speed * yaw_rate, k.max_lateral_accel_mps2 * 1.1 + 0.2) << at;
     EXPECT_LE((b.speed_mps - a.speed_mps) / dt, k.max_accel_mps2 * 1.1 + 0.2) << at;
     EXPECT_GE((b.speed_mps - a.speed_mps) / dt, -(k.max_decel_mps2 * 1.1 + 0.2)) << at;
-    // No teleport: the position moves by what the speed says (from the first
-    // commanded step; before it SUMO may still change lanes its own way).
-    if (track[i].time_s > r.start_s + 1e-6) {
-      EXPECT_LE(moved, std::max(a.speed_mps, b.speed_mps) * dt * 1.1 + 0.05) << at;
-    }
+    // No teleport: the position moves by what the speed says.
+    EXPECT_LE(moved, std::max(a.speed_mps, b.speed_mps) * dt * 1.1 + 0.05) << at;
   }
   // The heading stays continuous when SUMO takes over again.
   const auto after = run.track_between(r.agent, r.end_s, r.end_s + step_s);
@@ -431,6 +430,35 @@ TEST_F(Violations, SameSeedSameBytes) {
   const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}), bytes_b((std::istreambuf_iterator<char>(fb)), {});
   ASSERT_FALSE(bytes_a.empty());
   EXPECT_TRUE(bytes_a == bytes_b) << "the two recordings differ";
+}
+
+TEST_F(Violations, OnTheBerlinNetEveryTypeInjectsWithinItsLimits) {
+  // A real city map: curved, uneven lanes and junctions of every shape.
+  const auto file = test::write_text(dir.path(), "berlin.yaml",
+                                     "name: berlin_violations\n"
+                                     "network: {file: " + test::shipped_net("tools/game/DRT/osm.net.xml").string() + "}\n"
+                                     "demand:\n  vehicle: {period: 1.0, min_distance: 300}\n"
+                                     "duration: 200\nwarmup: 10\nseed: 1\n"
+                                     "violations:\n"
+                                     "  illegal_uturn: {fraction: 0.2}\n  lane_cut: {fraction: 0.1}\n"
+                                     "  offroad: {fraction: 0.05}\n  speeding: {fraction: 0.1}\n  red_light: {fraction: 0.2}\n");
+  const Scenario s = load_scenario(file);
+  const SimRun r = run(s);
+  for (const ViolationSpec& spec : s.violations.types) {
+    const auto records = r.of_type(spec.type);
+    EXPECT_GE(records.size(), 1u) << to_string(spec.type);
+    if (spec.type != ViolationType::illegal_uturn && spec.type != ViolationType::lane_cut && spec.type != ViolationType::offroad) continue;
+    for (const ViolationRecord* v : records) expect_kinematic_bounds(r, *v, spec.limits, s.step_length_s);
+  }
+  for (const ViolationRecord* v : r.of_type(ViolationType::illegal_uturn)) {
+    const auto track = r.track_between(v->agent, v->start_s, v->end_s);
+    ASSERT_FALSE(track.empty());
+    EXPECT_GE(std::abs(angle_difference_rad(track.back().state.heading_rad, track.front().state.heading_rad)),
+              150.0 * std::numbers::pi / 180.0)
+        << v->agent << " (" << v->detail << ")";
+    EXPECT_FALSE(connected(*r.net, edge_of(track.front().state.lane_id), edge_of(track.back().state.lane_id))) << v->detail;
+  }
+  EXPECT_EQ(r.red_light_misses, 0u);
 }
 
 TEST(ViolationSpecs, BadValuesNameTheKeyAndLine) {
