@@ -13,3 +13,9 @@ target_compile_definitions(bench_record PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT
 
 add_executable(bench_metrics bench_metrics.cpp)
 target_link_libraries(bench_metrics PRIVATE bridge intentloop_warnings)
+
+add_executable(bench_subscriptions bench_subscriptions.cpp)
+target_link_libraries(bench_subscriptions PRIVATE sim SUMO::libsumocpp intentloop_warnings)
+target_compile_definitions(bench_subscriptions PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# SUMO's headers are not warning-clean under our flags.
+set_source_files_properties(bench_subscriptions.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

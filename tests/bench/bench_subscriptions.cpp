@@ -1,0 +1,65 @@
+// The floor under `record`'s speed: libsumo stepping a scenario while
+// subscribing every vehicle's and person's position, angle, speed and lane (what
+// intentloop samples) and reading all results each step, against libsumo
+// stepping alone, in the same run. Nothing of intentloop's own work is timed.
+//
+//   build/tests/bench/bench_subscriptions [--scenario FILE] [--cache DIR]
+
+#include <libsumo/libsumo.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "sim/scenario.hpp"
+
+namespace {
+
+double step_all(const std::string& sumocfg, double end_s, bool subscribe, std::size_t& agent_steps) {
+  const std::vector<int> vars = {libsumo::VAR_POSITION, libsumo::VAR_ANGLE, libsumo::VAR_SPEED, libsumo::VAR_LANE_ID};
+  const auto start = std::chrono::steady_clock::now();
+  libsumo::Simulation::start({"sumo", "-c", sumocfg, "--no-step-log"});
+  if (subscribe) {
+    libsumo::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS});
+  }
+  agent_steps = 0;
+  while (libsumo::Simulation::getMinExpectedNumber() > 0 && libsumo::Simulation::getTime() < end_s) {
+    libsumo::Simulation::step();
+    if (!subscribe) continue;
+    const auto sim = libsumo::Simulation::getSubscriptionResults();
+    for (const auto& id : static_cast<const libsumo::TraCIStringList&>(*sim.at(libsumo::VAR_DEPARTED_VEHICLES_IDS)).value) {
+      libsumo::Vehicle::subscribe(id, vars);
+    }
+    for (const auto& id : static_cast<const libsumo::TraCIStringList&>(*sim.at(libsumo::VAR_DEPARTED_PERSONS_IDS)).value) {
+      libsumo::Person::subscribe(id, vars);
+    }
+    agent_steps += libsumo::Vehicle::getAllSubscriptionResults().size() + libsumo::Person::getAllSubscriptionResults().size();
+  }
+  libsumo::Simulation::close();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scenario_file = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_urban.yaml";
+  std::string cache = "build/cache";
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--scenario") == 0) scenario_file = argv[i + 1];
+    else if (std::strcmp(argv[i], "--cache") == 0) cache = argv[i + 1];
+  }
+  const intentloop::Scenario scenario = intentloop::load_scenario(scenario_file);
+  const auto compiled = intentloop::build_scenario(scenario, scenario.seed, cache);
+  std::size_t steps = 0;
+  double alone_s = 1e9, subscribed_s = 1e9;
+  for (int round = 0; round < 2; ++round) {  // alternated, best of two: the VM is noisy
+    alone_s = std::min(alone_s, step_all(compiled.sumocfg.string(), scenario.duration_s, false, steps));
+    subscribed_s = std::min(subscribed_s, step_all(compiled.sumocfg.string(), scenario.duration_s, true, steps));
+  }
+  std::printf("scenario: %s, %.0f simulated s, %zu agent-steps read\n", scenario.name.c_str(), scenario.duration_s, steps);
+  std::printf("libsumo stepping alone            : %6.2f s\n", alone_s);
+  std::printf("libsumo stepping with subscriptions: %6.2f s  ratio %.2fx (the floor under record's ratio)\n", subscribed_s,
+              subscribed_s / alone_s);
+  return 0;
+}
