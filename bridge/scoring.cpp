@@ -55,12 +55,21 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {
   return std::nullopt;
 }
 
-double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s) {
+double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s,
+                                const std::function<const RoadGraph&(const std::vector<NodeId>&)>& road_graph_of) {
   const auto endpoint = ground_truth_endpoint(s);
   if (s.agent_class != AgentClass::vehicle || !endpoint) return std::numeric_limits<double>::quiet_NaN();
   const LaneAssociation association = associate_lane(graph, history_of(s).current_pose());
   if (!association.ok()) return std::numeric_limits<double>::quiet_NaN();
-  return road_graph_deviation_m(graph, expand_road_graph(graph, association.start_nodes), *endpoint);
+  return road_graph_deviation_m(graph, road_graph_of(association.start_nodes), *endpoint);
+}
+
+double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s) {
+  RoadGraph expanded;
+  return ground_truth_deviation_m(graph, s, [&](const std::vector<NodeId>& starts) -> const RoadGraph& {
+    expanded = expand_road_graph(graph, starts);
+    return expanded;
+  });
 }
 
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& s) {

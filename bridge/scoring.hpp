@@ -4,6 +4,7 @@
 // and a dump of every prediction for outside checks.
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -30,6 +31,10 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 /// pedestrians, a sample without a valid future, or a vehicle that no lane is
 /// associated with (it would fall back to static points).
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample);
+/// The same, with `road_graph_of` giving the road graph of a set of start
+/// nodes, so that a cache can stand in for the expansion.
+double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample,
+                                const std::function<const RoadGraph&(const std::vector<NodeId>&)>& road_graph_of);
 
 /// The sample's valid future positions in order (map frame), for figures.
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& sample);

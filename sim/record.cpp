@@ -124,22 +124,19 @@ class DeviationLabeller {
       cache_.clear();
       order_.clear();
     }
-    for (Sample& s : samples) {
-      const auto endpoint = ground_truth_endpoint(s);
-      if (s.agent_class != AgentClass::vehicle || !endpoint) continue;
-      const LaneAssociation association = associate_lane(graph, history_of(s).current_pose());
-      if (!association.ok()) continue;
-      auto it = cache_.find(association.start_nodes);
+    const auto cached = [&](const std::vector<NodeId>& starts) -> const RoadGraph& {
+      auto it = cache_.find(starts);
       if (it == cache_.end()) {
         if (order_.size() >= kCapacity) {
           cache_.erase(order_.front());
           order_.pop_front();
         }
-        it = cache_.emplace(association.start_nodes, expand_road_graph(graph, association.start_nodes)).first;
-        order_.push_back(association.start_nodes);
+        it = cache_.emplace(starts, expand_road_graph(graph, starts)).first;
+        order_.push_back(starts);
       }
-      s.deviation_m = road_graph_deviation_m(graph, it->second, *endpoint);
-    }
+      return it->second;
+    };
+    for (Sample& s : samples) s.deviation_m = ground_truth_deviation_m(graph, s, cached);
   }
 
  private:
@@ -221,13 +218,13 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
           s.violation_start_s = label.start_s;
         }
         ++stats.samples_by_violation[std::string(to_string(s.violation))];
+        ++stats.samples_by_class[static_cast<std::size_t>(s.agent_class)];
       }
       for (const SafetyEvent& e : check_safety(frame, net->graph)) {
         events.push_back({e.time_s, to_string(e.type), e.agent, e.other});
         ++stats.events_by_type[to_string(e.type)];
       }
       const auto t2 = Clock::now();
-      for (const Sample& s : ready) ++stats.samples_by_class[static_cast<std::size_t>(s.agent_class)];
       stats.samples += ready.size();
       background.write(std::move(ready), run);
       const auto t3 = Clock::now();

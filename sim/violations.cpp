@@ -70,6 +70,11 @@ double uniform_of(std::uint64_t seed, ViolationType type, const std::string& id,
   return static_cast<double>(h >> 11) * 0x1.0p-53;
 }
 
+// The types driven along a scripted path rather than by SUMO's own driver.
+bool is_scripted(ViolationType type) {
+  return type == ViolationType::illegal_uturn || type == ViolationType::lane_cut || type == ViolationType::offroad;
+}
+
 std::string fmt(double v) {
   std::ostringstream s;
   s.precision(3);
@@ -235,11 +240,15 @@ struct ViolationInjector::Impl {
     return true;
   }
 
-  std::size_t start_record(const AgentState& a, ViolationType type, double time_s, std::string detail) {
+  // Records a violation of `a` starting now and returns its running state.
+  Active& begin(const AgentState& a, ViolationType type, double time_s, std::string detail) {
     records.push_back({a.id, type, time_s, std::numeric_limits<double>::infinity(), std::move(detail)});
     records_of[a.id].push_back(records.size() - 1);
     done.insert(a.id);
-    return records.size() - 1;
+    Active& act = active[a.id];
+    act.type = type;
+    act.record = records.size() - 1;
+    return act;
   }
 
   bool eligible_road(const ViolationSpec& v, const AgentState& a, const Where& w) const {
@@ -284,12 +293,9 @@ struct ViolationInjector::Impl {
     auto poses = drive_path(path, a.speed_mps, a.speed_mps, 1.8 * turn_speed, k, step_s);
     if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
     const std::vector<std::string> route = session.route(a.id);
-    Active act;
-    act.type = ViolationType::illegal_uturn;
+    Active& act = begin(a, ViolationType::illegal_uturn, t, lane.id + " -> " + opposite.id + " (radius " + fmt(radius) + " m)");
     act.poses = std::move(*poses);
     act.destination = route.empty() ? std::string() : route.back();
-    act.record = start_record(a, act.type, t, lane.id + " -> " + opposite.id + " (radius " + fmt(radius) + " m)");
-    active.emplace(a.id, std::move(act));
     return true;
   }
 
@@ -332,11 +338,8 @@ struct ViolationInjector::Impl {
     if (path.empty()) return false;
     auto poses = drive_path(path, a.speed_mps, a.speed_mps, a.speed_mps, v.limits, step_s);
     if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
-    Active act;
-    act.type = ViolationType::lane_cut;
-    act.poses = std::move(*poses);
-    act.record = start_record(a, act.type, t, lane.id + " -> " + g.lane(*target).id + (oncoming ? " (oncoming) and back" : ""));
-    active.emplace(a.id, std::move(act));
+    begin(a, ViolationType::lane_cut, t, lane.id + " -> " + g.lane(*target).id + (oncoming ? " (oncoming) and back" : "")).poses =
+        std::move(*poses);
     return true;
   }
 
@@ -372,12 +375,9 @@ struct ViolationInjector::Impl {
       if (crosses) return false;
       auto poses = drive_path(path, a.speed_mps, a.speed_mps, 0.0, k, step_s);
       if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
-      Active act;
-      act.type = ViolationType::offroad;
+      Active& act = begin(a, ViolationType::offroad, t, lane.id + ", stops " + fmt(-offset) + " m to its right");
       act.poses = std::move(*poses);
-      act.record = start_record(a, act.type, t, lane.id + ", stops " + fmt(-offset) + " m to its right");
       if (v.park_s > 0.0) act.park_until_s = t + static_cast<double>(act.poses.size()) * step_s + v.park_s;
-      active.emplace(a.id, std::move(act));
       return true;
     }
     return false;
@@ -387,22 +387,19 @@ struct ViolationInjector::Impl {
     const Lane& lane = net.graph.lane(w.lane);
     if (a.speed_mps < 0.6 * lane.speed_limit_mps || lane.speed_limit_mps <= 0.0) return false;
     if (session.leader(a.id, 80.0)) return false;  // speeding needs an open road
-    Active act;
-    act.type = ViolationType::speeding;
-    act.saved_speed_factor = session.speed_factor(a.id);
-    act.saved_accel_mps2 = session.max_accel(a.id);
+    const double saved_speed_factor = session.speed_factor(a.id), saved_accel_mps2 = session.max_accel(a.id);
+    Active& act = begin(a, ViolationType::speeding, t, lane.id + ", aims for " + fmt(lane.speed_limit_mps + v.over_limit_mps) + " m/s");
+    act.saved_speed_factor = saved_speed_factor;
+    act.saved_accel_mps2 = saved_accel_mps2;
     act.end_at_s = t + v.duration_s;
     // SUMO caps setSpeed at the limit; the speed factor is how its drivers speed.
     const double factor = (lane.speed_limit_mps + v.over_limit_mps) / lane.speed_limit_mps;
     session.set_speed_factor(a.id, factor);
     session.set_max_accel(a.id, std::max(act.saved_accel_mps2, v.limits.max_accel_mps2));
-    act.record = start_record(a, act.type, t, lane.id + ", aims for " + fmt(lane.speed_limit_mps + v.over_limit_mps) + " m/s");
-    active.emplace(a.id, std::move(act));
     return true;
   }
 
   bool try_red_light(const ViolationSpec& v, const AgentState& a, const Where& w, SumoSession& session, double t) {
-    (void)w;
     const auto signals = session.next_signals(a.id);
     if (signals.empty()) return false;
     const NextSignal& next = signals.front();
@@ -413,15 +410,12 @@ struct ViolationInjector::Impl {
     const double arrival_s = next.distance_m / std::max(a.speed_mps, 1.0);
     if (session.next_switch_s(next.traffic_light) - t < arrival_s + 1.0) return false;
     session.set_speed_mode(a.id, kIgnoreSignalsSpeedMode);
-    Active act;
-    act.type = ViolationType::red_light;
+    Active& act = begin(a, ViolationType::red_light, t, next.traffic_light + " link " + std::to_string(next.link_index) +
+                                                          ", red, " + fmt(next.distance_m) + " m ahead");
     act.traffic_light = next.traffic_light;
     act.link_index = next.link_index;
     act.start_edge = net.graph.lane(w.lane).edge_id;
     act.end_at_s = t + 30.0;
-    act.record = start_record(a, act.type, t, next.traffic_light + " link " + std::to_string(next.link_index) + ", red, " +
-                                                 fmt(next.distance_m) + " m ahead");
-    active.emplace(a.id, std::move(act));
     return true;
   }
 
@@ -430,8 +424,7 @@ struct ViolationInjector::Impl {
     if (!w || !eligible_road(v, a, *w)) return false;
     // A scripted path starts along the lane: not while the vehicle still turns
     // out of a junction or changes lanes its own way.
-    const bool scripted = v.type == ViolationType::illegal_uturn || v.type == ViolationType::lane_cut || v.type == ViolationType::offroad;
-    if (scripted && (std::abs(angle_difference_rad(a.heading_rad, net.graph.node(w->node).heading_rad)) > 3.0 * std::numbers::pi / 180.0 ||
+    if (is_scripted(v.type) && (std::abs(angle_difference_rad(a.heading_rad, net.graph.node(w->node).heading_rad)) > 3.0 * std::numbers::pi / 180.0 ||
                      std::abs(w->lateral_m) > 0.5)) {
       return false;
     }

@@ -77,7 +77,7 @@ void register_sumo_commands(CLI::App& app) {
     for (const auto& [type, n] : stats.violations_by_type) std::printf("injected %s: %zu\n", type.c_str(), n);
     for (const auto& [type, n] : stats.samples_by_violation) std::printf("samples labelled %s: %zu\n", type.c_str(), n);
     if (stats.violations_by_type.contains("red_light")) {
-      std::printf("red-light runs that met a light no longer red: %zu\n", stats.red_light_misses);
+      std::printf("red-light runs that did not enter the junction on red: %zu\n", stats.red_light_misses);
     }
     std::printf("time: SUMO + TraCI %.1f s, samples %.1f s, waiting for HDF5 %.1f s\n", stats.simulate_s, stats.samples_s, stats.write_s);
   });
