@@ -1,5 +1,7 @@
 #include "bridge/motion_metrics.hpp"
 
+#include "predictor/math_util.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,14 +13,6 @@ namespace {
 
 constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
 
-// 10 Hz future index of 2 Hz prediction step p.
-int future_index_of(int prediction_step) { return 5 * (prediction_step + 1) - 1; }
-
-double normalize_angle(double a) {
-  double d = std::remainder(a, 2.0 * std::numbers::pi);
-  if (d <= -std::numbers::pi) d += 2.0 * std::numbers::pi;
-  return d;
-}
 
 // Mean over cells that have a value (count > 0).
 double mean_of(const std::array<MetricCell, 3>& cells, double MetricCell::*field, std::size_t MetricCell::*count) {
@@ -40,7 +34,7 @@ const char* to_string(TrajectoryBucket bucket) {
   return kNames[static_cast<int>(bucket)];
 }
 
-bool classify_trajectory(const GtState& current, const std::array<GtState, 80>& future, TrajectoryBucket& bucket) {
+bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket) {
   if (!current.valid) return false;
   int last = -1;
   for (int i = 79; i >= 0; --i) {
@@ -56,7 +50,7 @@ bool classify_trajectory(const GtState& current, const std::array<GtState, 80>& 
   const double dx = c * delta.x() + s * delta.y();
   const double dy = -s * delta.x() + c * delta.y();
   const double distance = delta.norm();
-  const double heading_change = normalize_angle(end.heading_rad - current.heading_rad);
+  const double heading_change = wrap_angle_rad(end.heading_rad - current.heading_rad);
   const double max_speed = std::max(current.velocity_mps.norm(), end.velocity_mps.norm());
   constexpr double kMaxStationarySpeed = 2.0, kMaxStationaryDistance = 3.0, kMaxStraightLateral = 2.5;
   constexpr double kMaxStraightHeading = std::numbers::pi / 6.0, kUTurnLongitudinal = 0.0;
@@ -149,7 +143,7 @@ int overlaps(const std::vector<ObjectPrediction>& objects, const std::vector<std
   const PredictedTrajectory& pred = o.predictions[top];
   for (int s = 0; s <= p; ++s) {
     const double heading = predicted_heading(pred, s, kPredictionSteps - 1);
-    const std::size_t f = static_cast<std::size_t>(5 * (s + 1) - 1);
+    const std::size_t f = static_cast<std::size_t>(future_index_of(s));
     for (std::size_t j : scene) {
       if (j == i || !objects[j].current.valid || !objects[j].future[f].valid) continue;
       const GtState& other = objects[j].future[f];

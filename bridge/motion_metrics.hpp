@@ -11,10 +11,10 @@
 #include <vector>
 
 #include "predictor/agent_class.hpp"
+#include "predictor/time_base.hpp"
 
 namespace intentloop {
 
-inline constexpr int kPredictionSteps = 16;  ///< 2 Hz: 0.5 s … 8.0 s.
 inline constexpr int kMaxModes = 6;          ///< Top-K predictions scored.
 
 /// The three measurement horizons: prediction step, seconds, and miss thresholds.
@@ -23,7 +23,7 @@ struct Horizon {
   double seconds;       ///< 3, 5, 8.
   double lateral_threshold_m;
   double longitudinal_threshold_m;
-  int future_index() const { return 5 * (prediction_step + 1) - 1; }  ///< 0-based 10 Hz future index: 29, 49, 79.
+  int future_index() const { return future_index_of(prediction_step); }  ///< 0-based 10 Hz future index: 29, 49, 79.
 };
 inline constexpr std::array<Horizon, 3> kHorizons = {Horizon{5, 3.0, 1.0, 2.0}, Horizon{9, 5.0, 1.8, 3.6},
                                                      Horizon{15, 8.0, 3.0, 6.0}};
@@ -46,7 +46,7 @@ struct PredictedTrajectory {
 struct ObjectPrediction {
   AgentClass agent_class = AgentClass::vehicle;
   GtState current;                       ///< At t (must be valid).
-  std::array<GtState, 80> future;        ///< t + 0.1 s … t + 8.0 s.
+  std::array<GtState, kFutureSteps> future;        ///< t + 0.1 s … t + 8.0 s.
   std::vector<PredictedTrajectory> predictions;
   double length_m = 0.0, width_m = 0.0;  ///< Box of the object, for overlap.
   /// Objects with the same scene id (>= 0) were predicted at the same time in the
@@ -62,7 +62,7 @@ const char* to_string(TrajectoryBucket bucket);
 
 /// The 2024 classifier (ClassifyTrack): start = current state, end = last valid
 /// future state. Returns false (no bucket) without a valid future state.
-bool classify_trajectory(const GtState& current, const std::array<GtState, 80>& future, TrajectoryBucket& bucket);
+bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket);
 
 /// 0.5 below 1.4 m/s, 1.0 above 11 m/s, linear in between.
 double speed_scale(double speed_mps);

@@ -10,7 +10,7 @@ namespace intentloop {
 AgentHistory history_of(const Sample& s) {
   AgentHistory h;
   h.agent_class = s.agent_class;
-  for (int i = 0; i < kHistoryLength; ++i) {
+  for (int i = 0; i < kHistorySteps; ++i) {
     const StateRow& r = s.track.history[static_cast<std::size_t>(i)];
     h.xy[static_cast<std::size_t>(i)] = {r.x_m, r.y_m};
     h.heading_rad[static_cast<std::size_t>(i)] = r.heading_rad;
@@ -41,7 +41,7 @@ ObjectPrediction object_of(const Sample& s, const PredictionResult& prediction) 
   }
   for (const Trajectory& t : prediction.modes) {
     PredictedTrajectory p;
-    for (int step = 0; step < kPredictionSteps; ++step) p.xy[static_cast<std::size_t>(step)] = t.xy[static_cast<std::size_t>(5 * (step + 1) - 1)];
+    for (int step = 0; step < kPredictionSteps; ++step) p.xy[static_cast<std::size_t>(step)] = t.xy[static_cast<std::size_t>(future_index_of(step))];
     p.score = t.score;
     o.predictions.push_back(p);
   }
@@ -112,8 +112,8 @@ void dump_predictions(const std::filesystem::path& path, const std::vector<Objec
     Handle file(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose, "create " + tmp.string());
     const auto n = static_cast<hsize_t>(objects.size());
     std::vector<double> pred_xy(objects.size() * kMaxModes * kPredictionSteps * 2, 0.0), score(objects.size() * kMaxModes, 0.0);
-    std::vector<double> gt_xy(objects.size() * 80 * 2, 0.0), gt_heading(objects.size() * 80, 0.0), current(objects.size() * 5, 0.0);
-    std::vector<std::uint8_t> gt_valid(objects.size() * 80, 0), classes(objects.size(), 0), count(objects.size(), 0);
+    std::vector<double> gt_xy(objects.size() * kFutureSteps * 2, 0.0), gt_heading(objects.size() * kFutureSteps, 0.0), current(objects.size() * 5, 0.0);
+    std::vector<std::uint8_t> gt_valid(objects.size() * kFutureSteps, 0), classes(objects.size(), 0), count(objects.size(), 0);
     for (std::size_t i = 0; i < objects.size(); ++i) {
       const ObjectPrediction& o = objects[i];
       classes[i] = static_cast<std::uint8_t>(o.agent_class);
@@ -127,12 +127,12 @@ void dump_predictions(const std::filesystem::path& path, const std::vector<Objec
           pred_xy[at + 1] = o.predictions[m].xy[static_cast<std::size_t>(s)].y();
         }
       }
-      for (int f = 0; f < 80; ++f) {
+      for (int f = 0; f < kFutureSteps; ++f) {
         const GtState& g = o.future[static_cast<std::size_t>(f)];
-        gt_xy[(i * 80 + static_cast<std::size_t>(f)) * 2] = g.xy.x();
-        gt_xy[(i * 80 + static_cast<std::size_t>(f)) * 2 + 1] = g.xy.y();
-        gt_heading[i * 80 + static_cast<std::size_t>(f)] = g.heading_rad;
-        gt_valid[i * 80 + static_cast<std::size_t>(f)] = g.valid ? 1 : 0;
+        gt_xy[(i * kFutureSteps + static_cast<std::size_t>(f)) * 2] = g.xy.x();
+        gt_xy[(i * kFutureSteps + static_cast<std::size_t>(f)) * 2 + 1] = g.xy.y();
+        gt_heading[i * kFutureSteps + static_cast<std::size_t>(f)] = g.heading_rad;
+        gt_valid[i * kFutureSteps + static_cast<std::size_t>(f)] = g.valid ? 1 : 0;
       }
       const double cur[5] = {o.current.xy.x(), o.current.xy.y(), o.current.heading_rad, o.current.velocity_mps.x(),
                              o.current.velocity_mps.y()};
@@ -143,9 +143,9 @@ void dump_predictions(const std::filesystem::path& path, const std::vector<Objec
     Column(file.get(), "prediction_count", H5T_NATIVE_UINT8, {}, true).append(count.data(), n);
     Column(file.get(), "prediction_xy", H5T_NATIVE_DOUBLE, {modes, steps, 2}, true).append(pred_xy.data(), n);
     Column(file.get(), "prediction_score", H5T_NATIVE_DOUBLE, {modes}, true).append(score.data(), n);
-    Column(file.get(), "gt_xy", H5T_NATIVE_DOUBLE, {80, 2}, true).append(gt_xy.data(), n);
-    Column(file.get(), "gt_heading", H5T_NATIVE_DOUBLE, {80}, true).append(gt_heading.data(), n);
-    Column(file.get(), "gt_valid", H5T_NATIVE_UINT8, {80}, true).append(gt_valid.data(), n);
+    Column(file.get(), "gt_xy", H5T_NATIVE_DOUBLE, {kFutureSteps, 2}, true).append(gt_xy.data(), n);
+    Column(file.get(), "gt_heading", H5T_NATIVE_DOUBLE, {kFutureSteps}, true).append(gt_heading.data(), n);
+    Column(file.get(), "gt_valid", H5T_NATIVE_UINT8, {kFutureSteps}, true).append(gt_valid.data(), n);
     Column(file.get(), "current", H5T_NATIVE_DOUBLE, {5}, true).append(current.data(), n);
     write_string_attribute(file.get(), "format", "intentloop-predictions");
     const int version = 1;

@@ -17,6 +17,9 @@
 
 namespace intentloop {
 
+/// SUMO's default lane-change mode (0b011001010101).
+inline constexpr int kDefaultLaneChangeMode = 1621;
+
 enum class SumoBackend : std::uint8_t { libsumo, libtraci };
 const char* to_string(SumoBackend backend);
 
@@ -100,6 +103,11 @@ class SumoSession {
   virtual void remove_vehicle(const std::string& id) = 0;
   /// SUMO's speed mode bits (31 default; 7 ignores right of way and red lights).
   virtual void set_speed_mode(const std::string& id, int mode) = 0;
+  /// SUMO's lane-change mode bits (kDefaultLaneChangeMode; 0: SUMO starts no lane change of its own).
+  virtual void set_lane_change_mode(const std::string& id, int mode) = 0;
+  /// The vehicle's lateral offset from its lane's centre (TraCI getLateralLanePosition):
+  /// non-zero while a continuous lane change is under way.
+  virtual double lateral_lane_offset_m(const std::string& id) = 0;
   /// The factor on the speed limit that the driver aims for.
   virtual void set_speed_factor(const std::string& id, double factor) = 0;
   virtual double speed_factor(const std::string& id) = 0;

@@ -13,11 +13,10 @@
 
 #include "bridge/sumo_session.hpp"
 #include "bridge/violation_label.hpp"
+#include "predictor/time_base.hpp"
 
 namespace intentloop {
 
-inline constexpr int kHistorySteps = 11;
-inline constexpr int kFutureSteps = 80;
 
 /// One agent state as stored in samples, map frame. The field order is the
 /// dataset's (bridge/DATASET.md).

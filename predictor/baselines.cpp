@@ -7,9 +7,9 @@ namespace intentloop {
 
 AgentPose AgentHistory::current_pose() const {
   AgentPose pose;
-  pose.position_m = xy[kHistoryLength - 1];
-  pose.heading_rad = heading_rad[kHistoryLength - 1];
-  pose.speed_mps = speed_mps[kHistoryLength - 1];
+  pose.position_m = xy[kHistorySteps - 1];
+  pose.heading_rad = heading_rad[kHistorySteps - 1];
+  pose.speed_mps = speed_mps[kHistorySteps - 1];
   pose.agent_class = agent_class;
   return pose;
 }
@@ -19,15 +19,15 @@ namespace {
 // Integrates speed and yaw rate (with acceleration) forward from t.
 Trajectory roll_out(const AgentHistory& a, double accel_mps2, double yaw_rate_rps) {
   Trajectory traj;
-  Eigen::Vector2d p = a.xy[kHistoryLength - 1];
-  double heading = a.heading_rad[kHistoryLength - 1];
-  double v = a.speed_mps[kHistoryLength - 1];
-  for (int i = 0; i < kFutureLength; ++i) {
-    const double v_next = std::max(0.0, v + accel_mps2 * kStepS);
+  Eigen::Vector2d p = a.xy[kHistorySteps - 1];
+  double heading = a.heading_rad[kHistorySteps - 1];
+  double v = a.speed_mps[kHistorySteps - 1];
+  for (int i = 0; i < kFutureSteps; ++i) {
+    const double v_next = std::max(0.0, v + accel_mps2 * kStepLength_s);
     const double v_mid = 0.5 * (v + v_next);
-    const double h_mid = heading + 0.5 * yaw_rate_rps * kStepS;
-    p += v_mid * kStepS * Eigen::Vector2d(std::cos(h_mid), std::sin(h_mid));
-    heading += yaw_rate_rps * kStepS;
+    const double h_mid = heading + 0.5 * yaw_rate_rps * kStepLength_s;
+    p += v_mid * kStepLength_s * Eigen::Vector2d(std::cos(h_mid), std::sin(h_mid));
+    heading += yaw_rate_rps * kStepLength_s;
     v = v_next;
     traj.xy[static_cast<std::size_t>(i)] = p;
   }
@@ -45,10 +45,10 @@ class Ctra final : public Predictor {
   std::string name() const override { return "ctra"; }
   PredictionResult predict(const AgentHistory& a) const override {
     // Rates over the last 0.5 s (5 steps), where the history is valid.
-    constexpr int kNow = kHistoryLength - 1, kBack = kHistoryLength - 6;
+    constexpr int kNow = kHistorySteps - 1, kBack = kHistorySteps - 6;
     double accel = 0.0, yaw_rate = 0.0;
     if (a.valid[kNow] && a.valid[kBack]) {
-      const double dt = (kNow - kBack) * kStepS;
+      const double dt = (kNow - kBack) * kStepLength_s;
       accel = (a.speed_mps[kNow] - a.speed_mps[kBack]) / dt;
       yaw_rate = angle_difference_rad(a.heading_rad[kNow], a.heading_rad[kBack]) / dt;
     }
@@ -120,7 +120,7 @@ class IntentKinematic final : public Predictor {
                                                     (path[static_cast<std::size_t>(k)] - path[static_cast<std::size_t>(k - 1)]).norm();
     }
     const double length = arc.back();
-    const double horizon = kFutureLength * kStepS;
+    const double horizon = kFutureSteps * kStepLength_s;
     const double v0 = pose.speed_mps;
     const double accel = std::clamp(2.0 * (length - v0 * horizon) / (horizon * horizon), -params_.max_decel_mps2,
                                     params_.max_accel_mps2);
@@ -138,9 +138,9 @@ class IntentKinematic final : public Predictor {
                               0.5 * std::pow(lateral / params_.comfortable_lateral_mps2, 2));
     double s = 0.0, v = v0;
     std::size_t k = 0;
-    for (int i = 0; i < kFutureLength; ++i) {
-      const double v_next = std::max(0.0, v + accel * kStepS);
-      s = std::min(length, s + 0.5 * (v + v_next) * kStepS);
+    for (int i = 0; i < kFutureSteps; ++i) {
+      const double v_next = std::max(0.0, v + accel * kStepLength_s);
+      s = std::min(length, s + 0.5 * (v + v_next) * kStepLength_s);
       v = v_next;
       while (k + 1 < arc.size() && arc[k + 1] < s) ++k;
       const double seg = k + 1 < arc.size() ? arc[k + 1] - arc[k] : 0.0;

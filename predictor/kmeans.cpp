@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "predictor/math_util.hpp"
+
 namespace intentloop {
 namespace {
 
@@ -16,11 +18,8 @@ class Rng {
  public:
   explicit Rng(std::uint64_t seed) {
     for (auto& s : state_) {
+      s = splitmix64(seed);
       seed += 0x9e3779b97f4a7c15ULL;
-      std::uint64_t z = seed;
-      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-      z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-      s = z ^ (z >> 31);
     }
   }
   /// Uniform in [0, 1).

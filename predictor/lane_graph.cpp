@@ -21,12 +21,6 @@ const char* to_string(LaneFunction function) {
   return "unknown";
 }
 
-double angle_difference_rad(double a, double b) {
-  double d = std::remainder(a - b, 2.0 * std::numbers::pi);
-  if (d <= -std::numbers::pi) d += 2.0 * std::numbers::pi;
-  return d;
-}
-
 namespace {
 
 // nanoflann dataset adaptor over a subset of the graph's nodes.
@@ -50,13 +44,6 @@ std::string where(const std::string& source, const LaneSpec& spec) {
   if (spec.source_line > 0) out << ':' << spec.source_line;
   out << ": lane '" << spec.id << "'";
   return out.str();
-}
-
-double distance_to_segment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-  const Eigen::Vector2d ab = b - a;
-  const double len_sq = ab.squaredNorm();
-  const double t = len_sq > 0.0 ? std::clamp((p - a).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
-  return (a + t * ab - p).norm();
 }
 
 // Resamples a polyline at uniform arc length so that consecutive nodes are at most
@@ -342,7 +329,7 @@ std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::V
     // The nearest point of the polyline lies on a segment touching a node in range.
     for (NodeId m : {n - 1, n + 1}) {
       if (m < lane.first_node || m > lane.last_node()) continue;
-      const double d = distance_to_segment(point, nodes_[n].position, nodes_[m].position);
+      const double d = point_segment_distance_m(point, nodes_[n].position, nodes_[m].position);
       if (!best || d < *best) best = d;
     }
   }
@@ -374,7 +361,7 @@ bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
     const double half_width = 0.5 * lane.width_m;
     for (NodeId m : {n - 1, n + 1}) {
       if (m < lane.first_node || m > lane.last_node()) continue;
-      if (distance_to_segment(point, nodes_[n].position, nodes_[m].position) <= half_width) return true;
+      if (point_segment_distance_m(point, nodes_[n].position, nodes_[m].position) <= half_width) return true;
     }
   }
   return false;

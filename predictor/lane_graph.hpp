@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "predictor/agent_class.hpp"
+#include "predictor/math_util.hpp"
 
 namespace intentloop {
 
@@ -168,7 +169,5 @@ class LaneGraph {
   std::unique_ptr<SpatialIndex> index_;
 };
 
-/// Smallest signed difference a - b of two angles, in (-pi, pi].
-double angle_difference_rad(double a, double b);
 
 }  // namespace intentloop

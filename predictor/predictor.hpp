@@ -12,20 +12,18 @@
 #include <vector>
 
 #include "predictor/intent_generator.hpp"
+#include "predictor/time_base.hpp"
 
 namespace intentloop {
 
-inline constexpr int kHistoryLength = 11;  ///< t - 1.0 s … t at 10 Hz.
-inline constexpr int kFutureLength = 80;   ///< t + 0.1 s … t + 8.0 s.
-inline constexpr double kStepS = 0.1;
 
 /// What a predictor sees of its target: the 1 s history in the map frame.
 struct AgentHistory {
   AgentClass agent_class = AgentClass::vehicle;
-  std::array<Eigen::Vector2d, kHistoryLength> xy{};
-  std::array<double, kHistoryLength> heading_rad{};
-  std::array<double, kHistoryLength> speed_mps{};
-  std::array<bool, kHistoryLength> valid{};
+  std::array<Eigen::Vector2d, kHistorySteps> xy{};
+  std::array<double, kHistorySteps> heading_rad{};
+  std::array<double, kHistorySteps> speed_mps{};
+  std::array<bool, kHistorySteps> valid{};
   double length_m = 4.5, width_m = 1.8;
 
   /// The pose at t (index 10) as the intent generator takes it.
@@ -34,7 +32,7 @@ struct AgentHistory {
 
 /// One predicted future at 10 Hz in the map frame, with its confidence.
 struct Trajectory {
-  std::array<Eigen::Vector2d, kFutureLength> xy{};
+  std::array<Eigen::Vector2d, kFutureSteps> xy{};
   double score = 1.0;
 };
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <unordered_map>
 
@@ -25,6 +26,37 @@ bool aligned(const LaneGraph& graph, NodeId node, double heading_rad, double lim
   return std::abs(angle_difference_rad(graph.node(node).heading_rad, heading_rad)) <= limit_rad;
 }
 
+// The node the agent is associated with, or nullopt with `result.fallback` set.
+// Default: the nearest node within the limit whose heading passes the check, so
+// a crossing lane a metre closer at a junction does not hide the agent's own.
+// Strict: the single nearest node, then the check.
+std::optional<NodeId> assign_node(const LaneGraph& graph, const AgentPose& agent, const LaneAssociationParams& params,
+                                  LaneAssociation& result) {
+  std::size_t k = params.strict_nearest ? 1 : 32;
+  for (;;) {
+    const std::vector<NodeHit> nearest = graph.nearest_nodes(agent.position_m, k, AgentClass::vehicle);
+    if (nearest.empty() || nearest[0].distance_m > params.max_distance_m) {
+      if (!nearest.empty()) result.nearest_distance_m = nearest[0].distance_m;
+      result.fallback = FallbackReason::no_lane_within_limit;
+      return std::nullopt;
+    }
+    result.nearest_distance_m = nearest[0].distance_m;
+    for (const NodeHit& hit : nearest) {
+      if (hit.distance_m > params.max_distance_m) break;
+      if (aligned(graph, hit.node, agent.heading_rad, params.max_heading_diff_rad)) return hit.node;
+      if (params.strict_nearest) break;
+    }
+    // Every hit so far was within the limit and misaligned: look further, unless
+    // the limit or the graph has been exhausted.
+    const bool exhausted = params.strict_nearest || nearest.size() < k || nearest.back().distance_m > params.max_distance_m;
+    if (exhausted) {
+      result.fallback = FallbackReason::heading_misaligned;
+      return std::nullopt;
+    }
+    k *= 4;
+  }
+}
+
 }  // namespace
 
 LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, const LaneAssociationParams& params) {
@@ -38,19 +70,9 @@ LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, c
     result.fallback = FallbackReason::invalid_state;
     return result;
   }
-  const std::vector<NodeHit> nearest = graph.nearest_nodes(agent.position_m, 1, AgentClass::vehicle);
-  if (nearest.empty() || nearest[0].distance_m > params.max_distance_m) {
-    if (!nearest.empty()) result.nearest_distance_m = nearest[0].distance_m;
-    result.fallback = FallbackReason::no_lane_within_limit;
-    return result;
-  }
-  result.nearest_distance_m = nearest[0].distance_m;
-  const NodeId assigned = nearest[0].node;
-  if (!aligned(graph, assigned, agent.heading_rad, params.max_heading_diff_rad)) {
-    result.fallback = FallbackReason::heading_misaligned;
-    return result;
-  }
-  result.start_nodes.push_back(assigned);
+  const std::optional<NodeId> assigned = assign_node(graph, agent, params, result);
+  if (!assigned) return result;
+  result.start_nodes.push_back(*assigned);
 
   // Backwards look: walk upstream from the assigned node. Every lane whose end
   // lies within the window is a place where the road may have split; each of its
@@ -60,7 +82,7 @@ LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, c
     LaneId came_from;       // the successor we walked back from, kNoId on the assigned lane
     double remaining_m;     // look-back distance left at this lane's end
   };
-  const LaneNode& start = graph.node(assigned);
+  const LaneNode& start = graph.node(*assigned);
   std::vector<Upstream> frontier;
   std::vector<LaneId> visited = {start.lane};
   const double left_at_start = params.backwards_look_m - start.arc_length_m;

@@ -34,6 +34,9 @@ struct LaneAssociationParams {
   double max_distance_m = 5.0;          ///< Proximity limit from the agent's centre to the lane node.
   double max_heading_diff_rad = 0.7853981633974483;  ///< 45 degrees.
   double backwards_look_m = 10.0;       ///< How far upstream to look for diverging lanes.
+  /// false (default): the nearest node within the limit that passes the heading
+  /// check. true: the paper's strict reading, the single nearest node, then the check.
+  bool strict_nearest = false;
 };
 
 struct LaneAssociation {
@@ -43,9 +46,10 @@ struct LaneAssociation {
   bool ok() const { return fallback == FallbackReason::none; }
 };
 
-/// The paper's association: the nearest vehicle-lane node, accepted when within
-/// `max_distance_m` and its heading is within `max_heading_diff_rad` of the
-/// agent's; then the backwards look adds, for every lane that splits within
+/// The paper's association: the nearest vehicle-lane node within
+/// `max_distance_m` whose heading is within `max_heading_diff_rad` of the
+/// agent's (with `strict_nearest`, only the single nearest node is tried); then
+/// the backwards look adds, for every lane that splits within
 /// `backwards_look_m` upstream, each other branch's nearest node to the agent
 /// that passes the same two tests.
 LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, const LaneAssociationParams& params = {});

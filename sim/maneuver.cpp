@@ -64,7 +64,7 @@ std::optional<std::vector<Pose>> drive_path(const std::vector<Eigen::Vector2d>& 
     p.centre_m = path[i] + f * (path[i + 1] - path[i]);
     // Interpolated between the points' tangents, so the heading turns smoothly
     // rather than in steps of whole path segments.
-    p.heading_rad = std::remainder(heading[i] + f * angle_difference_rad(heading[i + 1], heading[i]), 2.0 * std::numbers::pi);
+    p.heading_rad = wrap_angle_rad(heading[i] + f * angle_difference_rad(heading[i + 1], heading[i]));
     p.speed_mps = std::max(0.0, v[i] + accel * dt);
     poses.push_back(p);
     if (tk >= t[n - 1]) break;

@@ -13,6 +13,7 @@
 
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
+#include "predictor/time_base.hpp"
 
 namespace intentloop {
 namespace {
@@ -358,7 +359,15 @@ Scenario load_scenario(const std::filesystem::path& path) {
   s.duration_s = top.positive("duration", s.duration_s);
   s.warmup_s = top.positive("warmup", s.warmup_s, true);
   s.step_length_s = top.positive("step_length", s.step_length_s);
+  // Histories, futures, metrics and models all count 0.1 s steps
+  // (predictor/time_base.hpp); another step length would silently stretch them.
+  if (std::abs(s.step_length_s - kStepLength_s) > 1e-9) {
+    std::ostringstream got;
+    got << s.step_length_s;
+    top.fail(root["step_length"], "'step_length' must be 0.1 s (intentloop samples at 10 Hz), got " + got.str());
+  }
   s.seed = top.get<std::uint64_t>("seed", s.seed);
+  s.lane_change_duration_s = top.positive("lane_change_duration", s.lane_change_duration_s, true);
   s.sample_every_s = top.positive("sample_every", s.sample_every_s);
   if (s.warmup_s >= s.duration_s) top.fail(root["warmup"], "'warmup' must be shorter than 'duration'");
   const double steps_per_sample = s.sample_every_s / s.step_length_s;
@@ -431,6 +440,8 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
   Hasher h;
   h.add(net_hash.hex());
   h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
+  // What run.sumocfg sets beyond the inputs.
+  h.add("sumocfg=2;lanechange.duration=" + fmt(s.lane_change_duration_s));
   for (const ClassDemand* d : {&s.vehicle, &s.cyclist, &s.pedestrian}) {
     h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
     for (const auto& r : d->route_files) h.add_file(r);
@@ -463,7 +474,8 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
         << "  <time>\n    <begin value=\"0\"/>\n    <end value=\"" << fmt(s.duration_s) << "\"/>\n"
         << "    <step-length value=\"" << fmt(s.step_length_s) << "\"/>\n  </time>\n"
         << "  <random_number>\n    <seed value=\"" << seed << "\"/>\n  </random_number>\n"
-        << "  <processing>\n    <collision.action value=\"warn\"/>\n  </processing>\n"
+        << "  <processing>\n    <collision.action value=\"warn\"/>\n"
+        << "    <lanechange.duration value=\"" << fmt(s.lane_change_duration_s) << "\"/>\n  </processing>\n"
         << "  <report>\n    <no-step-log value=\"true\"/>\n    <duration-log.disable value=\"true\"/>\n"
         << "    <no-warnings value=\"true\"/>\n  </report>\n</configuration>\n";
     write_file_atomically(tmp / "run.sumocfg", cfg.str());

@@ -55,6 +55,9 @@ struct Scenario {
   double duration_s = 60.0;     ///< Simulated time from 0.
   double warmup_s = 10.0;       ///< No samples before this time.
   double step_length_s = 0.1;
+  /// SUMO's lanechange.duration: a lane change moves sideways over this time
+  /// instead of a whole lane within one step. 0 keeps SUMO's instantaneous changes.
+  double lane_change_duration_s = 3.0;
   std::uint64_t seed = 1;
   double sample_every_s = 1.0;  ///< Spacing of sample times.
   ViolationsSpec violations;    ///< Injected rule violations; none by default.

@@ -54,19 +54,12 @@ constexpr int kDefaultSpeedMode = 31;
 // ignore right of way and red lights.
 constexpr int kIgnoreSignalsSpeedMode = 7;
 
-std::uint64_t splitmix(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
 // A per-vehicle draw that depends only on the seed, the type and the id, so it
 // does not change when other vehicles come and go.
 double uniform_of(std::uint64_t seed, ViolationType type, const std::string& id, std::uint64_t salt = 0) {
   std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
   for (unsigned char c : id) h = (h ^ c) * 1099511628211ULL;
-  h = splitmix(h ^ splitmix(seed * 8 + static_cast<std::uint64_t>(type)) ^ splitmix(salt + 0x51ed));
+  h = splitmix64(h ^ splitmix64(seed * 8 + static_cast<std::uint64_t>(type)) ^ splitmix64(salt + 0x51ed));
   return static_cast<double>(h >> 11) * 0x1.0p-53;
 }
 
@@ -428,15 +421,22 @@ struct ViolationInjector::Impl {
                      std::abs(w->lateral_m) > 0.5)) {
       return false;
     }
+    // Nor in the middle of one of SUMO's continuous lane changes: moving a
+    // vehicle whose manoeuvre is under way leaves SUMO's lane changer holding
+    // the lanes it left (MSLaneChanger::continueChange).
+    if (is_scripted(v.type) && std::abs(session.lateral_lane_offset_m(a.id)) > 0.05) return false;
+    bool started = false;
     switch (v.type) {
-      case ViolationType::illegal_uturn: return try_uturn(v, a, *w, session, t);
-      case ViolationType::lane_cut: return try_lane_cut(v, a, *w, t);
-      case ViolationType::offroad: return try_offroad(v, a, *w, t);
-      case ViolationType::speeding: return try_speeding(v, a, *w, session, t);
-      case ViolationType::red_light: return try_red_light(v, a, *w, session, t);
-      case ViolationType::none: return false;
+      case ViolationType::illegal_uturn: started = try_uturn(v, a, *w, session, t); break;
+      case ViolationType::lane_cut: started = try_lane_cut(v, a, *w, t); break;
+      case ViolationType::offroad: started = try_offroad(v, a, *w, t); break;
+      case ViolationType::speeding: started = try_speeding(v, a, *w, session, t); break;
+      case ViolationType::red_light: started = try_red_light(v, a, *w, session, t); break;
+      case ViolationType::none: break;
     }
-    return false;
+    // While the script drives, SUMO must start no lane change of its own.
+    if (started && is_scripted(v.type)) session.set_lane_change_mode(a.id, 0);
+    return started;
   }
 
   // Advances one running violation; false when it is over.
@@ -468,6 +468,7 @@ struct ViolationInjector::Impl {
         }
         // Back to SUMO, which now has the vehicle on the lane it was put on.
         session.release_vehicle(id);
+        session.set_lane_change_mode(id, kDefaultLaneChangeMode);
         if (act.type == ViolationType::illegal_uturn && !act.destination.empty()) {
           const std::string edge = agent->lane_id.substr(0, agent->lane_id.rfind('_'));
           if (edge != act.destination) session.change_target(id, act.destination);

@@ -7,12 +7,15 @@
 #include <sys/types.h>
 
 #include <atomic>
+#include <cmath>
+#include <numbers>
 #include <cstring>
 #include <chrono>
 #include <fstream>
 #include <thread>
 
 #include "bridge/dataset.hpp"
+#include "predictor/math_util.hpp"
 #include "bridge/sumo_session.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/record.hpp"
@@ -123,6 +126,41 @@ TEST_F(Bridge, BothBackendsGiveIdenticalSamples) {
   EXPECT_TRUE(pedestrian);
 }
 
+// The largest sideways move (relative to the heading at the step's start) in
+// one 0.1 s step of any vehicle sample's history or future, over the steps in
+// which the heading turns by less than 5 degrees: a lane change, not a corner.
+// (SUMO turns its vehicles at polyline vertices, which moves the centre sideways
+// too; that is a matter of headings, not of lane changes.)
+double largest_sideways_step_m(const std::vector<Sample>& samples) {
+  double largest = 0.0;
+  for (const Sample& s : samples) {
+    if (s.agent_class != AgentClass::vehicle) continue;
+    std::vector<StateRow> states(s.track.history.begin(), s.track.history.end());
+    for (int i = 0; i < kFutureSteps && s.future_valid[static_cast<std::size_t>(i)]; ++i) states.push_back(s.future[static_cast<std::size_t>(i)]);
+    for (std::size_t i = 1; i < states.size(); ++i) {
+      const double h = states[i - 1].heading_rad;
+      if (std::abs(angle_difference_rad(states[i].heading_rad, h)) > 5.0 * std::numbers::pi / 180.0) continue;
+      const double side = -std::sin(h) * (states[i].x_m - states[i - 1].x_m) + std::cos(h) * (states[i].y_m - states[i - 1].y_m);
+      largest = std::max(largest, std::abs(side));
+    }
+  }
+  return largest;
+}
+
+TEST_F(Bridge, LaneChangesAreContinuous) {
+  // Dense two-lane traffic, so that SUMO's drivers change lanes.
+  std::string busy = kSmallScenario;
+  busy.replace(busy.find("vehicle: {period: 1.0}"), 22, "vehicle: {period: 0.4}");
+  busy.replace(busy.find("duration: 20"), 12, "duration: 40");
+  const auto continuous = run_samples(build_scenario(load_scenario(scenario_file(busy)), 7, cache()), SumoBackend::libsumo);
+  const auto instant = run_samples(build_scenario(load_scenario(scenario_file(busy + "lane_change_duration: 0\n")), 7, cache()),
+                                   SumoBackend::libsumo);
+  ASSERT_GT(continuous.size(), 200u);
+  // SUMO's own lane changes move a whole lane (3.2 m) within one step.
+  EXPECT_GT(largest_sideways_step_m(instant), 2.5);
+  EXPECT_LE(largest_sideways_step_m(continuous), 1.0);
+}
+
 TEST_F(Bridge, SameSeedSameBytesOtherSeedOtherBytes) {
   const Scenario s = load_scenario(scenario_file());
   RecordOptions options;
@@ -225,6 +263,11 @@ TEST_F(Bridge, UnknownKeysAndBadValuesNameTheKeyAndLine) {
   expect_error("network: {generate: hexagon}\ndemand: {vehicle: {period: 1}}\n", {"'network.generate'"});
   expect_error("network: {generate: grid}\n", {"missing key 'demand'"});
   expect_error("network: {generate: grid}\ndemand: {vehicle: {period: 1}}\nwarmup: 100\nduration: 50\n", {"'warmup'"});
+  std::string coarse = kSmallScenario;
+  coarse.replace(coarse.find("step_length: 0.1"), 16, "step_length: 0.2");
+  expect_error(coarse, {"scenario.yaml:15", "'step_length' must be 0.1 s", "got 0.2"});
+  std::string lane_change = kSmallScenario + std::string("lane_change_duration: -1\n");
+  expect_error(lane_change, {"scenario.yaml:18", "'lane_change_duration' must be non-negative"});
   expect_error("[1, 2", {"malformed YAML"});
   EXPECT_THROW(load_scenario(dir / "missing.yaml"), ScenarioError);
 }

@@ -181,6 +181,58 @@ TEST_F(Intents, BackwardsLookAddsTheDivergingLane) {
   EXPECT_EQ(associate_lane(g, pose_on(g, "bc_0", 20.0)).start_nodes.size(), 1u);
 }
 
+TEST_F(Intents, AtAJunctionACloserCrossingLaneDoesNotHideTheOwnLane) {
+  // A four-arm junction: eastbound we -> ce crosses northbound sc -> cn.
+  const SumoNet net = plain_net(dir, "cross",
+                                R"(<node id="c" x="0" y="0" type="priority"/><node id="w" x="-200" y="0"/>
+                                   <node id="e" x="200" y="0"/><node id="s" x="0" y="-200"/><node id="n" x="0" y="200"/>)",
+                                R"(<edge id="we" from="w" to="c" numLanes="1" speed="13.89"/>
+                                   <edge id="ce" from="c" to="e" numLanes="1" speed="13.89"/>
+                                   <edge id="sc" from="s" to="c" numLanes="1" speed="13.89"/>
+                                   <edge id="cn" from="c" to="n" numLanes="1" speed="13.89"/>)");
+  const LaneGraph& g = net.graph;
+  auto through = [&](const std::string& from_edge, const std::string& to_edge) {
+    for (const Lane& lane : g.lanes()) {
+      if (lane.function == LaneFunction::internal && !lane.successors.empty() && !lane.predecessors.empty() &&
+          g.lane(lane.predecessors[0]).edge_id == from_edge && g.lane(lane.successors[0]).edge_id == to_edge) {
+        return *g.find_lane(lane.id);
+      }
+    }
+    return kNoId;
+  };
+  const LaneId eastbound = through("we", "ce"), northbound = through("sc", "cn");
+  ASSERT_NE(eastbound, kNoId);
+  ASSERT_NE(northbound, kNoId);
+  // Where the two through lanes cross.
+  NodeId east_at = kNoId;
+  double best = 1e9;
+  for (NodeId a = g.lane(eastbound).first_node; a <= g.lane(eastbound).last_node(); ++a) {
+    for (NodeId b = g.lane(northbound).first_node; b <= g.lane(northbound).last_node(); ++b) {
+      const double d = (g.node(a).position - g.node(b).position).norm();
+      if (d < best) best = d, east_at = a;
+    }
+  }
+  ASSERT_LT(best, 1.0);
+  // An eastbound vehicle 1.5 m left of its own lane, right on the crossing lane.
+  AgentPose agent;
+  agent.heading_rad = g.node(east_at).heading_rad;
+  agent.position_m = g.node(east_at).position + 1.5 * Eigen::Vector2d(-std::sin(agent.heading_rad), std::cos(agent.heading_rad));
+  agent.speed_mps = 8.0;
+  const auto nearest = g.nearest_nodes(agent.position_m, 1, AgentClass::vehicle);
+  ASSERT_EQ(g.node(nearest.at(0).node).lane, northbound) << "the fixture must put the crossing lane nearest";
+
+  const LaneAssociation assoc = associate_lane(g, agent);
+  ASSERT_TRUE(assoc.ok()) << to_string(assoc.fallback);
+  const LaneNode& start = g.node(assoc.start_nodes.at(0));
+  EXPECT_NE(start.lane, northbound);
+  EXPECT_LE(std::abs(angle_difference_rad(start.heading_rad, agent.heading_rad)), std::numbers::pi / 4.0);
+  EXPECT_LE((start.position - agent.position_m).norm(), 5.0);
+  EXPECT_TRUE(reached_edges(g, expand_road_graph(g, assoc.start_nodes)).contains("ce"));
+
+  // The strict reading takes the nearest node and falls back.
+  EXPECT_EQ(associate_lane(g, agent, {.strict_nearest = true}).fallback, FallbackReason::heading_misaligned);
+}
+
 TEST_F(Intents, GeneratorGivesExactlyKPointsInEveryMode) {
   const SumoNet net = load_sumo_net(test::netgenerate(dir.path(), "grid", {"--grid", "--grid.number", "3", "-L", "2",
                                                                             "--sidewalks.guess", "--no-turnarounds"}));

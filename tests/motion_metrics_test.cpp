@@ -24,7 +24,7 @@ ObjectPrediction straight_object(double speed, AgentClass c = AgentClass::vehicl
 // A prediction equal to the ground truth plus a constant offset.
 PredictedTrajectory offset_prediction(const ObjectPrediction& o, Eigen::Vector2d offset, double score) {
   PredictedTrajectory p;
-  for (int s = 0; s < kPredictionSteps; ++s) p.xy[static_cast<std::size_t>(s)] = o.future[static_cast<std::size_t>(5 * (s + 1) - 1)].xy + offset;
+  for (int s = 0; s < kPredictionSteps; ++s) p.xy[static_cast<std::size_t>(s)] = o.future[static_cast<std::size_t>(future_index_of(s))].xy + offset;
   p.score = score;
   return p;
 }

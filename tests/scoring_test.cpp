@@ -81,7 +81,7 @@ TEST(Scoring, IntentKinematicGivesSixRankedSeparatedModes) {
   const IntentGenerator gen(net.graph, default_static_intents());
   // On A2A1_0 (x = -4.8, heading south) at 10 m/s.
   AgentHistory h;
-  for (int i = 0; i < kHistoryLength; ++i) {
+  for (int i = 0; i < kHistorySteps; ++i) {
     h.xy[static_cast<std::size_t>(i)] = {-4.8, 160.0 + 1.0 * (10 - i)};
     h.heading_rad[static_cast<std::size_t>(i)] = -1.5707963267948966;
     h.speed_mps[static_cast<std::size_t>(i)] = 10.0;

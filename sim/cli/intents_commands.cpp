@@ -28,6 +28,7 @@ struct PoseArgs {
   double mixed_dynamic_weight = 3.0;
   double speed_margin_mps = 6.7056;
   double horizon_s = 8.0;
+  bool strict_association = false;
 };
 
 void add_pose_options(CLI::App* cmd, PoseArgs& a) {
@@ -46,6 +47,8 @@ void add_pose_options(CLI::App* cmd, PoseArgs& a) {
   cmd->add_option("--speed-margin-mps", a.speed_margin_mps, "Added to the speed limit in the road graph (15 mph)")
       ->default_val(6.7056)->check(CLI::NonNegativeNumber);
   cmd->add_option("--horizon-s", a.horizon_s, "Road-graph travel-time budget [s]")->default_val(8.0)->check(CLI::PositiveNumber);
+  cmd->add_flag("--strict-association", a.strict_association,
+                "Associate with the single nearest lane node or fall back (default: the nearest that passes the heading check)");
 }
 
 AgentPose pose_of(const PoseArgs& a) {
@@ -63,6 +66,7 @@ IntentParams params_of(const PoseArgs& a) {
   p.mixed_dynamic_weight = a.mixed_dynamic_weight;
   p.road_graph.speed_margin_mps = a.speed_margin_mps;
   p.road_graph.horizon_s = a.horizon_s;
+  p.association.strict_nearest = a.strict_association;
   return p;
 }
 
