@@ -26,6 +26,11 @@ ObjectPrediction object_of(const Sample& sample, const PredictionResult& predict
 /// The sample's ground-truth endpoint: its last valid future position.
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 
+/// The position at t + 8 s in the agent frame at t (origin at its centre, +x
+/// along its heading, +y to its left), as MTR's static intention points are
+/// fit; nullopt when the agent is gone before 8 s.
+std::optional<Eigen::Vector2d> agent_frame_endpoint_8s(const Sample& sample);
+
 /// The paper's deviation label: the distance of the sample's ground-truth
 /// endpoint from the road graph expanded at its pose at t. NaN for cyclists,
 /// pedestrians, a sample without a valid future, or a vehicle that no lane is

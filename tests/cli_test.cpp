@@ -105,6 +105,18 @@ TEST_F(Cli, IntentsGenJsonOnAGeneratedNet) {
       EXPECT_GT(j["road_graph_nodes"].get<int>(), 100);
     }
   }
+  // Static points come from the shipped, data-fit file unless 'builtin' asks for the synthetic prior.
+  const auto shipped = nlohmann::json::parse(std::ifstream(std::string(INTENTLOOP_SOURCE_DIR) + "/results/intents/static_64.json"));
+  auto static_points = [&](const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "-90",
+                                     "--mode", "static", "--json"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ProcessResult r = cli(args);
+    EXPECT_EQ(r.exit_code, 0) << r.stderr_text;
+    return nlohmann::json::parse(r.stdout_text)["points"];
+  };
+  EXPECT_EQ(static_points({}), shipped["classes"]["vehicle"]);
+  EXPECT_NE(static_points({"--static", "builtin"}), shipped["classes"]["vehicle"]);
   // Turned around: dynamic falls back with the reason.
   const ProcessResult turned = cli({"intents", "gen", net.string(), "--x=-4.8", "--y", "150", "--heading-deg", "90",
                                     "--mode", "dynamic", "--json"});
@@ -200,6 +212,19 @@ warmup: 1
   }
   EXPECT_EQ(by_violation, j["samples"].get<int>());
   EXPECT_EQ(j["samples_by_violation"]["none"].get<int>(), j["samples"].get<int>());
+
+  // Static intention points fit from the recording, checked by an independent
+  // recomputation of the endpoints (numpy) and k-means (scikit-learn).
+  const auto fitted = dir / "static.json";
+  const ProcessResult fit = cli({"intents", "fit-static", out.string(), "-k", "8", "-o", fitted.string()});
+  ASSERT_EQ(fit.exit_code, 0) << fit.stderr_text;
+  const auto provenance = nlohmann::json::parse(std::ifstream(fitted))["provenance"].get<std::string>();
+  EXPECT_NE(provenance.find("cli seed 1"), std::string::npos) << provenance;
+  EXPECT_NE(provenance.find("cli seed 2"), std::string::npos) << provenance;
+  const ProcessResult check = run_process({system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_static_fit.py",
+                                           out.string(), fitted.string()},
+                                          {.check = false});
+  EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {

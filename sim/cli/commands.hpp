@@ -4,6 +4,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include <filesystem>
+#include <string>
+
+#include "predictor/static_intents.hpp"
+
 namespace intentloop::cli {
 
 void register_map_commands(CLI::App& app);
@@ -11,5 +16,23 @@ void register_intents_commands(CLI::App& app);
 void register_sumo_commands(CLI::App& app);
 void register_eval_commands(CLI::App& app);
 void register_demo_command(CLI::App& app);
+
+/// The static intention points every command uses unless told otherwise: fit
+/// from recorded endpoints, shipped in results/intents/ (see results/README.md).
+inline std::filesystem::path shipped_static_intents_file() {
+  return std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "results/intents/static_64.json";
+}
+
+/// The value of a `--static` option: "" the shipped file, "builtin" the
+/// synthetic kinematic prior, anything else a JSON file.
+inline constexpr const char* kStaticOptionHelp =
+    "Static intention points: a JSON file (from `intents fit-static`), or 'builtin' for the synthetic kinematic prior "
+    "(default: results/intents/static_64.json, fit from recorded endpoints)";
+inline std::filesystem::path static_intents_file(const std::string& option) {
+  return option.empty() ? shipped_static_intents_file() : std::filesystem::path(option);
+}
+inline StaticIntents static_intents_of(const std::string& option) {
+  return option == "builtin" ? default_static_intents() : load_static_intents(static_intents_file(option));
+}
 
 }  // namespace intentloop::cli

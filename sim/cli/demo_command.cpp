@@ -53,7 +53,7 @@ void register_demo_command(CLI::App& app) {
 
     std::printf("[4/5] static, dynamic and mixed intention points of a recorded vehicle\n");
     const Dataset ds = read_dataset(dataset_path);
-    const IntentGenerator generator(net.graph, default_static_intents());
+    const IntentGenerator generator(net.graph, static_intents_of(""));
     // The figure and JSON of one sample, if its vehicle gets dynamic points.
     auto show = [&](const Sample& s, const std::string& stem) {
       const StateRow& now = s.track.history.back();

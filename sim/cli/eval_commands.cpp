@@ -22,7 +22,7 @@ void register_eval_commands(CLI::App& app) {
       ->capture_default_str()->check(CLI::IsMember({"cv", "ctra", "intent-kinematic"}));
   eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
-  eval->add_option("--static", a->static_file, "Static intention points JSON (default: built-in)");
+  eval->add_option("--static", a->static_file, kStaticOptionHelp);
   eval->add_flag("--dump-predictions", a->dump, "Also write predictions.h5 (every prediction and the ground truth)");
   eval->add_flag("--no-plots", a->no_plots, "Skip the PNG plots");
   eval->add_option("--window", a->window, "Deviation-curve moving-average window in samples (default: n/20, at most 7500)");
@@ -31,7 +31,8 @@ void register_eval_commands(CLI::App& app) {
     EvalOptions o;
     o.predictor = a->predictor;
     o.intents = *parse_intent_mode(a->intents);
-    o.static_intents = a->static_file;
+    // The library reads an empty path as the built-in prior.
+    o.static_intents = a->static_file == "builtin" ? std::filesystem::path() : static_intents_file(a->static_file);
     o.dump_predictions = a->dump;
     o.plots = !a->no_plots;
     o.progress = !a->quiet;

@@ -10,6 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bridge/dataset.hpp"
+#include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/intent_generator.hpp"
 #include "predictor/static_intents.hpp"
@@ -40,7 +42,7 @@ void add_pose_options(CLI::App* cmd, PoseArgs& a) {
   cmd->add_option("--speed-mps", a.speed_mps, "Agent speed [m/s]")->default_val(0.0);
   cmd->add_option("--class", a.agent_class, "vehicle | cyclist | pedestrian")
       ->default_val("vehicle")->check(CLI::IsMember({"vehicle", "cyclist", "pedestrian"}));
-  cmd->add_option("--static", a.static_file, "Static intention points (JSON from `intents fit-static`); default: built-in");
+  cmd->add_option("--static", a.static_file, kStaticOptionHelp);
   cmd->add_option("--seed", a.seed, "k-means seed")->default_val(0);
   cmd->add_option("--mixed-dynamic-weight", a.mixed_dynamic_weight, "Weight of dynamic vs static (1) points in mixed")
       ->default_val(3.0)->check(CLI::PositiveNumber);
@@ -71,7 +73,7 @@ IntentParams params_of(const PoseArgs& a) {
 }
 
 StaticIntents statics_of(const PoseArgs& a) {
-  return a.static_file.empty() ? default_static_intents() : load_static_intents(a.static_file);
+  return static_intents_of(a.static_file);
 }
 
 nlohmann::ordered_json intents_json(const LaneGraph& graph, const Intents& in, bool with_road_graph) {
@@ -102,6 +104,24 @@ nlohmann::ordered_json intents_json(const LaneGraph& graph, const Intents& in, b
     }
   }
   return j;
+}
+
+// The 8 s endpoints (agent frame) of every sample of the datasets, per class;
+// `source` gets the scenarios and seeds they were recorded from.
+ClassEndpoints dataset_endpoints(const std::vector<std::string>& files, std::string& source) {
+  ClassEndpoints out;
+  for (const std::string& file : files) {
+    if (file.ends_with(".csv")) throw std::runtime_error(file + ": an endpoints CSV is read alone, not among datasets");
+    const Dataset data = read_dataset(file, false);
+    for (const Sample& s : data.samples) {
+      if (const auto e = agent_frame_endpoint_8s(s)) out[static_cast<std::size_t>(s.agent_class)].push_back(*e);
+    }
+    for (const DatasetRun& run : data.runs) {
+      source += (source.empty() ? "" : "; ") + run.scenario + " seed " + std::to_string(run.seed) + " (hash " +
+                run.scenario_hash + ")";
+    }
+  }
+  return out;
 }
 
 // Endpoints file: CSV with header class,x_m,y_m (agent frame).
@@ -195,7 +215,7 @@ void register_intents_commands(CLI::App& app) {
   });
 
   struct FitArgs {
-    std::string dataset;
+    std::vector<std::string> inputs;
     std::string output;
     int k = 64;
     std::uint64_t seed = 0;
@@ -203,14 +223,21 @@ void register_intents_commands(CLI::App& app) {
   auto fit_args = std::make_shared<FitArgs>();
   CLI::App* fit = intents->add_subcommand(
       "fit-static", "Fit static intention points: per class, k-means of ground-truth endpoints (agent frame)");
-  fit->add_option("DATASET", fit_args->dataset, "Endpoints CSV with header class,x_m,y_m (agent frame)")->required();
+  fit->add_option("DATA", fit_args->inputs, "Datasets (.h5 from `record`): 8 s ground-truth endpoints in the agent frame; "
+                                           "or one endpoints CSV with header class,x_m,y_m")->required();
   fit->add_option("-o,--output", fit_args->output, "Output JSON")->required();
   fit->add_option("-k", fit_args->k, "Points per class")->default_val(64)->check(CLI::Range(1, 4096));
   fit->add_option("--seed", fit_args->seed, "k-means seed")->default_val(0);
   fit->callback([fit_args] {
-    const ClassEndpoints endpoints = read_endpoints_csv(fit_args->dataset);
-    const StaticIntents fitted = fit_static_intents(endpoints, {.k = fit_args->k, .seed = fit_args->seed},
-                                                    "k-means of endpoints in " + fit_args->dataset);
+    const bool csv = fit_args->inputs.size() == 1 && fit_args->inputs[0].ends_with(".csv");
+    std::string source;
+    const ClassEndpoints endpoints = csv ? read_endpoints_csv(fit_args->inputs[0]) : dataset_endpoints(fit_args->inputs, source);
+    if (csv) source = fit_args->inputs[0];
+    const std::string provenance = "k-means (k = " + std::to_string(fit_args->k) + ", seed " + std::to_string(fit_args->seed) +
+                                   ") of 8 s ground-truth endpoints in the agent frame: vehicle " +
+                                   std::to_string(endpoints[0].size()) + ", cyclist " + std::to_string(endpoints[1].size()) +
+                                   ", pedestrian " + std::to_string(endpoints[2].size()) + " samples of " + source;
+    const StaticIntents fitted = fit_static_intents(endpoints, {.k = fit_args->k, .seed = fit_args->seed}, provenance);
     save_static_intents(fitted, fit_args->output);
     std::printf("wrote %s (%d points per class; endpoints: vehicle %zu, cyclist %zu, pedestrian %zu)\n",
                 fit_args->output.c_str(), fit_args->k, endpoints[0].size(), endpoints[1].size(), endpoints[2].size());

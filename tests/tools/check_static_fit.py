@@ -1,0 +1,32 @@
+#!/usr/bin/env python3
+"""Independent check of `intents fit-static DATA.h5`: recomputes the 8 s
+ground-truth endpoints in the agent frame from the dataset with numpy, and
+checks that the fitted centres cluster them about as well as scikit-learn's
+k-means (inertia within 1.5x of the median of its single seedings: on a few
+dozen points one seeding varies by a third, while a wrong frame or sign is off
+by far more) and that the counts in the provenance match.
+Usage: check_static_fit.py DATA.h5 STATIC.json"""
+import json, sys
+import h5py
+import numpy as np
+from sklearn.cluster import KMeans
+
+f = h5py.File(sys.argv[1], "r")
+fit = json.load(open(sys.argv[2]))
+s = f["samples"]
+hist, fut, ok, cls = s["history"][:], s["future"][:], s["future_valid"][:], s["class"][:]
+keep = ok[:, -1] == 1
+now, end = hist[keep, -1], fut[keep, -1]
+c, sn = np.cos(now[:, 2]), np.sin(now[:, 2])
+dx, dy = end[:, 0] - now[:, 0], end[:, 1] - now[:, 1]
+pts = np.stack([c * dx + sn * dy, -sn * dx + c * dy], 1).astype(np.float64)
+cls = cls[keep]
+for i, name in enumerate(["vehicle", "cyclist", "pedestrian"]):
+    p = pts[cls == i]
+    centres = np.array(fit["classes"][name])
+    assert f"{name} {len(p)}" in fit["provenance"], (name, len(p), fit["provenance"])
+    ours = ((p[:, None, :] - centres[None]) ** 2).sum(-1).min(1).sum()
+    ref = np.median([KMeans(n_clusters=len(centres), n_init=1, random_state=r).fit(p).inertia_ for r in range(8)])
+    assert ours <= 1.5 * ref + 1e-6, (name, ours, ref)
+    assert p[:, 0].min() - 1e-6 <= centres[:, 0].min() and centres[:, 0].max() <= p[:, 0].max() + 1e-6, name
+print("ok")
