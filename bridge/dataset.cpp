@@ -26,7 +26,7 @@ struct DatasetWriter::Impl {
   DatasetMeta meta;
   Handle file, samples, neighbours, str;
   Column agent_id, agent_class, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
-      neighbour_begin, neighbour_count, violation, violation_start_s, deviation_m;
+      neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
   Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
   std::vector<DatasetEvent> events;
@@ -66,6 +66,7 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.neighbour_begin = Column(s, "neighbour_begin", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_count = Column(s, "neighbour_count", H5T_NATIVE_UINT32, {}, true);
   m.violation = Column(s, "violation", H5T_NATIVE_UINT8, {}, true);
+  m.violation_phase = Column(s, "violation_phase", H5T_NATIVE_UINT8, {}, true);
   m.violation_start_s = Column(s, "violation_start_s", H5T_NATIVE_DOUBLE, {}, true);
   m.deviation_m = Column(s, "deviation_m", H5T_NATIVE_FLOAT, {}, true);
   m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
@@ -128,11 +129,12 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   std::vector<StateRow> hist, fut;
   std::vector<std::uint64_t> rows, begins, refs;
   std::vector<std::uint32_t> counts;
-  std::vector<std::uint8_t> violations;
+  std::vector<std::uint8_t> violations, phases;
   std::vector<double> violation_starts;
   std::vector<float> deviations;
   for (const Sample& s : batch) {
     violations.push_back(static_cast<std::uint8_t>(s.violation));
+    phases.push_back(static_cast<std::uint8_t>(s.violation_phase));
     violation_starts.push_back(s.violation_start_s);
     deviations.push_back(static_cast<float>(s.deviation_m));
     ids.push_back(s.agent_id);
@@ -163,6 +165,7 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   m.neighbour_begin.append(begins.data(), n);
   m.neighbour_count.append(counts.data(), n);
   m.violation.append(violations.data(), n);
+  m.violation_phase.append(phases.data(), n);
   m.violation_start_s.append(violation_starts.data(), n);
   m.deviation_m.append(deviations.data(), n);
   const auto na = static_cast<hsize_t>(a_ids.size());
@@ -251,10 +254,31 @@ void DatasetWriter::commit() {
   Column(violations.get(), "detail", m.str.get(), {}, false).append(vd.data(), v_rows);
   violations.reset();
 
+  Handle phases(H5Gcreate2(root, "violation_phases", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose,
+                "create /violation_phases");
+  std::vector<std::uint64_t> p_rows;
+  std::vector<std::string> p_names;
+  std::vector<double> p_starts, p_ends;
+  for (std::size_t i = 0; i < m.violations.size(); ++i) {
+    for (const PhaseSpan& p : m.violations[i].phases) {
+      p_rows.push_back(i);
+      p_names.emplace_back(to_string(p.phase));
+      p_starts.push_back(p.start_s);
+      p_ends.push_back(p.end_s);
+    }
+  }
+  const auto ph_rows = static_cast<hsize_t>(p_rows.size());
+  const auto pn = c_strings(p_names);
+  Column(phases.get(), "violation", H5T_NATIVE_UINT64, {}, true).append(p_rows.data(), ph_rows);
+  Column(phases.get(), "phase", m.str.get(), {}, false).append(pn.data(), ph_rows);
+  Column(phases.get(), "start_s", H5T_NATIVE_DOUBLE, {}, true).append(p_starts.data(), ph_rows);
+  Column(phases.get(), "end_s", H5T_NATIVE_DOUBLE, {}, true).append(p_ends.data(), ph_rows);
+  phases.reset();
+
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
   for (Column* column : {&m.agent_id, &m.agent_class, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
-                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation,
+                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
                     &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class,
                     &m.a_history, &m.a_history_valid, &m.neighbour_rows}) {
     *column = Column();
@@ -373,7 +397,20 @@ class Reader {
     for (std::size_t i = 0; i < agents.size(); ++i) {
       const auto type = violation_from_string(types[i]);
       if (!type) throw std::runtime_error(path_ + ": violations/type[" + std::to_string(i) + "] is '" + types[i] + "', not a violation type");
-      out.push_back({agents[i], *type, starts[i], ends[i], details[i]});
+      out.push_back({agents[i], *type, starts[i], ends[i], details[i], {}});
+    }
+    if (version_ < 4) return;
+    const auto names = strings("violation_phases/phase");
+    const auto rows = numbers<std::uint64_t>("violation_phases/violation", H5T_NATIVE_UINT64, 1, names.size());
+    const auto p_starts = numbers<double>("violation_phases/start_s", H5T_NATIVE_DOUBLE, 1, names.size());
+    const auto p_ends = numbers<double>("violation_phases/end_s", H5T_NATIVE_DOUBLE, 1, names.size());
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      const auto phase = violation_phase_from_string(names[i]);
+      if (!phase || rows[i] >= out.size()) {
+        throw std::runtime_error(path_ + ": violation_phases row " + std::to_string(i) + " ('" + names[i] +
+                                 "' of violation " + std::to_string(rows[i]) + ") names no phase or no violation");
+      }
+      out[rows[i]].phases.push_back({*phase, p_starts[i], p_ends[i]});
     }
   }
 
@@ -406,7 +443,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
   const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
   const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
-  std::vector<std::uint8_t> violations(n, 0);
+  std::vector<std::uint8_t> violations(n, 0), phases(n, 0);
   std::vector<double> violation_starts(n, std::numeric_limits<double>::quiet_NaN());
   std::vector<float> deviations(n, std::numeric_limits<float>::quiet_NaN());
   if (r.version() >= 3) {
@@ -415,6 +452,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
     r.violations(ds.violations, ds.violation_run);
   }
+  if (r.version() >= 4) phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
   std::vector<std::string> n_ids;
   std::vector<std::uint8_t> n_classes, n_hist_valid;
   std::vector<StateRow> n_hist;
@@ -441,6 +479,11 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
                                std::to_string(violations[i]) + ", not a violation type (0 to 5)");
     }
     s.violation = static_cast<ViolationType>(violations[i]);
+    if (phases[i] >= kViolationPhaseCount) {
+      throw std::runtime_error(r.path() + ": samples/violation_phase[" + std::to_string(i) + "] holds " +
+                               std::to_string(phases[i]) + ", not a phase (0 to 5)");
+    }
+    s.violation_phase = static_cast<ViolationPhase>(phases[i]);
     s.violation_start_s = violation_starts[i];
     s.deviation_m = deviations[i];
     std::copy_n(hist.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history.begin());
@@ -484,6 +527,14 @@ DatasetSummary summarize_dataset(const std::filesystem::path& path) {
     for (std::uint8_t v : r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, s.samples)) {
       if (v >= kViolationTypeCount) throw std::runtime_error(r.path() + ": samples/violation holds " + std::to_string(v) + ", not 0 to 5");
       ++s.samples_by_violation[v];
+    }
+    if (s.schema_version >= 4) {
+      for (std::uint8_t p : r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, s.samples)) {
+        if (p >= kViolationPhaseCount) throw std::runtime_error(r.path() + ": samples/violation_phase holds " + std::to_string(p));
+        ++s.samples_by_phase[p];
+      }
+    } else {
+      s.samples_by_phase[0] = s.samples;
     }
     std::vector<DatasetViolation> violations;
     std::vector<std::uint16_t> runs_of;

@@ -16,7 +16,9 @@ namespace intentloop {
 
 /// 2 added /events; 3 added the violation labels and deviation per sample and
 /// /violations. Older files are still read (their samples read as "none").
-inline constexpr int kDatasetSchemaVersion = 3;
+/// 4 labels samples by the violating behaviour itself (/violation_phases,
+/// samples/violation_phase).
+inline constexpr int kDatasetSchemaVersion = 4;
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {
@@ -42,6 +44,7 @@ struct DatasetViolation {
   double start_s = 0.0;
   double end_s = 0.0;
   std::string detail;
+  std::vector<PhaseSpan> phases;  ///< The behaviour that labels samples; empty if it never happened.
 };
 
 struct DatasetMeta {
@@ -94,6 +97,7 @@ struct DatasetSummary {
   std::vector<DatasetRun> runs;
   std::map<std::string, std::size_t> events_by_type;  ///< Per-step collision and off-road events.
   std::array<std::size_t, kViolationTypeCount> samples_by_violation{};  ///< By the label's ViolationType.
+  std::array<std::size_t, kViolationPhaseCount> samples_by_phase{};     ///< By the label's ViolationPhase.
   std::array<std::size_t, kViolationTypeCount> violations_by_type{};    ///< Injected violations (/violations).
   int schema_version = 0;
 };

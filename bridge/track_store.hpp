@@ -49,8 +49,9 @@ struct Sample {
   std::array<std::uint8_t, kFutureSteps> future_valid{};  ///< 0 where the agent has left the simulation.
   std::vector<NeighbourTrack> neighbours;                  ///< Sorted by id.
   // Labels (bridge/DATASET.md).
-  ViolationType violation = ViolationType::none;  ///< Injected violation active in (t, t + 8 s].
-  double violation_start_s = std::numeric_limits<double>::quiet_NaN();
+  ViolationType violation = ViolationType::none;  ///< Injected violation whose behaviour lies in (t, t + 8 s].
+  ViolationPhase violation_phase = ViolationPhase::none;  ///< Which behaviour (the earliest in the window).
+  double violation_start_s = std::numeric_limits<double>::quiet_NaN();  ///< When that phase began.
   double deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< GT endpoint to the road graph at t (vehicles).
 };
 

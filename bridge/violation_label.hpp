@@ -19,4 +19,27 @@ inline constexpr std::array<ViolationType, 5> kInjectedViolations = {
 std::string_view to_string(ViolationType type);
 std::optional<ViolationType> violation_from_string(std::string_view name);
 
+/// What a violating vehicle was doing: the behaviour that labels samples.
+/// Stored as uint8 in datasets (bridge/DATASET.md): keep the values.
+enum class ViolationPhase : std::uint8_t {
+  none = 0,
+  manoeuvre = 1,   ///< illegal_uturn, lane_cut: the scripted drive.
+  leave_road = 2,  ///< offroad: the drive off the road, up to the stop.
+  parked = 3,      ///< offroad: standing off the road.
+  over_limit = 4,  ///< speeding: above the limit by the labelling threshold.
+  red_entry = 5,   ///< red_light: from entering the junction on red until leaving it.
+};
+inline constexpr int kViolationPhaseCount = 6;
+
+/// "none", "manoeuvre", "leave_road", "parked", "over_limit", "red_entry".
+std::string_view to_string(ViolationPhase phase);
+std::optional<ViolationPhase> violation_phase_from_string(std::string_view name);
+
+/// One phase of one injected violation, [start_s, end_s].
+struct PhaseSpan {
+  ViolationPhase phase = ViolationPhase::none;
+  double start_s = 0.0;
+  double end_s = 0.0;
+};
+
 }  // namespace intentloop

@@ -215,6 +215,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
         if (injector) {
           const ViolationLabel label = injector->label(s.agent_id, s.time_s, horizon_s);
           s.violation = label.type;
+          s.violation_phase = label.phase;
           s.violation_start_s = label.start_s;
         }
         ++stats.samples_by_violation[std::string(to_string(s.violation))];
@@ -242,7 +243,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
       injector->finish(session->time_s());
       std::vector<DatasetViolation> violations;
       for (const ViolationRecord& v : injector->records()) {
-        violations.push_back({v.agent, v.type, v.start_s, v.end_s, v.detail});
+        violations.push_back({v.agent, v.type, v.start_s, v.end_s, v.detail, v.phases});
         ++stats.violations_by_type[std::string(to_string(v.type))];
       }
       stats.red_light_misses += injector->red_light_misses();

@@ -319,6 +319,7 @@ ViolationSpec read_violation(Fields& section, ViolationType type) {
     v.over_limit_mps = f.positive("over_limit", v.over_limit_mps);
     k.max_accel_mps2 = f.positive("max_accel", k.max_accel_mps2);
     v.duration_s = f.positive("duration", v.duration_s);
+    v.label_over_limit_mps = f.positive("label_over_limit", v.label_over_limit_mps);
   } else if (type == ViolationType::red_light) {
     v.max_distance_m = f.positive("max_distance", v.max_distance_m);
   }

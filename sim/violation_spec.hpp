@@ -33,6 +33,7 @@ struct ViolationSpec {
   double park_s = 120.0;                      ///< offroad: how long to stay parked, then it leaves the simulation; 0: to the end of the run.
   double over_limit_mps = 8.5;                ///< speeding: the speed aimed for above the limit.
   double duration_s = 12.0;                   ///< speeding: how long.
+  double label_over_limit_mps = 4.0;          ///< speeding: samples are labelled where the speed exceeds the limit by this.
   double max_distance_m = 50.0;               ///< red_light: from the stop line when it starts.
   KinematicLimits limits;                     ///< illegal_uturn, lane_cut, offroad: the scripted driving.
 };

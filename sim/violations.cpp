@@ -7,6 +7,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -92,6 +93,7 @@ struct ViolationInjector::Impl {
     std::string traffic_light, start_edge;  // red_light
     int link_index = -1;
     bool entered = false;
+    bool restored = false;  // speeding: settings back, still labelled while above the threshold
   };
 
   struct Where {
@@ -231,6 +233,32 @@ struct ViolationInjector::Impl {
       }
     }
     return true;
+  }
+
+  const ViolationSpec& spec_of(ViolationType type) const {
+    for (const ViolationSpec& v : spec.types) {
+      if (v.type == type) return v;
+    }
+    throw std::logic_error("no spec for violation type " + std::string(to_string(type)));
+  }
+
+  // Opens a phase of a record at t; a phase of the same kind that ended less
+  // than `merge_s` ago is reopened instead.
+  void open_phase(std::size_t record, ViolationPhase phase, double t, double merge_s = 0.0) {
+    auto& phases = records[record].phases;
+    if (!phases.empty() && phases.back().phase == phase && t - phases.back().end_s <= merge_s + 1e-9) {
+      phases.back().end_s = std::numeric_limits<double>::infinity();
+      return;
+    }
+    phases.push_back({phase, t, std::numeric_limits<double>::infinity()});
+  }
+  void close_phase(std::size_t record, double t) {
+    auto& phases = records[record].phases;
+    if (!phases.empty() && !std::isfinite(phases.back().end_s)) phases.back().end_s = t;
+  }
+  bool phase_open(std::size_t record) const {
+    const auto& phases = records[record].phases;
+    return !phases.empty() && !std::isfinite(phases.back().end_s);
   }
 
   // Records a violation of `a` starting now and returns its running state.
@@ -435,7 +463,10 @@ struct ViolationInjector::Impl {
       case ViolationType::none: break;
     }
     // While the script drives, SUMO must start no lane change of its own.
-    if (started && is_scripted(v.type)) session.set_lane_change_mode(a.id, 0);
+    if (started && is_scripted(v.type)) {
+      session.set_lane_change_mode(a.id, 0);
+      open_phase(active.at(a.id).record, v.type == ViolationType::offroad ? ViolationPhase::leave_road : ViolationPhase::manoeuvre, t);
+    }
     return started;
   }
 
@@ -444,7 +475,8 @@ struct ViolationInjector::Impl {
     const double t = frame.time_s;
     ViolationRecord& record = records[act.record];
     if (agent == nullptr) {  // the vehicle left the simulation
-      record.end_s = t;
+      close_phase(act.record, t);
+      if (!std::isfinite(record.end_s)) record.end_s = t;
       return false;
     }
     switch (act.type) {
@@ -459,8 +491,13 @@ struct ViolationInjector::Impl {
         if (act.type == ViolationType::offroad) {
           if (t >= act.park_until_s) {  // it leaves, rather than lingering off the map
             session.remove_vehicle(id);
+            close_phase(act.record, t);
             record.end_s = t;
             return false;
+          }
+          if (!act.parked) {  // the stop: leaving the road ends, parking begins
+            close_phase(act.record, t);
+            open_phase(act.record, ViolationPhase::parked, t);
           }
           act.parked = true;
           session.place_vehicle(id, act.poses.back().centre_m, act.poses.back().heading_rad, 0.0);
@@ -469,6 +506,7 @@ struct ViolationInjector::Impl {
         // Back to SUMO, which now has the vehicle on the lane it was put on.
         session.release_vehicle(id);
         session.set_lane_change_mode(id, kDefaultLaneChangeMode);
+        close_phase(act.record, t);
         if (act.type == ViolationType::illegal_uturn && !act.destination.empty()) {
           const std::string edge = agent->lane_id.substr(0, agent->lane_id.rfind('_'));
           if (edge != act.destination) session.change_target(id, act.destination);
@@ -476,12 +514,22 @@ struct ViolationInjector::Impl {
         record.end_s = t;
         return false;
       }
-      case ViolationType::speeding:
-        if (t < act.end_at_s) return true;
-        session.set_speed_factor(id, act.saved_speed_factor);
-        session.set_max_accel(id, act.saved_accel_mps2);
-        record.end_s = t;
-        return false;
+      case ViolationType::speeding: {
+        // Labelled only while it actually speeds: above the limit by the threshold.
+        const auto lane = net.graph.find_lane(agent->lane_id);
+        const double limit = lane ? net.graph.lane(*lane).speed_limit_mps : std::numeric_limits<double>::infinity();
+        const bool above = agent->speed_mps > limit + spec_of(ViolationType::speeding).label_over_limit_mps;
+        if (above && !phase_open(act.record)) open_phase(act.record, ViolationPhase::over_limit, t, 1.0);
+        if (!above && phase_open(act.record)) close_phase(act.record, t);
+        if (!act.restored && t >= act.end_at_s) {
+          session.set_speed_factor(id, act.saved_speed_factor);
+          session.set_max_accel(id, act.saved_accel_mps2);
+          act.restored = true;
+          record.end_s = t;
+        }
+        // After the settings are back it slows down; the label follows until it is no longer above.
+        return !act.restored || (phase_open(act.record) && t < act.end_at_s + 20.0);
+      }
       case ViolationType::red_light: {
         const bool internal = !agent->lane_id.empty() && agent->lane_id.front() == ':';
         if (internal && !act.entered) {
@@ -492,10 +540,12 @@ struct ViolationInjector::Impl {
                            static_cast<std::size_t>(act.link_index) < light->state.size() &&
                            (light->state[static_cast<std::size_t>(act.link_index)] == 'r');
           if (!red) ++red_light_misses;
+          else open_phase(act.record, ViolationPhase::red_entry, t);
         }
         const std::string edge = agent->lane_id.substr(0, agent->lane_id.rfind('_'));
         const bool past = !internal && !agent->lane_id.empty() && edge != act.start_edge;
         if (!past && t < act.end_at_s) return true;
+        close_phase(act.record, t);
         if (!act.entered) ++red_light_misses;
         session.set_speed_mode(id, kDefaultSpeedMode);
         record.end_s = t;
@@ -556,6 +606,7 @@ void ViolationInjector::act(const Frame& frame, SumoSession& session) { impl_->a
 void ViolationInjector::finish(double time_s) {
   for (auto& [id, act] : impl_->active) {
     ViolationRecord& r = impl_->records[act.record];
+    impl_->close_phase(act.record, time_s);
     if (!std::isfinite(r.end_s)) r.end_s = time_s;
   }
   impl_->active.clear();
@@ -566,11 +617,17 @@ const std::vector<ViolationRecord>& ViolationInjector::records() const { return 
 ViolationLabel ViolationInjector::label(const std::string& agent, double time_s, double horizon_s) const {
   const auto it = impl_->records_of.find(agent);
   if (it == impl_->records_of.end()) return {};
+  ViolationLabel best;
   for (std::size_t i : it->second) {
     const ViolationRecord& r = impl_->records[i];
-    if (r.start_s <= time_s + horizon_s + 1e-9 && r.end_s > time_s) return {r.type, r.start_s};
+    for (const PhaseSpan& p : r.phases) {
+      // Phases span [start_s, end_s): end_s is the first step after the behaviour,
+      // so the window must hold a step before it.
+      const bool overlaps = p.start_s <= time_s + horizon_s + 1e-9 && p.end_s > time_s + impl_->step_s + 1e-9;
+      if (overlaps && (best.type == ViolationType::none || p.start_s < best.start_s)) best = {r.type, p.phase, p.start_s};
+    }
   }
-  return {};
+  return best;
 }
 
 std::size_t ViolationInjector::red_light_misses() const { return impl_->red_light_misses; }

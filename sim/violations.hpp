@@ -23,11 +23,16 @@ struct ViolationRecord {
   double start_s = 0.0;
   double end_s = std::numeric_limits<double>::infinity();  ///< Infinite while it lasts.
   std::string detail;  ///< What it did, for people: edges, lanes, the light.
+  /// The behaviour itself, in time order: what labels samples. Empty when it
+  /// never happened (a speeder that never got fast enough, a red-light runner
+  /// whose light had turned).
+  std::vector<PhaseSpan> phases;
 };
 
 struct ViolationLabel {
   ViolationType type = ViolationType::none;
-  double start_s = std::numeric_limits<double>::quiet_NaN();
+  ViolationPhase phase = ViolationPhase::none;
+  double start_s = std::numeric_limits<double>::quiet_NaN();  ///< When the phase began.
 };
 
 class ViolationInjector {
@@ -44,7 +49,8 @@ class ViolationInjector {
   void finish(double time_s);
 
   const std::vector<ViolationRecord>& records() const;
-  /// The violation of `agent` active in the window (time_s, time_s + horizon_s].
+  /// The earliest violation phase of `agent` that overlaps the window
+  /// (time_s, time_s + horizon_s].
   ViolationLabel label(const std::string& agent, double time_s, double horizon_s) const;
   /// Red-light runs whose vehicle did not enter the junction on red after all.
   std::size_t red_light_misses() const;

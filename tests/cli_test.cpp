@@ -202,7 +202,7 @@ warmup: 1
                                         out.string()},
                                        {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "80 9 3 True 0\n");
+  EXPECT_EQ(py.stdout_text, "80 9 4 True 0\n");
   EXPECT_TRUE(j.contains("events_by_type"));
   // No violations section: every sample is labelled "none", and every type is listed.
   int by_violation = 0;

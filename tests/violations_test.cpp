@@ -12,6 +12,7 @@
 #include <optional>
 
 #include "bridge/dataset.hpp"
+#include "bridge/process.hpp"
 #include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "bridge/sumo_session.hpp"
@@ -394,20 +395,43 @@ TEST_F(Violations, AllFiveTypesAreLabelledInTheDataset) {
     EXPECT_EQ(summary.samples_by_violation[static_cast<std::size_t>(v)], stats.samples_by_violation.at(name)) << name;
   }
   EXPECT_EQ(total, summary.samples);
-  // A labelled sample's window overlaps its vehicle's violation in /violations.
+  // A labelled sample's window holds a step of one of its vehicle's violation
+  // phases, and the label names that phase.
   const Dataset ds = read_dataset(dir / "all.h5", false);
+  std::size_t speeding = 0, speeding_fast = 0;
   for (const Sample& s : ds.samples) {
     if (s.violation == ViolationType::none) {
       EXPECT_TRUE(std::isnan(s.violation_start_s));
+      EXPECT_EQ(s.violation_phase, ViolationPhase::none);
       continue;
     }
-    const auto v = std::find_if(ds.violations.begin(), ds.violations.end(),
-                                [&](const DatasetViolation& x) { return x.agent == s.agent_id && x.type == s.violation; });
-    ASSERT_NE(v, ds.violations.end()) << s.agent_id;
-    EXPECT_DOUBLE_EQ(v->start_s, s.violation_start_s);
-    EXPECT_LE(v->start_s, s.time_s + 8.0 + 1e-9);
-    EXPECT_GT(v->end_s, s.time_s);
+    bool found = false;
+    for (const DatasetViolation& v : ds.violations) {
+      if (v.agent != s.agent_id || v.type != s.violation) continue;
+      for (const PhaseSpan& p : v.phases) {
+        found |= p.phase == s.violation_phase && p.start_s == s.violation_start_s && p.start_s <= s.time_s + 8.0 + 1e-9 &&
+                 p.end_s > s.time_s + 0.1 + 1e-9;
+      }
+    }
+    EXPECT_TRUE(found) << s.agent_id << " at " << s.time_s << ": " << to_string(s.violation) << "/" << to_string(s.violation_phase);
+    if (s.violation == ViolationType::speeding) {
+      // The behaviour is in the future window: faster than the 13.89 m/s limit by the 4 m/s threshold.
+      ++speeding;
+      float fastest = 0.0f;
+      for (int i = 0; i < kFutureSteps; ++i) {
+        if (s.future_valid[static_cast<std::size_t>(i)]) fastest = std::max(fastest, s.future[static_cast<std::size_t>(i)].speed_mps);
+      }
+      speeding_fast += fastest > 13.89f + 4.0f - 0.05f;
+    }
   }
+  ASSERT_GT(speeding, 0u);
+  // Internal junction lanes have lower limits, so a few labels come from there.
+  EXPECT_GE(static_cast<double>(speeding_fast), 0.9 * static_cast<double>(speeding));
+  // And an independent recomputation of every label from /violation_phases (h5py).
+  const ProcessResult check = run_process({system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_labels.py",
+                                           (dir / "all.h5").string()},
+                                          {.check = false});
+  EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
 }
 
 TEST_F(Violations, SameSeedSameBytes) {

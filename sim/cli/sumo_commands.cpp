@@ -115,6 +115,10 @@ void register_sumo_commands(CLI::App& app) {
       j["samples_by_violation"][name] = s.samples_by_violation[static_cast<std::size_t>(v)];
       if (v > 0) j["violations_by_type"][name] = s.violations_by_type[static_cast<std::size_t>(v)];
     }
+    j["samples_by_phase"] = nlohmann::ordered_json::object();
+    for (int p = 0; p < kViolationPhaseCount; ++p) {
+      j["samples_by_phase"][std::string(to_string(static_cast<ViolationPhase>(p)))] = s.samples_by_phase[static_cast<std::size_t>(p)];
+    }
     j["schema_version"] = s.schema_version;
     if (info_args->json) {
       std::cout << j.dump(2) << '\n';
@@ -126,6 +130,10 @@ void register_sumo_commands(CLI::App& app) {
     std::printf("  samples by violation:");
     for (int v = 0; v < kViolationTypeCount; ++v) {
       std::printf(" %s %zu", std::string(to_string(static_cast<ViolationType>(v))).c_str(), s.samples_by_violation[static_cast<std::size_t>(v)]);
+    }
+    std::printf("\n  samples by violation phase:");
+    for (int p = 0; p < kViolationPhaseCount; ++p) {
+      std::printf(" %s %zu", std::string(to_string(static_cast<ViolationPhase>(p))).c_str(), s.samples_by_phase[static_cast<std::size_t>(p)]);
     }
     std::printf("\n");
     for (const auto& r : s.runs) {
