@@ -297,6 +297,8 @@ ViolationSpec read_violation(Fields& section, ViolationType type) {
       k.max_lateral_accel_mps2 = f.positive("max_lateral_accel", k.max_lateral_accel_mps2);
       k.max_yaw_rate_rad_s = f.positive("max_yaw_rate", k.max_yaw_rate_rad_s);
       k.min_turn_radius_m = f.positive("min_turn_radius", k.min_turn_radius_m);
+      k.max_yaw_accel_rad_s2 = f.positive("max_yaw_accel", k.max_yaw_accel_rad_s2);
+      k.max_jerk_mps3 = f.positive("max_jerk", k.max_jerk_mps3);
       break;
     default:
       break;

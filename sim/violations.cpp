@@ -298,7 +298,9 @@ struct ViolationInjector::Impl {
     }
     if (!target) return false;
     const double radius = 0.5 * target->second;
-    if (w.remaining_m < lead_in + radius + 5.0 || !straight_ahead(w, lead_in + radius + 5.0)) return false;
+    // Clothoid transitions long enough for the yaw-acceleration limit at the turn's speed.
+    const double turn_speed = std::min(std::sqrt(k.max_lateral_accel_mps2 * radius), k.max_yaw_rate_rad_s * radius);
+    const double transition_m = std::max(2.0, 1.2 * turn_speed * turn_speed / (radius * k.max_yaw_accel_rad_s2));
     const Lane& opposite = g.lane(target->first);
     // Illegal means no turnaround connection could take the vehicle there.
     if (connected_edges.contains({lane.edge_id, opposite.edge_id})) return false;
@@ -309,9 +311,12 @@ struct ViolationInjector::Impl {
     // Room on the opposite lane for SUMO to take over before the next junction.
     if (end_node.arc_length_m < 2.0 || opposite_remaining < lead_out + 30.0) return false;
     const double heading = std::atan2(w.forward.y(), w.forward.x());
-    const auto path = uturn_path(a.centre_m, heading, lead_in, target->second, lead_out);
-    const double turn_speed = std::min(std::sqrt(k.max_lateral_accel_mps2 * radius), k.max_yaw_rate_rad_s * radius);
-    auto poses = drive_path(path, a.speed_mps, a.speed_mps, 1.8 * turn_speed, k, step_s);
+    const auto path = uturn_path(a.centre_m, heading, lead_in, target->second, lead_out, transition_m);
+    if (path.empty()) return false;
+    double reach_m = 0.0;  // how far ahead the turn goes
+    for (const Eigen::Vector2d& p : path) reach_m = std::max(reach_m, w.forward.dot(p - a.centre_m));
+    if (w.remaining_m < reach_m + 5.0 || !straight_ahead(w, reach_m + 5.0)) return false;
+    auto poses = drive_path(path, a.speed_mps, a.speed_mps, 1.8 * turn_speed, k, step_s, a.accel_mps2);
     if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
     const std::vector<std::string> route = session.route(a.id);
     Active& act = begin(a, ViolationType::illegal_uturn, t, lane.id + " -> " + opposite.id + " (radius " + fmt(radius) + " m)");
@@ -357,7 +362,7 @@ struct ViolationInjector::Impl {
     if (w.remaining_m < total + 3.0 || !straight_ahead(w, total)) return false;
     const auto path = offset_path(centreline_ahead(w, a.centre_m), w.lateral_m, stretches);
     if (path.empty()) return false;
-    auto poses = drive_path(path, a.speed_mps, a.speed_mps, a.speed_mps, v.limits, step_s);
+    auto poses = drive_path(path, a.speed_mps, a.speed_mps, a.speed_mps, v.limits, step_s, a.accel_mps2);
     if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
     begin(a, ViolationType::lane_cut, t, lane.id + " -> " + g.lane(*target).id + (oncoming ? " (oncoming) and back" : "")).poses =
         std::move(*poses);
@@ -394,7 +399,7 @@ struct ViolationInjector::Impl {
         else if (left_road) crosses = true;
       }
       if (crosses) return false;
-      auto poses = drive_path(path, a.speed_mps, a.speed_mps, 0.0, k, step_s);
+      auto poses = drive_path(path, a.speed_mps, a.speed_mps, 0.0, k, step_s, a.accel_mps2);
       if (!poses || !path_is_free(*poses, *current_frame, a.id)) return false;
       Active& act = begin(a, ViolationType::offroad, t, lane.id + ", stops " + fmt(-offset) + " m to its right");
       act.poses = std::move(*poses);
@@ -443,9 +448,10 @@ struct ViolationInjector::Impl {
   bool try_start(const ViolationSpec& v, const AgentState& a, SumoSession& session, double t) {
     const auto w = where_is(a);
     if (!w || !eligible_road(v, a, *w)) return false;
-    // A scripted path starts along the lane: not while the vehicle still turns
-    // out of a junction or changes lanes its own way.
-    if (is_scripted(v.type) && (std::abs(angle_difference_rad(a.heading_rad, net.graph.node(w->node).heading_rad)) > 3.0 * std::numbers::pi / 180.0 ||
+    // A scripted path starts along the lane, within 1 degree of it (the path's
+    // heading is the lane's, so a larger step would jolt the yaw rate): not while
+    // the vehicle still turns out of a junction or changes lanes its own way.
+    if (is_scripted(v.type) && (std::abs(angle_difference_rad(a.heading_rad, net.graph.node(w->node).heading_rad)) > 1.0 * std::numbers::pi / 180.0 ||
                      std::abs(w->lateral_m) > 0.5)) {
       return false;
     }
@@ -465,7 +471,11 @@ struct ViolationInjector::Impl {
     // While the script drives, SUMO must start no lane change of its own.
     if (started && is_scripted(v.type)) {
       session.set_lane_change_mode(a.id, 0);
-      open_phase(active.at(a.id).record, v.type == ViolationType::offroad ? ViolationPhase::leave_road : ViolationPhase::manoeuvre, t);
+      Active& act = active.at(a.id);
+      open_phase(act.record, v.type == ViolationType::offroad ? ViolationPhase::leave_road : ViolationPhase::manoeuvre, t);
+      // The first pose is one step after this frame's state: it must be the next frame's.
+      const Pose& first = act.poses[act.next_pose++];
+      session.place_vehicle(a.id, first.centre_m, first.heading_rad, first.speed_mps);
     }
     return started;
   }

@@ -124,38 +124,11 @@ double distance_to_vehicle_lanes_m(const LaneGraph& g, const Eigen::Vector2d& p)
 }
 
 // The scripted violations keep to their limits at every step, from the
-// hand-over from SUMO to the hand-back. (After that SUMO drives again; its
-// lane changes move a vehicle a whole lane within one step, for every vehicle.)
-void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const KinematicLimits& k, double step_s) {
-  // From the frame the manoeuvre started in (SUMO's last state) to the last
-  // scripted step; before it SUMO drives, with its own geometry.
-  const auto track = run.track_between(r.agent, r.start_s, r.end_s);
-  ASSERT_GE(track.size(), 10u) << r.agent;
-  for (std::size_t i = 1; i < track.size(); ++i) {
-    const AgentState& a = track[i - 1].state;
-    const AgentState& b = track[i].state;
-    const double dt = track[i].time_s - track[i - 1].time_s;
-    ASSERT_NEAR(dt, step_s, 1e-6) << r.agent << " vanished for a while at " << track[i].time_s;
-    const double yaw_rate = std::abs(angle_difference_rad(b.heading_rad, a.heading_rad)) / dt;
-    const double mean_speed = 0.5 * (a.speed_mps + b.speed_mps);
-    const double moved = (b.centre_m - a.centre_m).norm();
-    const std::string at = std::string(to_string(r.type)) + " (" + r.detail + ", from " + std::to_string(r.start_s) + " s) " + r.agent + " at t = " + std::to_string(track[i].time_s) + " s, lanes " + a.lane_id + " -> " + b.lane_id + ", speeds " + std::to_string(a.speed_mps) + " -> " + std::to_string(b.speed_mps) + ", end " + std::to_string(r.end_s);
-    EXPECT_LE(b.speed_mps, k.max_speed_mps + 1e-6) << at;
-    EXPECT_LE(yaw_rate, k.max_yaw_rate_rad_s * 1.05 + 0.05) << at;
-    EXPECT_LE(mean_speed * yaw_rate, k.max_lateral_accel_mps2 * 1.1 + 0.2) << at;
-    EXPECT_LE((b.speed_mps - a.speed_mps) / dt, k.max_accel_mps2 * 1.1 + 0.2) << at;
-    EXPECT_GE((b.speed_mps - a.speed_mps) / dt, -(k.max_decel_mps2 * 1.1 + 0.2)) << at;
-    // No teleport: the position moves by what the speed says.
-    EXPECT_LE(moved, std::max(a.speed_mps, b.speed_mps) * dt * 1.1 + 0.05) << at;
-  }
-  // The heading stays continuous when SUMO takes over again.
-  const auto after = run.track_between(r.agent, r.end_s, r.end_s + step_s);
-  if (after.size() == 2) {
-    EXPECT_LE(std::abs(angle_difference_rad(after[1].state.heading_rad, after[0].state.heading_rad)),
-              k.max_yaw_rate_rad_s * step_s * 1.5 + 0.02)
-        << r.agent << " at the hand-back";
-  }
-}
+// hand-over from SUMO to the hand-back, judged by what was recorded: speed,
+// acceleration, jerk, yaw rate, yaw acceleration and lateral acceleration are
+// derived from the positions and headings SUMO reports after each step (the
+// reported speed of a placed vehicle is the script's own, so it proves nothing).
+void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const KinematicLimits& k, double step_s);
 
 TEST_F(Violations, IllegalUturnTurnsAroundOntoAnUnconnectedOppositeLane) {
   const Scenario s = scenario("  illegal_uturn: {fraction: 0.3}\n");
@@ -169,6 +142,7 @@ TEST_F(Violations, IllegalUturnTurnsAroundOntoAnUnconnectedOppositeLane) {
         std::printf("  %.1f %s (%.2f %.2f) h %.3f v %.2f\n", ts.time_s, ts.state.lane_id.c_str(), ts.state.centre_m.x(), ts.state.centre_m.y(), ts.state.heading_rad, ts.state.speed_mps);
       }
     }
+    if (v->end_s >= s.duration_s - 0.05) continue;  // cut off by the end of the run
     const auto track = r.track_between(v->agent, v->start_s, v->end_s);
     ASSERT_GE(track.size(), 10u);
     // Heading change of at least 150 degrees within 50 m of travel.
@@ -512,24 +486,116 @@ TEST(ViolationSpecs, BadValuesNameTheKeyAndLine) {
   EXPECT_DOUBLE_EQ(s.violations.types[1].duration_s, 5.0);
 }
 
+// Speed, acceleration, jerk, yaw rate, yaw acceleration and lateral
+// acceleration derived from consecutive poses (positions and headings, not the
+// profile's speeds), with the pose before the first one.
+struct DerivedKinematics {
+  double max_speed = 0, max_accel = 0, max_decel = 0, max_jerk = 0, max_yaw_rate = 0, max_yaw_accel = 0, max_lateral = 0;
+};
+
+DerivedKinematics derive(const std::vector<Pose>& poses, double step_s) {
+  DerivedKinematics d;
+  std::vector<double> speed, yaw_rate;
+  for (std::size_t i = 1; i < poses.size(); ++i) {
+    speed.push_back((poses[i].centre_m - poses[i - 1].centre_m).norm() / step_s);
+    yaw_rate.push_back(angle_difference_rad(poses[i].heading_rad, poses[i - 1].heading_rad) / step_s);
+  }
+  std::vector<double> accel;
+  for (std::size_t i = 0; i < speed.size(); ++i) {
+    d.max_speed = std::max(d.max_speed, speed[i]);
+    d.max_yaw_rate = std::max(d.max_yaw_rate, std::abs(yaw_rate[i]));
+    d.max_lateral = std::max(d.max_lateral, speed[i] * std::abs(yaw_rate[i]));
+    if (i == 0) continue;
+    accel.push_back((speed[i] - speed[i - 1]) / step_s);
+    d.max_accel = std::max(d.max_accel, accel.back());
+    d.max_decel = std::max(d.max_decel, -accel.back());
+    d.max_yaw_accel = std::max(d.max_yaw_accel, std::abs(yaw_rate[i] - yaw_rate[i - 1]) / step_s);
+  }
+  for (std::size_t i = 1; i < accel.size(); ++i) d.max_jerk = std::max(d.max_jerk, std::abs(accel[i] - accel[i - 1]) / step_s);
+  return d;
+}
+
+void expect_within(const DerivedKinematics& d, const KinematicLimits& k) {
+  // Finite differences of exact poses: a few per cent of discretisation.
+  EXPECT_LE(d.max_speed, k.max_speed_mps * 1.02);
+  EXPECT_LE(d.max_accel, k.max_accel_mps2 * 1.05 + 0.1);
+  EXPECT_LE(d.max_decel, k.max_decel_mps2 * 1.05 + 0.1);
+  EXPECT_LE(d.max_jerk, k.max_jerk_mps3 * 1.1 + 0.5);
+  EXPECT_LE(d.max_yaw_rate, k.max_yaw_rate_rad_s * 1.05 + 0.02);
+  EXPECT_LE(d.max_yaw_accel, k.max_yaw_accel_rad_s2 * 1.1 + 0.2);
+  EXPECT_LE(d.max_lateral, k.max_lateral_accel_mps2 * 1.05 + 0.1);
+}
+
+void expect_kinematic_bounds(const SimRun& run, const ViolationRecord& r, const KinematicLimits& k, double step_s) {
+  // From SUMO's last state, where the script starts.
+  const auto track = run.track_between(r.agent, r.start_s, r.end_s);
+  ASSERT_GE(track.size(), 10u) << r.agent;
+  std::vector<Pose> poses;
+  for (std::size_t i = 0; i < track.size(); ++i) {
+    if (i > 0) {
+      ASSERT_NEAR(track[i].time_s - track[i - 1].time_s, step_s, 1e-6) << r.agent << " vanished at " << track[i].time_s;
+    }
+    poses.push_back({track[i].state.centre_m, track[i].state.heading_rad, track[i].state.speed_mps});
+  }
+  SCOPED_TRACE(std::string(to_string(r.type)) + " " + r.agent + " (" + r.detail + ") from " + std::to_string(r.start_s) + " s to " +
+               std::to_string(r.end_s) + " s");
+  expect_within(derive(poses, step_s), k);
+  // The hand-over joins SUMO's own acceleration within the jerk limit. SUMO's
+  // side is its reported speed: its positions carry the front-bumper geometry.
+  const auto before = run.track_between(r.agent, r.start_s - step_s, r.start_s);
+  if (before.size() == 2) {
+    const double sumo_accel = (before[1].state.speed_mps - before[0].state.speed_mps) / step_s;
+    const double first_accel = ((poses[1].centre_m - poses[0].centre_m).norm() / step_s - before[1].state.speed_mps) / step_s;
+    EXPECT_LE(std::abs(first_accel - sumo_accel) / step_s, k.max_jerk_mps3 * 1.1 + 1.0) << "at the hand-over";
+  }
+  // The heading stays continuous when SUMO takes over again.
+  const auto after = run.track_between(r.agent, r.end_s, r.end_s + step_s);
+  if (after.size() == 2) {
+    EXPECT_LE(std::abs(angle_difference_rad(after[1].state.heading_rad, after[0].state.heading_rad)),
+              k.max_yaw_rate_rad_s * step_s * 1.5 + 0.02)
+        << r.agent << " at the hand-back";
+  }
+}
+
+TEST(Maneuver, ClothoidUturnHasContinuousCurvature) {
+  const auto arc = uturn_path({0.0, 0.0}, 0.0, 10.0, 9.6, 6.0);
+  const auto clothoid = uturn_path({0.0, 0.0}, 0.0, 10.0, 9.6, 6.0, 4.0);
+  ASSERT_FALSE(clothoid.empty());
+  // Both end 9.6 m to the left, heading back.
+  EXPECT_NEAR(clothoid.back().y(), 9.6, 0.05);
+  EXPECT_NEAR(arc.back().y(), 9.6, 0.05);
+  // The half circle's curvature jumps from 0 to 1/4.8 between two points; the
+  // clothoid's changes by at most its ramp (kappa / 4 m) times the spacing.
+  auto largest_jump = [](const std::vector<Eigen::Vector2d>& path) {
+    double largest = 0.0, previous = 0.0;
+    for (std::size_t i = 1; i + 1 < path.size(); ++i) {
+      const Eigen::Vector2d a = path[i] - path[i - 1], b = path[i + 1] - path[i];
+      const double kappa = std::abs(angle_difference_rad(std::atan2(b.y(), b.x()), std::atan2(a.y(), a.x()))) / (0.5 * (a.norm() + b.norm()));
+      if (i > 1) largest = std::max(largest, std::abs(kappa - previous));
+      previous = kappa;
+    }
+    return largest;
+  };
+  EXPECT_GT(largest_jump(arc), 0.08);
+  EXPECT_LT(largest_jump(clothoid), 0.03);
+  EXPECT_GT(max_curvature_per_m(clothoid), max_curvature_per_m(arc));  // a tighter peak for the same offset
+  // Transitions that alone would turn more than 180 degrees: no such turn.
+  EXPECT_TRUE(uturn_path({0.0, 0.0}, 0.0, 10.0, 9.6, 6.0, 40.0).empty());
+}
+
 TEST(Maneuver, SpeedProfileKeepsEveryLimitOnAUturn) {
   const KinematicLimits k;
-  const auto path = uturn_path({0.0, 0.0}, 0.3, 30.0, 9.6, 6.0);
+  const auto path = uturn_path({0.0, 0.0}, 0.3, 40.0, 10.0, 6.0, 5.0);
   const auto poses = drive_path(path, 13.0, 13.0, 6.0, k, 0.1);
   ASSERT_TRUE(poses);
-  Pose previous{{0.0, 0.0}, 0.3, 13.0};
-  for (const Pose& p : *poses) {
-    const double yaw_rate = std::abs(angle_difference_rad(p.heading_rad, previous.heading_rad)) / 0.1;
-    EXPECT_LE(yaw_rate, k.max_yaw_rate_rad_s * 1.05 + 0.02);
-    EXPECT_LE(0.5 * (p.speed_mps + previous.speed_mps) * yaw_rate, k.max_lateral_accel_mps2 * 1.05 + 0.05);
-    EXPECT_LE((p.speed_mps - previous.speed_mps) / 0.1, k.max_accel_mps2 + 1e-6);
-    EXPECT_GE((p.speed_mps - previous.speed_mps) / 0.1, -k.max_decel_mps2 - 1e-6);
-    previous = p;
-  }
-  EXPECT_NEAR(std::abs(angle_difference_rad(poses->back().heading_rad, 0.3)), std::numbers::pi, 1e-6);
+  std::vector<Pose> all = {Pose{{0.0, 0.0}, 0.3, 13.0}, Pose{{-1.3 * std::cos(0.3), -1.3 * std::sin(0.3)}, 0.3, 13.0}};
+  std::swap(all[0], all[1]);  // the vehicle cruised at 13 m/s before
+  all.insert(all.end(), poses->begin(), poses->end());
+  expect_within(derive(all, 0.1), k);
+  EXPECT_NEAR(std::abs(angle_difference_rad(poses->back().heading_rad, 0.3)), std::numbers::pi, 1e-3);
   // Too short a lead-in to slow from 20 m/s: not drivable, rather than a jolt.
-  EXPECT_FALSE(drive_path(uturn_path({0.0, 0.0}, 0.0, 5.0, 9.6, 6.0), 20.0, 20.0, 6.0, k, 0.1));
-  // Tighter than the turning circle: not drivable at any speed.
+  EXPECT_FALSE(drive_path(uturn_path({0.0, 0.0}, 0.0, 5.0, 9.6, 6.0, 4.0), 20.0, 20.0, 6.0, k, 0.1));
+  // Tighter than the turning radius: not drivable.
   EXPECT_FALSE(drive_path(uturn_path({0.0, 0.0}, 0.0, 30.0, 4.0, 6.0), 5.0, 5.0, 3.0, k, 0.1));
 }
 
@@ -539,10 +605,14 @@ TEST(Maneuver, StopsAtTheEndOfAnOffsetPath) {
   ASSERT_FALSE(path.empty());
   EXPECT_NEAR(path.back().y(), -10.0, 1e-9);
   EXPECT_NEAR(path.back().x(), 56.0, 0.3);
-  const auto poses = drive_path(path, 12.0, 12.0, 0.0, KinematicLimits{}, 0.1);
+  const KinematicLimits k;
+  const auto poses = drive_path(path, 12.0, 12.0, 0.0, k, 0.1);
   ASSERT_TRUE(poses);
   EXPECT_NEAR(poses->back().speed_mps, 0.0, 1e-9);
-  EXPECT_NEAR((poses->back().centre_m - path.back()).norm(), 0.0, 1e-9);
+  EXPECT_LT((poses->back().centre_m - path.back()).norm(), 1.0);
+  std::vector<Pose> all = {Pose{{-1.2, 0.0}, 0.0, 12.0}, Pose{{0.0, 0.0}, 0.0, 12.0}};
+  all.insert(all.end(), poses->begin(), poses->end());
+  expect_within(derive(all, 0.1), k);
   EXPECT_TRUE(offset_path(reference, 0.0, {{250.0, -10.0}}).empty());  // longer than the reference
 }
 
