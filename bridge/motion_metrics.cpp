@@ -34,7 +34,36 @@ const char* to_string(TrajectoryBucket bucket) {
   return kNames[static_cast<int>(bucket)];
 }
 
-bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket) {
+const char* to_string(BucketRules rules) { return rules == BucketRules::womd2024 ? "2024" : "mtr"; }
+
+std::optional<BucketRules> bucket_rules_from_string(const std::string& name) {
+  if (name == "2024") return BucketRules::womd2024;
+  if (name == "mtr") return BucketRules::mtr;
+  return std::nullopt;
+}
+
+namespace {
+
+// The classifier of 2021 to February 2024 (waymo-open-dataset ae21353,
+// ac922b6), which MTR evaluated with.
+TrajectoryBucket classify_mtr(double dx, double dy, double distance, double heading_change, double max_speed) {
+  constexpr double kMaxStationarySpeed = 2.0, kMaxStationaryDistance = 5.0, kMaxStraightLateral = 5.0;
+  constexpr double kMaxStraightHeading = std::numbers::pi / 6.0, kUTurnLongitudinal = -5.0;
+  if (max_speed < kMaxStationarySpeed && distance < kMaxStationaryDistance) return TrajectoryBucket::stationary;
+  if (std::abs(heading_change) < kMaxStraightHeading) {
+    if (std::abs(dy) < kMaxStraightLateral) return TrajectoryBucket::straight;
+    return dy < 0.0 ? TrajectoryBucket::straight_right : TrajectoryBucket::straight_left;
+  }
+  if (heading_change < -kMaxStraightHeading && dy < 0.0) {
+    return dx < kUTurnLongitudinal ? TrajectoryBucket::right_u_turn : TrajectoryBucket::right_turn;
+  }
+  return dx < kUTurnLongitudinal ? TrajectoryBucket::left_u_turn : TrajectoryBucket::left_turn;
+}
+
+}  // namespace
+
+bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket,
+                         BucketRules rules) {
   if (!current.valid) return false;
   int last = -1;
   for (int i = 79; i >= 0; --i) {
@@ -50,8 +79,13 @@ bool classify_trajectory(const GtState& current, const std::array<GtState, kFutu
   const double dx = c * delta.x() + s * delta.y();
   const double dy = -s * delta.x() + c * delta.y();
   const double distance = delta.norm();
-  const double heading_change = wrap_angle_rad(end.heading_rad - current.heading_rad);
   const double max_speed = std::max(current.velocity_mps.norm(), end.velocity_mps.norm());
+  if (rules == BucketRules::mtr) {
+    // Not normalised in that version.
+    bucket = classify_mtr(dx, dy, distance, end.heading_rad - current.heading_rad, max_speed);
+    return true;
+  }
+  const double heading_change = wrap_angle_rad(end.heading_rad - current.heading_rad);
   constexpr double kMaxStationarySpeed = 2.0, kMaxStationaryDistance = 3.0, kMaxStraightLateral = 2.5;
   constexpr double kMaxStraightHeading = std::numbers::pi / 6.0, kUTurnLongitudinal = 0.0;
   if (max_speed < kMaxStationarySpeed && distance < kMaxStationaryDistance) {
@@ -179,7 +213,8 @@ MetricCell MotionMetrics::class_mean(AgentClass c) const {
   return m;
 }
 
-MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset) {
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset,
+                              BucketRules rules) {
   struct Accumulator {
     double ade_sum = 0, fde_sum = 0, miss_sum = 0, overlap_sum = 0;
     std::size_t ade_n = 0, fde_n = 0, mr_n = 0, overlap_n = 0;
@@ -206,8 +241,8 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, cons
     const double scale = speed_scale(obj.current.velocity_mps.norm());
     const std::size_t top = static_cast<std::size_t>(std::max_element(score.begin(), score.end()) - score.begin());
     TrajectoryBucket bucket{};
-    const bool bucketed = classify_trajectory(obj.current, obj.future, bucket);
-    // Right U-turns are scored with right turns (2024 evaluation).
+    const bool bucketed = classify_trajectory(obj.current, obj.future, bucket, rules);
+    // Right U-turns are scored with right turns (both versions).
     if (bucketed && bucket == TrajectoryBucket::right_u_turn) bucket = TrajectoryBucket::right_turn;
 
     for (std::size_t h = 0; h < kHorizons.size(); ++h) {

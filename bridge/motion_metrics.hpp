@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,9 +61,23 @@ enum class TrajectoryBucket : std::uint8_t {
 inline constexpr int kBucketCount = 8;
 const char* to_string(TrajectoryBucket bucket);
 
-/// The 2024 classifier (ClassifyTrack): start = current state, end = last valid
+/// Which version of WOMD's trajectory classifier buckets mAP.
+enum class BucketRules : std::uint8_t {
+  womd2024,  ///< March 2024 onward (waymo-open-dataset 62b97ad): the default.
+  mtr,       ///< 2021 to February 2024: what MTR's published numbers and the paper used.
+};
+/// "2024" or "mtr".
+const char* to_string(BucketRules rules);
+std::optional<BucketRules> bucket_rules_from_string(const std::string& name);
+
+/// WOMD's classifier (ClassifyTrack): start = current state, end = last valid
 /// future state. Returns false (no bucket) without a valid future state.
-bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket);
+/// The two versions differ in their thresholds (stationary 3 / 5 m, straight
+/// 2.5 / 5 m, U-turn dx < 0 / -5 m), in normalising the heading change (2024
+/// only) and in the right-turn branch (the older needs a heading change below
+/// -30 degrees as well as dy < 0).
+bool classify_trajectory(const GtState& current, const std::array<GtState, kFutureSteps>& future, TrajectoryBucket& bucket,
+                         BucketRules rules = BucketRules::womd2024);
 
 /// 0.5 below 1.4 m/s, 1.0 above 11 m/s, linear in between.
 double speed_scale(double speed_mps);
@@ -106,6 +121,7 @@ bool boxes_overlap(const Eigen::Vector2d& centre_a, double heading_a, double len
 /// With `subset`, only those objects are scored, but overlap is still checked
 /// against every object of the same scene (a split by label must not hide the
 /// agents its objects run into).
-MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset = nullptr);
+MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset = nullptr,
+                              BucketRules rules = BucketRules::womd2024);
 
 }  // namespace intentloop

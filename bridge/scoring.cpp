@@ -103,13 +103,14 @@ SampleScore score_object(const ObjectPrediction& o) {
   return score;
 }
 
-EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores) {
+EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
+                          BucketRules rules) {
   EvalTables t;
-  t.overall = evaluate_motion(objects);
+  t.overall = evaluate_motion(objects, nullptr, rules);
   std::map<std::string, std::vector<std::size_t>> groups;
   for (std::size_t i = 0; i < objects.size(); ++i) groups[scores[i].violation].push_back(i);
   if (!groups.contains("none")) groups["none"];
-  for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(objects, &group);
+  for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(objects, &group, rules);
   return t;
 }
 

@@ -66,7 +66,8 @@ struct EvalTables {
   std::map<std::string, MotionMetrics> by_violation;  ///< "none" and each violation type present.
 };
 
-EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores);
+EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
+                          BucketRules rules = BucketRules::womd2024);
 
 /// predictions.h5: every object's 6 predictions at 2 Hz with scores and its
 /// ground truth, so that the metrics can be recomputed outside (schema in

@@ -96,7 +96,9 @@ std::string report_markdown(const Json& metrics) {
   md << "# " << metrics["predictor"].get<std::string>() << " with " << metrics["intents"].get<std::string>()
      << " intention points\n\n"
      << "Dataset `" << metrics["dataset"].get<std::string>() << "`, " << metrics["samples"].get<std::size_t>()
-     << " samples. WOMD metrics (top 6, 3/5/8 s; mAP buckets of the 2024 classifier), definitions in bridge/METRICS.md.\n\n";
+     << " samples. WOMD metrics (top 6, 3/5/8 s; mAP buckets of the "
+     << (metrics.value("buckets", "2024") == "mtr" ? "2021-2024 classifier MTR used" : "March 2024 classifier")
+     << "), definitions in bridge/METRICS.md.\n\n";
   md << "## Overall\n\nMean over classes of the mean over 3, 5 and 8 s.\n\n" << kTableHead;
   table_row(md, "all", metrics["overall"]);
   md << "\n## Per class (mean over 3, 5 and 8 s)\n\n" << kTableHead;
@@ -189,7 +191,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   }
   progress.finish(std::to_string(ds.samples.size()) + " samples");
 
-  const EvalTables tables = evaluate_split(objects, scores);
+  const EvalTables tables = evaluate_split(objects, scores, options.buckets);
   Json metrics;
   metrics["format"] = "intentloop-eval";
   metrics["version"] = 1;
@@ -198,6 +200,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   metrics["intents"] = options.predictor == "intent-kinematic" ? std::string(to_string(options.intents)) : std::string("none");
   metrics["dataset"] = dataset_path.string();
   metrics["samples"] = ds.samples.size();
+  metrics["buckets"] = to_string(options.buckets);
   const Json all = metrics_json(tables.overall);
   metrics["overall"] = all["overall"];
   metrics["classes"] = all["classes"];

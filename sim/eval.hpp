@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "bridge/motion_metrics.hpp"
 #include "predictor/intent_generator.hpp"
 
 namespace intentloop {
@@ -19,6 +20,7 @@ struct EvalOptions {
   bool plots = true;
   bool progress = true;
   std::size_t example_scenes = 3;
+  BucketRules buckets = BucketRules::womd2024;  ///< mAP's trajectory classifier.
   std::size_t deviation_window = 0;            ///< Moving-average window in samples; 0: n / 20, at most 7,500 (the paper's).
 };
 

@@ -133,6 +133,50 @@ TEST(MotionMetrics, OneTrajectoryOfEachBucket) {
   EXPECT_FALSE(classify_trajectory(turn.current, turn.future, b));
 }
 
+TEST(MotionMetrics, MtrBucketRulesDifferWhereTheVersionsDo) {
+  struct Case {
+    Eigen::Vector2d end;
+    double heading;
+    double speed;
+    TrajectoryBucket rules_2024, rules_mtr;
+  };
+  const double pi = std::numbers::pi;
+  const std::vector<Case> cases = {
+      // 4 m while slow: moving in 2024 (< 3 m is stationary), stationary before (< 5 m).
+      {{4.0, 0.0}, 0.0, 0.5, TrajectoryBucket::straight, TrajectoryBucket::stationary},
+      // 4 m to the side: beyond 2024's 2.5 m, within the older 5 m.
+      {{80.0, 4.0}, 0.1, 10.0, TrajectoryBucket::straight_left, TrajectoryBucket::straight},
+      // Back 3 m: a U-turn in 2024 (dx < 0), a left turn before (dx < -5).
+      {{-3.0, 12.0}, pi, 5.0, TrajectoryBucket::left_u_turn, TrajectoryBucket::left_turn},
+      // Turning left by 40 degrees yet ending to the right: 2024 goes by dy alone.
+      {{30.0, -3.0}, 0.7, 8.0, TrajectoryBucket::right_turn, TrajectoryBucket::left_turn},
+  };
+  for (const Case& c : cases) {
+    const ObjectPrediction o = shaped(c.end, c.heading, c.speed);
+    TrajectoryBucket b{};
+    ASSERT_TRUE(classify_trajectory(o.current, o.future, b, BucketRules::womd2024));
+    EXPECT_EQ(b, c.rules_2024) << to_string(b) << " for (" << c.end.transpose() << ")";
+    ASSERT_TRUE(classify_trajectory(o.current, o.future, b, BucketRules::mtr));
+    EXPECT_EQ(b, c.rules_mtr) << to_string(b) << " for (" << c.end.transpose() << ")";
+  }
+  // The older version does not wrap the heading change: from 170 to -170
+  // degrees is a 20-degree turn in 2024, -340 degrees before.
+  ObjectPrediction across = shaped({80.0, 1.0}, 0.0, 10.0);
+  across.current.heading_rad = 170.0 * pi / 180.0;
+  const double c = std::cos(across.current.heading_rad), s = std::sin(across.current.heading_rad);
+  for (GtState& g : across.future) {
+    g.xy = Eigen::Vector2d(c * g.xy.x() - s * g.xy.y(), s * g.xy.x() + c * g.xy.y());
+    g.heading_rad = -170.0 * pi / 180.0;
+  }
+  TrajectoryBucket b{};
+  ASSERT_TRUE(classify_trajectory(across.current, across.future, b, BucketRules::womd2024));
+  EXPECT_EQ(b, TrajectoryBucket::straight);
+  ASSERT_TRUE(classify_trajectory(across.current, across.future, b, BucketRules::mtr));
+  EXPECT_NE(b, TrajectoryBucket::straight);
+  EXPECT_EQ(bucket_rules_from_string("mtr"), BucketRules::mtr);
+  EXPECT_FALSE(bucket_rules_from_string("2019"));
+}
+
 TEST(MotionMetrics, AveragePrecisionWithTies) {
   // Ranked: 0.9 TP, 0.8 FP, 0.8 TP (tie: the FP counts first), 0.3 TP; 4 ground truths.
   const std::vector<PrEntry> entries = {{0.8, true}, {0.9, true}, {0.3, true}, {0.8, false}};

@@ -149,6 +149,7 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
       for (const char* h : {"3s", "5s", "8s"}) EXPECT_TRUE(metrics["classes"][c][h]["miss_rate"].is_number()) << c << h;
     }
     EXPECT_TRUE(metrics["by_violation"].contains("none"));
+    EXPECT_EQ(metrics["buckets"], "2024");
     // One CSV row per sample, and a report with the paper's tables.
     std::ifstream csv(out / "samples.csv");
     std::size_t lines = 0;
@@ -172,6 +173,14 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
     }
     dirs.push_back(out.string());
   }
+  // The older bucket rules, which MTR's numbers used, on request; the report says so.
+  const auto mtr = dir / "cv-mtr";
+  const ProcessResult older = cli({"eval", data.string(), "-o", mtr.string(), "--predictor", "cv", "--buckets", "mtr", "--no-plots", "-q"});
+  ASSERT_EQ(older.exit_code, 0) << older.stderr_text;
+  EXPECT_EQ(nlohmann::json::parse(std::ifstream(mtr / "metrics.json"))["buckets"], "mtr");
+  std::ifstream mtr_md(mtr / "report.md");
+  EXPECT_NE(std::string((std::istreambuf_iterator<char>(mtr_md)), {}).find("classifier MTR used"), std::string::npos);
+  EXPECT_NE(cli({"eval", data.string(), "-o", (dir / "bad").string(), "--buckets", "2019"}).exit_code, 0);
   std::vector<std::string> args = {"report"};
   args.insert(args.end(), dirs.begin(), dirs.end());
   args.insert(args.end(), {"-o", (dir / "compare.md").string()});

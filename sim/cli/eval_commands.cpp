@@ -13,6 +13,7 @@ void register_eval_commands(CLI::App& app) {
     std::string dataset, output, predictor = "intent-kinematic", intents = "mixed", static_file;
     bool dump = false, no_plots = false, quiet = false;
     std::size_t window = 0;
+    std::string buckets = "2024";
   };
   auto a = std::make_shared<EvalArgs>();
   CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
@@ -27,6 +28,9 @@ void register_eval_commands(CLI::App& app) {
   eval->add_flag("--no-plots", a->no_plots, "Skip the PNG plots");
   eval->add_option("--window", a->window, "Deviation-curve moving-average window in samples (default: n/20, at most 7500)");
   eval->add_flag("-q,--quiet", a->quiet, "No progress bar");
+  eval->add_option("--buckets", a->buckets,
+                   "mAP trajectory buckets: 2024 (WOMD since March 2024) or mtr (2021-2024 rules, used by MTR's published numbers and the paper)")
+      ->capture_default_str()->check(CLI::IsMember({"2024", "mtr"}));
   eval->callback([a] {
     EvalOptions o;
     o.predictor = a->predictor;
@@ -37,6 +41,7 @@ void register_eval_commands(CLI::App& app) {
     o.plots = !a->no_plots;
     o.progress = !a->quiet;
     o.deviation_window = a->window;
+    o.buckets = *bucket_rules_from_string(a->buckets);
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
   });
