@@ -21,6 +21,54 @@ using namespace hdf5;
 constexpr const char* kFormat = "intentloop-dataset";
 }  // namespace
 
+namespace {
+
+// /signal_links, /signal_times and /signal_states (bridge/DATASET.md).
+void write_signals(hid_t root, hid_t gcpl, hid_t str, const std::vector<std::pair<std::uint16_t, DatasetSignals>>& all) {
+  std::vector<std::uint16_t> l_runs, t_runs;
+  std::vector<std::string> from, to, tls;
+  std::vector<std::int32_t> indices;
+  std::vector<double> times;
+  std::vector<std::uint64_t> begins;
+  std::vector<std::uint32_t> counts;
+  std::vector<std::uint8_t> states;
+  for (const auto& [run, s] : all) {
+    for (const auto& l : s.links) {
+      l_runs.push_back(run);
+      from.push_back(l.from_lane);
+      to.push_back(l.to_lane);
+      tls.push_back(l.traffic_light);
+      indices.push_back(l.link_index);
+    }
+    for (std::size_t t = 0; t < s.times_s.size(); ++t) {
+      t_runs.push_back(run);
+      times.push_back(s.times_s[t]);
+      begins.push_back(states.size());
+      counts.push_back(static_cast<std::uint32_t>(s.links.size()));
+      for (std::size_t i = 0; i < s.links.size(); ++i) states.push_back(static_cast<std::uint8_t>(s.states[t * s.links.size() + i]));
+    }
+  }
+  Handle links(H5Gcreate2(root, "signal_links", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose, "create /signal_links");
+  const auto nl = static_cast<hsize_t>(l_runs.size());
+  const auto fp = c_strings(from), tp = c_strings(to), lp = c_strings(tls);
+  Column(links.get(), "run", H5T_NATIVE_UINT16, {}, true).append(l_runs.data(), nl);
+  Column(links.get(), "from_lane", str, {}, false).append(fp.data(), nl);
+  Column(links.get(), "to_lane", str, {}, false).append(tp.data(), nl);
+  Column(links.get(), "traffic_light", str, {}, false).append(lp.data(), nl);
+  Column(links.get(), "link_index", H5T_NATIVE_INT32, {}, true).append(indices.data(), nl);
+  links.reset();
+  Handle when(H5Gcreate2(root, "signal_times", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose, "create /signal_times");
+  const auto nt = static_cast<hsize_t>(t_runs.size());
+  Column(when.get(), "run", H5T_NATIVE_UINT16, {}, true).append(t_runs.data(), nt);
+  Column(when.get(), "time_s", H5T_NATIVE_DOUBLE, {}, true).append(times.data(), nt);
+  Column(when.get(), "state_begin", H5T_NATIVE_UINT64, {}, true).append(begins.data(), nt);
+  Column(when.get(), "state_count", H5T_NATIVE_UINT32, {}, true).append(counts.data(), nt);
+  when.reset();
+  Column(root, "signal_states", H5T_NATIVE_UINT8, {}, true).append(states.data(), static_cast<hsize_t>(states.size()));
+}
+
+}  // namespace
+
 struct DatasetWriter::Impl {
   std::filesystem::path destination, temp;
   DatasetMeta meta;
@@ -33,6 +81,7 @@ struct DatasetWriter::Impl {
   std::vector<std::uint16_t> event_runs;
   std::vector<DatasetViolation> violations;
   std::vector<std::uint16_t> violation_runs;
+  std::vector<std::pair<std::uint16_t, DatasetSignals>> signals;
   std::size_t written = 0, agents_written = 0, refs_written = 0;
   bool committed = false;
 };
@@ -95,6 +144,15 @@ std::size_t DatasetWriter::samples_written() const { return impl_->written; }
 void DatasetWriter::add_events(const std::vector<DatasetEvent>& events, std::uint16_t run) {
   impl_->events.insert(impl_->events.end(), events.begin(), events.end());
   impl_->event_runs.insert(impl_->event_runs.end(), events.size(), run);
+}
+
+void DatasetWriter::add_signals(const DatasetSignals& signals, std::uint16_t run) {
+  if (signals.states.size() != signals.times_s.size() * signals.links.size()) {
+    throw std::invalid_argument("signal states of run " + std::to_string(run) + ": " + std::to_string(signals.states.size()) +
+                                " states for " + std::to_string(signals.times_s.size()) + " times x " +
+                                std::to_string(signals.links.size()) + " links");
+  }
+  impl_->signals.push_back({run, signals});
 }
 
 void DatasetWriter::add_violations(const std::vector<DatasetViolation>& violations, std::uint16_t run) {
@@ -274,6 +332,7 @@ void DatasetWriter::commit() {
   Column(phases.get(), "start_s", H5T_NATIVE_DOUBLE, {}, true).append(p_starts.data(), ph_rows);
   Column(phases.get(), "end_s", H5T_NATIVE_DOUBLE, {}, true).append(p_ends.data(), ph_rows);
   phases.reset();
+  write_signals(root, gcpl.get(), m.str.get(), m.signals);
 
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
@@ -414,6 +473,35 @@ class Reader {
     }
   }
 
+  // Per run; a link or time that names no run is an error naming the row.
+  std::vector<DatasetSignals> signals(std::size_t runs) {
+    std::vector<DatasetSignals> out(runs);
+    if (version_ < 4) return out;
+    const auto from = strings("signal_links/from_lane");
+    const auto to = strings("signal_links/to_lane", from.size());
+    const auto tls = strings("signal_links/traffic_light", from.size());
+    const auto indices = numbers<std::int32_t>("signal_links/link_index", H5T_NATIVE_INT32, 1, from.size());
+    const auto l_runs = numbers<std::uint16_t>("signal_links/run", H5T_NATIVE_UINT16, 1, from.size());
+    for (std::size_t i = 0; i < from.size(); ++i) {
+      if (l_runs[i] >= runs) throw std::runtime_error(path_ + ": signal_links/run[" + std::to_string(i) + "] names no run");
+      out[l_runs[i]].links.push_back({from[i], to[i], tls[i], indices[i]});
+    }
+    const auto times = numbers<double>("signal_times/time_s", H5T_NATIVE_DOUBLE, 1);
+    const auto t_runs = numbers<std::uint16_t>("signal_times/run", H5T_NATIVE_UINT16, 1, times.size());
+    const auto begins = numbers<std::uint64_t>("signal_times/state_begin", H5T_NATIVE_UINT64, 1, times.size());
+    const auto counts = numbers<std::uint32_t>("signal_times/state_count", H5T_NATIVE_UINT32, 1, times.size());
+    const auto states = numbers<std::uint8_t>("signal_states", H5T_NATIVE_UINT8, 1);
+    for (std::size_t i = 0; i < times.size(); ++i) {
+      if (t_runs[i] >= runs || counts[i] != out[t_runs[i]].links.size() || begins[i] + counts[i] > states.size()) {
+        throw std::runtime_error(path_ + ": signal_times row " + std::to_string(i) + " does not fit its run's links or /signal_states");
+      }
+      DatasetSignals& s = out[t_runs[i]];
+      s.times_s.push_back(times[i]);
+      for (std::uint64_t j = begins[i]; j < begins[i] + counts[i]; ++j) s.states.push_back(static_cast<char>(states[j]));
+    }
+    return out;
+  }
+
   const std::string& path() const { return path_; }
 
  private:
@@ -453,6 +541,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     r.violations(ds.violations, ds.violation_run);
   }
   if (r.version() >= 4) phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
+  ds.signals = r.signals(ds.runs.size());
   std::vector<std::string> n_ids;
   std::vector<std::uint8_t> n_classes, n_hist_valid;
   std::vector<StateRow> n_hist;

@@ -17,7 +17,8 @@ namespace intentloop {
 /// 2 added /events; 3 added the violation labels and deviation per sample and
 /// /violations. Older files are still read (their samples read as "none").
 /// 4 labels samples by the violating behaviour itself (/violation_phases,
-/// samples/violation_phase).
+/// samples/violation_phase) and stores the signal states (/signal_links,
+/// /signal_times, /signal_states).
 inline constexpr int kDatasetSchemaVersion = 4;
 
 /// One simulated run (a scenario at a seed) that samples came from.
@@ -47,6 +48,19 @@ struct DatasetViolation {
   std::vector<PhaseSpan> phases;  ///< The behaviour that labels samples; empty if it never happened.
 };
 
+/// A run's signalled connections and their states at every sample time, so a
+/// model sees the traffic lights its samples saw.
+struct DatasetSignals {
+  struct Link {
+    std::string from_lane, to_lane;  ///< SUMO lane ids of the connection.
+    std::string traffic_light;       ///< tlLogic id.
+    int link_index = -1;             ///< Index into its state string.
+  };
+  std::vector<Link> links;           ///< The net's signalled connections, in file order.
+  std::vector<double> times_s;       ///< Sample times.
+  std::vector<char> states;          ///< times_s.size() x links.size(), SUMO's state letters (r, y, g, G, s, u, o, O).
+};
+
 struct DatasetMeta {
   double step_length_s = 0.1;
   double sample_every_s = 1.0;
@@ -68,6 +82,8 @@ class DatasetWriter {
   void add_events(const std::vector<DatasetEvent>& events, std::uint16_t run);
   /// Likewise the run's injected violations.
   void add_violations(const std::vector<DatasetViolation>& violations, std::uint16_t run);
+  /// Likewise the run's signal states.
+  void add_signals(const DatasetSignals& signals, std::uint16_t run);
   /// Writes the run table, closes the file and renames it onto the destination.
   void commit();
 
@@ -83,6 +99,7 @@ struct Dataset {
   std::vector<std::uint16_t> sample_run;  ///< Run index of each sample.
   std::vector<DatasetViolation> violations;
   std::vector<std::uint16_t> violation_run;
+  std::vector<DatasetSignals> signals;  ///< Per run (schema 4; empty before).
 };
 
 /// Reads a whole dataset. Throws std::runtime_error naming the file and the

@@ -1,5 +1,6 @@
 #include "sim/record.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -146,6 +147,41 @@ class DeviationLabeller {
   std::deque<std::vector<NodeId>> order_;
 };
 
+// The states of the net's signalled connections at every sample time (the
+// times TrackStore cuts samples at).
+class SignalRecorder {
+ public:
+  SignalRecorder(const SumoNet& net, const Scenario& scenario)
+      : every_steps_(std::max<std::int64_t>(1, std::llround(scenario.sample_every_s / scenario.step_length_s))),
+        warmup_steps_(std::llround(scenario.warmup_s / scenario.step_length_s)),
+        last_step_(std::llround(scenario.duration_s / scenario.step_length_s) - kFutureSteps) {
+    for (const SumoConnection& c : net.connections) {
+      if (c.traffic_light.empty() || c.link_index < 0) continue;
+      signals_.links.push_back({net.graph.lane(c.from).id, net.graph.lane(c.to).id, c.traffic_light, c.link_index});
+    }
+  }
+
+  void observe(const Frame& frame) {
+    const std::int64_t step = frame.step;
+    if (step < warmup_steps_ || (step - warmup_steps_) % every_steps_ != 0 || step > last_step_) return;
+    signals_.times_s.push_back(frame.time_s);
+    for (const auto& link : signals_.links) {
+      const auto light = std::lower_bound(frame.signals.begin(), frame.signals.end(), link.traffic_light,
+                                          [](const SignalState& s, const std::string& id) { return s.id < id; });
+      const bool known = light != frame.signals.end() && light->id == link.traffic_light &&
+                         static_cast<std::size_t>(link.link_index) < light->state.size();
+      // 'O' is SUMO's "off": a light that reports no state for the link.
+      signals_.states.push_back(known ? light->state[static_cast<std::size_t>(link.link_index)] : 'O');
+    }
+  }
+
+  const DatasetSignals& result() const { return signals_; }
+
+ private:
+  std::int64_t every_steps_, warmup_steps_, last_step_;
+  DatasetSignals signals_;
+};
+
 }  // namespace
 
 RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output) {
@@ -197,6 +233,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
     }
     const double horizon_s = kFutureSteps * scenario.step_length_s;
     std::vector<DatasetEvent> events;
+    SignalRecorder signals(*net, scenario);
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
     auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
@@ -204,6 +241,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
       const auto t0 = Clock::now();
       const Frame frame = session->step();
       if (injector) injector->act(frame, *session);
+      signals.observe(frame);
       const auto t1 = Clock::now();
       try {
         store.push(frame);
@@ -239,6 +277,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
                       "seed " + std::to_string(seeds[r]) + ", " + std::to_string(stats.samples) + " samples");
     }
     writer.add_events(events, run);
+    writer.add_signals(signals.result(), run);
     if (injector) {
       injector->finish(session->time_s());
       std::vector<DatasetViolation> violations;

@@ -12,9 +12,11 @@
 #include <cstring>
 #include <chrono>
 #include <fstream>
+#include <set>
 #include <thread>
 
 #include "bridge/dataset.hpp"
+#include "bridge/process.hpp"
 #include "predictor/math_util.hpp"
 #include "bridge/sumo_session.hpp"
 #include "bridge/track_store.hpp"
@@ -210,6 +212,36 @@ TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
     expect_same(samples[i], ds.samples[i]);
     EXPECT_EQ(ds.samples[i].seed, 7u);
   }
+}
+
+TEST_F(Bridge, SignalStatesAtEverySampleTime) {
+  const Scenario s = load_scenario(scenario_file());
+  RecordOptions options;
+  options.cache_dir = cache();
+  options.progress = false;
+  const auto out = dir / "signals.h5";
+  record_dataset(s, options, out);
+  const Dataset ds = read_dataset(out, false);
+  ASSERT_EQ(ds.signals.size(), 1u);
+  const DatasetSignals& sig = ds.signals[0];
+  ASSERT_GT(sig.links.size(), 10u);
+  ASSERT_EQ(sig.states.size(), sig.times_s.size() * sig.links.size());
+  // One row per sample time, and every sample's time has one.
+  std::set<double> sample_times;
+  for (const Sample& x : ds.samples) sample_times.insert(x.time_s);
+  for (double t : sample_times) EXPECT_TRUE(std::binary_search(sig.times_s.begin(), sig.times_s.end(), t)) << t;
+  bool red = false, green = false;
+  for (char c : sig.states) {
+    EXPECT_NE(std::string("rygGsuoO").find(c), std::string::npos) << int(c);
+    red |= c == 'r';
+    green |= c == 'g' || c == 'G';
+  }
+  EXPECT_TRUE(red && green);
+  // SUMO itself, on the net alone, shows the same states at the same times.
+  const ProcessResult check = run_process({system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_signals.py",
+                                           out.string()},
+                                          {.check = false});
+  EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
 }
 
 TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {
