@@ -364,9 +364,11 @@ class Reader {
     file_ = Handle(H5Fopen(path_.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose, "open " + path_ + " (not an HDF5 file?)");
     if (read_string_attribute("format") != kFormat) throw std::runtime_error(path_ + ": not an intentloop dataset");
     version_ = read_int_attribute("schema_version");
-    if (version_ < 1 || version_ > kDatasetSchemaVersion) {
-      throw std::runtime_error(path_ + ": schema version " + std::to_string(version_) + ", this build reads 1 to " +
-                               std::to_string(kDatasetSchemaVersion));
+    // Older schemas label violations by the injection, not the behaviour, and
+    // lack the signal states: training on them would learn the wrong thing.
+    if (version_ != kDatasetSchemaVersion) {
+      throw std::runtime_error(path_ + ": dataset schema version " + std::to_string(version_) + ", this build reads only version " +
+                               std::to_string(kDatasetSchemaVersion) + " (bridge/DATASET.md); record it again with `intentloop record`");
     }
   }
 
@@ -458,7 +460,6 @@ class Reader {
       if (!type) throw std::runtime_error(path_ + ": violations/type[" + std::to_string(i) + "] is '" + types[i] + "', not a violation type");
       out.push_back({agents[i], *type, starts[i], ends[i], details[i], {}});
     }
-    if (version_ < 4) return;
     const auto names = strings("violation_phases/phase");
     const auto rows = numbers<std::uint64_t>("violation_phases/violation", H5T_NATIVE_UINT64, 1, names.size());
     const auto p_starts = numbers<double>("violation_phases/start_s", H5T_NATIVE_DOUBLE, 1, names.size());
@@ -476,7 +477,6 @@ class Reader {
   // Per run; a link or time that names no run is an error naming the row.
   std::vector<DatasetSignals> signals(std::size_t runs) {
     std::vector<DatasetSignals> out(runs);
-    if (version_ < 4) return out;
     const auto from = strings("signal_links/from_lane");
     const auto to = strings("signal_links/to_lane", from.size());
     const auto tls = strings("signal_links/traffic_light", from.size());
@@ -531,16 +531,11 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
   const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
   const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
-  std::vector<std::uint8_t> violations(n, 0), phases(n, 0);
-  std::vector<double> violation_starts(n, std::numeric_limits<double>::quiet_NaN());
-  std::vector<float> deviations(n, std::numeric_limits<float>::quiet_NaN());
-  if (r.version() >= 3) {
-    violations = r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, n);
-    violation_starts = r.numbers<double>("samples/violation_start_s", H5T_NATIVE_DOUBLE, 1, n);
-    deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
-    r.violations(ds.violations, ds.violation_run);
-  }
-  if (r.version() >= 4) phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
+  const auto violations = r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, n);
+  const auto violation_starts = r.numbers<double>("samples/violation_start_s", H5T_NATIVE_DOUBLE, 1, n);
+  const auto deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
+  const auto phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
+  r.violations(ds.violations, ds.violation_run);
   ds.signals = r.signals(ds.runs.size());
   std::vector<std::string> n_ids;
   std::vector<std::uint8_t> n_classes, n_hist_valid;
@@ -609,29 +604,19 @@ DatasetSummary summarize_dataset(const std::filesystem::path& path) {
     if (c > 2) throw std::runtime_error(r.path() + ": samples/class holds " + std::to_string(c) + ", not 0, 1 or 2");
     ++s.samples_by_class[c];
   }
-  if (s.schema_version >= 2) {
-    for (const std::string& type : r.strings("events/type")) ++s.events_by_type[type];
+  for (const std::string& type : r.strings("events/type")) ++s.events_by_type[type];
+  for (std::uint8_t v : r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, s.samples)) {
+    if (v >= kViolationTypeCount) throw std::runtime_error(r.path() + ": samples/violation holds " + std::to_string(v) + ", not 0 to 5");
+    ++s.samples_by_violation[v];
   }
-  if (s.schema_version >= 3) {
-    for (std::uint8_t v : r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, s.samples)) {
-      if (v >= kViolationTypeCount) throw std::runtime_error(r.path() + ": samples/violation holds " + std::to_string(v) + ", not 0 to 5");
-      ++s.samples_by_violation[v];
-    }
-    if (s.schema_version >= 4) {
-      for (std::uint8_t p : r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, s.samples)) {
-        if (p >= kViolationPhaseCount) throw std::runtime_error(r.path() + ": samples/violation_phase holds " + std::to_string(p));
-        ++s.samples_by_phase[p];
-      }
-    } else {
-      s.samples_by_phase[0] = s.samples;
-    }
-    std::vector<DatasetViolation> violations;
-    std::vector<std::uint16_t> runs_of;
-    r.violations(violations, runs_of);
-    for (const auto& v : violations) ++s.violations_by_type[static_cast<std::size_t>(v.type)];
-  } else {
-    s.samples_by_violation[0] = s.samples;
+  for (std::uint8_t p : r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, s.samples)) {
+    if (p >= kViolationPhaseCount) throw std::runtime_error(r.path() + ": samples/violation_phase holds " + std::to_string(p));
+    ++s.samples_by_phase[p];
   }
+  std::vector<DatasetViolation> violations;
+  std::vector<std::uint16_t> runs_of;
+  r.violations(violations, runs_of);
+  for (const auto& v : violations) ++s.violations_by_type[static_cast<std::size_t>(v.type)];
   std::set<std::uint64_t> seeds;
   for (const auto& run : s.runs) seeds.insert(run.seed);
   s.seeds.assign(seeds.begin(), seeds.end());

@@ -15,10 +15,10 @@
 namespace intentloop {
 
 /// 2 added /events; 3 added the violation labels and deviation per sample and
-/// /violations. Older files are still read (their samples read as "none").
+/// /violations.
 /// 4 labels samples by the violating behaviour itself (/violation_phases,
 /// samples/violation_phase) and stores the signal states (/signal_links,
-/// /signal_times, /signal_states).
+/// /signal_times, /signal_states). Only this version is read.
 inline constexpr int kDatasetSchemaVersion = 4;
 
 /// One simulated run (a scenario at a seed) that samples came from.

@@ -225,6 +225,15 @@ warmup: 1
                                            out.string(), fitted.string()},
                                           {.check = false});
   EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
+
+  // A file of an older schema is refused by name and version, not misread.
+  const auto old = dir / "old.h5";
+  std::filesystem::copy_file(out, old);
+  ASSERT_EQ(run_process({system_python(), "-c", "import h5py,sys; h5py.File(sys.argv[1],'r+').attrs['schema_version']=3", old.string()},
+                        {.check = false}).exit_code, 0);
+  const ProcessResult stale = cli({"dataset", "info", old.string()});
+  EXPECT_NE(stale.exit_code, 0);
+  EXPECT_NE(stale.stderr_text.find("old.h5: dataset schema version 3"), std::string::npos) << stale.stderr_text;
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
