@@ -73,7 +73,7 @@ struct DatasetWriter::Impl {
   std::filesystem::path destination, temp;
   DatasetMeta meta;
   Handle file, samples, neighbours, str;
-  Column agent_id, agent_class, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
+  Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
       neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
   Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
@@ -104,6 +104,7 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   const hsize_t h = kHistorySteps, f = kFutureSteps, k = kStateFields;
   m.agent_id = Column(s, "agent_id", m.str.get(), {}, false);
   m.agent_class = Column(s, "class", H5T_NATIVE_UINT8, {}, true);
+  m.vclass = Column(s, "vclass", m.str.get(), {}, false);
   m.time_s = Column(s, "time_s", H5T_NATIVE_DOUBLE, {}, true);
   m.run = Column(s, "run", H5T_NATIVE_UINT16, {}, true);
   m.lane_id = Column(s, "lane_id", m.str.get(), {}, false);
@@ -120,6 +121,7 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.deviation_m = Column(s, "deviation_m", H5T_NATIVE_FLOAT, {}, true);
   m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
   m.a_class = Column(n, "class", H5T_NATIVE_UINT8, {}, true);
+  m.a_vclass = Column(n, "vclass", m.str.get(), {}, false);
   m.a_history = Column(n, "history", H5T_NATIVE_FLOAT, {h, k}, true);
   m.a_history_valid = Column(n, "history_valid", H5T_NATIVE_UINT8, {h}, true);
   m.neighbour_rows = Column(m.file.get(), "neighbour_rows", H5T_NATIVE_UINT64, {}, true);
@@ -167,20 +169,21 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   // Agents are stored once per (run, time) in /agents; a sample names its
   // neighbours by row there, so the histories are not repeated per sample.
   std::map<std::pair<double, std::string>, std::uint64_t> agent_row;
-  std::vector<std::string> a_ids;
+  std::vector<std::string> a_ids, a_vclasses;
   std::vector<std::uint8_t> a_classes, a_valid;
   std::vector<StateRow> a_hist;
-  auto row_of = [&](double time_s, const std::string& id, AgentClass c, const Track& track) {
+  auto row_of = [&](double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Track& track) {
     auto [it, fresh] = agent_row.try_emplace({time_s, id}, m.agents_written + a_ids.size());
     if (fresh) {
       a_ids.push_back(id);
       a_classes.push_back(static_cast<std::uint8_t>(c));
+      a_vclasses.push_back(vclass);
       a_hist.insert(a_hist.end(), track.history.begin(), track.history.end());
       a_valid.insert(a_valid.end(), track.history_valid.begin(), track.history_valid.end());
     }
     return it->second;
   };
-  std::vector<std::string> ids, lanes;
+  std::vector<std::string> ids, lanes, vclasses;
   std::vector<std::uint8_t> classes, hist_valid, fut_valid;
   std::vector<double> times;
   std::vector<std::uint16_t> runs(batch.size(), run);
@@ -203,15 +206,18 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
     hist_valid.insert(hist_valid.end(), s.track.history_valid.begin(), s.track.history_valid.end());
     fut.insert(fut.end(), s.future.begin(), s.future.end());
     fut_valid.insert(fut_valid.end(), s.future_valid.begin(), s.future_valid.end());
-    rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.track));
+    rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.track));
+    vclasses.push_back(s.vclass);
     begins.push_back(m.refs_written + refs.size());
     counts.push_back(static_cast<std::uint32_t>(s.neighbours.size()));
-    for (const NeighbourTrack& nb : s.neighbours) refs.push_back(row_of(s.time_s, nb.id, nb.agent_class, nb.track));
+    for (const NeighbourTrack& nb : s.neighbours) refs.push_back(row_of(s.time_s, nb.id, nb.agent_class, nb.vclass, nb.track));
   }
   static_assert(sizeof(StateRow) == kStateFields * sizeof(float), "StateRow must be packed floats");
   const auto id_ptrs = c_strings(ids), lane_ptrs = c_strings(lanes), a_id_ptrs = c_strings(a_ids);
+  const auto vclass_ptrs = c_strings(vclasses), a_vclass_ptrs = c_strings(a_vclasses);
   m.agent_id.append(id_ptrs.data(), n);
   m.agent_class.append(classes.data(), n);
+  m.vclass.append(vclass_ptrs.data(), n);
   m.time_s.append(times.data(), n);
   m.run.append(runs.data(), n);
   m.lane_id.append(lane_ptrs.data(), n);
@@ -229,6 +235,7 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   const auto na = static_cast<hsize_t>(a_ids.size());
   m.a_agent_id.append(a_id_ptrs.data(), na);
   m.a_class.append(a_classes.data(), na);
+  m.a_vclass.append(a_vclass_ptrs.data(), na);
   m.a_history.append(a_hist.data(), na);
   m.a_history_valid.append(a_valid.data(), na);
   m.neighbour_rows.append(refs.data(), static_cast<hsize_t>(refs.size()));
@@ -336,7 +343,7 @@ void DatasetWriter::commit() {
 
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
-  for (Column* column : {&m.agent_id, &m.agent_class, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
+  for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
                     &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
                     &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class,
                     &m.a_history, &m.a_history_valid, &m.neighbour_rows}) {
@@ -525,6 +532,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto times = r.numbers<double>("samples/time_s", H5T_NATIVE_DOUBLE, 1, n);
   ds.sample_run = r.numbers<std::uint16_t>("samples/run", H5T_NATIVE_UINT16, 1, n);
   const auto lanes = r.strings("samples/lane_id", n);
+  const auto vclasses = r.strings("samples/vclass", n);
   const auto hist = r.numbers<StateRow>("samples/history", H5T_NATIVE_FLOAT, kHistorySteps, n);
   const auto hist_valid = r.numbers<std::uint8_t>("samples/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n);
   const auto fut = r.numbers<StateRow>("samples/future", H5T_NATIVE_FLOAT, kFutureSteps, n);
@@ -537,13 +545,14 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
   r.violations(ds.violations, ds.violation_run);
   ds.signals = r.signals(ds.runs.size());
-  std::vector<std::string> n_ids;
+  std::vector<std::string> n_ids, n_vclasses;
   std::vector<std::uint8_t> n_classes, n_hist_valid;
   std::vector<StateRow> n_hist;
   std::vector<std::uint64_t> refs;
   if (with_neighbours) {
     n_ids = r.strings("agents/agent_id");
     n_classes = r.numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n_ids.size());
+    n_vclasses = r.strings("agents/vclass", n_ids.size());
     n_hist = r.numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n_ids.size());
     n_hist_valid = r.numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n_ids.size());
     refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
@@ -558,6 +567,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     if (ds.sample_run[i] >= ds.runs.size()) throw std::runtime_error(r.path() + ": samples/run[" + std::to_string(i) + "] names no run");
     s.seed = ds.runs[ds.sample_run[i]].seed;
     s.lane_id = lanes[i];
+    s.vclass = vclasses[i];
     if (violations[i] >= kViolationTypeCount) {
       throw std::runtime_error(r.path() + ": samples/violation[" + std::to_string(i) + "] holds " +
                                std::to_string(violations[i]) + ", not a violation type (0 to 5)");
@@ -584,6 +594,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
       NeighbourTrack nb;
       nb.id = n_ids[j];
       nb.agent_class = static_cast<AgentClass>(std::min<std::uint8_t>(n_classes[j], 2));
+      nb.vclass = n_vclasses[j];
       std::copy_n(n_hist.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps, nb.track.history.begin());
       std::copy_n(n_hist_valid.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps,
                   nb.track.history_valid.begin());

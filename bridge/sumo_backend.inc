@@ -312,6 +312,7 @@ class Session final : public SumoSession {
   struct Known {
     AgentClass agent_class;
     double length_m, width_m;
+    std::string vclass;
     double last_speed_mps = 0.0;
     bool seen = false;
   };
@@ -323,10 +324,11 @@ class Session final : public SumoSession {
       Known k{};
       if (persons) {
         api::Person::subscribe(id, kAgentVars);
-        k = {AgentClass::pedestrian, api::Person::getLength(id), api::Person::getWidth(id)};
+        k = {AgentClass::pedestrian, api::Person::getLength(id), api::Person::getWidth(id), "pedestrian"};
       } else {
         api::Vehicle::subscribe(id, kAgentVars);
-        k = {class_of_vclass(api::Vehicle::getVehicleClass(id)), api::Vehicle::getLength(id), api::Vehicle::getWidth(id)};
+        const std::string vclass = api::Vehicle::getVehicleClass(id);
+        k = {class_of_vclass(vclass), api::Vehicle::getLength(id), api::Vehicle::getWidth(id), vclass};
       }
       known_[id] = k;
     }
@@ -348,6 +350,7 @@ class Session final : public SumoSession {
     s.agent_class = k.agent_class;
     s.length_m = k.length_m;
     s.width_m = k.width_m;
+    s.vclass = k.vclass;
     const auto pos = r.find(libsumo::VAR_POSITION);
     const auto& p = static_cast<const TraCIPosition&>(*pos->second);
     const Eigen::Vector2d front(p.x, p.y);

@@ -42,6 +42,7 @@ struct AgentState {
   double length_m = 0.0;
   double width_m = 0.0;
   std::string lane_id;      ///< "" off the lanes.
+  std::string vclass;       ///< SUMO's vehicle class (passenger, bus, bicycle, ...); "pedestrian" for persons.
 };
 
 /// The state of a traffic light: its id and SUMO's link state string

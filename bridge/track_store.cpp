@@ -68,6 +68,7 @@ void TrackStore::push(const Frame& frame) {
     check_finite(a, frame.time_s);
     AgentTrack& t = tracks_[a.id];
     t.agent_class = a.agent_class;
+    if (t.vclass != a.vclass) t.vclass = a.vclass;  // compared first: assigning every step would copy
     t.entries.push_back({frame.step, row_of(a), a.lane_id});
   }
   // Keep just what a sample still needs: its history and its whole future.
@@ -115,6 +116,7 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     Sample s;
     s.agent_id = *p.id;
     s.agent_class = p.track->agent_class;
+    s.vclass = p.track->vclass;
     s.time_s = static_cast<double>(step) * params_.step_length_s;
     s.seed = params_.seed;
     s.lane_id = p.now->lane_id;
@@ -129,7 +131,7 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
       if (&o == &p) continue;
       const double dx = o.now->row.x_m - p.now->row.x_m, dy = o.now->row.y_m - p.now->row.y_m;
       if (dx * dx + dy * dy > radius_sq) continue;
-      s.neighbours.push_back({*o.id, o.track->agent_class, o.history});
+      s.neighbours.push_back({*o.id, o.track->agent_class, o.track->vclass, o.history});
     }
     out.push_back(std::move(s));
   }

@@ -35,12 +35,14 @@ struct Track {
 struct NeighbourTrack {
   std::string id;
   AgentClass agent_class = AgentClass::vehicle;
+  std::string vclass;  ///< SUMO's vehicle class; "pedestrian" for persons.
   Track track;
 };
 
 struct Sample {
   std::string agent_id;
   AgentClass agent_class = AgentClass::vehicle;
+  std::string vclass;  ///< SUMO's vehicle class (passenger, bus, delivery, bicycle, ...); "pedestrian" for persons.
   double time_s = 0.0;
   std::uint64_t seed = 0;
   std::string lane_id;  ///< At t.
@@ -89,6 +91,7 @@ class TrackStore {
   };
   struct AgentTrack {
     AgentClass agent_class = AgentClass::vehicle;
+    std::string vclass;
     std::deque<Entry> entries;  // consecutive steps are not guaranteed: SUMO may teleport agents away and back
   };
 

@@ -84,6 +84,7 @@ bool same_track(const Track& a, const Track& b) {
 void expect_same(const Sample& a, const Sample& b) {
   ASSERT_EQ(a.agent_id, b.agent_id);
   EXPECT_EQ(a.agent_class, b.agent_class);
+  EXPECT_EQ(a.vclass, b.vclass);
   EXPECT_DOUBLE_EQ(a.time_s, b.time_s);
   EXPECT_EQ(a.lane_id, b.lane_id);
   EXPECT_TRUE(same_track(a.track, b.track)) << a.agent_id;
@@ -92,6 +93,7 @@ void expect_same(const Sample& a, const Sample& b) {
   ASSERT_EQ(a.neighbours.size(), b.neighbours.size());
   for (std::size_t i = 0; i < a.neighbours.size(); ++i) {
     EXPECT_EQ(a.neighbours[i].id, b.neighbours[i].id);
+    EXPECT_EQ(a.neighbours[i].vclass, b.neighbours[i].vclass);
     EXPECT_TRUE(same_track(a.neighbours[i].track, b.neighbours[i].track)) << a.neighbours[i].id;
   }
 }
@@ -118,9 +120,11 @@ TEST_F(Bridge, BothBackendsGiveIdenticalSamples) {
   ASSERT_GT(embedded.size(), 50u);
   ASSERT_EQ(embedded.size(), socket.size());
   for (std::size_t i = 0; i < embedded.size(); ++i) expect_same(embedded[i], socket[i]);
-  // Pedestrians are sampled too, with plausible walking speeds.
+  // Pedestrians are sampled too, with plausible walking speeds; every agent has its SUMO vClass.
   bool pedestrian = false;
   for (const Sample& s : embedded) {
+    EXPECT_EQ(s.vclass, s.agent_class == AgentClass::pedestrian ? "pedestrian" : "passenger") << s.agent_id;
+    for (const NeighbourTrack& nb : s.neighbours) EXPECT_FALSE(nb.vclass.empty()) << nb.id;
     if (s.agent_class != AgentClass::pedestrian) continue;
     pedestrian = true;
     EXPECT_LT(s.track.history.back().speed_mps, 3.0f);
