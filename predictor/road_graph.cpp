@@ -182,6 +182,14 @@ RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& s
       }
     }
   }
+  // Consecutive nodes of a lane that are both reached bound road between them,
+  // even when the second came by a lane change rather than along the lane.
+  for (ReachedNode& r : out.nodes) {
+    const NodeId next = r.node + 1;
+    if (r.node >= graph.lane(graph.node(r.node).lane).last_node()) continue;
+    const Label* l = label_of(next);
+    r.next_reached = l != nullptr && l->settled;
+  }
   return out;
 }
 
@@ -192,17 +200,13 @@ double road_graph_deviation_m(const LaneGraph& graph, const RoadGraph& road_grap
     best = std::min(best, (a - point_m).norm());
     // Segments only along a lane or into a successor lane; a lane change is a
     // jump between lanes, not road.
+    if (r.next_reached) best = std::min(best, point_segment_distance_m(point_m, a, graph.node(r.node + 1).position));
     if (r.parent == kNoId) continue;
     const LaneNode& pn = graph.node(r.parent);
     const LaneNode& rn = graph.node(r.node);
-    const bool along = pn.lane == rn.lane ||
-                       (graph.lane(pn.lane).last_node() == r.parent && graph.lane(rn.lane).first_node == r.node);
-    if (!along) continue;
-    const Eigen::Vector2d b = pn.position;
-    const Eigen::Vector2d ab = b - a;
-    const double len_sq = ab.squaredNorm();
-    const double t = len_sq > 0.0 ? std::clamp((point_m - a).dot(ab) / len_sq, 0.0, 1.0) : 0.0;
-    best = std::min(best, (a + t * ab - point_m).norm());
+    const bool into_successor = pn.lane != rn.lane && graph.lane(pn.lane).last_node() == r.parent &&
+                                graph.lane(rn.lane).first_node == r.node;
+    if (into_successor) best = std::min(best, point_segment_distance_m(point_m, a, pn.position));
   }
   return best;
 }

@@ -64,6 +64,7 @@ struct ReachedNode {
   NodeId node = kNoId;
   double travel_time_s = 0.0;
   NodeId parent = kNoId;  ///< Previous node on the fastest path; kNoId for a start node.
+  bool next_reached = false;  ///< The next node of the same lane is reached too (by whatever path).
 };
 
 struct RoadGraph {
@@ -78,7 +79,9 @@ struct RoadGraph {
 RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& starts, const RoadGraphParams& params = {});
 
 /// Distance from `point_m` (map frame) to the road graph: to the nearest reached
-/// node or to the segment between a reached node and its parent on the same lane.
+/// node, to the lane between two consecutive reached nodes of a lane (however
+/// each was reached), or to the link from a lane's last node to a successor's
+/// first node that the fastest path took.
 /// Infinite for an empty graph.
 double road_graph_deviation_m(const LaneGraph& graph, const RoadGraph& road_graph, const Eigen::Vector2d& point_m);
 

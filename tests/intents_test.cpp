@@ -294,6 +294,29 @@ TEST_F(Intents, RoadGraphDeviation) {
   EXPECT_TRUE(std::isinf(road_graph_deviation_m(g, RoadGraph{}, ahead)));
 }
 
+TEST_F(Intents, DeviationFollowsTheLaneBetweenNodesReachedByLaneChanges) {
+  // Lane 1 is reached by lane changes from lane 0; its nodes have parents on
+  // lane 0, yet the lane between two of them is road.
+  const SumoNet net = plain_net(dir, "two", R"(<node id="a" x="0" y="0"/><node id="b" x="600" y="0"/>)",
+                                R"(<edge id="ab" from="a" to="b" numLanes="2" speed="13.89"/>)");
+  const LaneGraph& g = net.graph;
+  const RoadGraph rg = expand_road_graph(g, associate_lane(g, pose_on(g, "ab_0", 20.0)).start_nodes);
+  const Lane& left = g.lane(*g.find_lane("ab_1"));
+  std::vector<bool> reached(g.nodes().size(), false);
+  std::size_t by_change = 0;
+  for (const ReachedNode& r : rg.nodes) {
+    reached[r.node] = true;
+    by_change += g.node(r.node).lane == *g.find_lane("ab_1") && r.parent != kNoId && g.node(r.parent).lane != g.node(r.node).lane;
+  }
+  ASSERT_GT(by_change, 10u) << "the fixture must reach lane 1 by lane changes";
+  double worst = 0.0;
+  for (NodeId n = left.first_node; n < left.last_node(); ++n) {
+    if (!reached[n] || !reached[n + 1]) continue;
+    worst = std::max(worst, road_graph_deviation_m(g, rg, 0.5 * (g.node(n).position + g.node(n + 1).position)));
+  }
+  EXPECT_LT(worst, 1e-6);
+}
+
 TEST_F(Intents, StaticSetRoundTripsAndRejectsBadFiles) {
   const auto path = dir / "static.json";
   save_static_intents(default_static_intents(), path);
