@@ -57,11 +57,8 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {
 
 std::optional<Eigen::Vector2d> agent_frame_endpoint_8s(const Sample& s) {
   if (!s.future_valid[kFutureSteps - 1]) return std::nullopt;
-  const StateRow& now = s.track.history[kHistorySteps - 1];
   const StateRow& end = s.future[kFutureSteps - 1];
-  const double c = std::cos(now.heading_rad), sn = std::sin(now.heading_rad);
-  const double dx = end.x_m - now.x_m, dy = end.y_m - now.y_m;
-  return Eigen::Vector2d(c * dx + sn * dy, -sn * dx + c * dy);
+  return to_agent_frame(history_of(s).current_pose(), Eigen::Vector2d(end.x_m, end.y_m));
 }
 
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s,

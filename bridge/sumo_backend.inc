@@ -353,17 +353,15 @@ class Session final : public SumoSession {
     s.vclass = k.vclass;
     const auto pos = r.find(libsumo::VAR_POSITION);
     const auto& p = static_cast<const TraCIPosition&>(*pos->second);
-    const Eigen::Vector2d front(p.x, p.y);
-    const double sumo_heading_rad = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
+    s.heading_rad = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
+    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
+    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
+    s.centre_m = Eigen::Vector2d(p.x, p.y) - (person ? 0.0 : 0.5 * k.length_m) * forward;
     s.speed_mps = as_double(r, libsumo::VAR_SPEED);
     if (const auto placed = placed_speed_.find(id); placed != placed_speed_.end()) {
       s.speed_mps = placed->second;
       placed_speed_.erase(placed);
     }
-    s.heading_rad = sumo_heading_rad;
-    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
-    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
-    s.centre_m = front - (person ? 0.0 : 0.5 * k.length_m) * forward;
     s.velocity_mps = s.speed_mps * forward;
     s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
     s.lane_id = as_string(r, libsumo::VAR_LANE_ID);

@@ -81,11 +81,15 @@ void TrackStore::push(const Frame& frame) {
   }
 
   const std::int64_t sample_step = frame.step - kFutureSteps;
-  if (sample_step >= warmup_steps_ && (sample_step - warmup_steps_) % every_steps_ == 0 &&
-      static_cast<double>(frame.step) * params_.step_length_s <= params_.end_s + 1e-9) {
+  if (is_sample_step(sample_step)) {
     std::vector<Sample> now = samples_at(sample_step);
     ready_.insert(ready_.end(), std::make_move_iterator(now.begin()), std::make_move_iterator(now.end()));
   }
+}
+
+bool TrackStore::is_sample_step(std::int64_t step) const {
+  return step >= warmup_steps_ && (step - warmup_steps_) % every_steps_ == 0 &&
+         static_cast<double>(step + kFutureSteps) * params_.step_length_s <= params_.end_s + 1e-9;
 }
 
 std::vector<Sample> TrackStore::take_ready() { return std::exchange(ready_, {}); }

@@ -77,6 +77,10 @@ class TrackStore {
   /// state, and for frames out of step order.
   void push(const Frame& frame);
 
+  /// Whether samples are cut at `step` (steps since the start): from the
+  /// warm-up on, every sample_every_s, while the 8 s future fits before end_s.
+  bool is_sample_step(std::int64_t step) const;
+
   /// Samples completed since the last call.
   std::vector<Sample> take_ready();
 

@@ -35,17 +35,16 @@ PathGeometry geometry_of(const std::vector<Eigen::Vector2d>& path) {
 // acceleration (at constant speed, yaw acceleration = v^2 dkappa/ds), less
 // `margin_mps` where they bind (never below a crawl).
 std::vector<double> speed_caps(const PathGeometry& g, double cruise_mps, const KinematicLimits& k, double margin_mps) {
-  constexpr double scale = 1.0;
   const std::size_t n = g.s.size();
   std::vector<double> cap(n, cruise_mps);
   for (std::size_t i = 0; i < n; ++i) {
     const double kappa = g.curvature[i];
     double v = cruise_mps;
-    if (kappa > 1e-9) v = std::min({v, scale * std::sqrt(k.max_lateral_accel_mps2 / kappa), scale * k.max_yaw_rate_rad_s / kappa});
+    if (kappa > 1e-9) v = std::min({v, std::sqrt(k.max_lateral_accel_mps2 / kappa), k.max_yaw_rate_rad_s / kappa});
     const std::size_t a = i == 0 ? 0 : i - 1, b = std::min(i + 1, n - 1);
     const double ds = g.s[b] - g.s[a];
     const double dkappa = ds > 0.0 ? std::abs(g.curvature[b] - g.curvature[a]) / ds : 0.0;
-    if (dkappa > 1e-9) v = std::min(v, scale * std::sqrt(k.max_yaw_accel_rad_s2 / dkappa));
+    if (dkappa > 1e-9) v = std::min(v, std::sqrt(k.max_yaw_accel_rad_s2 / dkappa));
     cap[i] = v < cruise_mps ? std::max(0.3 * v, v - margin_mps) : v;
   }
   return cap;
@@ -168,14 +167,15 @@ std::optional<std::vector<Pose>> drive_path(const std::vector<Eigen::Vector2d>& 
   // Caps lowered by that much leave room.
   const double window_s = (limits.max_accel_mps2 + limits.max_decel_mps2) / limits.max_jerk_mps3;
   const double overshoot_mps = std::max(limits.max_accel_mps2, limits.max_decel_mps2) * window_s / 8.0;
+  const std::vector<double> limit_caps = speed_caps(g, cruise, limits, 0.0);  // what the drive is judged by
   for (double margin : {0.0, overshoot_mps, 1.5 * overshoot_mps, 2.0 * overshoot_mps}) {
-    const std::vector<double> cap = speed_caps(g, cruise, limits, margin);
+    const std::vector<double> cap = margin > 0.0 ? speed_caps(g, cruise, limits, margin) : limit_caps;
     const auto v = point_speeds(g, cap, start_speed_mps, end_speed_mps, limits);
     if (!v) continue;
     const auto steps = step_speeds(g, *v, step_s);
     if (!steps) return std::nullopt;
     const std::vector<double> smooth = jerk_limited(*steps, start_accel_mps2, limits, step_s);
-    if (auto poses = poses_at(path, g, speed_caps(g, cruise, limits, 0.0), smooth, std::max(0.0, end_speed_mps), step_s)) {
+    if (auto poses = poses_at(path, g, limit_caps, smooth, std::max(0.0, end_speed_mps), step_s)) {
       return poses;
     }
   }

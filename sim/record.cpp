@@ -148,13 +148,10 @@ class DeviationLabeller {
 };
 
 // The states of the net's signalled connections at every sample time (the
-// times TrackStore cuts samples at).
+// times the track store cuts samples at).
 class SignalRecorder {
  public:
-  SignalRecorder(const SumoNet& net, const Scenario& scenario)
-      : every_steps_(std::max<std::int64_t>(1, std::llround(scenario.sample_every_s / scenario.step_length_s))),
-        warmup_steps_(std::llround(scenario.warmup_s / scenario.step_length_s)),
-        last_step_(std::llround(scenario.duration_s / scenario.step_length_s) - kFutureSteps) {
+  SignalRecorder(const SumoNet& net, const TrackStore& store) : store_(store) {
     for (const SumoConnection& c : net.connections) {
       if (c.traffic_light.empty() || c.link_index < 0) continue;
       signals_.links.push_back({net.graph.lane(c.from).id, net.graph.lane(c.to).id, c.traffic_light, c.link_index});
@@ -162,8 +159,7 @@ class SignalRecorder {
   }
 
   void observe(const Frame& frame) {
-    const std::int64_t step = frame.step;
-    if (step < warmup_steps_ || (step - warmup_steps_) % every_steps_ != 0 || step > last_step_) return;
+    if (!store_.is_sample_step(frame.step)) return;
     signals_.times_s.push_back(frame.time_s);
     for (const auto& link : signals_.links) {
       const auto light = std::lower_bound(frame.signals.begin(), frame.signals.end(), link.traffic_light,
@@ -178,7 +174,7 @@ class SignalRecorder {
   const DatasetSignals& result() const { return signals_; }
 
  private:
-  std::int64_t every_steps_, warmup_steps_, last_step_;
+  const TrackStore& store_;
   DatasetSignals signals_;
 };
 
@@ -233,7 +229,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
     }
     const double horizon_s = kFutureSteps * scenario.step_length_s;
     std::vector<DatasetEvent> events;
-    SignalRecorder signals(*net, scenario);
+    SignalRecorder signals(*net, store);
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
     auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };

@@ -7,7 +7,6 @@
 #include <optional>
 #include <set>
 #include <sstream>
-#include <stdexcept>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -94,6 +93,7 @@ struct ViolationInjector::Impl {
     int link_index = -1;
     bool entered = false;
     bool restored = false;  // speeding: settings back, still labelled while above the threshold
+    double label_over_limit_mps = 0.0;  // speeding: the labelling threshold above the limit
   };
 
   struct Where {
@@ -233,13 +233,6 @@ struct ViolationInjector::Impl {
       }
     }
     return true;
-  }
-
-  const ViolationSpec& spec_of(ViolationType type) const {
-    for (const ViolationSpec& v : spec.types) {
-      if (v.type == type) return v;
-    }
-    throw std::logic_error("no spec for violation type " + std::string(to_string(type)));
   }
 
   // Opens a phase of a record at t; a phase of the same kind that ended less
@@ -418,6 +411,7 @@ struct ViolationInjector::Impl {
     act.saved_speed_factor = saved_speed_factor;
     act.saved_accel_mps2 = saved_accel_mps2;
     act.end_at_s = t + v.duration_s;
+    act.label_over_limit_mps = v.label_over_limit_mps;
     // SUMO caps setSpeed at the limit; the speed factor is how its drivers speed.
     const double factor = (lane.speed_limit_mps + v.over_limit_mps) / lane.speed_limit_mps;
     session.set_speed_factor(a.id, factor);
@@ -528,7 +522,7 @@ struct ViolationInjector::Impl {
         // Labelled only while it actually speeds: above the limit by the threshold.
         const auto lane = net.graph.find_lane(agent->lane_id);
         const double limit = lane ? net.graph.lane(*lane).speed_limit_mps : std::numeric_limits<double>::infinity();
-        const bool above = agent->speed_mps > limit + spec_of(ViolationType::speeding).label_over_limit_mps;
+        const bool above = agent->speed_mps > limit + act.label_over_limit_mps;
         if (above && !phase_open(act.record)) open_phase(act.record, ViolationPhase::over_limit, t, 1.0);
         if (!above && phase_open(act.record)) close_phase(act.record, t);
         if (!act.restored && t >= act.end_at_s) {
