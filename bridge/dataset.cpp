@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "predictor/atomic_file.hpp"
+#include "predictor/content_hash.hpp"
 
 namespace intentloop {
 namespace {
@@ -75,13 +76,14 @@ struct DatasetWriter::Impl {
   Handle file, samples, neighbours, str;
   Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
       neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
-  Column a_agent_id, a_class, a_history, a_history_valid, neighbour_rows;
+  Column a_agent_id, a_class, a_run, a_time_s, a_history, a_history_valid, a_future, a_future_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
   std::vector<DatasetEvent> events;
   std::vector<std::uint16_t> event_runs;
   std::vector<DatasetViolation> violations;
   std::vector<std::uint16_t> violation_runs;
   std::vector<std::pair<std::uint16_t, DatasetSignals>> signals;
+  std::map<std::string, std::string> nets;  // content hash -> net file bytes
   std::size_t written = 0, agents_written = 0, refs_written = 0;
   bool committed = false;
 };
@@ -122,8 +124,12 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
   m.a_class = Column(n, "class", H5T_NATIVE_UINT8, {}, true);
   m.a_vclass = Column(n, "vclass", m.str.get(), {}, false);
+  m.a_run = Column(n, "run", H5T_NATIVE_UINT16, {}, true);
+  m.a_time_s = Column(n, "time_s", H5T_NATIVE_DOUBLE, {}, true);
   m.a_history = Column(n, "history", H5T_NATIVE_FLOAT, {h, k}, true);
   m.a_history_valid = Column(n, "history_valid", H5T_NATIVE_UINT8, {h}, true);
+  m.a_future = Column(n, "future", H5T_NATIVE_FLOAT, {f, k}, true);
+  m.a_future_valid = Column(n, "future_valid", H5T_NATIVE_UINT8, {f}, true);
   m.neighbour_rows = Column(m.file.get(), "neighbour_rows", H5T_NATIVE_UINT64, {}, true);
 }
 
@@ -137,7 +143,11 @@ DatasetWriter::~DatasetWriter() {
 
 std::uint16_t DatasetWriter::add_run(const DatasetRun& run) {
   if (impl_->runs.size() >= 65535) throw std::runtime_error("a dataset holds at most 65535 runs");
-  impl_->runs.push_back(run);
+  DatasetRun r = run;
+  std::string bytes = read_file_bytes(r.net_file);
+  r.net_hash = content_hash(bytes);
+  impl_->nets.try_emplace(r.net_hash, std::move(bytes));
+  impl_->runs.push_back(std::move(r));
   return static_cast<std::uint16_t>(impl_->runs.size() - 1);
 }
 
@@ -167,19 +177,24 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   const auto n = static_cast<hsize_t>(batch.size());
   if (n == 0) return;
   // Agents are stored once per (run, time) in /agents; a sample names its
-  // neighbours by row there, so the histories are not repeated per sample.
+  // neighbours by row there, so their states are not repeated per sample.
   std::map<std::pair<double, std::string>, std::uint64_t> agent_row;
   std::vector<std::string> a_ids, a_vclasses;
-  std::vector<std::uint8_t> a_classes, a_valid;
-  std::vector<StateRow> a_hist;
-  auto row_of = [&](double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Track& track) {
+  std::vector<std::uint8_t> a_classes, a_valid, a_fut_valid;
+  std::vector<double> a_times;
+  std::vector<StateRow> a_hist, a_fut;
+  auto row_of = [&](double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Track& track,
+                    const std::array<StateRow, kFutureSteps>& future, const std::array<std::uint8_t, kFutureSteps>& future_valid) {
     auto [it, fresh] = agent_row.try_emplace({time_s, id}, m.agents_written + a_ids.size());
     if (fresh) {
       a_ids.push_back(id);
       a_classes.push_back(static_cast<std::uint8_t>(c));
       a_vclasses.push_back(vclass);
+      a_times.push_back(time_s);
       a_hist.insert(a_hist.end(), track.history.begin(), track.history.end());
       a_valid.insert(a_valid.end(), track.history_valid.begin(), track.history_valid.end());
+      a_fut.insert(a_fut.end(), future.begin(), future.end());
+      a_fut_valid.insert(a_fut_valid.end(), future_valid.begin(), future_valid.end());
     }
     return it->second;
   };
@@ -206,11 +221,13 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
     hist_valid.insert(hist_valid.end(), s.track.history_valid.begin(), s.track.history_valid.end());
     fut.insert(fut.end(), s.future.begin(), s.future.end());
     fut_valid.insert(fut_valid.end(), s.future_valid.begin(), s.future_valid.end());
-    rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.track));
+    rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.track, s.future, s.future_valid));
     vclasses.push_back(s.vclass);
     begins.push_back(m.refs_written + refs.size());
     counts.push_back(static_cast<std::uint32_t>(s.neighbours.size()));
-    for (const NeighbourTrack& nb : s.neighbours) refs.push_back(row_of(s.time_s, nb.id, nb.agent_class, nb.vclass, nb.track));
+    for (const NeighbourTrack& nb : s.neighbours) {
+      refs.push_back(row_of(s.time_s, nb.id, nb.agent_class, nb.vclass, nb.track(), nb.future().states, nb.future().valid));
+    }
   }
   static_assert(sizeof(StateRow) == kStateFields * sizeof(float), "StateRow must be packed floats");
   const auto id_ptrs = c_strings(ids), lane_ptrs = c_strings(lanes), a_id_ptrs = c_strings(a_ids);
@@ -236,8 +253,13 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   m.a_agent_id.append(a_id_ptrs.data(), na);
   m.a_class.append(a_classes.data(), na);
   m.a_vclass.append(a_vclass_ptrs.data(), na);
+  const std::vector<std::uint16_t> a_runs(a_ids.size(), run);
+  m.a_run.append(a_runs.data(), na);
+  m.a_time_s.append(a_times.data(), na);
   m.a_history.append(a_hist.data(), na);
   m.a_history_valid.append(a_valid.data(), na);
+  m.a_future.append(a_fut.data(), na);
+  m.a_future_valid.append(a_fut_valid.data(), na);
   m.neighbour_rows.append(refs.data(), static_cast<hsize_t>(refs.size()));
   m.written += batch.size();
   m.agents_written += a_ids.size();
@@ -263,7 +285,7 @@ void DatasetWriter::commit() {
 
   const Handle gcpl = group_props();
   Handle runs(H5Gcreate2(root, "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /runs");
-  std::vector<std::string> names, hashes, nets, files;
+  std::vector<std::string> names, hashes, nets, files, net_hashes;
   std::vector<std::uint64_t> seeds;
   for (const DatasetRun& r : m.runs) {
     names.push_back(r.scenario);
@@ -271,15 +293,20 @@ void DatasetWriter::commit() {
     nets.push_back(r.net_file);
     files.push_back(r.scenario_file);
     seeds.push_back(r.seed);
+    net_hashes.push_back(r.net_hash);
   }
   const auto rows = static_cast<hsize_t>(m.runs.size());
-  const auto a = c_strings(names), b = c_strings(hashes), c = c_strings(nets), d = c_strings(files);
+  const auto a = c_strings(names), b = c_strings(hashes), c = c_strings(nets), d = c_strings(files), e = c_strings(net_hashes);
   Column(runs.get(), "scenario", m.str.get(), {}, false).append(a.data(), rows);
   Column(runs.get(), "scenario_hash", m.str.get(), {}, false).append(b.data(), rows);
   Column(runs.get(), "net_file", m.str.get(), {}, false).append(c.data(), rows);
   Column(runs.get(), "scenario_file", m.str.get(), {}, false).append(d.data(), rows);
   Column(runs.get(), "seed", H5T_NATIVE_UINT64, {}, true).append(seeds.data(), rows);
+  Column(runs.get(), "net_hash", m.str.get(), {}, false).append(e.data(), rows);
   runs.reset();
+  Handle nets_group(H5Gcreate2(root, "nets", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /nets");
+  for (const auto& [hash, bytes] : m.nets) write_blob(nets_group.get(), hash, bytes);  // std::map: in hash order
+  nets_group.reset();
 
   Handle events(H5Gcreate2(root, "events", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /events");
   std::vector<double> event_times;
@@ -345,8 +372,8 @@ void DatasetWriter::commit() {
   const auto temp = m.temp, destination = m.destination;
   for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
                     &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
-                    &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class,
-                    &m.a_history, &m.a_history_valid, &m.neighbour_rows}) {
+                    &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
+                    &m.a_history, &m.a_history_valid, &m.a_future, &m.a_future_valid, &m.neighbour_rows}) {
     *column = Column();
   }
   m.samples.reset();
@@ -450,9 +477,23 @@ class Reader {
     const auto nets = strings("runs/net_file", names.size());
     const auto files = strings("runs/scenario_file", names.size());
     const auto seeds = numbers<std::uint64_t>("runs/seed", H5T_NATIVE_UINT64, 1, names.size());
+    const auto net_hashes = strings("runs/net_hash", names.size());
     std::vector<DatasetRun> out;
-    for (std::size_t i = 0; i < names.size(); ++i) out.push_back({names[i], hashes[i], seeds[i], nets[i], files[i]});
+    for (std::size_t i = 0; i < names.size(); ++i) out.push_back({names[i], hashes[i], seeds[i], nets[i], files[i], net_hashes[i]});
     return out;
+  }
+
+  // /nets/<hash>, verified against the hash.
+  std::string embedded_net(const std::string& hash) {
+    const std::string name = "nets/" + hash;
+    const auto bytes = numbers<std::uint8_t>(name, H5T_NATIVE_UINT8, 1);
+    std::string text(bytes.begin(), bytes.end());
+    const std::string actual = content_hash(text);
+    if (actual != hash) {
+      throw std::runtime_error(path_ + ": the net embedded as /" + name + " has content hash " + actual +
+                               ": the file is damaged or was edited; record it again");
+    }
+    return text;
   }
 
   void violations(std::vector<DatasetViolation>& out, std::vector<std::uint16_t>& runs_of) {
@@ -509,6 +550,30 @@ class Reader {
     return out;
   }
 
+  // Every /agents row, with its states.
+  std::vector<NeighbourTrack> agents() {
+    const auto ids = strings("agents/agent_id");
+    const std::size_t n = ids.size();
+    const auto classes = numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n);
+    const auto vclasses = strings("agents/vclass", n);
+    const auto hist = numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n);
+    const auto hist_valid = numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n);
+    const auto fut = numbers<StateRow>("agents/future", H5T_NATIVE_FLOAT, kFutureSteps, n);
+    const auto fut_valid = numbers<std::uint8_t>("agents/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
+    std::vector<NeighbourTrack> out(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      if (classes[j] > 2) throw std::runtime_error(path_ + ": agents/class[" + std::to_string(j) + "] is not 0, 1 or 2");
+      auto states = std::make_shared<NeighbourTrack::States>();
+      const auto h = static_cast<std::ptrdiff_t>(j * kHistorySteps), f = static_cast<std::ptrdiff_t>(j * kFutureSteps);
+      std::copy_n(hist.begin() + h, kHistorySteps, states->track.history.begin());
+      std::copy_n(hist_valid.begin() + h, kHistorySteps, states->track.history_valid.begin());
+      std::copy_n(fut.begin() + f, kFutureSteps, states->future.states.begin());
+      std::copy_n(fut_valid.begin() + f, kFutureSteps, states->future.valid.begin());
+      out[j] = {ids[j], static_cast<AgentClass>(classes[j]), vclasses[j], std::move(states)};
+    }
+    return out;
+  }
+
   const std::string& path() const { return path_; }
 
  private:
@@ -545,16 +610,10 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
   r.violations(ds.violations, ds.violation_run);
   ds.signals = r.signals(ds.runs.size());
-  std::vector<std::string> n_ids, n_vclasses;
-  std::vector<std::uint8_t> n_classes, n_hist_valid;
-  std::vector<StateRow> n_hist;
+  std::vector<NeighbourTrack> agents;  // /agents rows, their states shared by every sample that names them
   std::vector<std::uint64_t> refs;
   if (with_neighbours) {
-    n_ids = r.strings("agents/agent_id");
-    n_classes = r.numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n_ids.size());
-    n_vclasses = r.strings("agents/vclass", n_ids.size());
-    n_hist = r.numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n_ids.size());
-    n_hist_valid = r.numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n_ids.size());
+    agents = r.agents();
     refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
   }
   ds.samples.resize(n);
@@ -590,18 +649,15 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     }
     for (std::uint64_t ref = begins[i]; ref < begins[i] + counts[i]; ++ref) {
       const std::uint64_t j = refs[ref];
-      if (j >= n_ids.size()) throw std::runtime_error(r.path() + ": neighbour_rows[" + std::to_string(ref) + "] names no agent");
-      NeighbourTrack nb;
-      nb.id = n_ids[j];
-      nb.agent_class = static_cast<AgentClass>(std::min<std::uint8_t>(n_classes[j], 2));
-      nb.vclass = n_vclasses[j];
-      std::copy_n(n_hist.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps, nb.track.history.begin());
-      std::copy_n(n_hist_valid.begin() + static_cast<std::ptrdiff_t>(j * kHistorySteps), kHistorySteps,
-                  nb.track.history_valid.begin());
-      s.neighbours.push_back(std::move(nb));
+      if (j >= agents.size()) throw std::runtime_error(r.path() + ": neighbour_rows[" + std::to_string(ref) + "] names no agent");
+      s.neighbours.push_back(agents[j]);
     }
   }
   return ds;
+}
+
+std::string read_embedded_net(const std::filesystem::path& dataset, const DatasetRun& run) {
+  return Reader(dataset).embedded_net(run.net_hash);
 }
 
 DatasetSummary summarize_dataset(const std::filesystem::path& path) {

@@ -26,8 +26,11 @@ struct DatasetRun {
   std::string scenario;       ///< Scenario name.
   std::string scenario_hash;  ///< Content hash of the compiled scenario (without the seed).
   std::uint64_t seed = 0;
-  std::string net_file;       ///< The map the samples refer to.
+  std::string net_file;       ///< The map the samples refer to, where it was recorded.
   std::string scenario_file;
+  /// Content hash (predictor/content_hash.hpp) of the net, embedded in the
+  /// dataset as /nets/<net_hash>. The writer fills it in from net_file.
+  std::string net_hash;
 };
 
 /// A per-step event of a run (our own collision and off-road checks).
@@ -74,7 +77,8 @@ class DatasetWriter {
   DatasetWriter(const DatasetWriter&) = delete;
   DatasetWriter& operator=(const DatasetWriter&) = delete;
 
-  /// Registers a run; returns its index for write().
+  /// Registers a run and embeds its net (read from run.net_file, once per
+  /// distinct content); returns its index for write().
   std::uint16_t add_run(const DatasetRun& run);
   void write(const std::vector<Sample>& samples, std::uint16_t run);
   std::size_t samples_written() const;
@@ -118,6 +122,11 @@ struct DatasetSummary {
   std::array<std::size_t, kViolationTypeCount> violations_by_type{};    ///< Injected violations (/violations).
   int schema_version = 0;
 };
+
+/// The net embedded for a run (/nets/<run.net_hash>), checked against its
+/// hash. Throws std::runtime_error naming the dataset and the hash when it is
+/// missing or its bytes hash differently (a damaged or edited file).
+std::string read_embedded_net(const std::filesystem::path& dataset, const DatasetRun& run);
 
 /// Counts without reading the trajectories.
 DatasetSummary summarize_dataset(const std::filesystem::path& path);

@@ -4,6 +4,8 @@
 
 #include <hdf5.h>
 
+#include <algorithm>
+
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -105,6 +107,19 @@ class Column {
   hsize_t rows_ = 0;
   Handle dataset_;
 };
+
+// A fixed-size byte blob in 1 MiB chunks, deflated (level 6: written once, read rarely).
+inline void write_blob(hid_t parent, const std::string& name, const std::string& bytes) {
+  const hsize_t size = bytes.size(), chunk = std::min<hsize_t>(std::max<hsize_t>(size, 1), hsize_t{1} << 20);
+  Handle space(H5Screate_simple(1, &size, nullptr), H5Sclose, "create a dataspace");
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create dataset properties");
+  check(H5Pset_chunk(dcpl.get(), 1, &chunk), "chunk " + name);
+  check(H5Pset_obj_track_times(dcpl.get(), false), "turn off times of " + name);
+  check(H5Pset_deflate(dcpl.get(), 6), "compress " + name);
+  Handle d(H5Dcreate2(parent, name.c_str(), H5T_NATIVE_UINT8, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
+           "create dataset " + name);
+  if (size > 0) check(H5Dwrite(d.get(), H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, bytes.data()), "write " + name);
+}
 
 inline void write_attribute(hid_t object, const char* name, hid_t type, const void* value) {
   Handle space(H5Screate(H5S_SCALAR), H5Sclose, "create a scalar space");

@@ -44,6 +44,8 @@ struct PredictedTrajectory {
 
 /// One predicted object: its class, its current and future ground truth, and
 /// the predictions in the order the predictor ranks them (only the first 6 count).
+/// An object without predictions is scene context: never scored, but the
+/// others' predictions overlap it.
 struct ObjectPrediction {
   AgentClass agent_class = AgentClass::vehicle;
   GtState current;                       ///< At t (must be valid).

@@ -1,6 +1,7 @@
 #include "bridge/scoring.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "bridge/hdf5_util.hpp"
 #include "predictor/atomic_file.hpp"
@@ -45,6 +46,18 @@ ObjectPrediction object_of(const Sample& s, const PredictionResult& prediction) 
     p.score = t.score;
     o.predictions.push_back(p);
   }
+  return o;
+}
+
+ObjectPrediction context_object_of(const NeighbourTrack& nb, std::int64_t scene) {
+  ObjectPrediction o;
+  o.agent_class = nb.agent_class;
+  const Track& track = nb.track();
+  o.length_m = track.history.back().length_m;
+  o.width_m = track.history.back().width_m;
+  o.current = gt_of(track.history.back(), track.history_valid.back() != 0);
+  for (std::size_t i = 0; i < kFutureSteps; ++i) o.future[i] = gt_of(nb.future().states[i], nb.future().valid[i] != 0);
+  o.scene = scene;
   return o;
 }
 
@@ -102,10 +115,11 @@ SampleScore score_object(const ObjectPrediction& o) {
 
 EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
                           BucketRules rules) {
+  if (scores.size() > objects.size()) throw std::invalid_argument("evaluate_split: more scores than objects");
   EvalTables t;
   t.overall = evaluate_motion(objects, nullptr, rules);
   std::map<std::string, std::vector<std::size_t>> groups;
-  for (std::size_t i = 0; i < objects.size(); ++i) groups[scores[i].violation].push_back(i);
+  for (std::size_t i = 0; i < scores.size(); ++i) groups[scores[i].violation].push_back(i);
   if (!groups.contains("none")) groups["none"];
   for (const auto& [label, group] : groups) t.by_violation[label] = evaluate_motion(objects, &group, rules);
   return t;
@@ -121,8 +135,13 @@ void dump_predictions(const std::filesystem::path& path, const std::vector<Objec
     std::vector<double> pred_xy(objects.size() * kMaxModes * kPredictionSteps * 2, 0.0), score(objects.size() * kMaxModes, 0.0);
     std::vector<double> gt_xy(objects.size() * kFutureSteps * 2, 0.0), gt_heading(objects.size() * kFutureSteps, 0.0), current(objects.size() * 5, 0.0);
     std::vector<std::uint8_t> gt_valid(objects.size() * kFutureSteps, 0), classes(objects.size(), 0), count(objects.size(), 0);
+    std::vector<std::int64_t> scenes(objects.size());
+    std::vector<double> sizes(objects.size() * 2);
     for (std::size_t i = 0; i < objects.size(); ++i) {
       const ObjectPrediction& o = objects[i];
+      scenes[i] = o.scene;
+      sizes[2 * i] = o.length_m;
+      sizes[2 * i + 1] = o.width_m;
       classes[i] = static_cast<std::uint8_t>(o.agent_class);
       const std::size_t k = std::min<std::size_t>(o.predictions.size(), kMaxModes);
       count[i] = static_cast<std::uint8_t>(k);
@@ -154,8 +173,10 @@ void dump_predictions(const std::filesystem::path& path, const std::vector<Objec
     Column(file.get(), "gt_heading", H5T_NATIVE_DOUBLE, {kFutureSteps}, true).append(gt_heading.data(), n);
     Column(file.get(), "gt_valid", H5T_NATIVE_UINT8, {kFutureSteps}, true).append(gt_valid.data(), n);
     Column(file.get(), "current", H5T_NATIVE_DOUBLE, {5}, true).append(current.data(), n);
+    Column(file.get(), "scene", H5T_NATIVE_INT64, {}, true).append(scenes.data(), n);
+    Column(file.get(), "size", H5T_NATIVE_DOUBLE, {2}, true).append(sizes.data(), n);
     write_string_attribute(file.get(), "format", "intentloop-predictions");
-    const int version = 1;
+    const int version = 2;
     write_attribute(file.get(), "schema_version", H5T_NATIVE_INT, &version);
     write_string_attribute(file.get(), "current_fields", "x_m,y_m,heading_rad,vx_mps,vy_mps");
   });

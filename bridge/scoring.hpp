@@ -23,6 +23,11 @@ AgentHistory history_of(const Sample& sample);
 /// sample, the 10 Hz modes subsampled to the 2 Hz prediction steps.
 ObjectPrediction object_of(const Sample& sample, const PredictionResult& prediction);
 
+/// Another agent of a sample's scene as the metrics take it: ground truth only,
+/// no predictions, so it is never scored but predictions that run into it
+/// count as overlaps.
+ObjectPrediction context_object_of(const NeighbourTrack& neighbour, std::int64_t scene);
+
 /// The sample's ground-truth endpoint: its last valid future position.
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 
@@ -66,12 +71,13 @@ struct EvalTables {
   std::map<std::string, MotionMetrics> by_violation;  ///< "none" and each violation type present.
 };
 
+/// `scores[i]` labels `objects[i]`; objects past the scores are scene context.
 EvalTables evaluate_split(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
                           BucketRules rules = BucketRules::womd2024);
 
-/// predictions.h5: every object's 6 predictions at 2 Hz with scores and its
-/// ground truth, so that the metrics can be recomputed outside (schema in
-/// bridge/METRICS.md). Written atomically.
+/// predictions.h5: every object's 6 predictions at 2 Hz with scores, its
+/// ground truth, box and scene, so that the metrics can be recomputed outside
+/// (schema in bridge/METRICS.md). Written atomically.
 void dump_predictions(const std::filesystem::path& path, const std::vector<ObjectPrediction>& objects);
 
 }  // namespace intentloop

@@ -79,8 +79,21 @@ class NetReader {
  public:
   NetReader(std::filesystem::path path, LaneGraphOptions options) : path_(std::move(path)), options_(options) {}
 
+  /// Reads the file at path_.
   SumoNet read() {
     load_text();
+    return parse();
+  }
+
+  /// Parses `text`; path_ only names it in errors.
+  SumoNet read(std::string text) {
+    if (text.empty()) throw MapError(path_.string() + ": net is empty");
+    text_ = std::move(text);
+    return parse();
+  }
+
+ private:
+  SumoNet parse() {
     parse_xml();
     const pugi::xml_node net = doc_.document_element();
     if (std::strcmp(net.name(), "net") != 0) {
@@ -98,7 +111,6 @@ class NetReader {
     return SumoNet{path_, std::move(graph), std::move(connections_)};
   }
 
- private:
   [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) {
     std::ostringstream out;
     out << path_.string();
@@ -350,6 +362,10 @@ ClassSet classes_from_permissions(const char* allow, const char* disallow) {
 
 SumoNet load_sumo_net(const std::filesystem::path& path, LaneGraphOptions options) {
   return NetReader(path, options).read();
+}
+
+SumoNet parse_sumo_net(std::string text, const std::filesystem::path& name, LaneGraphOptions options) {
+  return NetReader(name, options).read(std::move(text));
 }
 
 }  // namespace intentloop

@@ -34,6 +34,10 @@ struct SumoNet {
 /// net with no lane that permits vehicles.
 SumoNet load_sumo_net(const std::filesystem::path& path, LaneGraphOptions options = {});
 
+/// The same for a net already in memory (one embedded in a dataset); `name`
+/// stands for the file in errors and becomes SumoNet::path.
+SumoNet parse_sumo_net(std::string text, const std::filesystem::path& name, LaneGraphOptions options = {});
+
 /// Classes admitted by SUMO vClass permissions. `allow` wins over `disallow`; with
 /// neither, everything is allowed. "vehicle" means any road motor vehicle class
 /// (passenger, bus, truck, motorcycle, …), not rail or ships.

@@ -58,6 +58,17 @@ Track TrackStore::history_of(const AgentTrack& t, std::int64_t step) {
   return track;
 }
 
+Future TrackStore::future_of(const AgentTrack& t, std::int64_t step) {
+  Future f;
+  for (int i = 0; i < kFutureSteps; ++i) {
+    if (const Entry* e = at(t, step + 1 + i)) {
+      f.states[static_cast<std::size_t>(i)] = e->row;
+      f.valid[static_cast<std::size_t>(i)] = 1;
+    }
+  }
+  return f;
+}
+
 void TrackStore::push(const Frame& frame) {
   if (frame.step <= last_step_) {
     throw std::invalid_argument("TrackStore: frame step " + std::to_string(frame.step) + " after step " +
@@ -101,7 +112,7 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     const std::string* id;
     const AgentTrack* track;
     const Entry* now;
-    Track history;
+    std::shared_ptr<NeighbourTrack::States> states;
     bool full;
   };
   std::vector<Present> present;
@@ -109,9 +120,12 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
   for (const auto& [id, t] : tracks_) {  // std::map: sorted by id
     const Entry* now = at(t, step);
     if (now == nullptr) continue;
-    Track h = history_of(t, step);
-    const bool full = std::find(h.history_valid.begin(), h.history_valid.end(), 0) == h.history_valid.end();
-    present.push_back({&id, &t, now, h, full});
+    auto states = std::make_shared<NeighbourTrack::States>();
+    states->track = history_of(t, step);
+    states->future = future_of(t, step);
+    const auto& valid = states->track.history_valid;
+    const bool full = std::find(valid.begin(), valid.end(), 0) == valid.end();
+    present.push_back({&id, &t, now, std::move(states), full});
   }
   std::vector<Sample> out;
   const double radius_sq = params_.neighbour_radius_m * params_.neighbour_radius_m;
@@ -124,18 +138,14 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     s.time_s = static_cast<double>(step) * params_.step_length_s;
     s.seed = params_.seed;
     s.lane_id = p.now->lane_id;
-    s.track = p.history;
-    for (int i = 0; i < kFutureSteps; ++i) {
-      if (const Entry* e = at(*p.track, step + 1 + i)) {
-        s.future[static_cast<std::size_t>(i)] = e->row;
-        s.future_valid[static_cast<std::size_t>(i)] = 1;
-      }
-    }
+    s.track = p.states->track;
+    s.future = p.states->future.states;
+    s.future_valid = p.states->future.valid;
     for (const Present& o : present) {
       if (&o == &p) continue;
       const double dx = o.now->row.x_m - p.now->row.x_m, dy = o.now->row.y_m - p.now->row.y_m;
       if (dx * dx + dy * dy > radius_sq) continue;
-      s.neighbours.push_back({*o.id, o.track->agent_class, o.track->vclass, o.history});
+      s.neighbours.push_back({*o.id, o.track->agent_class, o.track->vclass, o.states});
     }
     out.push_back(std::move(s));
   }

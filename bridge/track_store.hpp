@@ -8,6 +8,7 @@
 #include <deque>
 #include <limits>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -32,11 +33,25 @@ struct Track {
   std::array<std::uint8_t, kHistorySteps> history_valid{};
 };
 
+/// An agent's future after t: t + 0.1 s … t + 8.0 s.
+struct Future {
+  std::array<StateRow, kFutureSteps> states{};
+  std::array<std::uint8_t, kFutureSteps> valid{};  ///< 0 where the agent has left the simulation.
+};
+
+/// Another agent present at a sample's time. Its states are shared by every
+/// sample that sees it at that time, so a scene holds them once.
 struct NeighbourTrack {
   std::string id;
   AgentClass agent_class = AgentClass::vehicle;
   std::string vclass;  ///< SUMO's vehicle class; "pedestrian" for persons.
-  Track track;
+  struct States {
+    Track track;    ///< History t - 1.0 s … t, with validity.
+    Future future;  ///< For the dense-prediction loss and the overlap rate.
+  };
+  std::shared_ptr<const States> states;
+  const Track& track() const { return states->track; }
+  const Future& future() const { return states->future; }
 };
 
 struct Sample {
@@ -101,6 +116,7 @@ class TrackStore {
 
   static const Entry* at(const AgentTrack& t, std::int64_t step);
   static Track history_of(const AgentTrack& t, std::int64_t step);
+  static Future future_of(const AgentTrack& t, std::int64_t step);
 
   TrackStoreParams params_;
   std::int64_t every_steps_ = 10;

@@ -126,18 +126,39 @@ std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentG
   throw std::runtime_error("unknown predictor '" + name + "' (cv, ctra, intent-kinematic; learned models come later)");
 }
 
+// A scene: one run at one sample time (overlap is checked among its objects).
+std::int64_t scene_of(const Dataset& ds, std::size_t sample) {
+  return static_cast<std::int64_t>(ds.sample_run[sample]) * 100000000 + std::llround(ds.samples[sample].time_s * 10.0);
+}
+
+// The agents of each scene that are not targets (too young for a full history),
+// as unscored objects that the targets' predictions can overlap.
+void append_scene_context(const Dataset& ds, std::vector<ObjectPrediction>& objects) {
+  std::set<std::pair<std::int64_t, std::string>> seen;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) seen.insert({scene_of(ds, i), ds.samples[i].agent_id});
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    const std::int64_t scene = scene_of(ds, i);
+    for (const NeighbourTrack& nb : ds.samples[i].neighbours) {
+      if (seen.insert({scene, nb.id}).second) objects.push_back(context_object_of(nb, scene));
+    }
+  }
+}
+
 }  // namespace
 
 void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
-  const Dataset ds = read_dataset(dataset_path, /*with_neighbours=*/false);
+  // With the neighbours: the overlap rate checks every agent of the scene.
+  const Dataset ds = read_dataset(dataset_path);
   if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
-  std::map<std::string, RunContext> contexts;  // by net file
+  std::map<std::string, RunContext> contexts;  // by net content hash
   std::vector<RunContext*> context_of_run;
   for (const DatasetRun& run : ds.runs) {
-    RunContext& ctx = contexts[run.net_file];
+    RunContext& ctx = contexts[run.net_hash];
     if (!ctx.net) {
-      ctx.net = std::make_unique<SumoNet>(load_sumo_net(run.net_file));
+      // The dataset's own copy of the net: it evaluates without the scenario cache.
+      ctx.net = std::make_unique<SumoNet>(
+          parse_sumo_net(read_embedded_net(dataset_path, run), dataset_path.string() + ":/nets/" + run.net_hash));
       ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
       ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents);
     }
@@ -157,7 +178,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     const PredictionResult result = ctx.predictor->predict(history);
     objects.push_back(object_of(s, result));
     // A scene: one run at one sample time (overlap is checked among its objects).
-    objects.back().scene = static_cast<std::int64_t>(ds.sample_run[i]) * 100000000 + std::llround(s.time_s * 10.0);
+    objects.back().scene = scene_of(ds, i);
     SampleScore score = score_object(objects.back());
     score.index = i;
     score.agent_id = s.agent_id;
@@ -190,6 +211,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     if (i % 64 == 0) progress.update(static_cast<double>(i), std::to_string(i) + " samples");
   }
   progress.finish(std::to_string(ds.samples.size()) + " samples");
+  append_scene_context(ds, objects);
 
   const EvalTables tables = evaluate_split(objects, scores, options.buckets);
   Json metrics;

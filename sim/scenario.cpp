@@ -13,6 +13,7 @@
 
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
+#include "predictor/content_hash.hpp"
 #include "predictor/time_base.hpp"
 
 namespace intentloop {
@@ -120,36 +121,6 @@ ClassDemand read_demand(Fields& demand, const std::string& key, const std::files
   f.finish();
   return d;
 }
-
-// FNV-1a, 64 bit: a stable content hash with no dependency.
-class Hasher {
- public:
-  void add(std::string_view bytes) {
-    for (unsigned char c : bytes) {
-      state_ ^= c;
-      state_ *= 0x100000001b3ULL;
-    }
-    add_separator();
-  }
-  void add_file(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    add(s.str());
-  }
-  std::string hex() const {
-    std::ostringstream out;
-    out << std::hex << std::setw(16) << std::setfill('0') << state_;
-    return out.str();
-  }
-
- private:
-  void add_separator() {
-    state_ ^= 0xff;
-    state_ *= 0x100000001b3ULL;
-  }
-  std::uint64_t state_ = 0xcbf29ce484222325ULL;
-};
 
 std::string fmt(double v) {
   std::ostringstream out;
@@ -433,14 +404,14 @@ Scenario load_scenario(const std::filesystem::path& path) {
 CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std::filesystem::path& cache_root_arg) {
   // Absolute, because the demand tools run inside the seed's folder.
   const std::filesystem::path cache_root = std::filesystem::absolute(cache_root_arg);
-  Hasher net_hash;
+  ContentHasher net_hash;
   net_hash.add(network_key(s.network));
   if (!s.network.file.empty()) net_hash.add_file(s.network.file);
   const std::filesystem::path scenario_dir = cache_root / (s.name + "-net-" + net_hash.hex());
   build_folder(scenario_dir, [&](const std::filesystem::path& tmp) { build_net(s.network, tmp / "net.net.xml"); });
   const auto net = scenario_dir / "net.net.xml";
 
-  Hasher h;
+  ContentHasher h;
   h.add(net_hash.hex());
   h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
   // What run.sumocfg sets beyond the inputs.

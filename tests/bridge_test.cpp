@@ -12,6 +12,7 @@
 #include <cstring>
 #include <chrono>
 #include <fstream>
+#include <map>
 #include <set>
 #include <thread>
 
@@ -94,7 +95,10 @@ void expect_same(const Sample& a, const Sample& b) {
   for (std::size_t i = 0; i < a.neighbours.size(); ++i) {
     EXPECT_EQ(a.neighbours[i].id, b.neighbours[i].id);
     EXPECT_EQ(a.neighbours[i].vclass, b.neighbours[i].vclass);
-    EXPECT_TRUE(same_track(a.neighbours[i].track, b.neighbours[i].track)) << a.neighbours[i].id;
+    EXPECT_TRUE(same_track(a.neighbours[i].track(), b.neighbours[i].track())) << a.neighbours[i].id;
+    const Future &fa = a.neighbours[i].future(), &fb = b.neighbours[i].future();
+    EXPECT_EQ(std::memcmp(fa.states.data(), fb.states.data(), sizeof(fa.states)), 0) << a.neighbours[i].id;
+    EXPECT_EQ(fa.valid, fb.valid) << a.neighbours[i].id;
   }
 }
 
@@ -216,6 +220,25 @@ TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
     expect_same(samples[i], ds.samples[i]);
     EXPECT_EQ(ds.samples[i].seed, 7u);
   }
+  // A neighbour's future is that agent's own: equal to its sample's where it is
+  // a target too, and present for agents too young to be targets.
+  std::map<std::pair<double, std::string>, const Sample*> target;
+  for (const Sample& s : ds.samples) target[{s.time_s, s.agent_id}] = &s;
+  std::size_t compared = 0, young_with_future = 0;
+  for (const Sample& s : ds.samples) {
+    for (const NeighbourTrack& nb : s.neighbours) {
+      const auto it = target.find({s.time_s, nb.id});
+      if (it == target.end()) {
+        young_with_future += nb.future().valid[0];
+        continue;
+      }
+      EXPECT_EQ(std::memcmp(nb.future().states.data(), it->second->future.data(), sizeof(it->second->future)), 0) << nb.id;
+      EXPECT_EQ(nb.future().valid, it->second->future_valid) << nb.id;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 100u);
+  EXPECT_GT(young_with_future, 0u);
 }
 
 TEST_F(Bridge, SignalStatesAtEverySampleTime) {

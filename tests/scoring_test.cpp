@@ -170,6 +170,8 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
                                               {.check = false});
       EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
       EXPECT_NE(check.stdout_text.find("ok"), std::string::npos) << check.stdout_text;
+      // Agents too young to be targets are in the scenes, as obstacles for the overlap rate.
+      EXPECT_EQ(check.stdout_text.find(" 0 context"), std::string::npos) << check.stdout_text;
     }
     dirs.push_back(out.string());
   }
@@ -190,6 +192,33 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
   const std::string text((std::istreambuf_iterator<char>(md)), {});
   EXPECT_NE(text.find("intent-kinematic / dynamic"), std::string::npos);
   EXPECT_NE(text.find("vehicle 8s"), std::string::npos);
+}
+
+TEST_F(Eval, DatasetEvaluatesWithoutTheCacheAndRefusesADamagedNet) {
+  const auto recorded = record();
+  const auto moved = dir / "elsewhere" / "data.h5";
+  std::filesystem::create_directories(moved.parent_path());
+  std::filesystem::rename(recorded, moved);
+  std::filesystem::remove_all(dir / "cache");  // the recorded net_file is gone
+  const auto ok = dir / "ok";
+  const ProcessResult r = cli({"eval", moved.string(), "-o", ok.string(), "--predictor", "intent-kinematic", "--intents", "dynamic",
+                               "--no-plots", "-q"});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  EXPECT_GT(nlohmann::json::parse(std::ifstream(ok / "metrics.json"))["samples"].get<int>(), 100);
+  // One byte of the embedded net changed: the hash check names the net.
+  const ProcessResult damage = run_process(
+      {system_python(), "-c",
+       "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); h=f['runs/net_hash'][0].decode(); d=f['nets/'+h]; "
+       "d[1000]=d[1000]^1; print(h)",
+       moved.string()});
+  const std::string hash = damage.stdout_text.substr(0, 16);
+  const auto bad = dir / "bad";
+  const ProcessResult refused = cli({"eval", moved.string(), "-o", bad.string(), "--no-plots", "-q"});
+  EXPECT_NE(refused.exit_code, 0);
+  for (const std::string& fragment : {std::string("data.h5"), "/nets/" + hash, std::string("damaged")}) {
+    EXPECT_NE(refused.stderr_text.find(fragment), std::string::npos) << refused.stderr_text;
+  }
+  EXPECT_FALSE(std::filesystem::exists(bad / "metrics.json"));
 }
 
 TEST_F(Eval, BadInputFailsCleanly) {

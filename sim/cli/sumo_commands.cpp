@@ -105,7 +105,8 @@ void register_sumo_commands(CLI::App& app) {
       if (std::find(j["scenario_hashes"].begin(), j["scenario_hashes"].end(), r.scenario_hash) == j["scenario_hashes"].end()) {
         j["scenario_hashes"].push_back(r.scenario_hash);
       }
-      j["runs"].push_back({{"scenario", r.scenario}, {"hash", r.scenario_hash}, {"seed", r.seed}, {"net_file", r.net_file}});
+      j["runs"].push_back({{"scenario", r.scenario}, {"hash", r.scenario_hash}, {"seed", r.seed}, {"net_file", r.net_file},
+                           {"net_hash", r.net_hash}});
     }
     j["events_by_type"] = s.events_by_type;
     j["samples_by_violation"] = nlohmann::ordered_json::object();

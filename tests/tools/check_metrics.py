@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""Independent cross-check of minADE, minFDE and miss rate: recomputes them with
-numpy from an eval's predictions.h5 and compares with its metrics.json.
-Exit 0 when every (class, horizon) value agrees to 1e-6, 1 otherwise."""
+"""Independent cross-check of minADE, minFDE, miss rate and overlap rate:
+recomputes them with numpy from an eval's predictions.h5 and compares with its
+metrics.json. Rows without predictions are scene context: never scored, but
+the others' top predictions overlap them. Exit 0 when every (class, horizon)
+value agrees to 1e-6, 1 otherwise."""
 import json
 import sys
 
@@ -10,6 +12,46 @@ import numpy as np
 
 HORIZONS = {"3s": (5, 1.0, 2.0), "5s": (9, 1.8, 3.6), "8s": (15, 3.0, 6.0)}
 CLASSES = ["vehicle", "cyclist", "pedestrian"]
+
+
+def predicted_headings(xy):
+    """(16, 2) positions -> heading per step: forward difference first, backward
+    last, the mean of both unit directions in between."""
+    d = np.diff(xy, axis=0)
+    unit = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+    mid = unit[1:] + unit[:-1]
+    dirs = np.concatenate([d[:1], mid, d[-1:]])
+    return np.arctan2(dirs[:, 1], dirs[:, 0])
+
+
+def boxes_overlap(ca, ha, la, wa, cb, hb, lb, wb):
+    """Separating axes, vectorised over the others (cb, hb, lb, wb arrays)."""
+    ua = np.array([np.cos(ha), np.sin(ha)])
+    va = np.array([-np.sin(ha), np.cos(ha)])
+    ub = np.stack([np.cos(hb), np.sin(hb)], axis=-1)
+    vb = np.stack([-np.sin(hb), np.cos(hb)], axis=-1)
+    d = cb - ca
+    apart = np.zeros(len(cb), dtype=bool)
+    for axis in (np.broadcast_to(ua, ub.shape), np.broadcast_to(va, ub.shape), ub, vb):
+        ra = 0.5 * la * np.abs(axis @ ua) + 0.5 * wa * np.abs(axis @ va)
+        rb = 0.5 * lb * np.abs((axis * ub).sum(-1)) + 0.5 * wb * np.abs((axis * vb).sum(-1))
+        apart |= np.abs((d * axis).sum(-1)) >= ra + rb
+    return ~apart
+
+
+def first_overlap_step(i, top, pred, scene_rows, gt, valid, heading, size):
+    """The first 2 Hz step at which object i's top prediction overlaps another
+    object of its scene, or 99."""
+    xy = pred[i, top]
+    head = predicted_headings(xy)
+    others = scene_rows[scene_rows != i]
+    for s in range(16):
+        f = s * 5 + 4
+        o = others[valid[others, f]]
+        if len(o) and boxes_overlap(xy[s], head[s], size[i, 0], size[i, 1], gt[o, f], heading[o, f],
+                                    size[o, 0], size[o, 1]).any():
+            return s
+    return 99
 
 
 def main(pred_path, metrics_path):
@@ -26,14 +68,28 @@ def main(pred_path, metrics_path):
     idx = np.arange(16) * 5 + 4             # 2 Hz step -> 10 Hz future index
     gt2, valid2, head2 = gt[:, idx], valid[:, idx], gt_heading[:, idx]
     metrics = json.load(open(metrics_path))
+    scene, size, score = f["scene"][:], f["size"][:], f["prediction_score"][:]
+    rows_of = {}
+    for i, sc in enumerate(scene):
+        rows_of.setdefault(sc, []).append(i)
+    rows_of = {k: np.array(v) for k, v in rows_of.items()}
+    first = np.full(len(cls), 99)
+    for i in np.where(count > 0)[0]:
+        k = count[i]
+        raw = score[i, :k]
+        norm = raw / raw.sum() if raw.sum() > 0 else np.full(k, 1.0 / k)
+        if scene[i] >= 0:
+            first[i] = first_overlap_step(i, int(np.argmax(norm)), pred, rows_of[scene[i]], gt, valid, gt_heading, size)
     bad = 0
     for c, name in enumerate(CLASSES):
         for h, (p, lat_t, lon_t) in HORIZONS.items():
-            ades, fdes, misses = [], [], []
+            ades, fdes, misses, overlapped = [], [], [], []
             for i in np.where(cls == c)[0]:
                 k = count[i]
                 if k == 0:
                     continue
+                if scene[i] >= 0:
+                    overlapped.append(1.0 if first[i] <= p else 0.0)
                 err = np.linalg.norm(pred[i, :k, :p + 1] - gt2[i, None, :p + 1], axis=-1)   # (k, p+1)
                 v = valid2[i, :p + 1]
                 if v.any():
@@ -48,13 +104,14 @@ def main(pred_path, metrics_path):
                 hit = ((np.abs(lat) / scale[i] <= lat_t) & (np.abs(lon) / scale[i] <= lon_t)).any()
                 misses.append(0.0 if hit else 1.0)
             ours = metrics["classes"][name][h]
-            for key, values in (("min_ade_m", ades), ("min_fde_m", fdes), ("miss_rate", misses)):
+            for key, values in (("min_ade_m", ades), ("min_fde_m", fdes), ("miss_rate", misses), ("overlap_rate", overlapped)):
                 expected = float(np.mean(values)) if values else None
                 got = ours[key]
                 if (expected is None) != (got is None) or (expected is not None and abs(expected - got) > 1e-6):
                     print("mismatch %s %s %s: numpy %s, intentloop %s" % (name, h, key, expected, got))
                     bad += 1
-    print("checked %d objects: %s" % (len(cls), "ok" if bad == 0 else "%d mismatches" % bad))
+    print("checked %d objects (%d scored, %d overlapping at 8 s, %d context): %s" % (
+        len(cls), (count > 0).sum(), (first <= 15).sum(), (count == 0).sum(), "ok" if bad == 0 else "%d mismatches" % bad))
     return 1 if bad else 0
 
 

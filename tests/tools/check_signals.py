@@ -4,14 +4,18 @@ Debian's python3 bindings) on the run's net alone, with no traffic, and
 compares every stored link state with getRedYellowGreenState at the same
 times. Fixed-time lights (netgenerate's, the default) do not depend on the
 traffic, so they must agree exactly. Usage: check_signals.py DATA.h5"""
-import os, sys
+import os, sys, tempfile
 sys.path.append(os.path.join(os.environ.get("SUMO_HOME", "/usr/share/sumo"), "tools"))
 import h5py
 import libsumo
 
 f = h5py.File(sys.argv[1], "r")
 dec = lambda a: [x.decode() if isinstance(x, bytes) else x for x in a]
-net = dec(f["runs/net_file"][:])[0]
+# The net embedded in the dataset, not the recorded path: the check needs no cache.
+net_file = tempfile.NamedTemporaryFile(suffix=".net.xml")
+net_file.write(f["nets/" + dec(f["runs/net_hash"][:])[0]][:].tobytes())
+net_file.flush()
+net = net_file.name
 tls, idx = dec(f["signal_links/traffic_light"][:]), f["signal_links/link_index"][:]
 times, begins, counts = f["signal_times/time_s"][:], f["signal_times/state_begin"][:], f["signal_times/state_count"][:]
 states = f["signal_states"][:]
