@@ -11,6 +11,7 @@ namespace intentloop {
 AgentHistory history_of(const Sample& s) {
   AgentHistory h;
   h.agent_class = s.agent_class;
+  h.vclass = vclass_of_agent(s.vclass);
   for (int i = 0; i < kHistorySteps; ++i) {
     const StateRow& r = s.track.history[static_cast<std::size_t>(i)];
     h.xy[static_cast<std::size_t>(i)] = {r.x_m, r.y_m};
@@ -75,18 +76,19 @@ std::optional<Eigen::Vector2d> agent_frame_endpoint_8s(const Sample& s) {
 }
 
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s,
-                                const std::function<const RoadGraph&(const std::vector<NodeId>&)>& road_graph_of) {
+                                const std::function<const RoadGraph&(const std::vector<NodeId>&, VClass)>& road_graph_of) {
   const auto endpoint = ground_truth_endpoint(s);
   if (s.agent_class != AgentClass::vehicle || !endpoint) return std::numeric_limits<double>::quiet_NaN();
-  const LaneAssociation association = associate_lane(graph, history_of(s).current_pose());
+  const AgentPose pose = history_of(s).current_pose();
+  const LaneAssociation association = associate_lane(graph, pose);
   if (!association.ok()) return std::numeric_limits<double>::quiet_NaN();
-  return road_graph_deviation_m(graph, road_graph_of(association.start_nodes), *endpoint);
+  return road_graph_deviation_m(graph, road_graph_of(association.start_nodes, pose.vclass), *endpoint);
 }
 
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s) {
   RoadGraph expanded;
-  return ground_truth_deviation_m(graph, s, [&](const std::vector<NodeId>& starts) -> const RoadGraph& {
-    expanded = expand_road_graph(graph, starts);
+  return ground_truth_deviation_m(graph, s, [&](const std::vector<NodeId>& starts, VClass vclass) -> const RoadGraph& {
+    expanded = expand_road_graph(graph, starts, {.vclass = vclass});
     return expanded;
   });
 }

@@ -37,14 +37,14 @@ std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 std::optional<Eigen::Vector2d> agent_frame_endpoint_8s(const Sample& sample);
 
 /// The paper's deviation label: the distance of the sample's ground-truth
-/// endpoint from the road graph expanded at its pose at t. NaN for cyclists,
+/// endpoint from the road graph expanded at its pose at t, for its vClass. NaN for cyclists,
 /// pedestrians, a sample without a valid future, or a vehicle that no lane is
 /// associated with (it would fall back to static points).
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample);
 /// The same, with `road_graph_of` giving the road graph of a set of start
-/// nodes, so that a cache can stand in for the expansion.
+/// nodes for a vClass, so that a cache can stand in for the expansion.
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample,
-                                const std::function<const RoadGraph&(const std::vector<NodeId>&)>& road_graph_of);
+                                const std::function<const RoadGraph&(const std::vector<NodeId>&, VClass)>& road_graph_of);
 
 /// The sample's valid future positions in order (map frame), for figures.
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& sample);

@@ -15,55 +15,6 @@
 namespace intentloop {
 namespace {
 
-// SUMO's road motor-vehicle classes (1.15 names plus the deprecated aliases it
-// still reads). Rail classes and ships are not "vehicle" for prediction.
-constexpr std::array<std::string_view, 21> kMotorVehicleClasses = {
-    "private", "emergency", "authority", "army", "vip", "passenger", "hov",
-    "taxi", "bus", "coach", "delivery", "truck", "trailer", "motorcycle",
-    "moped", "evehicle", "custom1", "custom2", "public_emergency", "public_authority", "public_transport"};
-
-struct VClassTokens {
-  bool all = false;
-  bool any_motor = false;
-  bool all_motor = false;  // every current motor class listed (for disallow lists)
-  bool bicycle = false;
-  bool pedestrian = false;
-};
-
-VClassTokens scan_vclasses(std::string_view list) {
-  VClassTokens t;
-  std::uint32_t motor_seen = 0;  // bit i: kMotorVehicleClasses[i] appeared
-  std::size_t pos = 0;
-  while (pos < list.size()) {
-    const std::size_t end = std::min(list.find(' ', pos), list.size());
-    const std::string_view token = list.substr(pos, end - pos);
-    pos = end + 1;
-    if (token.empty()) continue;
-    if (token == "all") t.all = true;
-    else if (token == "bicycle") t.bicycle = true;
-    else if (token == "pedestrian") t.pedestrian = true;
-    else if (auto it = std::find(kMotorVehicleClasses.begin(), kMotorVehicleClasses.end(), token);
-             it != kMotorVehicleClasses.end()) {
-      t.any_motor = true;
-      motor_seen |= 1u << (it - kMotorVehicleClasses.begin());
-    }
-  }
-  // The first 18 names are SUMO's current ones; the aliases after them do not count.
-  constexpr std::uint32_t kCurrentNames = (1u << 18) - 1;
-  t.all_motor = (motor_seen & kCurrentNames) == kCurrentNames;
-  return t;
-}
-
-ClassSet classes_listed(std::string_view list) {
-  const VClassTokens t = scan_vclasses(list);
-  if (t.all) return ClassSet::all();
-  ClassSet set;
-  if (t.any_motor) set.insert(AgentClass::vehicle);
-  if (t.bicycle) set.insert(AgentClass::cyclist);
-  if (t.pedestrian) set.insert(AgentClass::pedestrian);
-  return set;
-}
-
 // 1-based line of a byte offset; only computed on errors.
 int line_at(std::string_view text, std::ptrdiff_t offset) {
   if (offset < 0) return 0;
@@ -224,8 +175,8 @@ class NetReader {
           else if (name == "shape") shape_attr = a;
           else if (name == "allow") allow = a.value();
           else if (name == "disallow") disallow = a.value();
-          else if (name == "changeLeft") spec.change_left = classes_listed(a.value());
-          else if (name == "changeRight") spec.change_right = classes_listed(a.value());
+          else if (name == "changeLeft") spec.change_left_vclasses = vclasses_from_permissions(a.value(), nullptr);
+          else if (name == "changeRight") spec.change_right_vclasses = vclasses_from_permissions(a.value(), nullptr);
         }
         spec.id = id_attr.value();
         if (spec.id.empty()) fail(lane, "a <lane> of edge '" + edge_id + "' has no 'id'");
@@ -246,7 +197,8 @@ class NetReader {
             std::all_of(spec.shape.begin(), spec.shape.end(), [&](const Eigen::Vector2d& p) { return p == spec.shape[0]; })) {
           fail(lane, owner + " has a shape of length zero");
         }
-        spec.permitted = classes_from_permissions(allow, disallow);
+        spec.vclasses = vclasses_from_permissions(allow, disallow);
+        spec.permitted = spec.vclasses->agent_classes();
         const auto id = static_cast<LaneId>(specs_.size());
         if (spec.index < 0) fail(lane, owner + " has a negative index");
         ++edge_lanes.count;
@@ -349,15 +301,7 @@ class NetReader {
 }  // namespace
 
 ClassSet classes_from_permissions(const char* allow, const char* disallow) {
-  if (allow != nullptr) return classes_listed(allow);
-  if (disallow == nullptr) return ClassSet::all();
-  const VClassTokens t = scan_vclasses(disallow);
-  if (t.all) return ClassSet();
-  ClassSet set;
-  if (!t.all_motor) set.insert(AgentClass::vehicle);
-  if (!t.bicycle) set.insert(AgentClass::cyclist);
-  if (!t.pedestrian) set.insert(AgentClass::pedestrian);
-  return set;
+  return vclasses_from_permissions(allow, disallow).agent_classes();
 }
 
 SumoNet load_sumo_net(const std::filesystem::path& path, LaneGraphOptions options) {

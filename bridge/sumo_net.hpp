@@ -38,9 +38,10 @@ SumoNet load_sumo_net(const std::filesystem::path& path, LaneGraphOptions option
 /// stands for the file in errors and becomes SumoNet::path.
 SumoNet parse_sumo_net(std::string text, const std::filesystem::path& name, LaneGraphOptions options = {});
 
-/// Classes admitted by SUMO vClass permissions. `allow` wins over `disallow`; with
-/// neither, everything is allowed. "vehicle" means any road motor vehicle class
-/// (passenger, bus, truck, motorcycle, …), not rail or ships.
+/// Prediction classes admitted by SUMO vClass permissions
+/// (vclasses_from_permissions, then VClassSet::agent_classes): "vehicle" when
+/// any road motor class (passenger, bus, truck, motorcycle, …) is admitted; rail
+/// and ships do not count.
 ClassSet classes_from_permissions(const char* allow, const char* disallow);
 
 }  // namespace intentloop

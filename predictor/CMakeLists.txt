@@ -4,6 +4,7 @@ add_library(predictor
   agent_class.cpp
   atomic_file.cpp
   content_hash.cpp
+  vclass.cpp
   baselines.cpp
   intent_generator.cpp
   kmeans.cpp

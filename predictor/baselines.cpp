@@ -11,6 +11,7 @@ AgentPose AgentHistory::current_pose() const {
   pose.heading_rad = heading_rad[kHistorySteps - 1];
   pose.speed_mps = speed_mps[kHistorySteps - 1];
   pose.agent_class = agent_class;
+  pose.vclass = vclass;
   return pose;
 }
 

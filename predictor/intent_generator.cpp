@@ -74,7 +74,9 @@ Intents IntentGenerator::generate(const AgentPose& agent, IntentMode mode) const
   out.start_nodes = association.start_nodes;
 
   t0 = std::chrono::steady_clock::now();
-  out.road_graph = expand_road_graph(graph_, association.start_nodes, params_.road_graph);
+  RoadGraphParams road_graph = params_.road_graph;
+  road_graph.vclass = agent.vclass;
+  out.road_graph = expand_road_graph(graph_, association.start_nodes, road_graph);
   out.timings.road_graph_s = seconds_since(t0);
 
   t0 = std::chrono::steady_clock::now();

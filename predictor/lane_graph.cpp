@@ -191,7 +191,8 @@ LaneGraph LaneGraph::build(std::vector<LaneSpec> specs, const std::vector<LaneLi
     lane.length_m = spec.length_m;
     lane.width_m = spec.width_m;
     lane.speed_limit_mps = spec.speed_limit_mps;
-    lane.permitted = spec.permitted;
+    lane.vclasses = spec.vclasses.value_or(VClassSet::of_classes(spec.permitted));
+    lane.permitted = lane.vclasses.agent_classes();
     lane.first_node = static_cast<NodeId>(graph.nodes_.size());
     resample(shape, options.max_node_spacing_m, static_cast<LaneId>(i), graph.nodes_);
     lane.node_count = static_cast<std::uint32_t>(graph.nodes_.size() - lane.first_node);
@@ -229,9 +230,13 @@ LaneGraph LaneGraph::build(std::vector<LaneSpec> specs, const std::vector<LaneLi
       for (LaneId b : ids) {
         Lane& la = graph.lanes_[a];
         const Lane& lb = graph.lanes_[b];
-        const ClassSet both = la.permitted & lb.permitted;
-        if (lb.index == la.index + 1) la.left = {b, specs[a].change_left & both};
-        if (lb.index == la.index - 1) la.right = {b, specs[a].change_right & both};
+        const VClassSet both = la.vclasses & lb.vclasses;
+        auto change = [&](LaneId to, ClassSet marked, const std::optional<VClassSet>& marked_vclasses) {
+          const VClassSet v = marked_vclasses.value_or(VClassSet::of_classes(marked)) & both;
+          return LaneChange{to, v, v.agent_classes()};
+        };
+        if (lb.index == la.index + 1) la.left = change(b, specs[a].change_left, specs[a].change_left_vclasses);
+        if (lb.index == la.index - 1) la.right = change(b, specs[a].change_right, specs[a].change_right_vclasses);
       }
     }
   }
@@ -316,8 +321,23 @@ std::vector<NodeHit> LaneGraph::nearest_nodes(const Eigen::Vector2d& point, std:
   return hits;
 }
 
-std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::Vector2d& point,
-                                                                  double search_radius_m) const {
+std::vector<NodeHit> LaneGraph::nearest_nodes(const Eigen::Vector2d& point, std::size_t k, VClass vclass) const {
+  // The class tree holds every lane of the prediction class; most lanes admit
+  // most vClasses, so a few hits more than k are almost always enough.
+  const AgentClass c = agent_class_of(vclass);
+  const std::size_t total = index_->tree_for(c, lanes_, nodes_).cloud.ids.size();
+  for (std::size_t ask = k + 8;; ask *= 4) {
+    std::vector<NodeHit> hits = nearest_nodes(point, ask, c);
+    std::erase_if(hits, [&](const NodeHit& h) { return !lanes_[nodes_[h.node].lane].vclasses.contains(vclass); });
+    if (hits.size() >= k || ask >= total) {
+      if (hits.size() > k) hits.resize(k);
+      return hits;
+    }
+  }
+}
+
+std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::Vector2d& point, double search_radius_m,
+                                                                  std::optional<VClass> vclass) const {
   const auto& vehicle = index_->tree_for(AgentClass::vehicle, lanes_, nodes_);
   const double query[2] = {point.x(), point.y()};
   std::vector<std::pair<std::uint32_t, double>> found;
@@ -326,6 +346,7 @@ std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::V
   for (const auto& [i, dsq] : found) {
     const NodeId n = vehicle.cloud.ids[i];
     const Lane& lane = lanes_[nodes_[n].lane];
+    if (vclass && !lane.vclasses.contains(*vclass)) continue;
     // The nearest point of the polyline lies on a segment touching a node in range.
     for (NodeId m : {n - 1, n + 1}) {
       if (m < lane.first_node || m > lane.last_node()) continue;
@@ -336,7 +357,7 @@ std::optional<double> LaneGraph::distance_to_vehicle_centreline_m(const Eigen::V
   return best;
 }
 
-bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
+bool LaneGraph::is_drivable(const Eigen::Vector2d& point, std::optional<VClass> vclass) const {
   // A point within w/2 of a segment at most `spacing` long is within this radius of
   // the segment's nearer end node, so the radius search cannot miss it.
   const double spacing = options_.max_node_spacing_m;
@@ -349,8 +370,10 @@ bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
   double nearest_sq = 0.0;
   if (vehicle.tree->knnSearch(query, 1, &nearest, &nearest_sq) == 0) return false;
   const NodeId nearest_node = vehicle.cloud.ids[nearest];
-  const double nearest_half_width = 0.5 * lanes_[nodes_[nearest_node].lane].width_m;
-  if (nearest_sq <= nearest_half_width * nearest_half_width) return true;
+  const Lane& nearest_lane = lanes_[nodes_[nearest_node].lane];
+  const double nearest_half_width = 0.5 * nearest_lane.width_m;
+  const bool admitted = !vclass || nearest_lane.vclasses.contains(*vclass);
+  if (nearest_sq <= nearest_half_width * nearest_half_width && admitted) return true;
   if (nearest_sq > radius * radius) return false;
   thread_local std::vector<std::pair<std::uint32_t, double>> found;  // reused: this runs per agent per step
   found.clear();
@@ -358,6 +381,7 @@ bool LaneGraph::is_drivable(const Eigen::Vector2d& point) const {
   for (const auto& [i, dsq] : found) {
     const NodeId n = vehicle.cloud.ids[i];
     const Lane& lane = lanes_[nodes_[n].lane];
+    if (vclass && !lane.vclasses.contains(*vclass)) continue;
     const double half_width = 0.5 * lane.width_m;
     for (NodeId m : {n - 1, n + 1}) {
       if (m < lane.first_node || m > lane.last_node()) continue;
@@ -376,6 +400,7 @@ LaneGraphCounts LaneGraph::counts() const {
     for (AgentClass ac : kAgentClasses) {
       if (lane.permitted.contains(ac)) ++c.lanes_by_class[static_cast<int>(ac)];
     }
+    for (int v = 0; v < kVClassCount; ++v) c.lanes_by_vclass[static_cast<std::size_t>(v)] += lane.vclasses.contains(static_cast<VClass>(v));
     c.successor_links += lane.successors.size();
     c.opposite_links += lane.opposites.size();
     if (lane.left.lane != kNoId && !lane.left.permitted.empty()) ++c.lane_change_links;

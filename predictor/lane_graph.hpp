@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -18,6 +19,7 @@
 
 #include "predictor/agent_class.hpp"
 #include "predictor/math_util.hpp"
+#include "predictor/vclass.hpp"
 
 namespace intentloop {
 
@@ -45,9 +47,12 @@ struct LaneSpec {
   double length_m = 0.0;               ///< Length the map declares (may differ from the shape's).
   double width_m = 3.2;
   double speed_limit_mps = 13.89;
-  ClassSet permitted;                      ///< Classes allowed on the lane.
+  ClassSet permitted;                      ///< Classes allowed on the lane (ignored when `vclasses` is set).
   ClassSet change_left = ClassSet::all();  ///< Classes the markings allow to change to index + 1.
   ClassSet change_right = ClassSet::all(); ///< Classes the markings allow to change to index - 1.
+  /// The map's full permission sets per vClass. Where one is unset it follows
+  /// from the ClassSet above (vehicle = every road motor class).
+  std::optional<VClassSet> vclasses, change_left_vclasses, change_right_vclasses;
   int source_line = 0;  ///< Line in the map file, for error messages; 0 if unknown.
 };
 
@@ -64,7 +69,8 @@ struct LaneGraphOptions {
 /// A neighbouring lane on the same edge, and which classes may change onto it.
 struct LaneChange {
   LaneId lane = kNoId;  ///< kNoId when there is no neighbour on that side.
-  ClassSet permitted;   ///< Classes for which the markings allow the change and both lanes admit the class.
+  VClassSet vclasses;   ///< vClasses for which the markings allow the change and both lanes admit the class.
+  ClassSet permitted;   ///< The prediction classes of `vclasses`.
 };
 
 struct Lane {
@@ -75,7 +81,8 @@ struct Lane {
   double length_m = 0.0;  ///< As declared by the map.
   double width_m = 0.0;
   double speed_limit_mps = 0.0;
-  ClassSet permitted;
+  VClassSet vclasses;  ///< vClasses admitted (SUMO's allow / disallow).
+  ClassSet permitted;  ///< Their prediction classes: vehicle if any road motor class is admitted.
   std::vector<Eigen::Vector2d> shape;  ///< The map's centreline, consecutive duplicates removed.
   NodeId first_node = 0;               ///< Nodes first_node .. first_node + node_count - 1, in order.
   std::uint32_t node_count = 0;
@@ -104,6 +111,7 @@ struct LaneGraphCounts {
   std::size_t lanes = 0;
   std::size_t lanes_by_function[kLaneFunctionCount] = {};
   std::size_t lanes_by_class[3] = {};  ///< A lane counts once for each class it permits.
+  std::array<std::size_t, kVClassCount> lanes_by_vclass{};  ///< Likewise per vClass.
   std::size_t nodes = 0;
   std::size_t successor_links = 0;     ///< Directed lane -> successor pairs.
   std::size_t lane_change_links = 0;   ///< Directed lane -> neighbour pairs permitted for at least one class.
@@ -141,14 +149,19 @@ class LaneGraph {
 
   /// Up to k nodes of lanes permitting `agent_class`, nearest first.
   std::vector<NodeHit> nearest_nodes(const Eigen::Vector2d& point, std::size_t k, AgentClass agent_class) const;
+  /// Up to k nodes of lanes admitting `vclass`, nearest first.
+  std::vector<NodeHit> nearest_nodes(const Eigen::Vector2d& point, std::size_t k, VClass vclass) const;
 
-  /// Whether `point` lies on a vehicle lane: within half the lane width of its
+  /// Whether `point` lies on a lane admitting `vclass` (a road motor class), or
+  /// without one on any road motor lane: within half the lane width of its
   /// centreline (the lane polygon with round joins).
-  bool is_drivable(const Eigen::Vector2d& point) const;
+  bool is_drivable(const Eigen::Vector2d& point, std::optional<VClass> vclass = std::nullopt) const;
 
-  /// Distance from `point` to the nearest vehicle-lane centreline segment, looked up
-  /// among the nodes within `search_radius_m`; nullopt if none is that close.
-  std::optional<double> distance_to_vehicle_centreline_m(const Eigen::Vector2d& point, double search_radius_m) const;
+  /// Distance from `point` to the nearest centreline segment of a lane admitting
+  /// `vclass` (any road motor lane without one), looked up among the nodes within
+  /// `search_radius_m`; nullopt if none is that close.
+  std::optional<double> distance_to_vehicle_centreline_m(const Eigen::Vector2d& point, double search_radius_m,
+                                                         std::optional<VClass> vclass = std::nullopt) const;
 
   /// Lower-left and upper-right corner of all lane shapes.
   std::pair<Eigen::Vector2d, Eigen::Vector2d> bounding_box() const { return {bbox_min_, bbox_max_}; }

@@ -20,6 +20,7 @@ namespace intentloop {
 /// What a predictor sees of its target: the 1 s history in the map frame.
 struct AgentHistory {
   AgentClass agent_class = AgentClass::vehicle;
+  VClass vclass = VClass::passenger;  ///< SUMO's class, for lane permissions.
   std::array<Eigen::Vector2d, kHistorySteps> xy{};
   std::array<double, kHistorySteps> heading_rad{};
   std::array<double, kHistorySteps> speed_mps{};

@@ -34,7 +34,7 @@ std::optional<NodeId> assign_node(const LaneGraph& graph, const AgentPose& agent
                                   LaneAssociation& result) {
   std::size_t k = params.strict_nearest ? 1 : 32;
   for (;;) {
-    const std::vector<NodeHit> nearest = graph.nearest_nodes(agent.position_m, k, AgentClass::vehicle);
+    const std::vector<NodeHit> nearest = graph.nearest_nodes(agent.position_m, k, agent.vclass);
     if (nearest.empty() || nearest[0].distance_m > params.max_distance_m) {
       if (!nearest.empty()) result.nearest_distance_m = nearest[0].distance_m;
       result.fallback = FallbackReason::no_lane_within_limit;
@@ -95,9 +95,9 @@ LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, c
     if (std::find(visited.begin(), visited.end(), up.lane) != visited.end()) continue;
     visited.push_back(up.lane);
     const Lane& lane = graph.lane(up.lane);
-    if (!lane.permitted.contains(AgentClass::vehicle)) continue;
+    if (!lane.vclasses.contains(agent.vclass)) continue;
     for (LaneId branch : lane.successors) {
-      if (branch == up.came_from || !graph.lane(branch).permitted.contains(AgentClass::vehicle)) continue;
+      if (branch == up.came_from || !graph.lane(branch).vclasses.contains(agent.vclass)) continue;
       const NodeId candidate = graph.nearest_node_on_lane(branch, agent.position_m);
       if ((graph.node(candidate).position - agent.position_m).norm() > params.max_distance_m) continue;
       if (!aligned(graph, candidate, agent.heading_rad, params.max_heading_diff_rad)) continue;
@@ -146,12 +146,12 @@ RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& s
   using Entry = std::pair<double, NodeId>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
   for (NodeId s : starts) {
-    if (!graph.lane(graph.node(s).lane).permitted.contains(AgentClass::vehicle)) continue;
+    if (!graph.lane(graph.node(s).lane).vclasses.contains(params.vclass)) continue;
     set_label(s, {0.0, kNoId, false});
     queue.emplace(0.0, s);
   }
   auto relax = [&](NodeId from, double from_time, double speed_mps, NodeId to) {
-    if (!graph.lane(graph.node(to).lane).permitted.contains(AgentClass::vehicle)) return;
+    if (!graph.lane(graph.node(to).lane).vclasses.contains(params.vclass)) return;
     const double t = from_time + (graph.node(to).position - graph.node(from).position).norm() / speed_mps;
     if (t > params.horizon_s) return;
     if (const Label* l = label_of(to); l != nullptr && (l->settled || l->time_s <= t)) return;
@@ -177,7 +177,7 @@ RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& s
     }
     if (params.lane_changes) {
       for (const LaneChange* change : {&lane.left, &lane.right}) {
-        if (change->lane == kNoId || !change->permitted.contains(AgentClass::vehicle)) continue;
+        if (change->lane == kNoId || !change->vclasses.contains(params.vclass)) continue;
         relax(node, time_s, speed, graph.nearest_node_on_lane(change->lane, n.position));
       }
     }

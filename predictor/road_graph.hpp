@@ -17,6 +17,7 @@ struct AgentPose {
   double heading_rad = 0.0;                              ///< Math convention, from the state history.
   double speed_mps = 0.0;
   AgentClass agent_class = AgentClass::vehicle;
+  VClass vclass = VClass::passenger;  ///< Whose lane permissions apply (vehicles).
 };
 
 /// Why an agent gets static instead of dynamic intention points.
@@ -46,7 +47,7 @@ struct LaneAssociation {
   bool ok() const { return fallback == FallbackReason::none; }
 };
 
-/// The paper's association: the nearest vehicle-lane node within
+/// The paper's association: the nearest node of a lane admitting the agent's vClass within
 /// `max_distance_m` whose heading is within `max_heading_diff_rad` of the
 /// agent's (with `strict_nearest`, only the single nearest node is tried); then
 /// the backwards look adds, for every lane that splits within
@@ -57,7 +58,8 @@ LaneAssociation associate_lane(const LaneGraph& graph, const AgentPose& agent, c
 struct RoadGraphParams {
   double speed_margin_mps = 6.7056;  ///< Added to the speed limit: 15 mph, the paper's largest observed violation.
   double horizon_s = 8.0;            ///< Travel-time budget (the prediction horizon).
-  bool lane_changes = true;          ///< Allow lane changes where the markings permit them for vehicles.
+  bool lane_changes = true;          ///< Allow lane changes where the markings permit them for `vclass`.
+  VClass vclass = VClass::passenger; ///< Only lanes and lane changes this vClass may use.
 };
 
 struct ReachedNode {
@@ -71,9 +73,10 @@ struct RoadGraph {
   std::vector<ReachedNode> nodes;  ///< In the order Dijkstra settled them (non-decreasing time).
 };
 
-/// Dijkstra in travel time from `starts` over the nodes of vehicle lanes. Edges:
+/// Dijkstra in travel time from `starts` over the nodes of lanes admitting
+/// `params.vclass`. Edges:
 /// consecutive nodes of a lane; a lane's last node to each successor lane's first
-/// node; a node to the nearest node of a same-edge neighbour where vehicles may
+/// node; a node to the nearest node of a same-edge neighbour where the vClass may
 /// change. Cost: Euclidean length / (speed limit at the source node + margin).
 /// Nodes reached within the horizon are returned.
 RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& starts, const RoadGraphParams& params = {});

@@ -125,15 +125,16 @@ class DeviationLabeller {
       cache_.clear();
       order_.clear();
     }
-    const auto cached = [&](const std::vector<NodeId>& starts) -> const RoadGraph& {
-      auto it = cache_.find(starts);
+    const auto cached = [&](const std::vector<NodeId>& starts, VClass vclass) -> const RoadGraph& {
+      Key key{vclass, starts};
+      auto it = cache_.find(key);
       if (it == cache_.end()) {
         if (order_.size() >= kCapacity) {
           cache_.erase(order_.front());
           order_.pop_front();
         }
-        it = cache_.emplace(starts, expand_road_graph(graph, starts)).first;
-        order_.push_back(starts);
+        it = cache_.emplace(key, expand_road_graph(graph, starts, {.vclass = vclass})).first;
+        order_.push_back(std::move(key));
       }
       return it->second;
     };
@@ -142,9 +143,10 @@ class DeviationLabeller {
 
  private:
   static constexpr std::size_t kCapacity = 1024;  // road graphs of a few thousand nodes each
+  using Key = std::pair<VClass, std::vector<NodeId>>;  // road graphs differ by the vClass's permissions
   const LaneGraph* graph_ = nullptr;
-  std::map<std::vector<NodeId>, RoadGraph> cache_;
-  std::deque<std::vector<NodeId>> order_;
+  std::map<Key, RoadGraph> cache_;
+  std::deque<Key> order_;
 };
 
 // The states of the net's signalled connections at every sample time (the

@@ -41,7 +41,8 @@ std::vector<SafetyEvent> check_safety(const Frame& frame, const LaneGraph& graph
         }
       }
     }
-    if (a.agent_class == AgentClass::vehicle && !graph.is_drivable(a.centre_m)) {
+    // Off-road for its own vClass: a car on a bus-only lane is off its drivable area.
+    if (const VClass v = vclass_of_agent(a.vclass); a.agent_class == AgentClass::vehicle && is_motor(v) && !graph.is_drivable(a.centre_m, v)) {
       events.push_back({frame.time_s, SafetyEventType::offroad, a.id, ""});
     }
   }

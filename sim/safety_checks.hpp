@@ -28,8 +28,9 @@ struct SafetyParams {
 };
 
 /// Collisions: every pair of agents whose boxes (centre, heading, length, width)
-/// intersect with positive area. Off-road: a vehicle whose centre lies outside
-/// every vehicle lane's polygon. One event per condition per step, sorted.
+/// intersect with positive area. Off-road: a road vehicle whose centre lies
+/// outside the polygon of every lane its vClass may use (a car on a bus lane is
+/// off-road). One event per condition per step, sorted.
 std::vector<SafetyEvent> check_safety(const Frame& frame, const LaneGraph& graph, const SafetyParams& params = {});
 
 }  // namespace intentloop

@@ -39,6 +39,7 @@ TEST_F(Cli, MapInfoJsonHasTheCounts) {
   EXPECT_EQ(j["lanes"], facts["lanes"]);
   EXPECT_EQ(j["lanes_by_function"], facts["lanes_by_function"]);
   EXPECT_EQ(j["lanes_by_class"], facts["lanes_by_class"]);
+  EXPECT_EQ(j["lanes_by_vclass"], facts["lanes_by_vclass"]);
   for (const char* key : {"nodes", "successor_links", "lane_change_links", "opposite_links", "bbox"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }

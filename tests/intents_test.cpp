@@ -100,6 +100,53 @@ TEST_F(Intents, ForbiddenLaneChangeIsNotTaken) {
   EXPECT_TRUE(reached_right);
 }
 
+TEST_F(Intents, ABusLaneIsABussButNotACarsRoad) {
+  // Three lanes, the rightmost for buses only, on both edges.
+  const SumoNet net = plain_net(dir, "buslane",
+                                R"(<node id="a" x="0" y="0"/><node id="b" x="120" y="0"/><node id="c" x="600" y="0"/>)",
+                                R"(<edge id="ab" from="a" to="b" numLanes="3" speed="13.89"><lane index="0" allow="bus"/></edge>
+                                   <edge id="bc" from="b" to="c" numLanes="3" speed="13.89"><lane index="0" allow="bus"/></edge>)");
+  const LaneGraph& g = net.graph;
+  const LaneId bus_lane = *g.find_lane("ab_0");
+  EXPECT_TRUE(g.lane(bus_lane).vclasses.contains(VClass::bus));
+  EXPECT_FALSE(g.lane(bus_lane).vclasses.contains(VClass::passenger));
+  EXPECT_TRUE(g.lane(bus_lane).permitted.contains(AgentClass::vehicle));  // a motor lane all the same
+  auto lanes_reached = [&](const RoadGraph& rg) {
+    std::set<std::string> ids;
+    for (const ReachedNode& r : rg.nodes) ids.insert(g.lane(g.node(r.node).lane).id);
+    return ids;
+  };
+  // From the middle lane a car never enters the bus lane; a bus changes onto it.
+  AgentPose car = pose_on(g, "ab_1", 20.0), bus = car;
+  bus.vclass = VClass::bus;
+  const LaneAssociation car_assoc = associate_lane(g, car), bus_assoc = associate_lane(g, bus);
+  ASSERT_TRUE(car_assoc.ok() && bus_assoc.ok());
+  const auto by_car = lanes_reached(expand_road_graph(g, car_assoc.start_nodes, {.vclass = VClass::passenger}));
+  const auto by_bus = lanes_reached(expand_road_graph(g, bus_assoc.start_nodes, {.vclass = VClass::bus}));
+  EXPECT_FALSE(by_car.contains("ab_0") || by_car.contains("bc_0"));
+  EXPECT_TRUE(by_car.contains("ab_2") && by_car.contains("bc_1"));
+  EXPECT_TRUE(by_bus.contains("ab_0") && by_bus.contains("bc_0"));
+  // A car on the bus lane is associated with the nearest lane it may use (3.2 m away); a bus with its own.
+  AgentPose car_on_bus_lane = pose_on(g, "ab_0", 60.0), bus_on_bus_lane = car_on_bus_lane;
+  bus_on_bus_lane.vclass = VClass::bus;
+  const LaneAssociation a = associate_lane(g, car_on_bus_lane), b = associate_lane(g, bus_on_bus_lane);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(g.lane(g.node(a.start_nodes[0]).lane).id, "ab_1");
+  EXPECT_EQ(g.lane(g.node(b.start_nodes[0]).lane).id, "ab_0");
+  // Drivable for the bus and for "any road vehicle", not for the car.
+  EXPECT_TRUE(g.is_drivable(car_on_bus_lane.position_m, VClass::bus));
+  EXPECT_TRUE(g.is_drivable(car_on_bus_lane.position_m));
+  EXPECT_FALSE(g.is_drivable(car_on_bus_lane.position_m, VClass::passenger));
+  // The generator expands for the agent's own class.
+  const IntentGenerator generator(g, default_static_intents());
+  const intentloop::Intents for_car = generator.generate(car, IntentMode::dynamic), for_bus = generator.generate(bus, IntentMode::dynamic);
+  EXPECT_FALSE(lanes_reached(for_car.road_graph).contains("ab_0"));
+  EXPECT_TRUE(lanes_reached(for_bus.road_graph).contains("ab_0"));
+  // Unknown names count as passenger cars; SUMO's aliases are read.
+  EXPECT_EQ(vclass_of_agent("no-such-class"), VClass::passenger);
+  EXPECT_EQ(vclass_of_agent("public_transport"), VClass::bus);
+}
+
 TEST_F(Intents, TJunctionReachesBothBranches) {
   const SumoNet net = plain_net(dir, "tee",
                                 R"(<node id="a" x="0" y="0"/><node id="b" x="150" y="0" type="priority"/>

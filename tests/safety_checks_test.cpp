@@ -85,5 +85,27 @@ TEST_F(Safety, PedestriansSharingASidewalkAreNotCollisions) {
   EXPECT_EQ(check_safety(f, net->graph, {.pedestrian_pairs = true}).size(), 1u);
 }
 
+TEST(SafetyPermissions, ACarOnABusOnlyLaneIsOffItsDrivableAreaABusIsNot) {
+  test::ScratchDir dir{"safety-bus"};
+  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0"/></nodes>)");
+  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="2" speed="13.89">
+    <lane index="0" allow="bus"/></edge></edges>)");
+  const SumoNet net = load_sumo_net(test::netconvert(
+      dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()}));
+  const Eigen::Vector2d bus_lane = net.graph.node(net.graph.node_at(*net.graph.find_lane("ab_0"), 100.0)).position;
+  const Eigen::Vector2d car_lane = net.graph.node(net.graph.node_at(*net.graph.find_lane("ab_1"), 100.0)).position;
+  Frame f;
+  AgentState intruder = car("car", bus_lane), bus = car("bus", bus_lane + Eigen::Vector2d(30, 0));
+  intruder.vclass = "passenger";
+  bus.vclass = "bus";
+  AgentState legal = car("other", car_lane);
+  legal.vclass = "passenger";
+  f.agents = {bus, intruder, legal};
+  const auto events = check_safety(f, net.graph);
+  ASSERT_EQ(events.size(), 1u);
+  EXPECT_EQ(events[0].type, SafetyEventType::offroad);
+  EXPECT_EQ(events[0].agent, "car");
+}
+
 }  // namespace
 }  // namespace intentloop

@@ -32,17 +32,30 @@ INSTANTIATE_TEST_SUITE_P(Shipped, RealNet,
 
 TEST(RealNetQueries, BerlinDrivableAreaAndNearestNodes) {
   const SumoNet net = load_sumo_net(test::shipped_net("tools/game/DRT/osm.net.xml"));
-  // Every vehicle lane node is drivable, and a point 30 m from every vehicle lane is not.
-  std::size_t checked = 0;
+  // Every vehicle lane node is drivable for the classes its lane admits, and a
+  // point 30 m from every vehicle lane is not. Berlin's bus and delivery lanes
+  // (5,846 motor lanes, 3,575 of them for cars) are not a car's.
+  std::size_t checked = 0, not_for_cars = 0;
   for (const Lane& lane : net.graph.lanes()) {
     if (!lane.permitted.contains(AgentClass::vehicle)) continue;
     const LaneNode& mid = net.graph.node(lane.first_node + lane.node_count / 2);
-    EXPECT_TRUE(net.graph.is_drivable(mid.position)) << lane.id;
-    const auto hit = net.graph.nearest_nodes(mid.position, 1, AgentClass::vehicle);
+    const VClass admitted = lane.vclasses.contains(VClass::passenger) ? VClass::passenger : VClass::bus;
+    ASSERT_TRUE(lane.vclasses.contains(admitted)) << lane.id;
+    EXPECT_TRUE(net.graph.is_drivable(mid.position, admitted)) << lane.id;
+    const auto hit = net.graph.nearest_nodes(mid.position, 1, admitted);
     ASSERT_EQ(hit.size(), 1u);
     EXPECT_LT(hit[0].distance_m, 1e-9);
-    if (++checked > 500) break;
+    if (admitted != VClass::passenger) {
+      // The nearest car node lies on another lane.
+      const auto car = net.graph.nearest_nodes(mid.position, 1, VClass::passenger);
+      ASSERT_EQ(car.size(), 1u);
+      EXPECT_NE(net.graph.node(car[0].node).lane, net.graph.node(hit[0].node).lane) << lane.id;
+      EXPECT_TRUE(net.graph.lane(net.graph.node(car[0].node).lane).vclasses.contains(VClass::passenger));
+      not_for_cars += !net.graph.is_drivable(mid.position, VClass::passenger);
+    }
+    if (++checked > 3000) break;
   }
+  EXPECT_GT(not_for_cars, 10u);
   const auto [lo, hi] = net.graph.bounding_box();
   const Eigen::Vector2d far = lo - Eigen::Vector2d(30, 30);
   EXPECT_FALSE(net.graph.is_drivable(far));

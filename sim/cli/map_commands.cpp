@@ -35,8 +35,10 @@ void register_map_commands(CLI::App& app) {
     std::printf("%s\n", info_args->net.c_str());
     std::printf("  lanes              %zu\n", s["lanes"].get<std::size_t>());
     for (const auto& [k, v] : s["lanes_by_function"].items()) std::printf("    %-16s %zu\n", k.c_str(), v.get<std::size_t>());
-    std::printf("  lanes by class (a lane counts for each class it admits)\n");
-    for (const auto& [k, v] : s["lanes_by_class"].items()) std::printf("    %-16s %zu\n", k.c_str(), v.get<std::size_t>());
+    std::printf("  lanes by class (a lane counts for each class it admits; vehicle = passenger cars)\n");
+    for (const auto& [k, v] : s["lanes_by_class"].items()) std::printf("    %-18s %zu\n", k.c_str(), v.get<std::size_t>());
+    std::printf("  lanes by vClass\n");
+    for (const auto& [k, v] : s["lanes_by_vclass"].items()) std::printf("    %-18s %zu\n", k.c_str(), v.get<std::size_t>());
     std::printf("  nodes              %zu (at most %.2f m apart)\n", s["nodes"].get<std::size_t>(), info_args->spacing_m);
     std::printf("  successor links    %zu\n", s["successor_links"].get<std::size_t>());
     std::printf("  lane-change links  %zu\n", s["lane_change_links"].get<std::size_t>());

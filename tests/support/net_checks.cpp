@@ -18,9 +18,14 @@ void expect_matches_independent_reading(const SumoNet& net) {
     const char* name = to_string(static_cast<LaneFunction>(f));
     EXPECT_EQ(c.lanes_by_function[f], facts["lanes_by_function"][name].get<std::size_t>()) << name;
   }
-  for (AgentClass ac : kAgentClasses) {
-    const std::string name(to_string(ac));
-    EXPECT_EQ(c.lanes_by_class[static_cast<int>(ac)], facts["lanes_by_class"][name].get<std::size_t>()) << name;
+  // Our "vehicle" class counts any motor lane; sumolib's facts call that any_motor_vehicle.
+  EXPECT_EQ(c.lanes_by_class[0], facts["lanes_by_class"]["any_motor_vehicle"].get<std::size_t>());
+  EXPECT_EQ(c.lanes_by_class[1], facts["lanes_by_class"]["cyclist"].get<std::size_t>());
+  EXPECT_EQ(c.lanes_by_class[2], facts["lanes_by_class"]["pedestrian"].get<std::size_t>());
+  for (const auto& [name, count] : facts["lanes_by_vclass"].items()) {
+    const auto v = parse_vclass(name);
+    ASSERT_TRUE(v.has_value()) << name;
+    EXPECT_EQ(c.lanes_by_vclass[static_cast<std::size_t>(*v)], count.get<std::size_t>()) << name;
   }
   std::size_t mismatches = 0;
   for (const Lane& lane : net.graph.lanes()) {

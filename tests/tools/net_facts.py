@@ -27,13 +27,18 @@ def main(path):
         lanes += n
 
     net = sumolib.net.readNet(path, withInternal=True, withPedestrianConnections=True)
-    by_class = {"vehicle": 0, "cyclist": 0, "pedestrian": 0}
+    by_class = {"vehicle": 0, "cyclist": 0, "pedestrian": 0, "any_motor_vehicle": 0}
+    road = sorted(MOTOR) + ["bicycle", "pedestrian"]
+    by_vclass = {v: 0 for v in road}
     successors = {}
     opposites = {}
     for edge in net.getEdges(withInternal=True):
         for lane in edge.getLanes():
             perms = set(lane.getPermissions())
-            by_class["vehicle"] += bool(perms & MOTOR)
+            by_class["vehicle"] += "passenger" in perms
+            by_class["any_motor_vehicle"] += bool(perms & MOTOR)
+            for v in perms & set(road):
+                by_vclass[v] += 1
             by_class["cyclist"] += "bicycle" in perms
             by_class["pedestrian"] += "pedestrian" in perms
             succ = set()
@@ -43,7 +48,7 @@ def main(path):
             neigh = lane.getNeigh()
             if neigh is not None:
                 opposites[lane.getID()] = neigh if isinstance(neigh, str) else neigh.getID()
-    json.dump({"lanes": lanes, "lanes_by_function": by_function, "lanes_by_class": by_class,
+    json.dump({"lanes": lanes, "lanes_by_function": by_function, "lanes_by_class": by_class, "lanes_by_vclass": by_vclass,
                "successors": successors, "opposites": opposites}, sys.stdout)
 
 
