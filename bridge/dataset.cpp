@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <limits>
 #include <map>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <utility>
@@ -143,8 +144,12 @@ DatasetWriter::~DatasetWriter() {
 
 std::uint16_t DatasetWriter::add_run(const DatasetRun& run) {
   if (impl_->runs.size() >= 65535) throw std::runtime_error("a dataset holds at most 65535 runs");
+  return add_run(run, read_file_bytes(run.net_file));
+}
+
+std::uint16_t DatasetWriter::add_run(const DatasetRun& run, std::string bytes) {
+  if (impl_->runs.size() >= 65535) throw std::runtime_error("a dataset holds at most 65535 runs");
   DatasetRun r = run;
-  std::string bytes = read_file_bytes(r.net_file);
   r.net_hash = content_hash(bytes);
   impl_->nets.try_emplace(r.net_hash, std::move(bytes));
   impl_->runs.push_back(std::move(r));
@@ -522,6 +527,15 @@ class Reader {
     }
   }
 
+  void events(std::vector<DatasetEvent>& out, std::vector<std::uint16_t>& runs_of) {
+    const auto times = numbers<double>("events/time_s", H5T_NATIVE_DOUBLE, 1);
+    runs_of = numbers<std::uint16_t>("events/run", H5T_NATIVE_UINT16, 1, times.size());
+    const auto types = strings("events/type", times.size());
+    const auto agents = strings("events/agent", times.size());
+    const auto others = strings("events/other", times.size());
+    for (std::size_t i = 0; i < times.size(); ++i) out.push_back({times[i], types[i], agents[i], others[i]});
+  }
+
   // Per run; a link or time that names no run is an error naming the row.
   std::vector<DatasetSignals> signals(std::size_t runs) {
     std::vector<DatasetSignals> out(runs);
@@ -609,6 +623,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
   const auto phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
   r.violations(ds.violations, ds.violation_run);
+  r.events(ds.events, ds.event_run);
   ds.signals = r.signals(ds.runs.size());
   std::vector<NeighbourTrack> agents;  // /agents rows, their states shared by every sample that names them
   std::vector<std::uint64_t> refs;
@@ -658,6 +673,45 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
 
 std::string read_embedded_net(const std::filesystem::path& dataset, const DatasetRun& run) {
   return Reader(dataset).embedded_net(run.net_hash);
+}
+
+namespace {
+
+// Rows of `all` whose run is `run`, in order.
+template <class T>
+std::vector<T> of_run(const std::vector<T>& all, const std::vector<std::uint16_t>& runs, std::size_t run) {
+  std::vector<T> out;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (runs[i] == run) out.push_back(all[i]);
+  }
+  return out;
+}
+
+}  // namespace
+
+void merge_datasets(const std::vector<std::filesystem::path>& inputs, const std::filesystem::path& output) {
+  if (inputs.empty()) throw std::invalid_argument("merge_datasets: no inputs");
+  std::optional<DatasetWriter> writer;
+  for (const auto& path : inputs) {
+    const Dataset ds = read_dataset(path);
+    if (!writer) writer.emplace(output, ds.meta);
+    for (std::size_t r = 0; r < ds.runs.size(); ++r) {
+      const std::uint16_t run = writer->add_run(ds.runs[r], read_embedded_net(path, ds.runs[r]));
+      // One batch per sample time, as record writes them: the /agents rows and
+      // their order follow from the batches.
+      std::vector<Sample> batch;
+      for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+        if (ds.sample_run[i] != r) continue;
+        if (!batch.empty() && batch.back().time_s != ds.samples[i].time_s) writer->write(std::exchange(batch, {}), run);
+        batch.push_back(ds.samples[i]);
+      }
+      writer->write(batch, run);
+      writer->add_events(of_run(ds.events, ds.event_run, r), run);
+      if (r < ds.signals.size()) writer->add_signals(ds.signals[r], run);
+      writer->add_violations(of_run(ds.violations, ds.violation_run, r), run);
+    }
+  }
+  writer->commit();
 }
 
 DatasetSummary summarize_dataset(const std::filesystem::path& path) {

@@ -80,6 +80,8 @@ class DatasetWriter {
   /// Registers a run and embeds its net (read from run.net_file, once per
   /// distinct content); returns its index for write().
   std::uint16_t add_run(const DatasetRun& run);
+  /// The same with the net's bytes given (a run copied from another dataset).
+  std::uint16_t add_run(const DatasetRun& run, std::string net_bytes);
   void write(const std::vector<Sample>& samples, std::uint16_t run);
   std::size_t samples_written() const;
   /// Events are kept and written with the run table at commit.
@@ -98,6 +100,8 @@ class DatasetWriter {
 
 struct Dataset {
   DatasetMeta meta;
+  std::vector<DatasetEvent> events;
+  std::vector<std::uint16_t> event_run;
   std::vector<DatasetRun> runs;
   std::vector<Sample> samples;
   std::vector<std::uint16_t> sample_run;  ///< Run index of each sample.
@@ -127,6 +131,12 @@ struct DatasetSummary {
 /// hash. Throws std::runtime_error naming the dataset and the hash when it is
 /// missing or its bytes hash differently (a damaged or edited file).
 std::string read_embedded_net(const std::filesystem::path& dataset, const DatasetRun& run);
+
+/// Writes the runs of `inputs`, in order, into one dataset at `output`
+/// (atomically), byte for byte what one recording of all of them gives: each
+/// input's samples are written in their batches of one sample time, as record
+/// writes them. Inputs must share the recording parameters.
+void merge_datasets(const std::vector<std::filesystem::path>& inputs, const std::filesystem::path& output);
 
 /// Counts without reading the trajectories.
 DatasetSummary summarize_dataset(const std::filesystem::path& path);

@@ -5,6 +5,8 @@
 #include <cmath>
 
 #include "bridge/dataset.hpp"
+#include "bridge/process.hpp"
+#include "predictor/atomic_file.hpp"
 #include "bridge/scoring.hpp"
 #include "sim/violations.hpp"
 #include "bridge/sumo_net.hpp"
@@ -16,6 +18,7 @@
 #include <functional>
 #include <deque>
 #include <exception>
+#include <atomic>
 #include <mutex>
 #include <thread>
 
@@ -184,6 +187,11 @@ class SignalRecorder {
 
 RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output) {
   const std::vector<std::uint64_t> seeds = options.seeds.empty() ? std::vector<std::uint64_t>{scenario.seed} : options.seeds;
+  if (seeds.size() > 1 && scenario.violations.any() && options.session.backend == SumoBackend::libsumo) {
+    throw std::invalid_argument(scenario.source.string() +
+                                ": several seeds with violations need one process per seed on libsumo (SUMO 1.15 keeps "
+                                "the moved vehicles' state across simulations); use record_seeds_in_parallel or libtraci");
+  }
   DatasetWriter writer(output, {.step_length_s = scenario.step_length_s,
                                 .sample_every_s = scenario.sample_every_s,
                                 .neighbour_radius_m = options.neighbour_radius_m});
@@ -293,6 +301,51 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
   writer.commit();
   progress.finish(std::to_string(stats.samples) + " samples");
   return stats;
+}
+
+void record_seeds_in_parallel(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output,
+                              int jobs, const SeedRecorder& command) {
+  const std::vector<std::uint64_t> seeds = options.seeds.empty() ? std::vector<std::uint64_t>{scenario.seed} : options.seeds;
+  // Compile every seed first, here: the children then find the cache complete
+  // instead of racing to build the same net.
+  for (std::uint64_t seed : seeds) build_scenario(scenario, seed, options.cache_dir);
+  const std::filesystem::path parts = temporary_sibling(output);
+  std::filesystem::create_directories(parts);
+  struct RemoveParts {
+    std::filesystem::path dir;
+    ~RemoveParts() {
+      std::error_code ignored;
+      std::filesystem::remove_all(dir, ignored);
+    }
+  } remove_parts{parts};
+  std::vector<std::filesystem::path> files;
+  for (std::uint64_t seed : seeds) files.push_back(parts / ("seed-" + std::to_string(seed) + ".h5"));
+
+  std::atomic<std::size_t> next{0}, done{0};
+  std::mutex mutex;
+  std::string failure;  // the first failed seed, with its stderr
+  Progress progress("record " + scenario.name + " (" + std::to_string(jobs) + " processes)", static_cast<double>(seeds.size()),
+                    options.progress);
+  auto worker = [&] {
+    for (std::size_t i = next++; i < seeds.size(); i = next++) {
+      {
+        std::lock_guard lock(mutex);
+        if (!failure.empty()) return;
+      }
+      const ProcessResult r = run_process(command(seeds[i], files[i]), {.check = false});
+      std::lock_guard lock(mutex);
+      if (r.exit_code != 0 && failure.empty()) {
+        failure = "seed " + std::to_string(seeds[i]) + " failed (exit " + std::to_string(r.exit_code) + "): " + r.stderr_text;
+      }
+      progress.update(static_cast<double>(++done), "seed " + std::to_string(seeds[i]) + " done");
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int j = 0; j < std::max(1, jobs); ++j) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  if (!failure.empty()) throw std::runtime_error(scenario.source.string() + ": " + failure);
+  merge_datasets(files, output);
+  progress.finish(std::to_string(seeds.size()) + " seeds merged");
 }
 
 }  // namespace intentloop

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -36,6 +37,19 @@ struct RecordStats {
 /// Records every agent with a full history every `sample_every` seconds after
 /// warm-up, for each seed in turn, into `output` (written atomically: a failure
 /// anywhere leaves no file). SUMO errors are SumoErrors naming the run.
+/// Several seeds of a scenario with violations need the libtraci backend here
+/// (libsumo: record_seeds_in_parallel); std::invalid_argument otherwise.
 RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output);
+
+/// The command that records one seed into a file, run as its own process
+/// (libsumo holds one simulation per process).
+using SeedRecorder = std::function<std::vector<std::string>(std::uint64_t seed, const std::filesystem::path& output)>;
+
+/// Records every seed of `options.seeds` in its own process, up to `jobs` at a
+/// time, and merges them into `output` in seed-list order: the same bytes as
+/// record_dataset of all seeds in one process. A failed seed fails the whole
+/// recording with an error naming the seed and its stderr; no output is left.
+void record_seeds_in_parallel(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output,
+                              int jobs, const SeedRecorder& command);
 
 }  // namespace intentloop

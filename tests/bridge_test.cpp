@@ -364,6 +364,36 @@ pid_t sumo_child() {
   return -1;
 }
 
+TEST_F(Bridge, AFailedSeedProcessFailsTheRecordingAndLeavesNoFile) {
+  const Scenario s = load_scenario(scenario_file());
+  RecordOptions options;
+  options.cache_dir = cache();
+  options.progress = false;
+  options.seeds = {1, 2, 3};
+  const auto out = dir / "merged.h5";
+  // Seed 2's process fails; the others would succeed (sh writes nothing, so they would not merge either).
+  const SeedRecorder command = [](std::uint64_t seed, const std::filesystem::path&) -> std::vector<std::string> {
+    if (seed == 2) return {"sh", "-c", "echo 'SUMO died' >&2; exit 3"};
+    return {"true"};
+  };
+  try {
+    record_seeds_in_parallel(s, options, out, 2, command);
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("seed 2"), std::string::npos) << what;
+    EXPECT_NE(what.find("SUMO died"), std::string::npos) << what;
+  }
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_FALSE(leftovers(dir.path()));
+  // In one process, libsumo refuses several seeds with violations instead of crashing in SUMO.
+  Scenario with = s;
+  with.violations.types.push_back({});
+  with.violations.types.back().type = ViolationType::speeding;
+  with.violations.types.back().fraction = 0.1;
+  EXPECT_THROW(record_dataset(with, options, out), std::invalid_argument);
+}
+
 TEST_F(Bridge, SumoKilledMidRunIsAClearErrorAndLeavesNoFile) {
   std::string text = kSmallScenario;
   text.replace(text.find("duration: 20"), 12, "duration: 600");

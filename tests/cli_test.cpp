@@ -250,5 +250,35 @@ TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
   EXPECT_NE(info.stderr_text.find("bad.yaml"), std::string::npos) << info.stderr_text;
 }
 
+TEST_F(Cli, RecordSeedsInParallelProcessesGivesTheSerialFile) {
+  // With violations: vehicles moved by scripts, which libsumo cannot do twice in one process.
+  const std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml";
+  const std::string cache = (dir / "cache").string();
+  const auto serial = dir / "serial.h5", parallel = dir / "parallel.h5";
+  const ProcessResult one = cli({"record", scenario, "--seeds", "1-3", "--duration", "40", "--backend", "libtraci", "-o",
+                                 serial.string(), "--cache", cache, "-q"});
+  ASSERT_EQ(one.exit_code, 0) << one.stderr_text;
+  const ProcessResult many = cli({"record", scenario, "--seeds", "1-3", "--duration", "40", "-j", "2", "-o", parallel.string(),
+                                  "--cache", cache, "-q"});
+  ASSERT_EQ(many.exit_code, 0) << many.stderr_text;
+  EXPECT_NE(many.stdout_text.find("from 3 seeds in 2 processes"), std::string::npos) << many.stdout_text;
+  auto bytes = [](const std::filesystem::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string a = bytes(serial), b = bytes(parallel);
+  EXPECT_GT(a.size(), 100000u);
+  EXPECT_TRUE(a == b) << "the merged file differs from the serial recording";
+  const auto j = nlohmann::json::parse(cli({"dataset", "info", parallel.string(), "--json"}).stdout_text);
+  EXPECT_EQ(j["seeds"], nlohmann::json::parse("[1, 2, 3]"));
+  // libsumo with several seeds runs them as child processes even without -j.
+  const auto sequential = dir / "sequential.h5";
+  ASSERT_EQ(cli({"record", scenario, "--seeds", "1-3", "--duration", "40", "-o", sequential.string(), "--cache", cache, "-q"}).exit_code, 0);
+  EXPECT_TRUE(bytes(sequential) == a);
+  for (const auto& entry : std::filesystem::directory_iterator(dir.path())) {
+    EXPECT_EQ(entry.path().string().find(".tmp."), std::string::npos) << entry.path();
+  }
+}
+
 }  // namespace
 }  // namespace intentloop

@@ -1,8 +1,11 @@
 // intentloop scenario build | record | dataset info
 
 #include <cstdio>
+#include <filesystem>
+#include <iomanip>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -12,6 +15,40 @@
 #include "sim/scenario.hpp"
 
 namespace intentloop::cli {
+
+namespace {
+
+struct RecordArgs {
+  std::string file;
+  std::string output;
+  std::string seeds;
+  std::string backend = "libsumo";
+  std::string cache = "build/cache";
+  bool gui = false;
+  bool quiet = false;
+  double duration_s = 0.0;
+  int jobs = 1;
+};
+
+// record -j N: each seed in a child `intentloop record`, then merged.
+void record_in_processes(const RecordArgs& rec, const Scenario& s, const RecordOptions& options) {
+  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  record_seeds_in_parallel(s, options, rec.output, rec.jobs, [&](std::uint64_t seed, const std::filesystem::path& out) {
+    std::vector<std::string> argv = {self, "record", rec.file, "--seeds", std::to_string(seed), "-o", out.string(),
+                                     "--cache", rec.cache, "--backend", rec.backend, "-q"};
+    if (rec.duration_s > 0.0) {
+      std::ostringstream d;
+      d << std::setprecision(17) << rec.duration_s;
+      argv.insert(argv.end(), {"--duration", d.str()});
+    }
+    return argv;
+  });
+  const DatasetSummary sum = summarize_dataset(rec.output);
+  std::printf("wrote %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu) from %zu seeds in %d processes\n", rec.output.c_str(),
+              sum.samples, sum.samples_by_class[0], sum.samples_by_class[1], sum.samples_by_class[2], sum.seeds.size(), rec.jobs);
+}
+
+}  // namespace
 
 void register_sumo_commands(CLI::App& app) {
   CLI::App* scenario = app.add_subcommand("scenario", "Scenario files: compile them into SUMO inputs");
@@ -36,16 +73,6 @@ void register_sumo_commands(CLI::App& app) {
     }
   });
 
-  struct RecordArgs {
-    std::string file;
-    std::string output;
-    std::string seeds;
-    std::string backend = "libsumo";
-    std::string cache = "build/cache";
-    bool gui = false;
-    bool quiet = false;
-    double duration_s = 0.0;
-  };
   auto rec = std::make_shared<RecordArgs>();
   CLI::App* record = app.add_subcommand("record", "Run a scenario in SUMO and record samples (HDF5, bridge/DATASET.md)");
   record->add_option("FILE", rec->file, "Scenario YAML")->required();
@@ -57,6 +84,9 @@ void register_sumo_commands(CLI::App& app) {
   record->add_flag("--gui", rec->gui, "Run sumo-gui for a person to watch (uses libtraci)");
   record->add_flag("-q,--quiet", rec->quiet, "No progress bar");
   record->add_option("--duration", rec->duration_s, "Simulated seconds, instead of the scenario's duration")->check(CLI::PositiveNumber);
+  record->add_option("-j,--jobs", rec->jobs,
+                     "Seeds recorded at once, one process each, merged into the same file a serial recording gives")
+      ->default_val(1)->check(CLI::Range(1, 256));
   record->callback([rec] {
     Scenario s = load_scenario(rec->file);
     if (rec->duration_s > 0.0) {
@@ -70,6 +100,14 @@ void register_sumo_commands(CLI::App& app) {
     if (rec->gui) options.session.extra_args = {"--start", "--quit-on-end"};
     options.cache_dir = rec->cache;
     options.progress = !rec->quiet;
+    // libsumo keeps one simulation per process: a second seed in the same
+    // process crashes SUMO 1.15 once vehicles were moved (remote-control state
+    // survives the close). So several seeds on libsumo always run as children.
+    const bool several = options.seeds.size() > 1;
+    if (several && !rec->gui && (rec->jobs > 1 || options.session.backend == SumoBackend::libsumo)) {
+      record_in_processes(*rec, s, options);
+      return;
+    }
     const RecordStats stats = record_dataset(s, options, rec->output);
     std::printf("wrote %s: %zu samples (vehicle %zu, cyclist %zu, pedestrian %zu)\n", rec->output.c_str(), stats.samples,
                 stats.samples_by_class[0], stats.samples_by_class[1], stats.samples_by_class[2]);
