@@ -9,7 +9,13 @@ add_library(sim
   safety_checks.cpp
   scenario.cpp
   maneuver.cpp
-  violations.cpp
+  violations/injector.cpp
+  violations/road.cpp
+  violations/illegal_uturn.cpp
+  violations/lane_cut.cpp
+  violations/offroad.cpp
+  violations/speeding.cpp
+  violations/red_light.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(Threads REQUIRED)

@@ -8,7 +8,7 @@
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
 #include "bridge/scoring.hpp"
-#include "sim/violations.hpp"
+#include "sim/violations/injector.hpp"
 #include "bridge/sumo_net.hpp"
 #include "sim/safety_checks.hpp"
 #include "bridge/track_store.hpp"

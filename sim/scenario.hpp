@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "sim/violation_spec.hpp"
+#include "sim/violations/spec.hpp"
 
 namespace intentloop {
 

@@ -19,7 +19,7 @@
 #include "sim/maneuver.hpp"
 #include "sim/record.hpp"
 #include "sim/scenario.hpp"
-#include "sim/violations.hpp"
+#include "sim/violations/injector.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {

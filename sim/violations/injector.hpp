@@ -12,7 +12,7 @@
 
 #include "bridge/sumo_net.hpp"
 #include "bridge/sumo_session.hpp"
-#include "sim/violation_spec.hpp"
+#include "sim/violations/spec.hpp"
 
 namespace intentloop {
 
