@@ -21,6 +21,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "bridge/heading.hpp"
 #include "bridge/process.hpp"
 #include "bridge/sumo_session.hpp"
 
@@ -315,6 +316,8 @@ class Session final : public SumoSession {
     std::string vclass;
     double last_speed_mps = 0.0;
     bool seen = false;
+    double heading_rad = 0.0;  // as reported last step (bridge/heading.hpp)
+    Eigen::Vector2d front_m = Eigen::Vector2d::Zero();
   };
 
   void subscribe_new(const TraCIResults& sim, int var, bool persons) {
@@ -353,21 +356,41 @@ class Session final : public SumoSession {
     s.vclass = k.vclass;
     const auto pos = r.find(libsumo::VAR_POSITION);
     const auto& p = static_cast<const TraCIPosition&>(*pos->second);
-    s.heading_rad = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
-    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
-    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
-    s.centre_m = Eigen::Vector2d(p.x, p.y) - (person ? 0.0 : 0.5 * k.length_m) * forward;
+    const Eigen::Vector2d front(p.x, p.y);
+    const double sumo_heading = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
     s.speed_mps = as_double(r, libsumo::VAR_SPEED);
+    bool placed_by_us = false;
     if (const auto placed = placed_speed_.find(id); placed != placed_speed_.end()) {
       s.speed_mps = placed->second;
       placed_speed_.erase(placed);
+      placed_by_us = true;
     }
+    s.heading_rad = reported_heading(k, sumo_heading, front, s.speed_mps, person || placed_by_us);
+    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
+    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
+    s.centre_m = front - (person ? 0.0 : 0.5 * k.length_m) * forward;
     s.velocity_mps = s.speed_mps * forward;
     s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
     s.lane_id = as_string(r, libsumo::VAR_LANE_ID);
     k.last_speed_mps = s.speed_mps;
     k.seen = true;
     return s;
+  }
+
+  // SUMO's angle, followed at a car's yaw rate (bridge/heading.hpp). Taken as
+  // it is for persons, for vehicles we placed (their heading is the script's),
+  // on the first step and after a jump in position (a SUMO teleport).
+  double reported_heading(Known& k, double sumo_heading, const Eigen::Vector2d& front, double speed_mps, bool as_is) {
+    const double dt = step_length();
+    const double front_speed = k.seen ? (front - k.front_m).norm() / dt : 0.0;
+    const bool teleported = front_speed > std::max(2.0 * speed_mps, speed_mps + 20.0);
+    double h = sumo_heading;
+    if (!as_is && k.seen && !teleported) {
+      h = follow_heading_rad(k.heading_rad, sumo_heading, std::max({front_speed, speed_mps, k.last_speed_mps}), k.length_m, dt);
+    }
+    k.heading_rad = h;
+    k.front_m = front;
+    return h;
   }
 
   double step_length() {

@@ -128,8 +128,18 @@ std::string fmt(double v) {
   return out.str();
 }
 
+// Junction geometry every net is compiled with, generated or shipped (a
+// shipped net's own header would otherwise restore its settings; the Bologna
+// nets ship with corner detail 0 and no turn-speed limit, so SUMO's drivers
+// take right angles at full speed). Turns get round corners and finely
+// sampled internal lanes, and drivers slow to 5.5 m/s2 of lateral
+// acceleration through them (netconvert's default).
+const std::vector<std::string> kJunctionGeometryArgs = {"--junctions.corner-detail", "5", "--junctions.internal-link-detail", "20",
+                                                        "--junctions.limit-turn-speed", "4.0"};
+
 std::string network_key(const NetworkSpec& n) {
   std::ostringstream k;
+  for (const std::string& arg : kJunctionGeometryArgs) k << arg << ' ';
   k << "gen=" << n.generate << ";size=" << n.size << ";len=" << fmt(n.block_length_m) << ";circles=" << n.circles
     << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
     << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
@@ -181,22 +191,22 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     if (n.crossings) argv.push_back("--crossings.guess");
     if (n.turn_lanes > 0) argv.insert(argv.end(), {"--turn-lanes", std::to_string(n.turn_lanes)});
     if (!n.turnarounds) argv.push_back("--no-turnarounds");
+    argv.insert(argv.end(), kJunctionGeometryArgs.begin(), kJunctionGeometryArgs.end());
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
     net = out;
   }
-  if (n.enrich_sidewalks || n.enrich_crossings || n.enrich_opposites) {
+  if (n.generate.empty() || n.enrich_sidewalks || n.enrich_crossings || n.enrich_opposites) {
     const std::filesystem::path in = n.generate.empty() ? n.file : std::filesystem::path(out.string() + ".plain.net.xml");
     if (!n.generate.empty()) std::filesystem::rename(out, in);
     std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
     if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
     if (n.enrich_crossings) argv.push_back("--crossings.guess");
     if (n.enrich_opposites) argv.push_back("--opposites.guess");
+    argv.insert(argv.end(), kJunctionGeometryArgs.begin(), kJunctionGeometryArgs.end());
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
     if (!n.generate.empty()) std::filesystem::remove(in);
-  } else if (n.generate.empty()) {
-    std::filesystem::copy_file(n.file, out);
   }
 }
 

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <signal.h>
 #include <sys/types.h>
 
@@ -17,6 +19,8 @@
 #include <thread>
 
 #include "bridge/dataset.hpp"
+#include "bridge/heading.hpp"
+#include "bridge/sumo_net.hpp"
 #include "bridge/process.hpp"
 #include "predictor/math_util.hpp"
 #include "bridge/sumo_session.hpp"
@@ -169,6 +173,84 @@ TEST_F(Bridge, LaneChangesAreContinuous) {
   // SUMO's own lane changes move a whole lane (3.2 m) within one step.
   EXPECT_GT(largest_sideways_step_m(instant), 2.5);
   EXPECT_LE(largest_sideways_step_m(continuous), 1.0);
+}
+
+TEST(Heading, FollowsSumoAtACarsYawRate) {
+  // A 30 degree jump at 10 m/s is spread over steps no larger than the bound;
+  // a slow turn is followed exactly.
+  const double jump = 30.0 * std::numbers::pi / 180.0, dt = 0.1, length = 5.0;
+  const double step = max_heading_step_rad(10.0, length, dt);
+  EXPECT_GT(step, 0.02);
+  // Centre lateral acceleration (v + L/2 w) w stays within the bound at that step.
+  EXPECT_LE((10.0 + 0.5 * length * step / dt) * step / dt, HeadingLimits{}.max_lateral_accel_mps2 + 1e-9);
+  EXPECT_LE(max_heading_step_rad(0.0, length, dt), HeadingLimits{}.max_step_rad);
+  double h = 0.0;
+  int steps = 0;
+  while (std::abs(h - jump) > 1e-12 && steps < 100) {
+    const double next = follow_heading_rad(h, jump, 10.0, length, dt);
+    EXPECT_LE(std::abs(next - h), step + 1e-12);
+    h = next;
+    ++steps;
+  }
+  EXPECT_EQ(steps, static_cast<int>(std::ceil(jump / step)));
+  EXPECT_DOUBLE_EQ(follow_heading_rad(0.1, 0.1 + 0.5 * step, 10.0, length, dt), 0.1 + 0.5 * step);
+  // Across the +-pi seam, the short way round (through pi, not back through 0).
+  EXPECT_NEAR(angle_difference_rad(follow_heading_rad(3.1, -3.1, 10.0, length, dt), 3.1), step, 1e-12);
+}
+
+// The largest turn between consecutive segments of vehicle lane shapes, within
+// a lane and from a lane's last segment into a successor's first.
+double sharpest_corner_rad(const LaneGraph& g) {
+  auto heading = [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return std::atan2(b.y() - a.y(), b.x() - a.x()); };
+  double worst = 0.0;
+  for (const Lane& lane : g.lanes()) {
+    if (!lane.vclasses.contains(VClass::passenger)) continue;
+    const auto& p = lane.shape;
+    for (std::size_t i = 1; i + 1 < p.size(); ++i) {
+      worst = std::max(worst, std::abs(angle_difference_rad(heading(p[i], p[i + 1]), heading(p[i - 1], p[i]))));
+    }
+    for (LaneId next : lane.successors) {
+      const auto& q = g.lane(next).shape;
+      if (!g.lane(next).vclasses.contains(VClass::passenger)) continue;
+      worst = std::max(worst, std::abs(angle_difference_rad(heading(q[0], q[1]), heading(p[p.size() - 2], p.back()))));
+    }
+  }
+  return worst;
+}
+
+TEST_F(Bridge, CompiledNetsTurnSmoothlyAcrossJunctions) {
+  // The lane shapes the graph's node headings come from turn by at most 8.5
+  // degrees at any vertex or lane joint (internal lanes of 20 points, round
+  // corners); the same grid with netconvert's defaults turns by over 20.
+  std::string text = kSmallScenario;
+  text.replace(text.find("  crossings: true\n"), 17, "  crossings: true\n  turnarounds: false\n");
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file(text)), 7, cache());
+  const double bound_rad = 8.5 * std::numbers::pi / 180.0;
+  EXPECT_LE(sharpest_corner_rad(load_sumo_net(c.net_file).graph), bound_rad);
+  const SumoNet defaults = load_sumo_net(test::netgenerate(dir.path(), "defaults", {"--grid", "--grid.number", "3", "--grid.length", "80",
+                                                                                     "--default.lanenumber", "2", "--no-turnarounds"}));
+  EXPECT_GT(sharpest_corner_rad(defaults.graph), 20.0 * std::numbers::pi / 180.0);
+}
+
+TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACar) {
+  // On a generated net and on Berlin's: no vehicle faster than 2 m/s turns more
+  // than 10 degrees in a step or beyond 8 m/s2 (yaw rate x speed), and on the
+  // generated one none moves sideways by more than 1 m (tests/tools/smoothness.py).
+  const std::string berlin = "name: berlin_short\nnetwork: {file: " + (sumo_home() / "tools/game/DRT/osm.net.xml").string() +
+                             "}\ndemand:\n  vehicle: {period: 1.0, min_distance: 300}\nduration: 70\nwarmup: 10\n";
+  for (const auto& [name, text] : {std::pair<std::string, std::string>{"generated", kSmallScenario}, {"berlin", berlin}}) {
+    RecordOptions options;
+    options.cache_dir = cache();
+    options.progress = false;
+    const auto out = dir / (name + ".h5");
+    record_dataset(load_scenario(scenario_file(text)), options, out);
+    const ProcessResult r = run_process({system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/smoothness.py", out.string()});
+    const auto j = nlohmann::json::parse(r.stdout_text);
+    EXPECT_GT(j["vehicle_samples"].get<int>(), 30) << name;
+    EXPECT_EQ(j["heading_jump_steps"].get<int>(), 0) << name << r.stdout_text;
+    EXPECT_EQ(j["lateral_accel_steps"].get<int>(), 0) << name << r.stdout_text;
+    if (name == "generated") EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
+  }
 }
 
 TEST_F(Bridge, SameSeedSameBytesOtherSeedOtherBytes) {

@@ -6,7 +6,10 @@ For every sample's target, over its history and its valid future, counts the
   - moves sideways (relative to its own heading at the step's start) by more
     than --max-sideways-m (issue: lane changes are teleports), and
   - moving faster than --min-speed-mps, turns its heading by more than
-    --max-heading-step-deg or exceeds --max-lateral-accel-mps2 (yaw rate x speed).
+    --max-heading-step-deg or exceeds --max-lateral-accel-mps2 (yaw rate x speed),
+and, from the positions alone (whatever the headings say), the steps whose
+path is bent beyond --max-lateral-accel-mps2: v x a / |v| from central
+differences over +-0.2 s ("path_lateral_accel_steps", reported, not failed on).
 Prints JSON; with --fail, exits 1 when any limit is exceeded.
 """
 import argparse, json, sys
@@ -47,6 +50,16 @@ def main():
     head_bad = pair & moving & (dh > np.radians(a.max_heading_step_deg))
     lat_bad = pair & moving & (lat > a.max_lateral_accel_mps2)
     corner = head_bad | lat_bad
+    # Path curvature from positions: central differences over 2 steps each side.
+    k = 2
+    ok = valid[:, 2 * k:] & valid[:, k:-k] & valid[:, :-2 * k]
+    vx_c = (x[:, 2 * k:] - x[:, :-2 * k]) / (2 * k * dt)
+    vy_c = (y[:, 2 * k:] - y[:, :-2 * k]) / (2 * k * dt)
+    ax_c = (x[:, 2 * k:] - 2 * x[:, k:-k] + x[:, :-2 * k]) / (k * dt) ** 2
+    ay_c = (y[:, 2 * k:] - 2 * y[:, k:-k] + y[:, :-2 * k]) / (k * dt) ** 2
+    v_c = np.hypot(vx_c, vy_c)
+    path_lat = np.abs(vx_c * ay_c - vy_c * ax_c) / np.maximum(v_c, 1e-6)
+    path_bad = ok & (v_c > a.min_speed_mps) & (path_lat > a.max_lateral_accel_mps2)
     out = {
         "vehicle_samples": int(keep.sum()),
         "sideways_jump_samples": int(side_bad.any(axis=1).sum()),
@@ -57,6 +70,8 @@ def main():
         "lateral_accel_steps": int(lat_bad.sum()),
         "largest_heading_step_deg": float(np.degrees(dh[pair & moving].max())) if (pair & moving).any() else 0.0,
         "median_heading_jump_deg": float(np.degrees(np.median(dh[head_bad]))) if head_bad.any() else 0.0,
+        "path_lateral_accel_samples": int(path_bad.any(axis=1).sum()),
+        "path_lateral_accel_steps": int(path_bad.sum()),
     }
     print(json.dumps(out, indent=1))
     if a.fail and (out["sideways_jump_steps"] or out["heading_jump_steps"] or out["lateral_accel_steps"]):
