@@ -5,16 +5,19 @@ checks that the fitted centres cluster them about as well as scikit-learn's
 k-means (inertia within 1.5x of the median of its single seedings: on a few
 dozen points one seeding varies by a third, while a wrong frame or sign is off
 by far more) and that the counts in the provenance match.
-Usage: check_static_fit.py DATA.h5 STATIC.json"""
+Prints ours / sklearn inertia per class.
+Usage: check_static_fit.py DATA.h5 [DATA.h5 ...] STATIC.json"""
 import json, sys
 import h5py
 import numpy as np
 from sklearn.cluster import KMeans
 
-f = h5py.File(sys.argv[1], "r")
-fit = json.load(open(sys.argv[2]))
-s = f["samples"]
-hist, fut, ok, cls = s["history"][:], s["future"][:], s["future_valid"][:], s["class"][:]
+fit = json.load(open(sys.argv[-1]))
+parts = [h5py.File(p, "r")["samples"] for p in sys.argv[1:-1]]
+hist = np.concatenate([s["history"][:] for s in parts])
+fut = np.concatenate([s["future"][:] for s in parts])
+ok = np.concatenate([s["future_valid"][:] for s in parts])
+cls = np.concatenate([s["class"][:] for s in parts])
 keep = ok[:, -1] == 1
 now, end = hist[keep, -1], fut[keep, -1]
 c, sn = np.cos(now[:, 2]), np.sin(now[:, 2])
@@ -28,5 +31,6 @@ for i, name in enumerate(["vehicle", "cyclist", "pedestrian"]):
     ours = ((p[:, None, :] - centres[None]) ** 2).sum(-1).min(1).sum()
     ref = np.median([KMeans(n_clusters=len(centres), n_init=1, random_state=r).fit(p).inertia_ for r in range(8)])
     assert ours <= 1.5 * ref + 1e-6, (name, ours, ref)
+    print("%s: %d endpoints, inertia ours / sklearn (median of 8 seedings) = %.3f" % (name, len(p), ours / ref))
     assert p[:, 0].min() - 1e-6 <= centres[:, 0].min() and centres[:, 0].max() <= p[:, 0].max() + 1e-6, name
 print("ok")
