@@ -8,21 +8,35 @@
 
 namespace intentloop {
 
-AgentHistory history_of(const Sample& s) {
+namespace {
+
+AgentHistory history_of(const std::string& id, AgentClass agent_class, const std::string& vclass, const Track& track) {
   AgentHistory h;
-  h.agent_class = s.agent_class;
-  h.vclass = vclass_of_agent(s.vclass);
-  for (int i = 0; i < kHistorySteps; ++i) {
-    const StateRow& r = s.track.history[static_cast<std::size_t>(i)];
-    h.xy[static_cast<std::size_t>(i)] = {r.x_m, r.y_m};
-    h.heading_rad[static_cast<std::size_t>(i)] = r.heading_rad;
-    h.speed_mps[static_cast<std::size_t>(i)] = r.speed_mps;
-    h.valid[static_cast<std::size_t>(i)] = s.track.history_valid[static_cast<std::size_t>(i)] != 0;
+  h.id = id;
+  h.agent_class = agent_class;
+  h.vclass = vclass_of_agent(vclass);
+  for (std::size_t i = 0; i < kHistorySteps; ++i) {
+    const StateRow& r = track.history[i];
+    h.xy[i] = {r.x_m, r.y_m};
+    h.heading_rad[i] = r.heading_rad;
+    h.speed_mps[i] = r.speed_mps;
+    h.valid[i] = track.history_valid[i] != 0;
   }
-  h.length_m = s.track.history.back().length_m;
-  h.width_m = s.track.history.back().width_m;
+  // The size is the same at every step; the last valid step has it.
+  for (std::size_t i = kHistorySteps; i-- > 0;) {
+    if (!h.valid[i]) continue;
+    h.length_m = track.history[i].length_m;
+    h.width_m = track.history[i].width_m;
+    break;
+  }
   return h;
 }
+
+}  // namespace
+
+AgentHistory history_of(const Sample& s) { return history_of(s.agent_id, s.agent_class, s.vclass, s.track); }
+
+AgentHistory history_of(const NeighbourTrack& nb) { return history_of(nb.id, nb.agent_class, nb.vclass, nb.track()); }
 
 namespace {
 
@@ -32,7 +46,7 @@ GtState gt_of(const StateRow& r, bool valid) {
 
 }  // namespace
 
-ObjectPrediction object_of(const Sample& s, const PredictionResult& prediction) {
+ObjectPrediction object_of(const Sample& s, const TargetPrediction& prediction) {
   ObjectPrediction o;
   o.agent_class = s.agent_class;
   o.length_m = s.track.history.back().length_m;

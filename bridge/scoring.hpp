@@ -16,12 +16,15 @@
 
 namespace intentloop {
 
-/// The predictor's view of a sample (its 1 s history).
+/// The predictor's view of a sample's target (its 1 s history).
 AgentHistory history_of(const Sample& sample);
 
 /// A sample and a prediction as the metrics take them: ground truth from the
 /// sample, the 10 Hz modes subsampled to the 2 Hz prediction steps.
-ObjectPrediction object_of(const Sample& sample, const PredictionResult& prediction);
+ObjectPrediction object_of(const Sample& sample, const TargetPrediction& prediction);
+
+/// A neighbour's view for a predictor: its history, as history_of gives a target's.
+AgentHistory history_of(const NeighbourTrack& neighbour);
 
 /// Another agent of a sample's scene as the metrics take it: ground truth only,
 /// no predictions, so it is never scored but predictions that run into it

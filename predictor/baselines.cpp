@@ -15,7 +15,43 @@ AgentPose AgentHistory::current_pose() const {
   return pose;
 }
 
+TargetPrediction predict_alone(const Predictor& predictor, const AgentHistory& agent) {
+  Scene scene;
+  scene.agents = {agent};
+  scene.targets = {0};
+  std::vector<TargetPrediction> out = predictor.predict(scene);
+  return std::move(out.at(0));
+}
+
 namespace {
+
+// The baselines see each target alone: no neighbours, no map beyond their
+// intention points. They share the scene loop and the score normalisation.
+class PerAgentPredictor : public Predictor {
+ public:
+  std::vector<TargetPrediction> predict(const Scene& scene) const final {
+    std::vector<TargetPrediction> out;
+    out.reserve(scene.targets.size());
+    for (std::size_t t : scene.targets) {
+      TargetPrediction p = predict_agent(scene.agents.at(t));
+      p.agent = t;
+      normalise_scores(p.modes);
+      out.push_back(std::move(p));
+    }
+    return out;
+  }
+
+ protected:
+  virtual TargetPrediction predict_agent(const AgentHistory& agent) const = 0;
+
+ private:
+  // Probabilities, as MTR gives: uniform when every score is zero.
+  static void normalise_scores(std::vector<Trajectory>& modes) {
+    double total = 0.0;
+    for (const Trajectory& m : modes) total += m.score;
+    for (Trajectory& m : modes) m.score = total > 0.0 ? m.score / total : 1.0 / static_cast<double>(modes.size());
+  }
+};
 
 // Integrates speed and yaw rate (with acceleration) forward from t.
 Trajectory roll_out(const AgentHistory& a, double accel_mps2, double yaw_rate_rps) {
@@ -35,16 +71,20 @@ Trajectory roll_out(const AgentHistory& a, double accel_mps2, double yaw_rate_rp
   return traj;
 }
 
-class ConstantVelocity final : public Predictor {
+class ConstantVelocity final : public PerAgentPredictor {
  public:
   std::string name() const override { return "cv"; }
-  PredictionResult predict(const AgentHistory& a) const override { return {{roll_out(a, 0.0, 0.0)}, std::nullopt}; }
+
+ protected:
+  TargetPrediction predict_agent(const AgentHistory& a) const override { return {0, {roll_out(a, 0.0, 0.0)}, std::nullopt}; }
 };
 
-class Ctra final : public Predictor {
+class Ctra final : public PerAgentPredictor {
  public:
   std::string name() const override { return "ctra"; }
-  PredictionResult predict(const AgentHistory& a) const override {
+
+ protected:
+  TargetPrediction predict_agent(const AgentHistory& a) const override {
     // Rates over the last 0.5 s (5 steps), where the history is valid.
     constexpr int kNow = kHistorySteps - 1, kBack = kHistorySteps - 6;
     double accel = 0.0, yaw_rate = 0.0;
@@ -53,18 +93,19 @@ class Ctra final : public Predictor {
       accel = (a.speed_mps[kNow] - a.speed_mps[kBack]) / dt;
       yaw_rate = angle_difference_rad(a.heading_rad[kNow], a.heading_rad[kBack]) / dt;
     }
-    return {{roll_out(a, accel, yaw_rate)}, std::nullopt};
+    return {0, {roll_out(a, accel, yaw_rate)}, std::nullopt};
   }
 };
 
-class IntentKinematic final : public Predictor {
+class IntentKinematic final : public PerAgentPredictor {
  public:
   IntentKinematic(const IntentGenerator& generator, IntentMode mode, IntentKinematicParams params)
       : generator_(generator), mode_(mode), params_(params) {}
 
   std::string name() const override { return "intent-kinematic"; }
 
-  PredictionResult predict(const AgentHistory& a) const override {
+ protected:
+  TargetPrediction predict_agent(const AgentHistory& a) const override {
     const AgentPose pose = a.current_pose();
     Intents intents = generator_.generate(pose, mode_);
     std::vector<Candidate> candidates;
@@ -78,7 +119,7 @@ class IntentKinematic final : public Predictor {
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::stable_sort(order.begin(), order.end(),
                      [&](std::size_t x, std::size_t y) { return candidates[x].traj.score > candidates[y].traj.score; });
-    PredictionResult result;
+    TargetPrediction result;
     std::vector<bool> kept(candidates.size(), false);
     std::vector<Eigen::Vector2d> kept_ends;
     for (std::size_t i : order) {

@@ -12,13 +12,15 @@
 #include <vector>
 
 #include "predictor/intent_generator.hpp"
+#include "predictor/lane_graph.hpp"
 #include "predictor/time_base.hpp"
 
 namespace intentloop {
 
 
-/// What a predictor sees of its target: the 1 s history in the map frame.
+/// What a predictor sees of an agent: its 1 s history in the map frame.
 struct AgentHistory {
+  std::string id;
   AgentClass agent_class = AgentClass::vehicle;
   VClass vclass = VClass::passenger;  ///< SUMO's class, for lane permissions.
   std::array<Eigen::Vector2d, kHistorySteps> xy{};
@@ -31,15 +33,34 @@ struct AgentHistory {
   AgentPose current_pose() const;
 };
 
-/// One predicted future at 10 Hz in the map frame, with its confidence.
+/// The state of one signalled connection at t.
+struct SignalLinkState {
+  LaneId from = kNoId, to = kNoId;  ///< Lanes of the predictor's lane graph.
+  char state = 'O';                 ///< SUMO's letter: r, y, g, G, s, u, o, O.
+};
+
+/// One scene at time t: what every predictor is asked about. The lane graph is
+/// the predictor's own, given at construction.
+struct Scene {
+  double time_s = 0.0;
+  std::vector<AgentHistory> agents;   ///< Every agent present, targets or not.
+  std::vector<std::size_t> targets;   ///< Indices into `agents` to predict.
+  std::optional<std::size_t> ego;     ///< Index into `agents`, when there is an ego.
+  std::vector<SignalLinkState> signals;
+};
+
+/// One predicted future at 10 Hz in the map frame, with its probability.
 struct Trajectory {
   std::array<Eigen::Vector2d, kFutureSteps> xy{};
   double score = 1.0;
 };
 
-struct PredictionResult {
-  std::vector<Trajectory> modes;  ///< At most 6, best first.
-  /// The intention points used, when the predictor uses them (agent frame).
+/// A target's prediction.
+struct TargetPrediction {
+  std::size_t agent = 0;           ///< Index into Scene::agents.
+  std::vector<Trajectory> modes;   ///< At most 6, best first; scores are probabilities that sum to 1.
+  /// The intention points used, the mode used and its fallback, when the
+  /// predictor uses intention points (agent frame).
   std::optional<Intents> intents;
 };
 
@@ -47,8 +68,12 @@ class Predictor {
  public:
   virtual ~Predictor() = default;
   virtual std::string name() const = 0;
-  virtual PredictionResult predict(const AgentHistory& agent) const = 0;
+  /// Every target of the scene in one call, in Scene::targets order.
+  virtual std::vector<TargetPrediction> predict(const Scene& scene) const = 0;
 };
+
+/// `agent` alone in a scene, as the only target.
+TargetPrediction predict_alone(const Predictor& predictor, const AgentHistory& agent);
 
 /// The velocity at t, held for 8 s. One mode.
 std::unique_ptr<Predictor> make_constant_velocity();

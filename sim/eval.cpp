@@ -144,10 +144,123 @@ void append_scene_context(const Dataset& ds, std::vector<ObjectPrediction>& obje
   }
 }
 
+// The signal states of a run at time t, on the predictor's lane graph.
+std::vector<SignalLinkState> signals_at(const DatasetSignals& signals, double time_s, const LaneGraph& graph) {
+  std::vector<SignalLinkState> out;
+  const auto it = std::lower_bound(signals.times_s.begin(), signals.times_s.end(), time_s - 1e-6);
+  if (it == signals.times_s.end() || std::abs(*it - time_s) > 1e-6) return out;
+  const auto row = static_cast<std::size_t>(it - signals.times_s.begin());
+  for (std::size_t l = 0; l < signals.links.size(); ++l) {
+    const auto from = graph.find_lane(signals.links[l].from_lane), to = graph.find_lane(signals.links[l].to_lane);
+    if (from && to) out.push_back({*from, *to, signals.states[row * signals.links.size() + l]});
+  }
+  return out;
+}
+
+// The scene of `members` (samples of one run at one time): their targets, every
+// neighbour they see, and the signal states then.
+Scene scene_of_samples(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph) {
+  Scene scene;
+  const Sample& first = ds.samples[members.front()];
+  scene.time_s = first.time_s;
+  std::map<std::string, std::size_t> position;  // agent id -> index in scene.agents
+  for (std::size_t i : members) {
+    position[ds.samples[i].agent_id] = scene.agents.size();
+    scene.targets.push_back(scene.agents.size());
+    scene.agents.push_back(history_of(ds.samples[i]));
+  }
+  for (std::size_t i : members) {
+    for (const NeighbourTrack& nb : ds.samples[i].neighbours) {
+      if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
+    }
+  }
+  const std::uint16_t run = ds.sample_run[members.front()];
+  if (run < ds.signals.size()) scene.signals = signals_at(ds.signals[run], scene.time_s, graph);
+  return scene;
+}
+
+// Samples grouped by scene, each group in sample order, the groups by their first sample.
+std::vector<std::vector<std::size_t>> scenes_of(const Dataset& ds) {
+  std::map<std::int64_t, std::size_t> group_of;
+  std::vector<std::vector<std::size_t>> groups;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    const auto [it, fresh] = group_of.try_emplace(scene_of(ds, i), groups.size());
+    if (fresh) groups.emplace_back();
+    groups[it->second].push_back(i);
+  }
+  return groups;
+}
+
+// One sample's per-sample numbers: errors, label, intent mode and the paper's deviation.
+SampleScore score_sample(const Dataset& ds, std::size_t i, const ObjectPrediction& object, const TargetPrediction& prediction,
+                         const LaneGraph& graph) {
+  const Sample& s = ds.samples[i];
+  SampleScore score = score_object(object);
+  score.index = i;
+  score.agent_id = s.agent_id;
+  score.time_s = s.time_s;
+  score.run = ds.sample_run[i];
+  score.violation = std::string(to_string(s.violation));
+  const auto& intents = prediction.intents;
+  if (intents) {
+    score.mode_used = std::string(to_string(intents->mode_used));
+    score.fallback = intents->mode_used == intents->mode_requested ? "none" : std::string(to_string(intents->fallback));
+  }
+  const auto endpoint = ground_truth_endpoint(s);
+  if (s.agent_class != AgentClass::vehicle || !endpoint) return score;
+  // The paper's deviation: the ground-truth endpoint's distance from the road
+  // graph. Dynamic and mixed predictions already expanded it; reuse theirs.
+  if (intents && intents->mode_used != IntentMode::static_points) {
+    score.deviation_m = road_graph_deviation_m(graph, intents->road_graph, *endpoint);
+  } else if (std::isfinite(s.deviation_m)) {
+    score.deviation_m = s.deviation_m;  // recorded with the sample
+  } else {
+    score.deviation_m = ground_truth_deviation_m(graph, s);
+  }
+  return score;
+}
+
+struct Scored {
+  std::vector<ObjectPrediction> objects;  // by sample, then the scenes' context agents
+  std::vector<SampleScore> scores;        // by sample
+  std::vector<std::size_t> example_scenes;
+};
+
+// Every scene through its run's predictor, all its targets in one call.
+Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& context_of_run, const EvalOptions& options) {
+  Scored out;
+  out.objects.resize(ds.samples.size());
+  out.scores.resize(ds.samples.size());
+  Progress progress("eval " + options.predictor, static_cast<double>(ds.samples.size()), options.progress);
+  std::size_t done = 0;
+  for (const std::vector<std::size_t>& members : scenes_of(ds)) {
+    const RunContext& ctx = *context_of_run[ds.sample_run[members.front()]];
+    const std::vector<TargetPrediction> predictions = ctx.predictor->predict(scene_of_samples(ds, members, ctx.net->graph));
+    for (std::size_t k = 0; k < members.size(); ++k) {
+      const std::size_t i = members[k];
+      out.objects[i] = object_of(ds.samples[i], predictions.at(k));
+      out.objects[i].scene = scene_of(ds, i);
+      out.scores[i] = score_sample(ds, i, out.objects[i], predictions[k], ctx.net->graph);
+    }
+    done += members.size();
+    progress.update(static_cast<double>(done), std::to_string(done) + " samples");
+  }
+  progress.finish(std::to_string(ds.samples.size()) + " samples");
+  // Figures: fast vehicles with a deviation, at least 5 s apart.
+  for (std::size_t i = 0; i < ds.samples.size() && out.example_scenes.size() < options.example_scenes; ++i) {
+    const Sample& s = ds.samples[i];
+    if (s.agent_class != AgentClass::vehicle || !std::isfinite(out.scores[i].deviation_m) || s.track.history.back().speed_mps <= 4.0) continue;
+    if (!out.example_scenes.empty() && s.time_s <= ds.samples[out.example_scenes.back()].time_s + 5.0) continue;
+    out.example_scenes.push_back(i);
+  }
+  append_scene_context(ds, out.objects);
+  return out;
+}
+
 }  // namespace
 
 void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
-  // With the neighbours: the overlap rate checks every agent of the scene.
+  // With the neighbours: scenes carry them, and the overlap rate checks every agent.
   const Dataset ds = read_dataset(dataset_path);
   if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
@@ -164,55 +277,10 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     }
     context_of_run.push_back(&ctx);
   }
-
-  std::vector<ObjectPrediction> objects;
-  std::vector<SampleScore> scores;
-  objects.reserve(ds.samples.size());
-  scores.reserve(ds.samples.size());
-  std::vector<std::size_t> scene_candidates;
-  Progress progress("eval " + options.predictor, static_cast<double>(ds.samples.size()), options.progress);
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const Sample& s = ds.samples[i];
-    const RunContext& ctx = *context_of_run[ds.sample_run[i]];
-    const AgentHistory history = history_of(s);
-    const PredictionResult result = ctx.predictor->predict(history);
-    objects.push_back(object_of(s, result));
-    // A scene: one run at one sample time (overlap is checked among its objects).
-    objects.back().scene = scene_of(ds, i);
-    SampleScore score = score_object(objects.back());
-    score.index = i;
-    score.agent_id = s.agent_id;
-    score.time_s = s.time_s;
-    score.run = ds.sample_run[i];
-    score.violation = std::string(to_string(s.violation));
-    if (result.intents) {
-      score.mode_used = std::string(to_string(result.intents->mode_used));
-      score.fallback = result.intents->mode_used == result.intents->mode_requested ? "none" : std::string(to_string(result.intents->fallback));
-    }
-    const auto endpoint = ground_truth_endpoint(s);
-    if (s.agent_class == AgentClass::vehicle && endpoint) {
-      // The paper's deviation: the ground-truth endpoint's distance from the road
-      // graph. Dynamic and mixed predictions already expanded it; reuse theirs.
-      if (result.intents && result.intents->mode_used != IntentMode::static_points) {
-        score.deviation_m = road_graph_deviation_m(ctx.net->graph, result.intents->road_graph, *endpoint);
-      } else if (std::isfinite(s.deviation_m)) {
-        score.deviation_m = s.deviation_m;  // recorded with the sample
-      } else {
-        score.deviation_m = ground_truth_deviation_m(ctx.net->graph, s);
-      }
-      if (std::isfinite(score.deviation_m)) {
-        if (scene_candidates.size() < options.example_scenes && s.track.history.back().speed_mps > 4.0 &&
-            (scene_candidates.empty() || s.time_s > ds.samples[scene_candidates.back()].time_s + 5.0)) {
-          scene_candidates.push_back(i);
-        }
-      }
-    }
-    scores.push_back(std::move(score));
-    if (i % 64 == 0) progress.update(static_cast<double>(i), std::to_string(i) + " samples");
-  }
-  progress.finish(std::to_string(ds.samples.size()) + " samples");
-  append_scene_context(ds, objects);
-
+  const Scored scored = predict_and_score(ds, context_of_run, options);
+  const std::vector<ObjectPrediction>& objects = scored.objects;
+  const std::vector<SampleScore>& scores = scored.scores;
+  const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
   const EvalTables tables = evaluate_split(objects, scores, options.buckets);
   Json metrics;
   metrics["format"] = "intentloop-eval";
@@ -259,7 +327,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     fig.agent_width_m = history.width_m;
     for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(ctx.generator->generate(fig.agent, m));
     fig.ground_truth = ground_truth_path(s);
-    for (const Trajectory& t : ctx.predictor->predict(history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
+    for (const Trajectory& t : predict_alone(*ctx.predictor, history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
     render_intents(ctx.net->graph, fig, out_dir / ("scene_" + std::to_string(n + 1) + ".png"), 900);
   }
   const std::size_t window = options.deviation_window > 0 ? options.deviation_window

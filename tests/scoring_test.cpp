@@ -45,7 +45,7 @@ Sample constant_velocity_sample() {
 TEST(Scoring, ConstantVelocityScoresZeroOnConstantVelocityMotion) {
   const Sample s = constant_velocity_sample();
   for (const auto& predictor : {make_constant_velocity(), make_ctra()}) {
-    const PredictionResult r = predictor->predict(history_of(s));
+    const TargetPrediction r = predict_alone(*predictor, history_of(s));
     ASSERT_EQ(r.modes.size(), 1u) << predictor->name();
     const MotionMetrics m = evaluate_motion({object_of(s, r)});
     for (std::size_t h = 0; h < 3; ++h) {
@@ -69,7 +69,7 @@ TEST(Scoring, CtraFollowsATurn) {
     r.speed_mps = 8.0f;
     s.track.history_valid[static_cast<std::size_t>(i)] = 1;
   }
-  const auto ctra = make_ctra()->predict(history_of(s)).modes[0].xy.back();
+  const auto ctra = predict_alone(*make_ctra(), history_of(s)).modes[0].xy.back();
   const double h8 = 0.2 * 8.0;
   EXPECT_NEAR(ctra.x(), 40.0 * std::sin(h8), 0.5);
   EXPECT_NEAR(ctra.y(), 40.0 * (1 - std::cos(h8)), 0.5);
@@ -89,7 +89,7 @@ TEST(Scoring, IntentKinematicGivesSixRankedSeparatedModes) {
   }
   for (IntentMode mode : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) {
     const auto predictor = make_intent_kinematic(gen, mode);
-    const PredictionResult r = predictor->predict(h);
+    const TargetPrediction r = predict_alone(*predictor, h);
     ASSERT_EQ(r.modes.size(), 6u);
     ASSERT_TRUE(r.intents.has_value());
     EXPECT_EQ(r.intents->mode_used, mode);
@@ -101,6 +101,50 @@ TEST(Scoring, IntentKinematicGivesSixRankedSeparatedModes) {
       // Every mode starts where the agent is, moving along its heading.
       EXPECT_LT((r.modes[i].xy[0] - h.xy.back()).norm(), 2.0);
     }
+  }
+}
+
+TEST(Scoring, AScenePredictsEveryTargetInOneCallWithProbabilities) {
+  test::ScratchDir dir("scene");
+  const SumoNet net = load_sumo_net(test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2"}));
+  const IntentGenerator gen(net.graph, default_static_intents());
+  auto agent = [](const std::string& id, Eigen::Vector2d at, double heading, double speed) {
+    AgentHistory h;
+    h.id = id;
+    const Eigen::Vector2d dir(std::cos(heading), std::sin(heading));
+    for (int i = 0; i < kHistorySteps; ++i) {
+      h.xy[static_cast<std::size_t>(i)] = at - speed * 0.1 * (10 - i) * dir;
+      h.heading_rad[static_cast<std::size_t>(i)] = heading;
+      h.speed_mps[static_cast<std::size_t>(i)] = speed;
+      h.valid[static_cast<std::size_t>(i)] = true;
+    }
+    return h;
+  };
+  // Two targets and a neighbour that is not one, in a scene with an ego.
+  Scene scene;
+  scene.agents = {agent("a", {-4.8, 160.0}, -1.5707963267948966, 10.0), agent("neighbour", {20.0, -4.8}, 0.0, 5.0),
+                  agent("b", {4.8, 40.0}, 1.5707963267948966, 8.0)};
+  scene.targets = {2, 0};
+  scene.ego = 1;
+  for (const auto& predictor : {make_constant_velocity(), make_ctra(), make_intent_kinematic(gen, IntentMode::mixed)}) {
+    const std::vector<TargetPrediction> out = predictor->predict(scene);
+    ASSERT_EQ(out.size(), 2u) << predictor->name();
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      EXPECT_EQ(out[k].agent, scene.targets[k]);
+      ASSERT_FALSE(out[k].modes.empty());
+      EXPECT_LE(out[k].modes.size(), 6u);
+      double total = 0.0;
+      for (const Trajectory& m : out[k].modes) total += m.score;
+      EXPECT_NEAR(total, 1.0, 1e-12) << predictor->name();
+      // The baselines see each target alone: the same as asking for it alone.
+      const TargetPrediction alone = predict_alone(*predictor, scene.agents[scene.targets[k]]);
+      ASSERT_EQ(alone.modes.size(), out[k].modes.size());
+      for (std::size_t m = 0; m < alone.modes.size(); ++m) {
+        EXPECT_EQ(alone.modes[m].xy.back(), out[k].modes[m].xy.back());
+        EXPECT_DOUBLE_EQ(alone.modes[m].score, out[k].modes[m].score);
+      }
+    }
+    EXPECT_EQ(out[0].intents.has_value(), predictor->name() == "intent-kinematic");
   }
 }
 
