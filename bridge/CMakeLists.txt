@@ -1,6 +1,11 @@
 # bridge: SUMO net -> lane graph, SUMO sessions and sampling, DDS, scoring.
+find_package(CycloneDDS REQUIRED)
+idlc_generate(TARGET intentloop_messages FILES dds/wire.idl WARNINGS no-implicit-extensibility)
+
 add_library(bridge
   dataset.cpp
+  dds/endpoint.cpp
+  dds/messages.cpp
   libsumo_session.cpp
   motion_metrics.cpp
   libtraci_session.cpp
@@ -12,6 +17,7 @@ add_library(bridge
   violation_label.cpp
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(bridge PUBLIC predictor PRIVATE pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
+# idlc writes wire.h and wire.c into the build folder (C: the project enables it).
+target_link_libraries(bridge PUBLIC predictor intentloop_messages CycloneDDS::ddsc PRIVATE pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
 # SUMO's headers are not warning-clean under our flags.
 set_source_files_properties(libsumo_session.cpp libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

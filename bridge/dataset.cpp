@@ -301,13 +301,13 @@ void DatasetWriter::commit() {
     net_hashes.push_back(r.net_hash);
   }
   const auto rows = static_cast<hsize_t>(m.runs.size());
-  const auto a = c_strings(names), b = c_strings(hashes), c = c_strings(nets), d = c_strings(files), e = c_strings(net_hashes);
+  const auto a = c_strings(names), b = c_strings(hashes), c = c_strings(nets), d = c_strings(files), nh = c_strings(net_hashes);
   Column(runs.get(), "scenario", m.str.get(), {}, false).append(a.data(), rows);
   Column(runs.get(), "scenario_hash", m.str.get(), {}, false).append(b.data(), rows);
   Column(runs.get(), "net_file", m.str.get(), {}, false).append(c.data(), rows);
   Column(runs.get(), "scenario_file", m.str.get(), {}, false).append(d.data(), rows);
   Column(runs.get(), "seed", H5T_NATIVE_UINT64, {}, true).append(seeds.data(), rows);
-  Column(runs.get(), "net_hash", m.str.get(), {}, false).append(e.data(), rows);
+  Column(runs.get(), "net_hash", m.str.get(), {}, false).append(nh.data(), rows);
   runs.reset();
   Handle nets_group(H5Gcreate2(root, "nets", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /nets");
   for (const auto& [hash, bytes] : m.nets) write_blob(nets_group.get(), hash, bytes);  // std::map: in hash order

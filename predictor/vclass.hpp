@@ -50,6 +50,8 @@ class VClassSet {
   static constexpr VClassSet all() { return VClassSet((1u << kVClassCount) - 1); }
   static constexpr VClassSet motor() { return VClassSet((1u << kMotorVClassCount) - 1); }
   static constexpr VClassSet of(VClass v) { return VClassSet(bit(v)); }
+  /// The set with these bits (bits past the last vClass are dropped).
+  static constexpr VClassSet from_bits(std::uint32_t bits) { return VClassSet(bits & all().bits_); }
   /// Every vClass of the given prediction classes: vehicle = the road motor
   /// classes, cyclist = bicycle, pedestrian = pedestrian.
   static VClassSet of_classes(ClassSet classes);

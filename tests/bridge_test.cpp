@@ -249,7 +249,9 @@ TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACar) {
     EXPECT_GT(j["vehicle_samples"].get<int>(), 30) << name;
     EXPECT_EQ(j["heading_jump_steps"].get<int>(), 0) << name << r.stdout_text;
     EXPECT_EQ(j["lateral_accel_steps"].get<int>(), 0) << name << r.stdout_text;
-    if (name == "generated") EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
+    if (name == "generated") {
+      EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
+    }
   }
 }
 

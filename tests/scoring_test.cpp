@@ -111,9 +111,9 @@ TEST(Scoring, AScenePredictsEveryTargetInOneCallWithProbabilities) {
   auto agent = [](const std::string& id, Eigen::Vector2d at, double heading, double speed) {
     AgentHistory h;
     h.id = id;
-    const Eigen::Vector2d dir(std::cos(heading), std::sin(heading));
+    const Eigen::Vector2d forward(std::cos(heading), std::sin(heading));
     for (int i = 0; i < kHistorySteps; ++i) {
-      h.xy[static_cast<std::size_t>(i)] = at - speed * 0.1 * (10 - i) * dir;
+      h.xy[static_cast<std::size_t>(i)] = at - speed * 0.1 * (10 - i) * forward;
       h.heading_rad[static_cast<std::size_t>(i)] = heading;
       h.speed_mps[static_cast<std::size_t>(i)] = speed;
       h.valid[static_cast<std::size_t>(i)] = true;

@@ -1,0 +1,65 @@
+#include "tests/support/dds.hpp"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace intentloop::test {
+
+std::uint32_t dds_test_domain() { return 1 + static_cast<std::uint32_t>(::getpid()) % 200; }
+
+namespace {
+
+std::set<std::string> socket_inodes(pid_t pid) {
+  std::set<std::string> inodes;
+  std::error_code ec;
+  for (const auto& fd : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/fd", ec)) {
+    const std::string target = std::filesystem::read_symlink(fd.path(), ec).string();
+    if (target.rfind("socket:[", 0) == 0) inodes.insert(target.substr(8, target.size() - 9));
+  }
+  return inodes;
+}
+
+// "0100007F:1CF2" (IPv4, little-endian hex) or 32 hex digits (IPv6).
+SocketAddress decode(const std::string& protocol, const std::string& local) {
+  const std::string host = local.substr(0, local.find(':'));
+  const int port = std::stoi(local.substr(local.find(':') + 1), nullptr, 16);
+  SocketAddress a;
+  if (host.size() == 8) {
+    const unsigned long v = std::stoul(host, nullptr, 16);
+    std::ostringstream s;
+    s << (v & 0xff) << '.' << ((v >> 8) & 0xff) << '.' << ((v >> 16) & 0xff) << '.' << ((v >> 24) & 0xff);
+    a.is_loopback = (v & 0xff) == 127;
+    a.is_wildcard = v == 0;
+    a.text = protocol + " " + s.str() + ":" + std::to_string(port);
+  } else {
+    a.is_loopback = host == "00000000000000000000000001000000";
+    a.is_wildcard = host == std::string(32, '0');
+    a.text = protocol + " [" + host + "]:" + std::to_string(port);
+  }
+  return a;
+}
+
+}  // namespace
+
+std::vector<SocketAddress> own_inet_sockets(pid_t pid) {
+  const std::set<std::string> inodes = socket_inodes(pid);
+  std::vector<SocketAddress> out;
+  for (const char* protocol : {"udp", "udp6", "tcp", "tcp6"}) {
+    std::ifstream in("/proc/" + std::to_string(pid) + "/net/" + protocol);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      std::istringstream fields(line);
+      std::string slot, local, remote, state, queues, timer, retransmits, uid, timeout, inode;
+      fields >> slot >> local >> remote >> state >> queues >> timer >> retransmits >> uid >> timeout >> inode;
+      if (inodes.contains(inode)) out.push_back(decode(protocol, local));
+    }
+  }
+  return out;
+}
+
+}  // namespace intentloop::test

@@ -1,0 +1,29 @@
+#pragma once
+// Test helpers for DDS: a domain id of this test process's own, and the
+// internet sockets a process holds, with their local addresses.
+
+#include <sys/types.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace intentloop::test {
+
+/// A DDS domain id no other test process running at the same time uses
+/// (derived from the pid), so parallel ctest runs do not see each other.
+std::uint32_t dds_test_domain();
+
+struct SocketAddress {
+  std::string text;       ///< "udp 127.0.0.1:7410", for messages.
+  bool is_loopback = false;  ///< 127.0.0.0/8 or ::1.
+  bool is_wildcard = false;  ///< 0.0.0.0 or ::, bound to no address.
+  bool loopback() const { return is_loopback; }
+  bool wildcard() const { return is_wildcard; }
+};
+
+/// The local addresses of the TCP and UDP sockets `pid` holds (/proc/PID/fd
+/// and /proc/PID/net).
+std::vector<SocketAddress> own_inet_sockets(pid_t pid);
+
+}  // namespace intentloop::test
