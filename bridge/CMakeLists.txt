@@ -6,6 +6,7 @@ add_library(bridge
   dataset.cpp
   dds/endpoint.cpp
   dds/messages.cpp
+  dds/predictor_node.cpp
   libsumo_session.cpp
   motion_metrics.cpp
   libtraci_session.cpp
@@ -18,6 +19,8 @@ add_library(bridge
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
 # idlc writes wire.h and wire.c into the build folder (C: the project enables it).
-target_link_libraries(bridge PUBLIC predictor intentloop_messages CycloneDDS::ddsc PRIVATE pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
+# wire.c compiles into bridge only; its header (in the build folder) is public.
+target_include_directories(bridge PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(bridge PUBLIC predictor CycloneDDS::ddsc PRIVATE intentloop_messages pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
 # SUMO's headers are not warning-clean under our flags.
 set_source_files_properties(libsumo_session.cpp libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "predictor/predictor.hpp"
 
@@ -206,6 +207,20 @@ std::unique_ptr<Predictor> make_ctra() { return std::make_unique<Ctra>(); }
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
                                                  IntentKinematicParams params) {
   return std::make_unique<IntentKinematic>(generator, mode, params);
+}
+
+void check_predictor_name(const std::string& name) {
+  if (name != "cv" && name != "ctra" && name != "intent-kinematic") {
+    throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + "; learned models come later)");
+  }
+}
+
+std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode) {
+  check_predictor_name(name);
+  if (name == "cv") return make_constant_velocity();
+  if (name == "ctra") return make_ctra();
+  if (name == "intent-kinematic") return make_intent_kinematic(generator, mode);
+  throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + "; learned models come later)");
 }
 
 }  // namespace intentloop

@@ -97,4 +97,12 @@ struct IntentKinematicParams {
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
                                                  IntentKinematicParams params = {});
 
+/// The names make_predictor knows: "cv, ctra, intent-kinematic".
+inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
+/// Throws std::invalid_argument unless make_predictor knows `name`.
+void check_predictor_name(const std::string& name);
+/// A predictor by name; `generator` (and its lane graph) must outlive it.
+/// Throws std::invalid_argument naming the unknown name.
+std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode);
+
 }  // namespace intentloop

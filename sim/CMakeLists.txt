@@ -27,6 +27,7 @@ add_executable(intentloop
   cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp
+  cli/predictor_commands.cpp
   cli/sumo_commands.cpp
 )
 target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)

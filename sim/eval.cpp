@@ -119,13 +119,6 @@ struct RunContext {
   std::unique_ptr<Predictor> predictor;
 };
 
-std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode) {
-  if (name == "cv") return make_constant_velocity();
-  if (name == "ctra") return make_ctra();
-  if (name == "intent-kinematic") return make_intent_kinematic(generator, mode);
-  throw std::runtime_error("unknown predictor '" + name + "' (cv, ctra, intent-kinematic; learned models come later)");
-}
-
 // A scene: one run at one sample time (overlap is checked among its objects).
 std::int64_t scene_of(const Dataset& ds, std::size_t sample) {
   return static_cast<std::int64_t>(ds.sample_run[sample]) * 100000000 + std::llround(ds.samples[sample].time_s * 10.0);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -183,6 +184,87 @@ TEST_F(Dds, BadSamplesAreRejectedNamingTheField) {
   Scene huge;
   huge.agents.assign(dds::kMaxSceneAgents + 1, walker("x", 0.0, AgentClass::vehicle));
   rejects(dds::SceneMessage(huge, "r", 7, ""), "at most 4096");
+}
+
+TEST_F(Dds, APredictorNodeInAnotherProcessAnswersScenesAndSurvivesBadOnes) {
+  const SumoNet net = load_sumo_net(test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2", "-j", "traffic_light"}));
+  const dds::MapContent content = dds::map_content_of(net, "run-7", "hash");
+  dds::Participant bridge(domain);
+  // The map goes out before the predictor exists: it must still get it.
+  dds::Writer<intentloop_msg_LaneMap> maps(bridge, intentloop_msg_LaneMap_desc, dds::kMapTopic, dds::Durability::transient_local);
+  const dds::LaneMapMessage map_message(content);
+  maps.write(map_message.get());
+  dds::Writer<intentloop_msg_Scene> scenes(bridge, intentloop_msg_Scene_desc, dds::kSceneTopic, dds::Durability::volatile_);
+  dds::Reader<intentloop_msg_Predictions> answers(bridge, intentloop_msg_Predictions_desc, dds::kPredictionsTopic,
+                                                  dds::Durability::volatile_);
+  const auto log = dir / "node.log";
+  test::ChildProcess node({INTENTLOOP_CLI, "predictor", "serve", "--predictor", "intent-kinematic", "--intents", "dynamic",
+                           "--static", "builtin", "--domain", std::to_string(domain.domain_id)},
+                          log.string());
+  ASSERT_TRUE(scenes.wait_for_match(20000ms)) << "the node's scene reader";
+  ASSERT_TRUE(answers.wait_for_match(20000ms)) << "the node's prediction writer";
+  // Two vehicles on the grid's lanes and a pedestrian.
+  Scene scene;
+  auto on_lane = [&](const std::string& id, const std::string& lane, AgentClass c) {
+    const LaneGraph& g = net.graph;
+    const Lane& l = g.lane(*g.find_lane(lane));
+    AgentHistory a = walker(id, 0.0, c);
+    for (std::size_t k = 0; k < kHistorySteps; ++k) {
+      const LaneNode& n = g.node(l.first_node + static_cast<NodeId>(10 + k));
+      a.xy[k] = n.position;
+      a.heading_rad[k] = n.heading_rad;
+      a.valid[k] = true;
+    }
+    return a;
+  };
+  scene.agents = {on_lane("car", "A0A1_0", AgentClass::vehicle), on_lane("bus", "B1B2_1", AgentClass::vehicle),
+                  walker("ped", 30.0, AgentClass::pedestrian)};
+  scene.targets = {0, 1, 2};
+  std::string lights(content.signal_links.size(), 'r');
+  auto ask = [&](const Scene& s, std::uint64_t step, std::chrono::milliseconds timeout) {
+    scenes.write(dds::SceneMessage(s, "run-7", step, lights).get());
+    std::optional<dds::ReceivedPredictions> got;
+    answers.take(timeout, [&](const intentloop_msg_Predictions& m) { got = dds::predictions_from(m, s.agents.size()); });
+    return got;
+  };
+  const auto got = ask(scene, 1, 20000ms);
+  ASSERT_TRUE(got.has_value()) << "no answer; node log:\n" << std::ifstream(log).rdbuf();
+  EXPECT_EQ(got->step, 1u);
+  EXPECT_EQ(got->predictor, "intent-kinematic");
+  // The same predictor in this process, on the graph rebuilt from the map, says the same.
+  const LaneGraph graph = dds::lane_graph_of(content);
+  const IntentGenerator generator(graph, default_static_intents());
+  const std::vector<TargetPrediction> here = make_predictor("intent-kinematic", generator, IntentMode::dynamic)->predict(scene);
+  ASSERT_EQ(got->targets.size(), here.size());
+  for (std::size_t k = 0; k < here.size(); ++k) {
+    ASSERT_EQ(got->targets[k].modes.size(), here[k].modes.size());
+    for (std::size_t m = 0; m < here[k].modes.size(); ++m) {
+      EXPECT_EQ(got->targets[k].modes[m].xy, here[k].modes[m].xy);
+      EXPECT_EQ(got->targets[k].modes[m].score, here[k].modes[m].score);
+    }
+    ASSERT_TRUE(got->targets[k].intents.has_value());
+    EXPECT_EQ(got->targets[k].intents->mode_used, here[k].intents->mode_used);
+    EXPECT_EQ(got->targets[k].intents->points, here[k].intents->points);
+  }
+  EXPECT_EQ(got->targets[0].intents->mode_used, IntentMode::dynamic) << "the car is on its lane";
+  // A NaN state is refused with a log line naming the field; the node keeps serving.
+  Scene bad = scene;
+  bad.agents[1].xy[3].x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(ask(bad, 2, 1500ms).has_value());
+  const auto again = ask(scene, 3, 20000ms);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_EQ(again->step, 3u);
+  // The node's own sockets: none on a non-loopback address.
+  const auto sockets = test::own_inet_sockets(node.pid());
+  EXPECT_FALSE(sockets.empty());
+  for (const test::SocketAddress& a : sockets) EXPECT_TRUE(a.loopback() || a.wildcard()) << a.text;
+  // It stops cleanly on SIGTERM, within a second.
+  node.signal(SIGTERM);
+  EXPECT_EQ(node.wait(1.0), 0);
+  std::ifstream in(log);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("rejected a scene: Scene of run 'run-7' step 2: x_m[14] is not finite"), std::string::npos) << text;
+  EXPECT_NE(text.find("map of run 'run-7'"), std::string::npos) << text;
 }
 
 TEST_F(Dds, EverySocketIsOnLoopback) {

@@ -1,11 +1,21 @@
 #include "tests/support/dds.hpp"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <chrono>
+#include <stdexcept>
+#include <thread>
 
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
+
+extern char** environ;  // POSIX: the process environment, for posix_spawn
 
 namespace intentloop::test {
 
@@ -60,6 +70,44 @@ std::vector<SocketAddress> own_inet_sockets(pid_t pid) {
     }
   }
   return out;
+}
+
+ChildProcess::ChildProcess(const std::vector<std::string>& argv, const std::string& stderr_file) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 2, stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
+}
+
+ChildProcess::~ChildProcess() {
+  if (running()) {
+    ::kill(pid_, SIGKILL);
+    wait(5.0);
+  }
+}
+
+void ChildProcess::signal(int sig) const { ::kill(pid_, sig); }
+
+bool ChildProcess::running() { return wait(0.0) < 0; }
+
+int ChildProcess::wait(double timeout_s) {
+  if (status_ >= 0) return status_;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  for (;;) {
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      return status_;
+    }
+    if (std::chrono::steady_clock::now() >= deadline) return -1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
 }
 
 }  // namespace intentloop::test

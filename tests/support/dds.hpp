@@ -26,4 +26,23 @@ struct SocketAddress {
 /// and /proc/PID/net).
 std::vector<SocketAddress> own_inet_sockets(pid_t pid);
 
+/// A child process running in the background, its stderr in a file; killed
+/// with SIGKILL if still running when the object dies.
+class ChildProcess {
+ public:
+  ChildProcess(const std::vector<std::string>& argv, const std::string& stderr_file);
+  ~ChildProcess();
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+  pid_t pid() const { return pid_; }
+  void signal(int sig) const;
+  /// The exit code (128 + signal if killed), or -1 if still running after `timeout_s`.
+  int wait(double timeout_s);
+  bool running();
+
+ private:
+  pid_t pid_ = -1;
+  int status_ = -1;
+};
+
 }  // namespace intentloop::test
