@@ -6,6 +6,7 @@ add_library(sim
   map_view.cpp
   progress.cpp
   record.cpp
+  run.cpp
   safety_checks.cpp
   scenario.cpp
   maneuver.cpp

@@ -252,38 +252,18 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
 
 }  // namespace
 
-void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
-  // With the neighbours: scenes carry them, and the overlap rate checks every agent.
-  const Dataset ds = read_dataset(dataset_path);
-  if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
-  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
-  std::map<std::string, RunContext> contexts;  // by net content hash
-  std::vector<RunContext*> context_of_run;
-  for (const DatasetRun& run : ds.runs) {
-    RunContext& ctx = contexts[run.net_hash];
-    if (!ctx.net) {
-      // The dataset's own copy of the net: it evaluates without the scenario cache.
-      ctx.net = std::make_unique<SumoNet>(
-          parse_sumo_net(read_embedded_net(dataset_path, run), dataset_path.string() + ":/nets/" + run.net_hash));
-      ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
-      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents);
-    }
-    context_of_run.push_back(&ctx);
-  }
-  const Scored scored = predict_and_score(ds, context_of_run, options);
-  const std::vector<ObjectPrediction>& objects = scored.objects;
-  const std::vector<SampleScore>& scores = scored.scores;
-  const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
-  const EvalTables tables = evaluate_split(objects, scores, options.buckets);
+void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
+                        const std::filesystem::path& out_dir) {
+  const EvalTables tables = evaluate_split(objects, scores, header.buckets);
   Json metrics;
   metrics["format"] = "intentloop-eval";
   metrics["version"] = 1;
-  metrics["predictor"] = options.predictor;
+  metrics["predictor"] = header.predictor;
   // Only the intent-following predictor uses intention points.
-  metrics["intents"] = options.predictor == "intent-kinematic" ? std::string(to_string(options.intents)) : std::string("none");
-  metrics["dataset"] = dataset_path.string();
-  metrics["samples"] = ds.samples.size();
-  metrics["buckets"] = to_string(options.buckets);
+  metrics["intents"] = header.predictor == "intent-kinematic" ? std::string(to_string(header.intents)) : std::string("none");
+  metrics["dataset"] = header.dataset;
+  metrics["samples"] = header.samples;
+  metrics["buckets"] = to_string(header.buckets);
   const Json all = metrics_json(tables.overall);
   metrics["overall"] = all["overall"];
   metrics["classes"] = all["classes"];
@@ -306,6 +286,32 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   }
   write_file_atomically(out_dir / "samples.csv", csv.str());
   write_file_atomically(out_dir / "report.md", report_markdown(metrics));
+}
+
+void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
+  // With the neighbours: scenes carry them, and the overlap rate checks every agent.
+  const Dataset ds = read_dataset(dataset_path);
+  if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
+  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
+  std::map<std::string, RunContext> contexts;  // by net content hash
+  std::vector<RunContext*> context_of_run;
+  for (const DatasetRun& run : ds.runs) {
+    RunContext& ctx = contexts[run.net_hash];
+    if (!ctx.net) {
+      // The dataset's own copy of the net: it evaluates without the scenario cache.
+      ctx.net = std::make_unique<SumoNet>(
+          parse_sumo_net(read_embedded_net(dataset_path, run), dataset_path.string() + ":/nets/" + run.net_hash));
+      ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
+      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents);
+    }
+    context_of_run.push_back(&ctx);
+  }
+  const Scored scored = predict_and_score(ds, context_of_run, options);
+  const std::vector<ObjectPrediction>& objects = scored.objects;
+  const std::vector<SampleScore>& scores = scored.scores;
+  const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
+  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets};
+  write_eval_outputs(header, objects, scores, out_dir);
   if (options.dump_predictions) dump_predictions(out_dir / "predictions.h5", objects);
 
   if (!options.plots) return;

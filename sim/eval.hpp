@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bridge/motion_metrics.hpp"
+#include "bridge/scoring.hpp"
 #include "predictor/intent_generator.hpp"
 
 namespace intentloop {
@@ -27,6 +28,20 @@ struct EvalOptions {
 /// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots
 /// into `out_dir`. Throws naming the dataset or run on bad input.
 void run_eval(const std::filesystem::path& dataset, const EvalOptions& options, const std::filesystem::path& out_dir);
+
+/// What metrics.json says about an evaluation besides its numbers.
+struct EvalHeader {
+  std::string predictor;
+  IntentMode intents = IntentMode::mixed;
+  std::string dataset;  ///< The dataset file, or the scenario of a live run.
+  std::size_t samples = 0;
+  BucketRules buckets = BucketRules::womd2024;
+};
+
+/// metrics.json, samples.csv and report.md of scored objects (the first
+/// scores.size() objects are the samples, the rest scene context), atomically.
+void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
+                        const std::filesystem::path& out_dir);
 
 /// Side-by-side tables of several eval folders (their metrics.json).
 void write_comparison(const std::vector<std::filesystem::path>& eval_dirs, const std::filesystem::path& output);

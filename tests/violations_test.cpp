@@ -145,7 +145,9 @@ TEST_F(Violations, IllegalUturnTurnsAroundOntoAnUnconnectedOppositeLane) {
     if (v->end_s >= s.duration_s - 0.05) continue;  // cut off by the end of the run
     const auto track = r.track_between(v->agent, v->start_s, v->end_s);
     ASSERT_GE(track.size(), 10u);
-    // Heading change of at least 150 degrees within 50 m of travel.
+    // Heading change of at least 150 degrees within 70 m of travel: braking from
+    // 14 m/s to the turn's speed takes up to about 35 m, the half circle and its
+    // clothoids about 25 m more.
     double travelled_m = 0.0;
     std::optional<double> turned_after_m;
     for (std::size_t i = 1; i < track.size(); ++i) {
@@ -156,7 +158,7 @@ TEST_F(Violations, IllegalUturnTurnsAroundOntoAnUnconnectedOppositeLane) {
       }
     }
     ASSERT_TRUE(turned_after_m) << v->agent << " never turned 150 degrees (" << v->detail << ")";
-    EXPECT_LE(*turned_after_m, 50.0) << v->agent;
+    EXPECT_LE(*turned_after_m, 70.0) << v->agent;
     // It ends on an opposite-direction lane that no connection reaches.
     const AgentState& first = track.front().state;
     const AgentState& last = track.back().state;

@@ -261,6 +261,7 @@ PredictionsMessage::PredictionsMessage(const std::vector<TargetPrediction>& pred
         xy_.insert(xy_.end(), {xy.x(), xy.y()});
       }
     }
+    mode_requested_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_requested) : 255);
     mode_used_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_used) : 255);
     fallback_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->fallback) : 0);
     intent_begin_.push_back(static_cast<std::uint32_t>(points_.size() / 2));
@@ -275,6 +276,7 @@ PredictionsMessage::PredictionsMessage(const std::vector<TargetPrediction>& pred
   view(msg_.mode_count, mode_count_);
   view(msg_.xy_m, xy_);
   view(msg_.probability, probability_);
+  view(msg_.intent_mode_requested, mode_requested_);
   view(msg_.intent_mode_used, mode_used_);
   view(msg_.fallback, fallback_);
   view(msg_.intent_begin, intent_begin_);
@@ -295,6 +297,7 @@ ReceivedPredictions predictions_from(const intentloop_msg_Predictions& msg, std:
   expect_length(msg.mode_count, n, where, "mode_count");
   expect_length(msg.xy_m, n * kMaxModes * kFutureSteps * 2, where, "xy_m");
   expect_length(msg.probability, n * kMaxModes, where, "probability");
+  expect_length(msg.intent_mode_requested, n, where, "intent_mode_requested");
   expect_length(msg.intent_mode_used, n, where, "intent_mode_used");
   expect_length(msg.fallback, n, where, "fallback");
   expect_length(msg.intent_begin, n, where, "intent_begin");
@@ -319,13 +322,16 @@ ReceivedPredictions predictions_from(const intentloop_msg_Predictions& msg, std:
       p.modes.push_back(t);
     }
     if (msg.intent_mode_used._buffer[j] != 255) {
-      if (msg.intent_mode_used._buffer[j] > 2) bad(where + ": intent_mode_used[" + std::to_string(j) + "] is not 0 to 2 or 255");
+      if (msg.intent_mode_used._buffer[j] > 2 || msg.intent_mode_requested._buffer[j] > 2) {
+        bad(where + ": intent_mode_used or intent_mode_requested[" + std::to_string(j) + "] is not 0 to 2");
+      }
       if (msg.fallback._buffer[j] > static_cast<std::uint8_t>(FallbackReason::invalid_state)) {
         bad(where + ": fallback[" + std::to_string(j) + "] is no fallback reason");
       }
       const std::size_t begin = msg.intent_begin._buffer[j], count = msg.intent_count._buffer[j];
       if (begin + count > points) bad(where + ": the intention points of target " + std::to_string(j) + " run past intent_points_xy_m");
       Intents in;
+      in.mode_requested = static_cast<IntentMode>(msg.intent_mode_requested._buffer[j]);
       in.mode_used = static_cast<IntentMode>(msg.intent_mode_used._buffer[j]);
       in.fallback = static_cast<FallbackReason>(msg.fallback._buffer[j]);
       in.points.resize(2, static_cast<Eigen::Index>(count));

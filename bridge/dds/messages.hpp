@@ -101,7 +101,7 @@ class PredictionsMessage {
  private:
   std::string run_id_, predictor_;
   std::vector<std::uint32_t> targets_, intent_begin_, intent_count_;
-  std::vector<std::uint8_t> mode_count_, mode_used_, fallback_;
+  std::vector<std::uint8_t> mode_count_, mode_requested_, mode_used_, fallback_;
   std::vector<double> xy_, probability_, points_;
   intentloop_msg_Predictions msg_{};
 };

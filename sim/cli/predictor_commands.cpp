@@ -1,4 +1,5 @@
-// intentloop predictor serve: a predictor as a DDS node (bridge/dds/DDS.md).
+// intentloop predictor serve: a predictor as a DDS node (bridge/dds/DDS.md);
+// intentloop run: live SUMO, live predictions, scored as they come.
 
 #include <csignal>
 
@@ -7,6 +8,8 @@
 #include <memory>
 
 #include "bridge/dds/predictor_node.hpp"
+#include "sim/run.hpp"
+#include "sim/scenario.hpp"
 #include "sim/cli/commands.hpp"
 
 namespace intentloop::cli {
@@ -52,6 +55,65 @@ void register_predictor_commands(CLI::App& app) {
     std::signal(SIGTERM, request_stop);
     const dds::PredictorNodeStats stats = dds::serve_predictions(options, g_stop);
     std::printf("served %zu scenes on %zu maps, rejected %zu samples\n", stats.scenes, stats.maps, stats.rejected);
+  });
+}
+
+void register_run_command(CLI::App& app) {
+  struct RunArgs {
+    std::string scenario, output, seeds, predictor = "intent-kinematic", intents = "mixed", statics, transport = "inproc";
+    std::string cache = "build/cache", dds_config, backend = "libsumo";
+    bool spawn = false, dump = false, quiet = false;
+    double tick_s = 0.1, timeout_s = 10.0, duration_s = 0.0;
+    std::uint32_t domain = 0;
+  };
+  auto a = std::make_shared<RunArgs>();
+  CLI::App* run = app.add_subcommand("run", "Drive SUMO, ask a predictor at every tick (in process or over DDS) and score what it says");
+  run->add_option("SCENARIO", a->scenario, "Scenario YAML")->required();
+  run->add_option("-o,--output", a->output, "Output folder (one per seed: DIR/seed-N with several seeds)")->required();
+  run->add_option("--predictor", a->predictor, kPredictorNames)->capture_default_str();
+  run->add_option("--intents", a->intents, "static | dynamic | mixed")->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  run->add_option("--static", a->statics, kStaticOptionHelp);
+  run->add_option("--transport", a->transport, "inproc (this process) or dds (a predictor node over DDS)")
+      ->capture_default_str()->check(CLI::IsMember({"inproc", "dds"}));
+  run->add_flag("--spawn", a->spawn, "dds: start `intentloop predictor serve` for the run (otherwise wait for one)");
+  run->add_option("--tick", a->tick_s, "Seconds between prediction ticks")->capture_default_str()->check(CLI::PositiveNumber);
+  run->add_option("--timeout", a->timeout_s, "Seconds a tick's predictions may take")->capture_default_str()->check(CLI::PositiveNumber);
+  run->add_option("--seeds", a->seeds, "Seeds, e.g. 1-3 (default: the scenario's)");
+  run->add_option("--duration", a->duration_s, "Simulated seconds, instead of the scenario's")->check(CLI::PositiveNumber);
+  run->add_option("--domain", a->domain, "DDS domain id")->capture_default_str()->check(CLI::Range(0, 230));
+  run->add_option("--dds-config", a->dds_config, "Cyclone DDS XML instead of the loopback-only configuration")->check(CLI::ExistingFile);
+  run->add_option("--backend", a->backend, "libsumo or libtraci")->capture_default_str()->check(CLI::IsMember({"libsumo", "libtraci"}));
+  run->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
+  run->add_flag("--dump", a->dump, "Also write data.h5 and predictions.h5 (eval on them gives the same numbers)");
+  run->add_flag("-q,--quiet", a->quiet, "No progress bar");
+  run->callback([a] {
+    Scenario s = load_scenario(a->scenario);
+    if (a->duration_s > 0.0) {
+      if (a->duration_s <= s.warmup_s) throw std::invalid_argument("--duration must be longer than the scenario's warm-up");
+      s.duration_s = a->duration_s;
+    }
+    RunOptions o;
+    o.predictor = a->predictor;
+    check_predictor_name(o.predictor);
+    o.intents = *parse_intent_mode(a->intents);
+    o.static_intents = a->statics == "builtin" ? std::filesystem::path() : static_intents_file(a->statics);
+    o.transport = a->transport == "dds" ? Transport::dds : Transport::inproc;
+    o.spawn = a->spawn;
+    o.intentloop_binary = std::filesystem::read_symlink("/proc/self/exe");
+    o.domain = {.domain_id = a->domain, .config_file = a->dds_config};
+    o.tick_s = a->tick_s;
+    o.timeout_s = a->timeout_s;
+    o.dump = a->dump;
+    o.session.backend = a->backend == "libtraci" ? SumoBackend::libtraci : SumoBackend::libsumo;
+    o.cache_dir = a->cache;
+    o.progress = !a->quiet;
+    const std::vector<std::uint64_t> seeds = a->seeds.empty() ? std::vector<std::uint64_t>{s.seed} : parse_seed_list(a->seeds);
+    for (std::uint64_t seed : seeds) {
+      const std::filesystem::path out = seeds.size() == 1 ? std::filesystem::path(a->output)
+                                                          : std::filesystem::path(a->output) / ("seed-" + std::to_string(seed));
+      run_live(s, seed, o, out);
+      std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", out.c_str(), a->dump ? ", data.h5, predictions.h5" : "");
+    }
   });
 }
 

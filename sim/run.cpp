@@ -1,0 +1,267 @@
+#include "sim/run.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <stdexcept>
+
+#include "bridge/dataset.hpp"
+#include "bridge/dds/messages.hpp"
+#include "bridge/scoring.hpp"
+#include "bridge/sumo_net.hpp"
+#include "bridge/track_store.hpp"
+#include "predictor/static_intents.hpp"
+#include "sim/eval.hpp"
+#include "sim/progress.hpp"
+#include "sim/violations/injector.hpp"
+
+extern char** environ;  // POSIX: the environment a spawned predictor inherits
+
+namespace intentloop {
+namespace {
+
+using namespace std::chrono_literals;
+
+// Asks a predictor about one tick's scene.
+class TickPredictor {
+ public:
+  virtual ~TickPredictor() = default;
+  virtual std::vector<TargetPrediction> predict(const Scene& scene, std::uint64_t step) = 0;
+};
+
+class InprocPredictor final : public TickPredictor {
+ public:
+  InprocPredictor(const LaneGraph& graph, const StaticIntents& statics, const RunOptions& o)
+      : generator_(graph, statics), predictor_(make_predictor(o.predictor, generator_, o.intents)) {}
+  std::vector<TargetPrediction> predict(const Scene& scene, std::uint64_t) override { return predictor_->predict(scene); }
+
+ private:
+  IntentGenerator generator_;
+  std::unique_ptr<Predictor> predictor_;
+};
+
+// `intentloop predictor serve` started for the run, stopped with it.
+class SpawnedNode {
+ public:
+  SpawnedNode(const RunOptions& o) {
+    std::vector<std::string> argv = {o.intentloop_binary.string(), "predictor", "serve", "--predictor", o.predictor, "--intents",
+                                     std::string(to_string(o.intents)), "--domain", std::to_string(o.domain.domain_id),
+                                     "--static", o.static_intents.empty() ? std::string("builtin") : o.static_intents.string()};
+    if (!o.domain.config_file.empty()) argv.insert(argv.end(), {"--dds-config", o.domain.config_file.string()});
+    std::vector<char*> args;
+    for (std::string& a : argv) args.push_back(a.data());
+    args.push_back(nullptr);
+    if (posix_spawn(&pid_, args[0], nullptr, nullptr, args.data(), environ) != 0) {
+      throw std::runtime_error("cannot start the predictor node " + argv[0]);
+    }
+  }
+  ~SpawnedNode() {
+    ::kill(pid_, SIGTERM);
+    int status = 0;
+    ::waitpid(pid_, &status, 0);
+  }
+  SpawnedNode(const SpawnedNode&) = delete;
+  SpawnedNode& operator=(const SpawnedNode&) = delete;
+
+ private:
+  pid_t pid_ = -1;
+};
+
+class DdsPredictor final : public TickPredictor {
+ public:
+  DdsPredictor(const SumoNet& net, const std::string& run_id, const RunOptions& o)
+      : options_(o), run_id_(run_id), map_(dds::map_content_of(net, run_id, "")), participant_(o.domain),
+        maps_(participant_, intentloop_msg_LaneMap_desc, dds::kMapTopic, dds::Durability::transient_local),
+        scenes_(participant_, intentloop_msg_Scene_desc, dds::kSceneTopic, dds::Durability::volatile_),
+        answers_(participant_, intentloop_msg_Predictions_desc, dds::kPredictionsTopic, dds::Durability::volatile_) {
+    maps_.write(dds::LaneMapMessage(map_).get());
+    if (o.spawn) node_ = std::make_unique<SpawnedNode>(o);
+    const auto wait = std::chrono::milliseconds(static_cast<long>(1000 * std::max(o.timeout_s, 1.0)));
+    if (!scenes_.wait_for_match(wait) || !answers_.wait_for_match(wait)) {
+      throw std::runtime_error("no predictor on DDS domain " + std::to_string(o.domain.domain_id) + " within " +
+                               std::to_string(o.timeout_s) + " s (start `intentloop predictor serve`, or pass --spawn)");
+    }
+  }
+
+  std::vector<TargetPrediction> predict(const Scene& scene, std::uint64_t step) override {
+    std::string lights;
+    for (const dds::SignalLinkSpec& link : map_.signal_links) lights += state_of(scene, link);
+    scenes_.write(dds::SceneMessage(scene, run_id_, step, lights).get());
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(options_.timeout_s);
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+      std::optional<dds::ReceivedPredictions> got;
+      if (left.count() > 0) answers_.take(left, [&](const intentloop_msg_Predictions& m) { got = dds::predictions_from(m, scene.agents.size()); });
+      if (got && got->run_id == run_id_ && got->step == step) return std::move(got->targets);
+      if (!got && std::chrono::steady_clock::now() >= deadline) {
+        throw std::runtime_error("predictor '" + options_.predictor + "' did not answer tick " + std::to_string(step) + " (t = " +
+                                 std::to_string(scene.time_s) + " s) within " + std::to_string(options_.timeout_s) + " s");
+      }
+    }
+  }
+
+ private:
+  static char state_of(const Scene& scene, const dds::SignalLinkSpec& link) {
+    for (const SignalLinkState& s : scene.signals) {
+      if (s.from == link.from && s.to == link.to) return s.state;
+    }
+    return 'O';
+  }
+  RunOptions options_;
+  std::string run_id_;
+  dds::MapContent map_;
+  dds::Participant participant_;
+  dds::Writer<intentloop_msg_LaneMap> maps_;
+  dds::Writer<intentloop_msg_Scene> scenes_;
+  dds::Reader<intentloop_msg_Predictions> answers_;
+  std::unique_ptr<SpawnedNode> node_;
+};
+
+// The scene of one tick: every agent with a full history is a target; the
+// others they see come along, with the signal states.
+Scene scene_of_tick(const std::vector<Sample>& samples, const Frame& frame, const SumoNet& net) {
+  Scene scene;
+  scene.time_s = frame.time_s;
+  std::map<std::string, std::size_t> position;
+  for (const Sample& s : samples) {
+    position[s.agent_id] = scene.agents.size();
+    scene.targets.push_back(scene.agents.size());
+    scene.agents.push_back(history_of(s));
+  }
+  for (const Sample& s : samples) {
+    for (const NeighbourTrack& nb : s.neighbours) {
+      if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
+    }
+  }
+  for (const SumoConnection& c : net.connections) {
+    if (c.traffic_light.empty() || c.link_index < 0) continue;
+    const auto light = std::lower_bound(frame.signals.begin(), frame.signals.end(), c.traffic_light,
+                                        [](const SignalState& s, const std::string& id) { return s.id < id; });
+    const bool known = light != frame.signals.end() && light->id == c.traffic_light &&
+                       static_cast<std::size_t>(c.link_index) < light->state.size();
+    scene.signals.push_back({c.from, c.to, known ? light->state[static_cast<std::size_t>(c.link_index)] : 'O'});
+  }
+  return scene;
+}
+
+// What a finished run keeps per sample until the end.
+struct Scored {
+  std::vector<Sample> samples;
+  std::vector<ObjectPrediction> objects;
+  std::vector<SampleScore> scores;
+};
+
+void score_ready(std::vector<Sample>& ready, std::map<std::pair<std::int64_t, std::string>, TargetPrediction>& pending,
+                 const SumoNet& net, Scored& out) {
+  for (Sample& s : ready) {
+    const std::int64_t tick = std::llround(s.time_s * 10.0);
+    const auto it = pending.find({tick, s.agent_id});
+    if (it == pending.end()) continue;  // cut before the first tick, or the predictor skipped it
+    const TargetPrediction& p = it->second;
+    if (s.agent_class == AgentClass::vehicle) s.deviation_m = ground_truth_deviation_m(net.graph, s);
+    ObjectPrediction object = object_of(s, p);
+    object.scene = tick;
+    SampleScore score = score_object(object);
+    score.index = out.samples.size();
+    score.agent_id = s.agent_id;
+    score.time_s = s.time_s;
+    score.violation = std::string(to_string(s.violation));
+    score.deviation_m = s.deviation_m;
+    if (p.intents) {
+      score.mode_used = std::string(to_string(p.intents->mode_used));
+      score.fallback = p.intents->mode_used == p.intents->mode_requested ? "none" : std::string(to_string(p.intents->fallback));
+    }
+    pending.erase(it);
+    out.objects.push_back(std::move(object));
+    out.scores.push_back(std::move(score));
+    out.samples.push_back(std::move(s));
+  }
+}
+
+// Agents of a tick that were not targets, as unscored obstacles (as eval does).
+void append_context(Scored& out) {
+  std::set<std::pair<std::int64_t, std::string>> seen;
+  for (const Sample& s : out.samples) seen.insert({std::llround(s.time_s * 10.0), s.agent_id});
+  for (const Sample& s : out.samples) {
+    const std::int64_t tick = std::llround(s.time_s * 10.0);
+    for (const NeighbourTrack& nb : s.neighbours) {
+      if (seen.insert({tick, nb.id}).second) out.objects.push_back(context_object_of(nb, tick));
+    }
+  }
+}
+
+}  // namespace
+
+void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& options, const std::filesystem::path& out_dir) {
+  const CompiledScenario compiled = build_scenario(scenario, seed, options.cache_dir);
+  const SumoNet net = load_sumo_net(compiled.net_file);
+  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
+  const std::string run_id = scenario.name + "-seed-" + std::to_string(seed);
+  std::unique_ptr<TickPredictor> predictor;
+  if (options.transport == Transport::inproc) predictor = std::make_unique<InprocPredictor>(net.graph, statics, options);
+  else predictor = std::make_unique<DdsPredictor>(net, run_id, options);
+  TrackStore store({.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s, .warmup_s = scenario.warmup_s,
+                    .end_s = scenario.duration_s, .seed = seed});
+  std::unique_ptr<ViolationInjector> injector;
+  if (scenario.violations.any()) injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
+  std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
+  std::map<std::pair<std::int64_t, std::string>, TargetPrediction> pending;  // by (tick, agent) until the future is known
+  Scored scored;
+  const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
+  Progress progress("run " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
+  for (std::int64_t step = 1; step <= steps; ++step) {
+    const Frame frame = session->step();
+    if (injector) injector->act(frame, *session);
+    store.push(frame);
+    if (store.is_sample_step(frame.step)) {
+      const std::vector<Sample> now = store.samples_at(frame.step);
+      if (!now.empty()) {
+        const std::int64_t tick = std::llround(frame.time_s * 10.0);
+        std::vector<TargetPrediction> answers = predictor->predict(scene_of_tick(now, frame, net), static_cast<std::uint64_t>(frame.step));
+        for (TargetPrediction& p : answers) {
+          if (p.intents) p.intents->road_graph = {};  // the points and the mode are what is kept
+          pending.emplace(std::make_pair(tick, now.at(p.agent).agent_id), std::move(p));
+        }
+      }
+    }
+    std::vector<Sample> ready = store.take_ready();
+    for (Sample& s : ready) {
+      if (!injector) continue;
+      const ViolationLabel label = injector->label(s.agent_id, s.time_s, kFutureSteps * scenario.step_length_s);
+      s.violation = label.type;
+      s.violation_phase = label.phase;
+      s.violation_start_s = label.start_s;
+    }
+    score_ready(ready, pending, net, scored);
+    progress.update(static_cast<double>(step), std::to_string(scored.samples.size()) + " scored");
+  }
+  progress.finish(std::to_string(scored.samples.size()) + " samples scored");
+  const std::size_t scored_samples = scored.samples.size();
+  append_context(scored);
+  std::filesystem::create_directories(out_dir);
+  if (options.dump) {
+    DatasetWriter writer(out_dir / "data.h5", {.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s});
+    const std::uint16_t run = writer.add_run({scenario.name, compiled.hash, seed, compiled.net_file.string(),
+                                              std::filesystem::absolute(scenario.source).string()});
+    std::vector<Sample> batch;
+    for (const Sample& s : scored.samples) {
+      if (!batch.empty() && batch.back().time_s != s.time_s) writer.write(std::exchange(batch, {}), run);
+      batch.push_back(s);
+    }
+    writer.write(batch, run);
+    writer.commit();
+    dump_predictions(out_dir / "predictions.h5", scored.objects);
+  }
+  const EvalHeader header{options.predictor, options.intents, scenario.source.string() + " seed " + std::to_string(seed), scored_samples,
+                          BucketRules::womd2024};
+  write_eval_outputs(header, scored.objects, scored.scores, out_dir);
+}
+
+}  // namespace intentloop
