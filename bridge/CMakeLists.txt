@@ -24,3 +24,8 @@ target_include_directories(bridge PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(bridge PUBLIC predictor CycloneDDS::ddsc PRIVATE intentloop_messages pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
 # SUMO's headers are not warning-clean under our flags.
 set_source_files_properties(libsumo_session.cpp libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
+
+# The worked example of bridge/dds/DDS.md: a predictor in plain C that knows
+# only wire.idl (tests/run_test.cpp runs it against `intentloop run`).
+add_executable(cv_predictor_example dds/example/cv_predictor.c)
+target_link_libraries(cv_predictor_example PRIVATE intentloop_messages CycloneDDS::ddsc m)

@@ -6,7 +6,8 @@ target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_support PUBLIC bridge nlohmann_json::nlohmann_json GTest::gtest)
 target_compile_definitions(test_support PUBLIC
   INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+  INTENTLOOP_CLI="$<TARGET_FILE:intentloop>"
+  CV_PREDICTOR_EXAMPLE="$<TARGET_FILE:cv_predictor_example>")
 
 add_executable(intentloop_tests
   lane_graph_test.cpp

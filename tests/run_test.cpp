@@ -59,6 +59,27 @@ TEST_F(Run, OverDdsEqualsInProcessByteForByteAndEvalOnTheDumpAgrees) {
   EXPECT_TRUE(bytes(dir / "eval" / "samples.csv") == bytes(dir / "inproc" / "samples.csv"));
 }
 
+TEST_F(Run, ThePlainCExamplePredictorServesARunLikeTheBuiltInOne) {
+  // bridge/dds/example/cv_predictor.c knows only wire.idl and DDS.md.
+  const std::string domain = std::to_string(test::dds_test_domain() + 3);
+  test::ChildProcess example({CV_PREDICTOR_EXAMPLE, domain}, (dir / "example.log").string());
+  auto outside = run_args((dir / "outside").string());
+  outside[4] = "cv";
+  outside.insert(outside.end(), {"--transport", "dds", "--domain", domain, "--dump"});
+  const ProcessResult a = run_process(outside, {.check = false});
+  ASSERT_EQ(a.exit_code, 0) << a.stderr_text << bytes(dir / "example.log");
+  auto inside = run_args((dir / "inside").string());
+  inside[4] = "cv";
+  inside.push_back("--dump");
+  const ProcessResult b = run_process(inside, {.check = false});
+  ASSERT_EQ(b.exit_code, 0) << b.stderr_text;
+  for (const char* f : {"metrics.json", "samples.csv", "predictions.h5"}) {
+    EXPECT_TRUE(bytes(dir / "outside" / f) == bytes(dir / "inside" / f)) << f;
+  }
+  example.signal(SIGTERM);
+  EXPECT_EQ(example.wait(2.0), 0);
+}
+
 TEST_F(Run, APredictorKilledMidRunFailsTheRunNamingItAndTheTickWithNoOutput) {
   const std::string domain = std::to_string(test::dds_test_domain() + 1);
   test::ChildProcess node({INTENTLOOP_CLI, "predictor", "serve", "--predictor", "cv", "--domain", domain}, (dir / "node.log").string());
