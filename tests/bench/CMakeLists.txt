@@ -19,3 +19,7 @@ target_link_libraries(bench_subscriptions PRIVATE sim SUMO::libsumocpp intentloo
 target_compile_definitions(bench_subscriptions PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # SUMO's headers are not warning-clean under our flags.
 set_source_files_properties(bench_subscriptions.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
+
+add_executable(bench_dds bench_dds.cpp)
+target_link_libraries(bench_dds PRIVATE bridge intentloop_warnings)
+target_compile_definitions(bench_dds PRIVATE INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
