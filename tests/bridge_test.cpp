@@ -218,6 +218,19 @@ double sharpest_corner_rad(const LaneGraph& g) {
   return worst;
 }
 
+// The largest change of node heading from a lane's last node into a successor's first.
+double sharpest_node_joint_rad(const LaneGraph& g) {
+  double worst = 0.0;
+  for (const Lane& lane : g.lanes()) {
+    if (!lane.vclasses.contains(VClass::passenger)) continue;
+    for (LaneId next : lane.successors) {
+      if (!g.lane(next).vclasses.contains(VClass::passenger)) continue;
+      worst = std::max(worst, std::abs(angle_difference_rad(g.node(g.lane(next).first_node).heading_rad, g.node(lane.last_node()).heading_rad)));
+    }
+  }
+  return worst;
+}
+
 TEST_F(Bridge, CompiledNetsTurnSmoothlyAcrossJunctions) {
   // The lane shapes the graph's node headings come from turn by at most 8.5
   // degrees at any vertex or lane joint (internal lanes of 20 points, round
@@ -226,10 +239,16 @@ TEST_F(Bridge, CompiledNetsTurnSmoothlyAcrossJunctions) {
   text.replace(text.find("  crossings: true\n"), 17, "  crossings: true\n  turnarounds: false\n");
   const CompiledScenario c = build_scenario(load_scenario(scenario_file(text)), 7, cache());
   const double bound_rad = 8.5 * std::numbers::pi / 180.0;
-  EXPECT_LE(sharpest_corner_rad(load_sumo_net(c.net_file).graph), bound_rad);
+  const SumoNet compiled = load_sumo_net(c.net_file);
+  EXPECT_LE(sharpest_corner_rad(compiled.graph), bound_rad);
+  // The node headings themselves (each the chord to the next node, 1 m on) change
+  // across a junction joint by at most 13.5 degrees here: the chord of the
+  // tightest turn (radius about 3.6 m) over one node spacing.
+  EXPECT_LE(sharpest_node_joint_rad(compiled.graph), 13.5 * std::numbers::pi / 180.0);
   const SumoNet defaults = load_sumo_net(test::netgenerate(dir.path(), "defaults", {"--grid", "--grid.number", "3", "--grid.length", "80",
                                                                                      "--default.lanenumber", "2", "--no-turnarounds"}));
   EXPECT_GT(sharpest_corner_rad(defaults.graph), 20.0 * std::numbers::pi / 180.0);
+
 }
 
 TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACar) {
