@@ -254,12 +254,9 @@ PredictionsMessage::PredictionsMessage(const std::vector<TargetPrediction>& pred
     targets_.push_back(static_cast<std::uint32_t>(p.agent));
     const std::size_t k = std::min(p.modes.size(), kMaxModes);
     mode_count_.push_back(static_cast<std::uint8_t>(k));
-    for (std::size_t m = 0; m < kMaxModes; ++m) {
-      probability_.push_back(m < k ? p.modes[m].score : 0.0);
-      for (std::size_t s = 0; s < kFutureSteps; ++s) {
-        const Eigen::Vector2d xy = m < k ? p.modes[m].xy[s] : Eigen::Vector2d::Zero();
-        xy_.insert(xy_.end(), {xy.x(), xy.y()});
-      }
+    for (std::size_t m = 0; m < k; ++m) {  // packed: only the modes given
+      probability_.push_back(p.modes[m].score);
+      for (std::size_t s = 0; s < kFutureSteps; ++s) xy_.insert(xy_.end(), {p.modes[m].xy[s].x(), p.modes[m].xy[s].y()});
     }
     mode_requested_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_requested) : 255);
     mode_used_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_used) : 255);
@@ -295,8 +292,13 @@ ReceivedPredictions predictions_from(const intentloop_msg_Predictions& msg, std:
   const std::size_t n = length_of(msg.targets);
   if (n > kMaxSceneAgents) bad(where + ": targets has " + std::to_string(n) + " entries");
   expect_length(msg.mode_count, n, where, "mode_count");
-  expect_length(msg.xy_m, n * kMaxModes * kFutureSteps * 2, where, "xy_m");
-  expect_length(msg.probability, n * kMaxModes, where, "probability");
+  std::size_t modes = 0;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (msg.mode_count._buffer[j] > kMaxModes) bad(where + ": mode_count[" + std::to_string(j) + "] is over " + std::to_string(kMaxModes));
+    modes += msg.mode_count._buffer[j];
+  }
+  expect_length(msg.xy_m, modes * kFutureSteps * 2, where, "xy_m");
+  expect_length(msg.probability, modes, where, "probability");
   expect_length(msg.intent_mode_requested, n, where, "intent_mode_requested");
   expect_length(msg.intent_mode_used, n, where, "intent_mode_used");
   expect_length(msg.fallback, n, where, "fallback");
@@ -306,21 +308,19 @@ ReceivedPredictions predictions_from(const intentloop_msg_Predictions& msg, std:
   expect_finite(msg.probability, where, "probability");
   expect_finite(msg.intent_points_xy_m, where, "intent_points_xy_m");
   const std::size_t points = length_of(msg.intent_points_xy_m) / 2;
+  std::size_t first_mode = 0;  // of target j, in the packed modes
   for (std::size_t j = 0; j < n; ++j) {
     TargetPrediction p;
     p.agent = msg.targets._buffer[j];
     if (p.agent >= scene_agents) bad(where + ": targets[" + std::to_string(j) + "] names no agent of the scene");
     const std::size_t k = msg.mode_count._buffer[j];
-    if (k > kMaxModes) bad(where + ": mode_count[" + std::to_string(j) + "] is over " + std::to_string(kMaxModes));
-    for (std::size_t m = 0; m < k; ++m) {
+    for (std::size_t m = first_mode; m < first_mode + k; ++m) {
       Trajectory t;
-      t.score = msg.probability._buffer[j * kMaxModes + m];
-      for (std::size_t s = 0; s < kFutureSteps; ++s) {
-        const std::size_t at = ((j * kMaxModes + m) * kFutureSteps + s) * 2;
-        t.xy[s] = {msg.xy_m._buffer[at], msg.xy_m._buffer[at + 1]};
-      }
+      t.score = msg.probability._buffer[m];
+      for (std::size_t s = 0; s < kFutureSteps; ++s) t.xy[s] = {msg.xy_m._buffer[(m * kFutureSteps + s) * 2], msg.xy_m._buffer[(m * kFutureSteps + s) * 2 + 1]};
       p.modes.push_back(t);
     }
+    first_mode += k;
     if (msg.intent_mode_used._buffer[j] != 255) {
       if (msg.intent_mode_used._buffer[j] > 2 || msg.intent_mode_requested._buffer[j] > 2) {
         bad(where + ": intent_mode_used or intent_mode_requested[" + std::to_string(j) + "] is not 0 to 2");

@@ -17,7 +17,6 @@
 
 #define HISTORY 11
 #define FUTURE 80
-#define MODES 6
 #define STEP_S 0.1
 
 static volatile sig_atomic_t stop = 0;
@@ -45,7 +44,8 @@ static void answer(dds_entity_t writer, const intentloop_msg_Scene *s) {
   memset(&p, 0, sizeof p);
   uint8_t *count = calloc(n + 1, 1), *none = calloc(n + 1, 1), *fallback = calloc(n + 1, 1);
   uint32_t *begin = calloc(n + 1, sizeof *begin), *points = calloc(n + 1, sizeof *points);
-  double *xy = calloc((size_t)n * MODES * FUTURE * 2 + 1, sizeof *xy), *prob = calloc((size_t)n * MODES + 1, sizeof *prob);
+  /* One mode per target, packed: target j's mode is mode j of the message. */
+  double *xy = calloc((size_t)n * FUTURE * 2 + 1, sizeof *xy), *prob = calloc((size_t)n + 1, sizeof *prob);
   for (uint32_t j = 0; j < n; ++j) {
     const uint32_t a = s->targets._buffer[j], now = a * HISTORY + HISTORY - 1;
     const double h = s->heading_rad._buffer[now], v = s->speed_mps._buffer[now];
@@ -53,11 +53,11 @@ static void answer(dds_entity_t writer, const intentloop_msg_Scene *s) {
     for (int k = 0; k < FUTURE; ++k) {
       x += v * STEP_S * cos(h);
       y += v * STEP_S * sin(h);
-      xy[((size_t)j * MODES * FUTURE + (size_t)k) * 2] = x;
-      xy[((size_t)j * MODES * FUTURE + (size_t)k) * 2 + 1] = y;
+      xy[((size_t)j * FUTURE + (size_t)k) * 2] = x;
+      xy[((size_t)j * FUTURE + (size_t)k) * 2 + 1] = y;
     }
     count[j] = 1;
-    prob[(size_t)j * MODES] = 1.0;
+    prob[j] = 1.0;
     none[j] = 255; /* no intention points */
   }
 #define SEQ(field, buffer, length) p.field._buffer = buffer, p.field._length = p.field._maximum = (length), p.field._release = false
@@ -66,8 +66,8 @@ static void answer(dds_entity_t writer, const intentloop_msg_Scene *s) {
   p.predictor = "cv";
   SEQ(targets, s->targets._buffer, n);
   SEQ(mode_count, count, n);
-  SEQ(xy_m, xy, n * MODES * FUTURE * 2);
-  SEQ(probability, prob, n * MODES);
+  SEQ(xy_m, xy, n * FUTURE * 2);
+  SEQ(probability, prob, n);
   SEQ(intent_mode_requested, none, n);
   SEQ(intent_mode_used, none, n);
   SEQ(fallback, fallback, n);
