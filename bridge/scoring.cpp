@@ -107,6 +107,28 @@ double ground_truth_deviation_m(const LaneGraph& graph, const Sample& s) {
   });
 }
 
+void DeviationLabeller::label(const LaneGraph& graph, std::vector<Sample>& samples) {
+  if (&graph != graph_) {
+    graph_ = &graph;
+    cache_.clear();
+    order_.clear();
+  }
+  const auto cached = [&](const std::vector<NodeId>& starts, VClass vclass) -> const RoadGraph& {
+    Key key{vclass, starts};
+    auto it = cache_.find(key);
+    if (it == cache_.end()) {
+      if (order_.size() >= kCapacity) {
+        cache_.erase(order_.front());
+        order_.pop_front();
+      }
+      it = cache_.emplace(key, expand_road_graph(graph, starts, {.vclass = vclass})).first;
+      order_.push_back(std::move(key));
+    }
+    return it->second;
+  };
+  for (Sample& s : samples) s.deviation_m = ground_truth_deviation_m(graph, s, cached);
+}
+
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& s) {
   std::vector<Eigen::Vector2d> path;
   for (int i = 0; i < kFutureSteps; ++i) {

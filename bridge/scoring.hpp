@@ -3,6 +3,7 @@
 // per-sample numbers for the legality analysis, metrics split by violation label,
 // and a dump of every prediction for outside checks.
 
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -48,6 +49,22 @@ double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample);
 /// nodes for a vClass, so that a cache can stand in for the expansion.
 double ground_truth_deviation_m(const LaneGraph& graph, const Sample& sample,
                                 const std::function<const RoadGraph&(const std::vector<NodeId>&, VClass)>& road_graph_of);
+
+/// The deviation label of vehicle samples. A vehicle waiting in a queue is
+/// associated with the same lane nodes second after second, so recent road
+/// graphs are kept and reused: the expansion is most of the labelling's cost.
+class DeviationLabeller {
+ public:
+  /// Sets every sample's deviation_m (NaN where ground_truth_deviation_m gives NaN).
+  void label(const LaneGraph& graph, std::vector<Sample>& samples);
+
+ private:
+  static constexpr std::size_t kCapacity = 1024;  // road graphs of a few thousand nodes each
+  using Key = std::pair<VClass, std::vector<NodeId>>;  // road graphs differ by the vClass's permissions
+  const LaneGraph* graph_ = nullptr;
+  std::map<Key, RoadGraph> cache_;
+  std::deque<Key> order_;
+};
 
 /// The sample's valid future positions in order (map frame), for figures.
 std::vector<Eigen::Vector2d> ground_truth_path(const Sample& sample);

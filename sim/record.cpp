@@ -117,41 +117,6 @@ class BackgroundWriter {
   std::thread worker_;
 };
 
-// The deviation label of vehicle samples. A vehicle waiting in a queue is
-// associated with the same lane nodes second after second, so recent road
-// graphs are kept and reused: the expansion is most of the labelling's cost.
-class DeviationLabeller {
- public:
-  void label(const LaneGraph& graph, std::vector<Sample>& samples) {
-    if (&graph != graph_) {
-      graph_ = &graph;
-      cache_.clear();
-      order_.clear();
-    }
-    const auto cached = [&](const std::vector<NodeId>& starts, VClass vclass) -> const RoadGraph& {
-      Key key{vclass, starts};
-      auto it = cache_.find(key);
-      if (it == cache_.end()) {
-        if (order_.size() >= kCapacity) {
-          cache_.erase(order_.front());
-          order_.pop_front();
-        }
-        it = cache_.emplace(key, expand_road_graph(graph, starts, {.vclass = vclass})).first;
-        order_.push_back(std::move(key));
-      }
-      return it->second;
-    };
-    for (Sample& s : samples) s.deviation_m = ground_truth_deviation_m(graph, s, cached);
-  }
-
- private:
-  static constexpr std::size_t kCapacity = 1024;  // road graphs of a few thousand nodes each
-  using Key = std::pair<VClass, std::vector<NodeId>>;  // road graphs differ by the vClass's permissions
-  const LaneGraph* graph_ = nullptr;
-  std::map<Key, RoadGraph> cache_;
-  std::deque<Key> order_;
-};
-
 // The states of the net's signalled connections at every sample time (the
 // times the track store cuts samples at).
 class SignalRecorder {

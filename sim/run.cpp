@@ -83,10 +83,11 @@ class DdsPredictor final : public TickPredictor {
         answers_(participant_, intentloop_msg_Predictions_desc, dds::kPredictionsTopic, dds::Durability::volatile_) {
     maps_.write(dds::LaneMapMessage(map_).get());
     if (o.spawn) node_ = std::make_unique<SpawnedNode>(o);
-    const auto wait = std::chrono::milliseconds(static_cast<long>(1000 * std::max(o.timeout_s, 1.0)));
+    // A node may take a while to start (loading a model): at least 15 s to appear.
+    const auto wait = std::chrono::milliseconds(static_cast<long>(1000 * std::max(o.timeout_s, 15.0)));
     if (!scenes_.wait_for_match(wait) || !answers_.wait_for_match(wait)) {
       throw std::runtime_error("no predictor on DDS domain " + std::to_string(o.domain.domain_id) + " within " +
-                               std::to_string(o.timeout_s) + " s (start `intentloop predictor serve`, or pass --spawn)");
+                               std::to_string(wait.count() / 1000) + " s (start `intentloop predictor serve`, or pass --spawn)");
     }
   }
 
@@ -159,13 +160,13 @@ struct Scored {
 };
 
 void score_ready(std::vector<Sample>& ready, std::map<std::pair<std::int64_t, std::string>, TargetPrediction>& pending,
-                 const SumoNet& net, Scored& out) {
+                 const SumoNet& net, DeviationLabeller& deviations, Scored& out) {
+  deviations.label(net.graph, ready);
   for (Sample& s : ready) {
     const std::int64_t tick = std::llround(s.time_s * 10.0);
     const auto it = pending.find({tick, s.agent_id});
     if (it == pending.end()) continue;  // cut before the first tick, or the predictor skipped it
     const TargetPrediction& p = it->second;
-    if (s.agent_class == AgentClass::vehicle) s.deviation_m = ground_truth_deviation_m(net.graph, s);
     ObjectPrediction object = object_of(s, p);
     object.scene = tick;
     SampleScore score = score_object(object);
@@ -200,6 +201,12 @@ void append_context(Scored& out) {
 }  // namespace
 
 void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& options, const std::filesystem::path& out_dir) {
+  const double horizon_s = kFutureSteps * scenario.step_length_s;
+  if (scenario.duration_s < scenario.warmup_s + horizon_s + options.tick_s) {
+    throw std::invalid_argument(scenario.source.string() + ": a run of " + std::to_string(scenario.duration_s) +
+                                " s has no tick with its 8 s future after the " + std::to_string(scenario.warmup_s) +
+                                " s warm-up; run longer (--duration)");
+  }
   const CompiledScenario compiled = build_scenario(scenario, seed, options.cache_dir);
   const SumoNet net = load_sumo_net(compiled.net_file);
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
@@ -214,6 +221,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
   std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
   std::map<std::pair<std::int64_t, std::string>, TargetPrediction> pending;  // by (tick, agent) until the future is known
   Scored scored;
+  DeviationLabeller deviations;
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("run " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
   for (std::int64_t step = 1; step <= steps; ++step) {
@@ -239,7 +247,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
       s.violation_phase = label.phase;
       s.violation_start_s = label.start_s;
     }
-    score_ready(ready, pending, net, scored);
+    score_ready(ready, pending, net, deviations, scored);
     progress.update(static_cast<double>(step), std::to_string(scored.samples.size()) + " scored");
   }
   progress.finish(std::to_string(scored.samples.size()) + " samples scored");

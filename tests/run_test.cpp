@@ -83,13 +83,19 @@ TEST_F(Run, ThePlainCExamplePredictorServesARunLikeTheBuiltInOne) {
 TEST_F(Run, APredictorKilledMidRunFailsTheRunNamingItAndTheTickWithNoOutput) {
   const std::string domain = std::to_string(test::dds_test_domain() + 1);
   test::ChildProcess node({INTENTLOOP_CLI, "predictor", "serve", "--predictor", "cv", "--domain", domain}, (dir / "node.log").string());
+  for (int i = 0; i < 200 && bytes(dir / "node.log").find("serving") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
   auto args = run_args((dir / "out").string());
   args[4] = "cv";
   args[8] = "200";  // --duration: long enough to be running when the node dies
   args.insert(args.end(), {"--transport", "dds", "--domain", domain, "--timeout", "2"});
   test::ChildProcess run(args, (dir / "run.log").string());
-  std::this_thread::sleep_for(std::chrono::seconds(4));  // running: compiled, matched, ticking
-  ASSERT_TRUE(run.running()) << bytes(dir / "run.log");
+  // Running: compiled, matched, ticking (the node logs its first 100 scenes).
+  for (int i = 0; i < 600 && bytes(dir / "node.log").find("100 scenes") == std::string::npos && run.running(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(run.running()) << bytes(dir / "run.log") << bytes(dir / "node.log");
   node.signal(SIGKILL);
   const auto killed = std::chrono::steady_clock::now();
   const int code = run.wait(30.0);
@@ -105,6 +111,7 @@ TEST_F(Run, APredictorKilledMidRunFailsTheRunNamingItAndTheTickWithNoOutput) {
 TEST_F(Run, WithoutAPredictorNodeDdsSaysWhatToStart) {
   auto args = run_args((dir / "none").string());
   args.insert(args.end(), {"--transport", "dds", "--domain", std::to_string(test::dds_test_domain() + 2), "--timeout", "1"});
+  // It waits 15 s for a node to appear, then says what to start.
   const ProcessResult r = run_process(args, {.check = false});
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.stderr_text.find("intentloop predictor serve"), std::string::npos) << r.stderr_text;

@@ -61,6 +61,10 @@ PredictorNodeStats serve_predictions(const PredictorNodeOptions& options, const 
   Writer<intentloop_msg_Predictions> answers(participant, intentloop_msg_Predictions_desc, kPredictionsTopic, Durability::volatile_);
   PredictorNodeStats stats;
   std::unique_ptr<MapModel> model;
+  if (options.log != nullptr) {
+    std::fprintf(options.log, "predictor %s: serving on DDS domain %u\n", options.predictor.c_str(), options.domain.domain_id);
+    std::fflush(options.log);
+  }
   Latencies latencies;
   auto log = [&](const std::string& line) {
     if (options.log == nullptr) return;

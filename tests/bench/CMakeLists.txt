@@ -23,3 +23,7 @@ set_source_files_properties(bench_subscriptions.cpp PROPERTIES COMPILE_OPTIONS "
 add_executable(bench_dds bench_dds.cpp)
 target_link_libraries(bench_dds PRIVATE bridge intentloop_warnings)
 target_compile_definitions(bench_dds PRIVATE INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+
+add_executable(bench_run bench_run.cpp)
+target_link_libraries(bench_run PRIVATE sim intentloop_warnings)
+target_compile_definitions(bench_run PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")

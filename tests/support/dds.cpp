@@ -19,7 +19,9 @@ extern char** environ;  // POSIX: the process environment, for posix_spawn
 
 namespace intentloop::test {
 
-std::uint32_t dds_test_domain() { return 1 + static_cast<std::uint32_t>(::getpid()) % 200; }
+// Four ids per test process (tests add 0 to 3), 50 groups: two processes
+// running at once collide only when their pids differ by a multiple of 50.
+std::uint32_t dds_test_domain() { return 1 + 4 * (static_cast<std::uint32_t>(::getpid()) % 50); }
 
 namespace {
 

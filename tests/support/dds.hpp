@@ -11,7 +11,8 @@
 namespace intentloop::test {
 
 /// A DDS domain id no other test process running at the same time uses
-/// (derived from the pid), so parallel ctest runs do not see each other.
+/// (derived from the pid), so parallel ctest runs do not see each other; the
+/// three ids after it are the process's too.
 std::uint32_t dds_test_domain();
 
 struct SocketAddress {
