@@ -1,6 +1,8 @@
 #include "bridge/scoring.hpp"
 
 #include <cmath>
+#include <set>
+#include <map>
 #include <stdexcept>
 
 #include "bridge/hdf5_util.hpp"
@@ -74,6 +76,36 @@ ObjectPrediction context_object_of(const NeighbourTrack& nb, std::int64_t scene)
   for (std::size_t i = 0; i < kFutureSteps; ++i) o.future[i] = gt_of(nb.future().states[i], nb.future().valid[i] != 0);
   o.scene = scene;
   return o;
+}
+
+Scene scene_of_samples(const std::vector<const Sample*>& samples) {
+  Scene scene;
+  if (samples.empty()) return scene;
+  scene.time_s = samples.front()->time_s;
+  std::map<std::string, std::size_t> position;  // agent id -> index in scene.agents
+  for (const Sample* s : samples) {
+    position[s->agent_id] = scene.agents.size();
+    scene.targets.push_back(scene.agents.size());
+    scene.agents.push_back(history_of(*s));
+  }
+  for (const Sample* s : samples) {
+    for (const NeighbourTrack& nb : s->neighbours) {
+      if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
+    }
+  }
+  return scene;
+}
+
+void append_scene_context(const std::vector<const Sample*>& samples, const std::function<std::int64_t(std::size_t)>& scene_of,
+                          std::vector<ObjectPrediction>& objects) {
+  std::set<std::pair<std::int64_t, std::string>> seen;
+  for (std::size_t i = 0; i < samples.size(); ++i) seen.insert({scene_of(i), samples[i]->agent_id});
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    const std::int64_t scene = scene_of(i);
+    for (const NeighbourTrack& nb : samples[i]->neighbours) {
+      if (seen.insert({scene, nb.id}).second) objects.push_back(context_object_of(nb, scene));
+    }
+  }
 }
 
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& s) {

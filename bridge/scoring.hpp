@@ -32,6 +32,16 @@ AgentHistory history_of(const NeighbourTrack& neighbour);
 /// count as overlaps.
 ObjectPrediction context_object_of(const NeighbourTrack& neighbour, std::int64_t scene);
 
+/// The scene of samples cut at one time: their targets in order, then every
+/// other agent they see, once each (no signal states).
+Scene scene_of_samples(const std::vector<const Sample*>& samples);
+
+/// Each sample's neighbours that are not targets of the same scene (too young
+/// for a full history), appended as scene-context objects (context_object_of),
+/// in sample order. `scene_of(i)` is sample i's scene id.
+void append_scene_context(const std::vector<const Sample*>& samples, const std::function<std::int64_t(std::size_t)>& scene_of,
+                          std::vector<ObjectPrediction>& objects);
+
 /// The sample's ground-truth endpoint: its last valid future position.
 std::optional<Eigen::Vector2d> ground_truth_endpoint(const Sample& sample);
 

@@ -1,10 +1,19 @@
 #include "bridge/sumo_session.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 
 #include "bridge/process.hpp"
 
 namespace intentloop {
+
+char link_state(const std::vector<SignalState>& signals, const std::string& traffic_light, int link_index) {
+  const auto light = std::lower_bound(signals.begin(), signals.end(), traffic_light,
+                                      [](const SignalState& s, const std::string& id) { return s.id < id; });
+  const bool known = light != signals.end() && light->id == traffic_light && link_index >= 0 &&
+                     static_cast<std::size_t>(link_index) < light->state.size();
+  return known ? light->state[static_cast<std::size_t>(link_index)] : 'O';
+}
 namespace detail {
 std::unique_ptr<SumoSession> make_libsumo_session(const std::filesystem::path& sumocfg, const SessionOptions& options);
 std::unique_ptr<SumoSession> make_libtraci_session(const std::filesystem::path& sumocfg, const SessionOptions& options);

@@ -52,6 +52,10 @@ struct SignalState {
   std::string state;
 };
 
+/// The letter of one signalled link in a frame's signals (sorted by id), or
+/// 'O', SUMO's "off", for a light that reports no state for the link.
+char link_state(const std::vector<SignalState>& signals, const std::string& traffic_light, int link_index);
+
 struct Frame {
   std::int64_t step = 0;  ///< Steps since the start.
   double time_s = 0.0;

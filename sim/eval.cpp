@@ -124,17 +124,12 @@ std::int64_t scene_of(const Dataset& ds, std::size_t sample) {
   return static_cast<std::int64_t>(ds.sample_run[sample]) * 100000000 + std::llround(ds.samples[sample].time_s * 10.0);
 }
 
-// The agents of each scene that are not targets (too young for a full history),
-// as unscored objects that the targets' predictions can overlap.
-void append_scene_context(const Dataset& ds, std::vector<ObjectPrediction>& objects) {
-  std::set<std::pair<std::int64_t, std::string>> seen;
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) seen.insert({scene_of(ds, i), ds.samples[i].agent_id});
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const std::int64_t scene = scene_of(ds, i);
-    for (const NeighbourTrack& nb : ds.samples[i].neighbours) {
-      if (seen.insert({scene, nb.id}).second) objects.push_back(context_object_of(nb, scene));
-    }
-  }
+// Every sample, by address, for the shared scene helpers.
+std::vector<const Sample*> all_samples(const Dataset& ds) {
+  std::vector<const Sample*> out;
+  out.reserve(ds.samples.size());
+  for (const Sample& s : ds.samples) out.push_back(&s);
+  return out;
 }
 
 // The signal states of a run at time t, on the predictor's lane graph.
@@ -153,20 +148,9 @@ std::vector<SignalLinkState> signals_at(const DatasetSignals& signals, double ti
 // The scene of `members` (samples of one run at one time): their targets, every
 // neighbour they see, and the signal states then.
 Scene scene_of_samples(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph) {
-  Scene scene;
-  const Sample& first = ds.samples[members.front()];
-  scene.time_s = first.time_s;
-  std::map<std::string, std::size_t> position;  // agent id -> index in scene.agents
-  for (std::size_t i : members) {
-    position[ds.samples[i].agent_id] = scene.agents.size();
-    scene.targets.push_back(scene.agents.size());
-    scene.agents.push_back(history_of(ds.samples[i]));
-  }
-  for (std::size_t i : members) {
-    for (const NeighbourTrack& nb : ds.samples[i].neighbours) {
-      if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
-    }
-  }
+  std::vector<const Sample*> samples;
+  for (std::size_t i : members) samples.push_back(&ds.samples[i]);
+  Scene scene = scene_of_samples(samples);
   const std::uint16_t run = ds.sample_run[members.front()];
   if (run < ds.signals.size()) scene.signals = signals_at(ds.signals[run], scene.time_s, graph);
   return scene;
@@ -246,7 +230,7 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
     if (!out.example_scenes.empty() && s.time_s <= ds.samples[out.example_scenes.back()].time_s + 5.0) continue;
     out.example_scenes.push_back(i);
   }
-  append_scene_context(ds, out.objects);
+  append_scene_context(all_samples(ds), [&](std::size_t i) { return scene_of(ds, i); }, out.objects);
   return out;
 }
 

@@ -131,14 +131,7 @@ class SignalRecorder {
   void observe(const Frame& frame) {
     if (!store_.is_sample_step(frame.step)) return;
     signals_.times_s.push_back(frame.time_s);
-    for (const auto& link : signals_.links) {
-      const auto light = std::lower_bound(frame.signals.begin(), frame.signals.end(), link.traffic_light,
-                                          [](const SignalState& s, const std::string& id) { return s.id < id; });
-      const bool known = light != frame.signals.end() && light->id == link.traffic_light &&
-                         static_cast<std::size_t>(link.link_index) < light->state.size();
-      // 'O' is SUMO's "off": a light that reports no state for the link.
-      signals_.states.push_back(known ? light->state[static_cast<std::size_t>(link.link_index)] : 'O');
-    }
+    for (const auto& link : signals_.links) signals_.states.push_back(link_state(frame.signals, link.traffic_light, link.link_index));
   }
 
   const DatasetSignals& result() const { return signals_; }

@@ -92,8 +92,15 @@ class DdsPredictor final : public TickPredictor {
   }
 
   std::vector<TargetPrediction> predict(const Scene& scene, std::uint64_t step) override {
+    // The scene's states in the map's link order (the first state of a link
+    // wins; a link the scene does not name is off).
+    std::map<std::pair<LaneId, LaneId>, char> state_of;
+    for (const SignalLinkState& s : scene.signals) state_of.try_emplace({s.from, s.to}, s.state);
     std::string lights;
-    for (const dds::SignalLinkSpec& link : map_.signal_links) lights += state_of(scene, link);
+    for (const dds::SignalLinkSpec& link : map_.signal_links) {
+      const auto it = state_of.find({link.from, link.to});
+      lights += it == state_of.end() ? 'O' : it->second;
+    }
     scenes_.write(dds::SceneMessage(scene, run_id_, step, lights).get());
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(options_.timeout_s);
     for (;;) {
@@ -109,12 +116,6 @@ class DdsPredictor final : public TickPredictor {
   }
 
  private:
-  static char state_of(const Scene& scene, const dds::SignalLinkSpec& link) {
-    for (const SignalLinkState& s : scene.signals) {
-      if (s.from == link.from && s.to == link.to) return s.state;
-    }
-    return 'O';
-  }
   RunOptions options_;
   std::string run_id_;
   dds::MapContent map_;
@@ -128,26 +129,13 @@ class DdsPredictor final : public TickPredictor {
 // The scene of one tick: every agent with a full history is a target; the
 // others they see come along, with the signal states.
 Scene scene_of_tick(const std::vector<Sample>& samples, const Frame& frame, const SumoNet& net) {
-  Scene scene;
+  std::vector<const Sample*> targets;
+  for (const Sample& s : samples) targets.push_back(&s);
+  Scene scene = scene_of_samples(targets);
   scene.time_s = frame.time_s;
-  std::map<std::string, std::size_t> position;
-  for (const Sample& s : samples) {
-    position[s.agent_id] = scene.agents.size();
-    scene.targets.push_back(scene.agents.size());
-    scene.agents.push_back(history_of(s));
-  }
-  for (const Sample& s : samples) {
-    for (const NeighbourTrack& nb : s.neighbours) {
-      if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
-    }
-  }
   for (const SumoConnection& c : net.connections) {
     if (c.traffic_light.empty() || c.link_index < 0) continue;
-    const auto light = std::lower_bound(frame.signals.begin(), frame.signals.end(), c.traffic_light,
-                                        [](const SignalState& s, const std::string& id) { return s.id < id; });
-    const bool known = light != frame.signals.end() && light->id == c.traffic_light &&
-                       static_cast<std::size_t>(c.link_index) < light->state.size();
-    scene.signals.push_back({c.from, c.to, known ? light->state[static_cast<std::size_t>(c.link_index)] : 'O'});
+    scene.signals.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
   }
   return scene;
 }
@@ -183,18 +171,6 @@ void score_ready(std::vector<Sample>& ready, std::map<std::pair<std::int64_t, st
     out.objects.push_back(std::move(object));
     out.scores.push_back(std::move(score));
     out.samples.push_back(std::move(s));
-  }
-}
-
-// Agents of a tick that were not targets, as unscored obstacles (as eval does).
-void append_context(Scored& out) {
-  std::set<std::pair<std::int64_t, std::string>> seen;
-  for (const Sample& s : out.samples) seen.insert({std::llround(s.time_s * 10.0), s.agent_id});
-  for (const Sample& s : out.samples) {
-    const std::int64_t tick = std::llround(s.time_s * 10.0);
-    for (const NeighbourTrack& nb : s.neighbours) {
-      if (seen.insert({tick, nb.id}).second) out.objects.push_back(context_object_of(nb, tick));
-    }
   }
 }
 
@@ -252,7 +228,10 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
   }
   progress.finish(std::to_string(scored.samples.size()) + " samples scored");
   const std::size_t scored_samples = scored.samples.size();
-  append_context(scored);
+  // Agents of a tick that were not targets, as unscored obstacles (as eval does).
+  std::vector<const Sample*> samples;
+  for (const Sample& s : scored.samples) samples.push_back(&s);
+  append_scene_context(samples, [&](std::size_t i) { return std::llround(samples[i]->time_s * 10.0); }, scored.objects);
   std::filesystem::create_directories(out_dir);
   if (options.dump) {
     DatasetWriter writer(out_dir / "data.h5", {.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s});

@@ -40,12 +40,7 @@ class RedLightRun final : public Running {
   }
 
  private:
-  bool red_now(const Frame& frame) const {
-    const auto light = std::find_if(frame.signals.begin(), frame.signals.end(),
-                                    [&](const SignalState& s) { return s.id == traffic_light_; });
-    return light != frame.signals.end() && link_index_ >= 0 && static_cast<std::size_t>(link_index_) < light->state.size() &&
-           light->state[static_cast<std::size_t>(link_index_)] == 'r';
-  }
+  bool red_now(const Frame& frame) const { return link_state(frame.signals, traffic_light_, link_index_) == 'r'; }
   std::string traffic_light_;
   int link_index_;
   std::string start_edge_;
