@@ -1,6 +1,8 @@
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <stdexcept>
+#include <thread>
 
 #include "predictor/predictor.hpp"
 
@@ -30,14 +32,39 @@ namespace {
 // intention points. They share the scene loop and the score normalisation.
 class PerAgentPredictor : public Predictor {
  public:
+  explicit PerAgentPredictor(int threads = 1) : threads_(std::max(1, threads)) {}
+
   std::vector<TargetPrediction> predict(const Scene& scene) const final {
-    std::vector<TargetPrediction> out;
-    out.reserve(scene.targets.size());
-    for (std::size_t t : scene.targets) {
-      TargetPrediction p = predict_agent(scene.agents.at(t));
-      p.agent = t;
-      normalise_scores(p.modes);
-      out.push_back(std::move(p));
+    std::vector<TargetPrediction> out(scene.targets.size());
+    auto predict_range = [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) {
+        const std::size_t t = scene.targets[i];
+        out[i] = predict_agent(scene.agents.at(t));
+        out[i].agent = t;
+        normalise_scores(out[i].modes);
+      }
+    };
+    // Targets are independent: contiguous slices on threads give the same bytes as one thread.
+    const std::size_t workers = std::min<std::size_t>(static_cast<std::size_t>(threads_), out.size());
+    if (workers <= 1) {
+      predict_range(0, out.size());
+      return out;
+    }
+    std::vector<std::exception_ptr> failures(workers);
+    {
+      std::vector<std::jthread> pool;
+      for (std::size_t w = 0; w < workers; ++w) {
+        pool.emplace_back([&, w] {
+          try {
+            predict_range(w * out.size() / workers, (w + 1) * out.size() / workers);
+          } catch (...) {
+            failures[w] = std::current_exception();
+          }
+        });
+      }
+    }
+    for (const std::exception_ptr& f : failures) {
+      if (f) std::rethrow_exception(f);
     }
     return out;
   }
@@ -52,6 +79,8 @@ class PerAgentPredictor : public Predictor {
     for (const Trajectory& m : modes) total += m.score;
     for (Trajectory& m : modes) m.score = total > 0.0 ? m.score / total : 1.0 / static_cast<double>(modes.size());
   }
+
+  int threads_;
 };
 
 // Integrates speed and yaw rate (with acceleration) forward from t.
@@ -60,11 +89,13 @@ Trajectory roll_out(const AgentHistory& a, double accel_mps2, double yaw_rate_rp
   Eigen::Vector2d p = a.xy[kHistorySteps - 1];
   double heading = a.heading_rad[kHistorySteps - 1];
   double v = a.speed_mps[kHistorySteps - 1];
+  // Straight roll-outs take one cos/sin (the same values every step would give).
+  const Eigen::Vector2d straight(std::cos(heading), std::sin(heading));
   for (int i = 0; i < kFutureSteps; ++i) {
     const double v_next = std::max(0.0, v + accel_mps2 * kStepLength_s);
     const double v_mid = 0.5 * (v + v_next);
     const double h_mid = heading + 0.5 * yaw_rate_rps * kStepLength_s;
-    p += v_mid * kStepLength_s * Eigen::Vector2d(std::cos(h_mid), std::sin(h_mid));
+    p += v_mid * kStepLength_s * (yaw_rate_rps == 0.0 ? straight : Eigen::Vector2d(std::cos(h_mid), std::sin(h_mid)));
     heading += yaw_rate_rps * kStepLength_s;
     v = v_next;
     traj.xy[static_cast<std::size_t>(i)] = p;
@@ -100,8 +131,8 @@ class Ctra final : public PerAgentPredictor {
 
 class IntentKinematic final : public PerAgentPredictor {
  public:
-  IntentKinematic(const IntentGenerator& generator, IntentMode mode, IntentKinematicParams params)
-      : generator_(generator), mode_(mode), params_(params) {}
+  IntentKinematic(const IntentGenerator& generator, IntentMode mode, IntentKinematicParams params, int threads)
+      : PerAgentPredictor(threads), generator_(generator), mode_(mode), params_(params) {}
 
   std::string name() const override { return "intent-kinematic"; }
 
@@ -205,8 +236,8 @@ class IntentKinematic final : public PerAgentPredictor {
 std::unique_ptr<Predictor> make_constant_velocity() { return std::make_unique<ConstantVelocity>(); }
 std::unique_ptr<Predictor> make_ctra() { return std::make_unique<Ctra>(); }
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
-                                                 IntentKinematicParams params) {
-  return std::make_unique<IntentKinematic>(generator, mode, params);
+                                                 IntentKinematicParams params, int threads) {
+  return std::make_unique<IntentKinematic>(generator, mode, params, threads);
 }
 
 void check_predictor_name(const std::string& name) {
@@ -215,11 +246,11 @@ void check_predictor_name(const std::string& name) {
   }
 }
 
-std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode) {
+std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode, int threads) {
   check_predictor_name(name);
   if (name == "cv") return make_constant_velocity();
   if (name == "ctra") return make_ctra();
-  if (name == "intent-kinematic") return make_intent_kinematic(generator, mode);
+  if (name == "intent-kinematic") return make_intent_kinematic(generator, mode, {}, threads);
   throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + "; learned models come later)");
 }
 

@@ -94,15 +94,18 @@ struct IntentKinematicParams {
 /// tangent to its heading, to the point, driven with the constant acceleration
 /// that reaches it at 8 s (clamped). Scored by how gentle that is (acceleration
 /// and curvature), then NMS at 2.5 m on endpoints down to 6.
+/// `threads` > 1 splits a scene's targets over that many threads (same output).
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
-                                                 IntentKinematicParams params = {});
+                                                 IntentKinematicParams params = {}, int threads = 1);
 
 /// The names make_predictor knows: "cv, ctra, intent-kinematic".
 inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
 /// Throws std::invalid_argument unless make_predictor knows `name`.
 void check_predictor_name(const std::string& name);
 /// A predictor by name; `generator` (and its lane graph) must outlive it.
-/// Throws std::invalid_argument naming the unknown name.
-std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode);
+/// Throws std::invalid_argument naming the unknown name. `threads`: see
+/// make_intent_kinematic (cv and ctra, a few microseconds per target, use one).
+std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode,
+                                          int threads = 1);
 
 }  // namespace intentloop

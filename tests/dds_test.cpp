@@ -254,6 +254,16 @@ TEST_F(Dds, APredictorNodeInAnotherProcessAnswersScenesAndSurvivesBadOnes) {
   const auto again = ask(scene, 3, 20000ms);
   ASSERT_TRUE(again.has_value());
   EXPECT_EQ(again->step, 3u);
+  // A scene of a new run that comes before its run's map waits for the map.
+  scenes.write(dds::SceneMessage(scene, "run-8", 4, lights).get());
+  std::optional<dds::ReceivedPredictions> early;
+  answers.take(500ms, [&](const intentloop_msg_Predictions& m) { early = dds::predictions_from(m, scene.agents.size()); });
+  EXPECT_FALSE(early.has_value()) << "answered run-8 with run-7's map";
+  maps.write(dds::LaneMapMessage(dds::map_content_of(net, "run-8", "hash")).get());
+  answers.take(20000ms, [&](const intentloop_msg_Predictions& m) { early = dds::predictions_from(m, scene.agents.size()); });
+  ASSERT_TRUE(early.has_value()) << "the waiting scene was dropped; node log:\n" << std::ifstream(log).rdbuf();
+  EXPECT_EQ(early->run_id, "run-8");
+  EXPECT_EQ(early->step, 4u);
   // The node's own sockets: none on a non-loopback address.
   const auto sockets = test::own_inet_sockets(node.pid());
   EXPECT_FALSE(sockets.empty());

@@ -57,6 +57,45 @@ TEST(Scoring, ConstantVelocityScoresZeroOnConstantVelocityMotion) {
   }
 }
 
+TEST(Baselines, ThreadsSplitAScenesTargetsIntoTheSameBytes) {
+  test::ScratchDir dir{"threads"};
+  const SumoNet net = load_sumo_net(test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "-L", "2"}));
+  const IntentGenerator generator(net.graph, default_static_intents());
+  // A vehicle on every third lane, 11 history steps along its nodes.
+  Scene scene;
+  for (std::size_t l = 0; l < net.graph.lanes().size(); l += 3) {
+    const Lane& lane = net.graph.lanes()[l];
+    if (lane.node_count < 12) continue;
+    AgentHistory a;
+    a.id = "veh" + std::to_string(l);
+    a.length_m = 4.5;
+    a.width_m = 1.8;
+    for (std::size_t k = 0; k < kHistorySteps; ++k) {
+      const LaneNode& n = net.graph.node(lane.first_node + static_cast<NodeId>(k));
+      a.xy[k] = n.position;
+      a.heading_rad[k] = n.heading_rad;
+      a.speed_mps[k] = 8.0;
+      a.valid[k] = true;
+    }
+    scene.targets.push_back(scene.agents.size());
+    scene.agents.push_back(a);
+  }
+  ASSERT_GE(scene.targets.size(), 6u);
+  const auto one = make_predictor("intent-kinematic", generator, IntentMode::mixed, 1)->predict(scene);
+  const auto three = make_predictor("intent-kinematic", generator, IntentMode::mixed, 3)->predict(scene);
+  ASSERT_EQ(one.size(), three.size());
+  for (std::size_t t = 0; t < one.size(); ++t) {
+    EXPECT_EQ(one[t].agent, three[t].agent);
+    ASSERT_EQ(one[t].modes.size(), three[t].modes.size());
+    for (std::size_t m = 0; m < one[t].modes.size(); ++m) {
+      EXPECT_EQ(one[t].modes[m].xy, three[t].modes[m].xy);
+      EXPECT_EQ(one[t].modes[m].score, three[t].modes[m].score);
+    }
+    ASSERT_TRUE(one[t].intents && three[t].intents);
+    EXPECT_EQ(one[t].intents->points, three[t].intents->points);
+  }
+}
+
 TEST(Scoring, CtraFollowsATurn) {
   // Constant yaw rate 0.2 rad/s at 8 m/s in the history: CTRA keeps turning, CV does not.
   Sample s;

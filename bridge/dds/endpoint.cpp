@@ -83,6 +83,7 @@ Endpoint::Endpoint(const Participant& participant, const dds_topic_descriptor_t&
 }
 
 Endpoint::~Endpoint() {
+  // Deleting the reader waits for a listener call under way; none starts after.
   if (waitset_ > 0) dds_delete(waitset_);
   if (endpoint_ > 0) dds_delete(endpoint_);
   if (topic_entity_ > 0) dds_delete(topic_entity_);
@@ -106,30 +107,63 @@ void Endpoint::write_sample(const void* sample) const {
   check(dds_write(endpoint_, sample), "write to " + topic_);
 }
 
-bool Endpoint::take_sample(std::chrono::milliseconds timeout, const std::function<void(const void*)>& use) const {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+bool Endpoint::take_available(const std::function<void(const void*)>& use) const {
   for (;;) {
     void* samples[1] = {nullptr};
     dds_sample_info_t info{};
     const dds_return_t n = dds_take(endpoint_, samples, &info, 1, 1);
     check(n, "take from " + topic_);
-    if (n > 0) {
-      struct ReturnLoan {
-        dds_entity_t reader;
-        void** samples;
-        ~ReturnLoan() { dds_return_loan(reader, samples, 1); }
-      } loan{endpoint_, samples};
-      if (info.valid_data) {
-        use(samples[0]);
-        return true;
-      }
-      continue;  // a disposal or unregistration: nothing to hand on
+    if (n == 0) return false;
+    struct ReturnLoan {
+      dds_entity_t reader;
+      void** samples;
+      ~ReturnLoan() { dds_return_loan(reader, samples, 1); }
+    } loan{endpoint_, samples};
+    if (info.valid_data) {
+      use(samples[0]);
+      return true;
     }
+    // a disposal or unregistration: nothing to hand on
+  }
+}
+
+bool Endpoint::take_sample(std::chrono::milliseconds timeout, const std::function<void(const void*)>& use) const {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    if (take_available(use)) return true;
     const auto left = deadline - std::chrono::steady_clock::now();
     if (left <= std::chrono::steady_clock::duration::zero()) return false;
     const auto left_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(left).count();
     check(dds_waitset_wait(waitset_, nullptr, 0, static_cast<dds_duration_t>(left_ns)), "wait on " + topic_);
   }
+}
+
+void Endpoint::on_data_available(dds_entity_t, void* self) {
+  auto* endpoint = static_cast<Endpoint*>(self);
+  std::lock_guard lock(endpoint->listener_mutex_);
+  try {
+    while (endpoint->take_available(endpoint->listener_use_)) {
+    }
+  } catch (const DdsError&) {
+    // A take that fails here fails again on the owner's next call, which reports it.
+  }
+}
+
+void Endpoint::stop_listening() {
+  // Cyclone waits here for a listener call in progress.
+  dds_set_listener(endpoint_, nullptr);
+}
+
+void Endpoint::listen_samples(std::function<void(const void*)> use) {
+  listener_use_ = std::move(use);
+  dds_listener_t* listener = dds_create_listener(this);
+  dds_lset_data_available(listener, &Endpoint::on_data_available);
+  const dds_return_t rc = dds_set_listener(endpoint_, listener);
+  dds_delete_listener(listener);
+  check(rc, "listen on " + topic_);
+  check(dds_set_status_mask(endpoint_, DDS_SUBSCRIPTION_MATCHED_STATUS | DDS_DATA_AVAILABLE_STATUS), "watch " + topic_);
+  // Samples that came before the listener: a data-available edge may never follow.
+  on_data_available(endpoint_, this);
 }
 
 }  // namespace intentloop::dds

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -65,16 +66,28 @@ class Endpoint {
   /// reader) is there; false on timeout.
   bool wait_for_match(std::chrono::milliseconds timeout) const;
   dds_entity_t handle() const { return endpoint_; }
+  /// Removes a listener (listen_samples), after waiting for a call under way.
+  void stop_listening();
 
  protected:
   void write_sample(const void* sample) const;
   /// Waits for one sample and hands it to `use` (a loan, valid only inside);
   /// false on timeout.
   bool take_sample(std::chrono::milliseconds timeout, const std::function<void(const void*)>& use) const;
+  /// From now on hands every arriving sample to `use` on Cyclone's receive
+  /// thread (a loan, valid only inside), with no thread to wake in between.
+  /// `use` must not throw; it is called until the endpoint is destroyed.
+  void listen_samples(std::function<void(const void*)> use);
 
  private:
+  static void on_data_available(dds_entity_t reader, void* self);
+  /// Takes what is there; false when nothing was.
+  bool take_available(const std::function<void(const void*)>& use) const;
+
   std::string topic_;
   dds_entity_t topic_entity_ = 0, endpoint_ = 0, waitset_ = 0, condition_ = 0;
+  std::function<void(const void*)> listener_use_;
+  std::mutex listener_mutex_;  // one call of listener_use_ at a time
 };
 
 template <class T>
@@ -93,6 +106,10 @@ class Reader : public Endpoint {
   /// One sample, or false on timeout. `use` sees a loaned sample: copy what it needs.
   bool take(std::chrono::milliseconds timeout, const std::function<void(const T&)>& use) const {
     return take_sample(timeout, [&](const void* s) { use(*static_cast<const T*>(s)); });
+  }
+  /// Every sample from now on, on the receive thread (see listen_samples).
+  void listen(std::function<void(const T&)> use) {
+    listen_samples([use = std::move(use)](const void* s) { use(*static_cast<const T*>(s)); });
   }
 };
 

@@ -1,5 +1,6 @@
 #include "bridge/dds/messages.hpp"
 
+#include <bit>
 #include <cmath>
 
 namespace intentloop::dds {
@@ -31,6 +32,14 @@ void expect_length(const Seq& seq, std::size_t expected, const std::string& mess
 
 template <class Seq>
 void expect_finite(const Seq& seq, const std::string& message, const char* field) {
+  // A double is not finite when its exponent bits are all set: one integer
+  // pass (it vectorises) says whether to look for the culprit.
+  constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL;
+  std::uint64_t any = 0;
+  for (std::size_t i = 0; i < length_of(seq); ++i) {
+    any |= static_cast<std::uint64_t>((std::bit_cast<std::uint64_t>(seq._buffer[i]) & kExponent) == kExponent);
+  }
+  if (any == 0) return;
   for (std::size_t i = 0; i < length_of(seq); ++i) {
     if (!std::isfinite(seq._buffer[i])) bad(message + ": " + field + "[" + std::to_string(i) + "] is not finite");
   }
@@ -193,11 +202,34 @@ SceneMessage::SceneMessage(const Scene& scene, const std::string& run_id, std::u
   msg_.signal_states._release = false;
 }
 
+namespace {
+std::string scene_where(const ReceivedScene& s) { return "Scene of run '" + s.run_id + "' step " + std::to_string(s.step); }
+}  // namespace
+
 ReceivedScene scene_from(const intentloop_msg_Scene& msg, const MapContent& map) {
+  ReceivedScene out = scene_from(msg);
+  attach_signals(out, map);
+  return out;
+}
+
+void attach_signals(ReceivedScene& scene, const MapContent& map) {
+  if (scene.signal_states.size() != map.signal_links.size()) {
+    bad(scene_where(scene) + ": signal_states has " + std::to_string(scene.signal_states.size()) + " entries, expected " +
+        std::to_string(map.signal_links.size()));
+  }
+  Scene& s = scene.scene;
+  s.signals.clear();
+  s.signals.reserve(map.signal_links.size());
+  for (std::size_t i = 0; i < map.signal_links.size(); ++i) {
+    s.signals.push_back({map.signal_links[i].from, map.signal_links[i].to, scene.signal_states[i]});
+  }
+}
+
+ReceivedScene scene_from(const intentloop_msg_Scene& msg) {
   ReceivedScene out;
   out.run_id = text(msg.run_id);
   out.step = msg.step;
-  const std::string where = "Scene of run '" + out.run_id + "' step " + std::to_string(msg.step);
+  const std::string where = scene_where(out);
   const std::size_t n = length_of(msg.agent_ids);
   if (n > kMaxSceneAgents) bad(where + ": agent_ids has " + std::to_string(n) + " entries, at most " + std::to_string(kMaxSceneAgents));
   expect_length(msg.agent_classes, n, where, "agent_classes");
@@ -210,7 +242,6 @@ ReceivedScene scene_from(const intentloop_msg_Scene& msg, const MapContent& map)
     expect_finite(*seq, where, field);
   }
   expect_length(msg.valid, n * kHistorySteps, where, "valid");
-  expect_length(msg.signal_states, map.signal_links.size(), where, "signal_states");
   if (!std::isfinite(msg.time_s)) bad(where + ": time_s is not finite");
   Scene& s = out.scene;
   s.time_s = msg.time_s;
@@ -241,22 +272,33 @@ ReceivedScene scene_from(const intentloop_msg_Scene& msg, const MapContent& map)
     if (static_cast<std::size_t>(msg.ego) >= n) bad(where + ": ego names no agent");
     s.ego = static_cast<std::size_t>(msg.ego);
   }
-  for (std::size_t i = 0; i < map.signal_links.size(); ++i) {
-    s.signals.push_back({map.signal_links[i].from, map.signal_links[i].to, msg.signal_states._buffer[i]});
-  }
+  out.signal_states.assign(msg.signal_states._buffer, msg.signal_states._buffer + length_of(msg.signal_states));
   return out;
 }
 
 PredictionsMessage::PredictionsMessage(const std::vector<TargetPrediction>& predictions, const std::string& run_id, std::uint64_t step,
                                        const std::string& predictor, double compute_s)
     : run_id_(run_id), predictor_(predictor) {
+  std::size_t modes = 0, points = 0;
+  for (const TargetPrediction& p : predictions) {
+    modes += std::min(p.modes.size(), kMaxModes);
+    points += p.intents ? static_cast<std::size_t>(p.intents->points.cols()) : 0;
+  }
+  for (auto* v : {&targets_, &intent_begin_, &intent_count_}) v->reserve(predictions.size());
+  for (auto* v : {&mode_count_, &mode_requested_, &mode_used_, &fallback_}) v->reserve(predictions.size());
+  probability_.reserve(modes);
+  xy_.reserve(modes * kFutureSteps * 2);
+  points_.reserve(points * 2);
   for (const TargetPrediction& p : predictions) {
     targets_.push_back(static_cast<std::uint32_t>(p.agent));
     const std::size_t k = std::min(p.modes.size(), kMaxModes);
     mode_count_.push_back(static_cast<std::uint8_t>(k));
     for (std::size_t m = 0; m < k; ++m) {  // packed: only the modes given
       probability_.push_back(p.modes[m].score);
-      for (std::size_t s = 0; s < kFutureSteps; ++s) xy_.insert(xy_.end(), {p.modes[m].xy[s].x(), p.modes[m].xy[s].y()});
+      for (std::size_t s = 0; s < kFutureSteps; ++s) {
+        xy_.push_back(p.modes[m].xy[s].x());
+        xy_.push_back(p.modes[m].xy[s].y());
+      }
     }
     mode_requested_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_requested) : 255);
     mode_used_.push_back(p.intents ? static_cast<std::uint8_t>(p.intents->mode_used) : 255);
@@ -264,7 +306,10 @@ PredictionsMessage::PredictionsMessage(const std::vector<TargetPrediction>& pred
     intent_begin_.push_back(static_cast<std::uint32_t>(points_.size() / 2));
     const Eigen::Index np = p.intents ? p.intents->points.cols() : 0;
     intent_count_.push_back(static_cast<std::uint32_t>(np));
-    for (Eigen::Index c = 0; c < np; ++c) points_.insert(points_.end(), {p.intents->points(0, c), p.intents->points(1, c)});
+    for (Eigen::Index c = 0; c < np; ++c) {
+      points_.push_back(p.intents->points(0, c));
+      points_.push_back(p.intents->points(1, c));
+    }
   }
   msg_.run_id = chars(run_id_);
   msg_.step = step;

@@ -87,9 +87,15 @@ struct ReceivedScene {
   std::string run_id;
   std::uint64_t step = 0;
   Scene scene;
+  /// The wire's signal states, one letter per map link, until attach_signals.
+  std::string signal_states;
 };
 
-/// Checks sizes, indices and finiteness; the map gives the signal links.
+/// Checks sizes, indices and finiteness; the signals stay in signal_states.
+ReceivedScene scene_from(const intentloop_msg_Scene& msg);
+/// Names the states after the map's signal links (checks their count).
+void attach_signals(ReceivedScene& scene, const MapContent& map);
+/// Both of the above.
 ReceivedScene scene_from(const intentloop_msg_Scene& msg, const MapContent& map);
 
 class PredictionsMessage {

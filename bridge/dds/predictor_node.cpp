@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
+#include <mutex>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "bridge/dds/messages.hpp"
@@ -25,7 +28,7 @@ std::unique_ptr<MapModel> model_of(MapContent map, const PredictorNodeOptions& o
   m->map = std::move(map);
   m->graph = std::make_unique<LaneGraph>(lane_graph_of(m->map));
   m->generator = std::make_unique<IntentGenerator>(*m->graph, options.static_intents);
-  m->predictor = make_predictor(options.predictor, *m->generator, options.intents);
+  m->predictor = make_predictor(options.predictor, *m->generator, options.intents, options.threads);
   return m;
 }
 
@@ -71,35 +74,71 @@ PredictorNodeStats serve_predictions(const PredictorNodeOptions& options, const 
     std::fprintf(options.log, "predictor %s: %s\n", options.predictor.c_str(), line.c_str());
     std::fflush(options.log);
   };
+  // Scenes are answered on Cyclone's receive thread (no wake-up between the
+  // sample and the predictor); maps are taken here. A scene that comes before
+  // its run's map waits for it. The mutex hands the model over.
+  std::mutex model_mutex;
+  std::exception_ptr failure;
+  std::optional<ReceivedScene> waiting;
+  auto answer = [&](ReceivedScene scene, std::chrono::steady_clock::time_point t0) {
+    try {
+      attach_signals(scene, model->map);
+      const std::vector<TargetPrediction> predictions = model->predictor->predict(scene.scene);
+      const double compute_s = seconds_since(t0);
+      answers.write(PredictionsMessage(predictions, scene.run_id, scene.step, options.predictor, compute_s).get());
+      ++stats.scenes;
+      latencies.add(seconds_since(t0));
+      latencies.maybe_log(options.log, options.predictor);
+    } catch (const MessageError& e) {
+      ++stats.rejected;
+      log(std::string("rejected a scene: ") + e.what());
+    } catch (...) {
+      failure = std::current_exception();
+    }
+  };
+  scenes.listen([&](const intentloop_msg_Scene& m) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::lock_guard lock(model_mutex);
+    if (failure) return;
+    try {
+      ReceivedScene scene = scene_from(m);
+      if (model && model->map.run_id == scene.run_id) answer(std::move(scene), t0);
+      else waiting = std::move(scene);
+    } catch (const MessageError& e) {
+      ++stats.rejected;
+      log(std::string("rejected a scene: ") + e.what());
+    }
+  });
+  // Stops the listener before the state it uses goes, however this returns.
+  struct StopListening {
+    Endpoint& reader;
+    ~StopListening() { reader.stop_listening(); }
+  } stop_listening{scenes};
   while (!stop.load()) {
-    // A new map (a new run) replaces the model; none yet: wait for one.
-    const bool got_map = maps.take(model ? 0ms : 100ms, [&](const intentloop_msg_LaneMap& m) {
+    // A new map (a new run) replaces the model.
+    maps.take(100ms, [&](const intentloop_msg_LaneMap& m) {
+      std::unique_ptr<MapModel> next;
+      std::string error;
       try {
-        model = model_of(map_content_from(m), options);
-        ++stats.maps;
-        log("map of run '" + model->map.run_id + "': " + std::to_string(model->graph->lanes().size()) + " lanes");
+        next = model_of(map_content_from(m), options);
       } catch (const std::exception& e) {
-        ++stats.rejected;
-        log(std::string("rejected a map: ") + e.what());
+        error = e.what();
       }
-    });
-    if (!model || got_map) continue;
-    scenes.take(100ms, [&](const intentloop_msg_Scene& m) {
-      const auto t0 = std::chrono::steady_clock::now();
-      try {
-        const ReceivedScene scene = scene_from(m, model->map);
-        const std::vector<TargetPrediction> predictions = model->predictor->predict(scene.scene);
-        const double compute_s = seconds_since(t0);
-        answers.write(PredictionsMessage(predictions, scene.run_id, scene.step, options.predictor, compute_s).get());
-        ++stats.scenes;
-        latencies.add(seconds_since(t0));
-        latencies.maybe_log(options.log, options.predictor);
-      } catch (const MessageError& e) {
+      std::lock_guard lock(model_mutex);
+      if (!next) {
         ++stats.rejected;
-        log(std::string("rejected a scene: ") + e.what());
+        log("rejected a map: " + error);
+        return;
       }
+      model = std::move(next);
+      ++stats.maps;
+      log("map of run '" + model->map.run_id + "': " + std::to_string(model->graph->lanes().size()) + " lanes");
+      if (waiting && waiting->run_id == model->map.run_id) answer(*std::exchange(waiting, std::nullopt), std::chrono::steady_clock::now());
     });
+    std::lock_guard lock(model_mutex);
+    if (failure) std::rethrow_exception(failure);
   }
+  scenes.stop_listening();
   log("stopped after " + std::to_string(stats.scenes) + " scenes (" + std::to_string(stats.rejected) + " rejected)");
   return stats;
 }

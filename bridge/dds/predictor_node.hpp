@@ -19,6 +19,7 @@ struct PredictorNodeOptions {
   std::string predictor = "cv";  ///< make_predictor's names.
   IntentMode intents = IntentMode::mixed;
   StaticIntents static_intents = default_static_intents();
+  int threads = 1;               ///< make_predictor's threads.
   DomainOptions domain;
   std::FILE* log = stderr;       ///< One line per map, bad sample and 100 scenes (latency).
 };

@@ -39,7 +39,7 @@ void register_predictor_commands(CLI::App& app) {
   serve->add_option("--intents", args->intents, "static | dynamic | mixed (for predictors that use intention points)")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
   serve->add_option("--static", args->statics, kStaticOptionHelp);
-  serve->add_option("--threads", args->threads, "Threads for the predictor (the baselines use one)")
+  serve->add_option("--threads", args->threads, "Threads for the predictor: intent-kinematic splits a scene's targets over them (cv and ctra use one)")
       ->capture_default_str()->check(CLI::Range(1, 64));
   serve->add_option("--domain", args->domain, "DDS domain id")->capture_default_str()->check(CLI::Range(0, 230));
   serve->add_option("--dds-config", args->dds_config,
@@ -50,6 +50,7 @@ void register_predictor_commands(CLI::App& app) {
     options.predictor = args->predictor;
     options.intents = *parse_intent_mode(args->intents);
     options.static_intents = static_intents_of(args->statics);
+    options.threads = args->threads;
     options.domain = {.domain_id = args->domain, .config_file = args->dds_config};
     std::signal(SIGINT, request_stop);
     std::signal(SIGTERM, request_stop);

@@ -20,6 +20,9 @@
 #include "bridge/dds/endpoint.hpp"
 #include "bridge/dds/messages.hpp"
 #include "bridge/process.hpp"
+#include "predictor/intent_generator.hpp"
+#include "predictor/predictor.hpp"
+#include "predictor/static_intents.hpp"
 
 using namespace intentloop;
 using namespace std::chrono_literals;
@@ -99,6 +102,32 @@ double ddsperf_median_us(std::size_t size, std::uint32_t domain) {
   return median;
 }
 
+// The node's own work per scene, in this process (medians over 2,000 scenes, us).
+struct NodeCosts {
+  double convert_us, predict_us, answer_us;
+};
+
+NodeCosts node_costs(const dds::MapContent& map, const Scene& scene) {
+  const LaneGraph graph = dds::lane_graph_of(map);
+  const IntentGenerator generator(graph, default_static_intents());
+  const std::unique_ptr<Predictor> cv = make_predictor("cv", generator, IntentMode::mixed);
+  const dds::SceneMessage m(scene, "bench", 1, std::string());
+  std::vector<double> convert, predict, answer;
+  for (int i = 0; i < 2000; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const dds::ReceivedScene received = dds::scene_from(m.get(), map);
+    const auto t1 = std::chrono::steady_clock::now();
+    const std::vector<TargetPrediction> p = cv->predict(received.scene);
+    const auto t2 = std::chrono::steady_clock::now();
+    const dds::PredictionsMessage out(p, received.run_id, received.step, "cv", 0.0);
+    const auto t3 = std::chrono::steady_clock::now();
+    convert.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    predict.push_back(std::chrono::duration<double, std::micro>(t2 - t1).count());
+    answer.push_back(std::chrono::duration<double, std::micro>(t3 - t2).count());
+  }
+  return {percentile(convert, 0.5), percentile(predict, 0.5), percentile(answer, 0.5)};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -123,6 +152,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_dds: the predictor node did not match\n");
     return 1;
   }
+  const NodeCosts costs = node_costs(map, scene);
   std::vector<double> rtt_us;
   std::size_t payload = 0;
   for (int r = -50; r < rounds; ++r) {
@@ -151,5 +181,7 @@ int main(int argc, char** argv) {
   std::printf("  ours    : median %.1f us, p90 %.1f us, p99 %.1f us\n", ours, percentile(rtt_us, 0.9), percentile(rtt_us, 0.99));
   std::printf("  ddsperf : ping-pong %zu B, median %.1f us\n", payload, peer);
   std::printf("  ratio   : %.2fx (target <= 1.5x)\n", ours / peer);
+  std::printf("  node's work, in process (median): Scene -> scene %.1f us, cv predict %.1f us, Predictions message %.1f us\n",
+              costs.convert_us, costs.predict_us, costs.answer_us);
   return 0;
 }
