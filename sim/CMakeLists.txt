@@ -10,6 +10,8 @@ add_library(sim
   safety_checks.cpp
   scenario.cpp
   maneuver.cpp
+  ego/planner.cpp
+  ego/closed_loop_metrics.cpp
   violations/injector.cpp
   violations/road.cpp
   violations/illegal_uturn.cpp

@@ -1,0 +1,186 @@
+#include "sim/ego/closed_loop_metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <sstream>
+
+#include "bridge/motion_metrics.hpp"
+#include "predictor/math_util.hpp"
+
+namespace intentloop {
+
+const char* to_string(CollisionKind kind) {
+  switch (kind) {
+    case CollisionKind::ego_stopped: return "ego_stopped";
+    case CollisionKind::stopped_track: return "stopped_track";
+    case CollisionKind::active_front: return "active_front";
+    case CollisionKind::active_lateral: return "active_lateral";
+    case CollisionKind::active_rear: return "active_rear";
+  }
+  return "?";
+}
+
+namespace {
+
+bool overlap(const EgoStep& e, const OtherStep& o) {
+  return boxes_overlap(e.centre_m, e.heading_rad, e.length_m, e.width_m, o.centre_m, o.heading_rad, o.length_m, o.width_m);
+}
+
+// The other's centre in the ego's frame: x forward, y left.
+Eigen::Vector2d in_ego_frame(const EgoStep& e, const Eigen::Vector2d& p) {
+  const Eigen::Vector2d d = p - e.centre_m;
+  const double c = std::cos(e.heading_rad), s = std::sin(e.heading_rad);
+  return {c * d.x() + s * d.y(), -s * d.x() + c * d.y()};
+}
+
+Collision classify(const EgoStep& e, const OtherStep& o, const ClosedLoopThresholds& t) {
+  Collision c{e.time_s, o.id, o.agent_class, CollisionKind::active_front, false, e.speed_mps};
+  const Eigen::Vector2d rel = in_ego_frame(e, o.centre_m);
+  if (e.speed_mps < t.stopped_speed_mps) c.kind = CollisionKind::ego_stopped;
+  else if (o.speed_mps < t.stopped_speed_mps) c.kind = CollisionKind::stopped_track;
+  else if (rel.x() >= 0.5 * e.length_m) c.kind = CollisionKind::active_front;
+  else if (rel.x() <= -0.5 * e.length_m) c.kind = CollisionKind::active_rear;
+  else c.kind = CollisionKind::active_lateral;
+  c.at_fault = c.kind == CollisionKind::stopped_track || c.kind == CollisionKind::active_front ||
+               (c.kind == CollisionKind::active_lateral && e.changing_lane);
+  return c;
+}
+
+}  // namespace
+
+std::vector<Collision> find_collisions(const std::vector<EgoStep>& ego, const std::vector<std::vector<OtherStep>>& others,
+                                       const ClosedLoopThresholds& t) {
+  std::vector<Collision> out;
+  std::map<std::string, bool> seen;
+  for (std::size_t i = 0; i < ego.size() && i < others.size(); ++i) {
+    for (const OtherStep& o : others[i]) {
+      if (seen.contains(o.id) || !overlap(ego[i], o)) continue;
+      seen[o.id] = true;
+      out.push_back(classify(ego[i], o, t));
+    }
+  }
+  return out;
+}
+
+std::optional<double> time_to_collision_s(const EgoStep& ego, const std::vector<OtherStep>& others, const ClosedLoopThresholds& t) {
+  if (ego.speed_mps < t.stopped_speed_mps) return std::nullopt;
+  const Eigen::Vector2d ego_dir(std::cos(ego.heading_rad), std::sin(ego.heading_rad));
+  const int steps = static_cast<int>(std::lround(t.ttc_horizon_s / kStepLength_s));
+  std::optional<double> first;
+  for (const OtherStep& o : others) {
+    const Eigen::Vector2d rel = in_ego_frame(ego, o.centre_m);
+    const bool ahead = rel.x() > 0.5 * ego.length_m, beside = std::abs(rel.x()) <= 0.5 * ego.length_m;
+    if (!ahead && !(beside && ego.changing_lane)) continue;
+    if (overlap(ego, o)) continue;  // already a collision, not a time to one
+    const Eigen::Vector2d o_vel = o.speed_mps * Eigen::Vector2d(std::cos(o.heading_rad), std::sin(o.heading_rad));
+    for (int k = 1; k <= steps; ++k) {
+      const double dt = k * kStepLength_s;
+      if (first && dt >= *first) break;
+      EgoStep e = ego;
+      e.centre_m += ego.speed_mps * dt * ego_dir;
+      OtherStep moved = o;
+      moved.centre_m += dt * o_vel;
+      if (overlap(e, moved)) {
+        first = dt;
+        break;
+      }
+    }
+  }
+  return first;
+}
+
+ComfortResult comfort_of(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {
+  ComfortResult r;
+  const std::size_t n = ego.size();
+  if (n < 5) return r;
+  const double dt = kStepLength_s;
+  std::vector<double> accel(n, 0.0), yaw_rate(n, 0.0);
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    accel[i] = (ego[i + 1].speed_mps - ego[i - 1].speed_mps) / (2 * dt);
+    yaw_rate[i] = angle_difference_rad(ego[i + 1].heading_rad, ego[i - 1].heading_rad) / (2 * dt);
+  }
+  for (std::size_t i = 2; i + 2 < n; ++i) {
+    const double lon_jerk = (accel[i + 1] - accel[i - 1]) / (2 * dt);
+    const double yaw_accel = (yaw_rate[i + 1] - yaw_rate[i - 1]) / (2 * dt);
+    const double lat = ego[i].speed_mps * yaw_rate[i];
+    const double lat_jerk = (ego[i + 1].speed_mps * yaw_rate[i + 1] - ego[i - 1].speed_mps * yaw_rate[i - 1]) / (2 * dt);
+    r.min_lon_accel_mps2 = std::min(r.min_lon_accel_mps2, accel[i]);
+    r.max_lon_accel_mps2 = std::max(r.max_lon_accel_mps2, accel[i]);
+    r.max_abs_lat_accel_mps2 = std::max(r.max_abs_lat_accel_mps2, std::abs(lat));
+    r.max_abs_yaw_rate_rps = std::max(r.max_abs_yaw_rate_rps, std::abs(yaw_rate[i]));
+    r.max_abs_yaw_accel_rps2 = std::max(r.max_abs_yaw_accel_rps2, std::abs(yaw_accel));
+    r.max_abs_lon_jerk_mps3 = std::max(r.max_abs_lon_jerk_mps3, std::abs(lon_jerk));
+    r.max_abs_jerk_mps3 = std::max(r.max_abs_jerk_mps3, std::hypot(lon_jerk, lat_jerk));
+  }
+  auto check = [&](const char* name, double value, double bound, bool below) {
+    if (!r.comfortable || (below ? value >= bound : value <= bound)) return;
+    std::ostringstream s;
+    s << name << ' ' << value << (below ? " < " : " > ") << bound;
+    r.comfortable = false;
+    r.worst = s.str();
+  };
+  check("lon_accel", r.min_lon_accel_mps2, t.min_lon_accel_mps2, true);
+  check("lon_accel", r.max_lon_accel_mps2, t.max_lon_accel_mps2, false);
+  check("lat_accel", r.max_abs_lat_accel_mps2, t.max_lat_accel_mps2, false);
+  check("yaw_rate", r.max_abs_yaw_rate_rps, t.max_yaw_rate_rps, false);
+  check("yaw_accel", r.max_abs_yaw_accel_rps2, t.max_yaw_accel_rps2, false);
+  check("lon_jerk", r.max_abs_lon_jerk_mps3, t.max_lon_jerk_mps3, false);
+  check("jerk", r.max_abs_jerk_mps3, t.max_jerk_mps3, false);
+  return r;
+}
+
+int count_hard_brakes(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {
+  int count = 0;
+  bool braking = false;
+  for (std::size_t i = 1; i < ego.size(); ++i) {
+    const double accel = (ego[i].speed_mps - ego[i - 1].speed_mps) / kStepLength_s;
+    const bool hard = accel < -t.hard_brake_mps2;
+    if (hard && !braking) ++count;
+    braking = hard;
+  }
+  return count;
+}
+
+double speed_limit_compliance(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {
+  if (ego.empty()) return 1.0;
+  double over = 0.0;
+  for (const EgoStep& e : ego) over += std::max(0.0, e.speed_mps - e.speed_limit_mps);
+  return std::clamp(1.0 - over / static_cast<double>(ego.size()) / t.over_speed_reference_mps, 0.0, 1.0);
+}
+
+double driving_direction_compliance(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {
+  const auto window = static_cast<std::size_t>(std::lround(t.wrong_way_window_s / kStepLength_s));
+  // Progress along the lane's direction, step by step; the worst backwards sum over a window.
+  std::vector<double> along(ego.size(), 0.0);
+  for (std::size_t i = 1; i < ego.size(); ++i) {
+    const Eigen::Vector2d lane_dir(std::cos(ego[i].lane_heading_rad), std::sin(ego[i].lane_heading_rad));
+    along[i] = along[i - 1] + (ego[i].centre_m - ego[i - 1].centre_m).dot(lane_dir);
+  }
+  double worst_back_m = 0.0;
+  for (std::size_t i = window; i < ego.size(); ++i) worst_back_m = std::max(worst_back_m, along[i - window] - along[i]);
+  return worst_back_m > t.wrong_way_zero_m ? 0.0 : worst_back_m > t.wrong_way_half_m ? 0.5 : 1.0;
+}
+
+bool conflict_happened(const ConflictBrake& brake, const std::vector<std::optional<OtherStep>>& future, const PlannerParams& p) {
+  const double m = 2.0 * p.conflict_margin_m;
+  for (std::size_t k = 0; k < brake.plan.size() && k < future.size(); ++k) {
+    if (!future[k]) continue;
+    const OtherStep& o = *future[k];
+    const PlannedPose& e = brake.plan[k];
+    if (boxes_overlap(e.centre_m, e.heading_rad, brake.ego.length_m + m, brake.ego.width_m + m, o.centre_m, o.heading_rad,
+                      o.length_m + m, o.width_m + m)) {
+      return true;
+    }
+  }
+  return false;
+}
+
+ClosedLoopScore combine_score(const ClosedLoopScore& parts) {
+  ClosedLoopScore s = parts;
+  const double multipliers = s.no_at_fault_collisions * s.drivable_area * s.driving_direction * s.making_progress;
+  s.score = multipliers * (5.0 * s.ttc_within_bound + 5.0 * s.progress + 4.0 * s.speed_limit + 2.0 * s.comfort) / 16.0;
+  return s;
+}
+
+}  // namespace intentloop

@@ -1,0 +1,131 @@
+#pragma once
+// The ego's planner: IDM along its route's lanes towards the speed limit, the
+// leader and red lights; each tick its planned path over the 8 s horizon is
+// checked against every predicted mode of the agents near it, and a conflict
+// makes it plan a stop short of the first one, with bounded deceleration and
+// jerk. Pure functions of their inputs: SUMO stays in sim/ego/drive.cpp.
+// The constants are scenario keys (`ego.planner`, scenarios/README.md).
+
+#include <Eigen/Core>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "predictor/predictor.hpp"
+#include "predictor/time_base.hpp"
+
+namespace intentloop {
+
+struct PlannerParams {
+  // IDM (Treiber et al.).
+  double max_accel_mps2 = 1.5;          ///< a: IDM's maximum acceleration.
+  double comfortable_decel_mps2 = 2.0;  ///< b: IDM's comfortable deceleration.
+  double time_headway_s = 1.5;          ///< T: desired time gap to the leader.
+  double min_gap_m = 2.0;               ///< s0: standstill gap, also kept to a stop line.
+  double accel_exponent = 4.0;          ///< delta.
+  double speed_limit_factor = 1.0;      ///< Desired speed = this × the lane's limit.
+  // Conflict check.
+  double horizon_s = 8.0;               ///< Planned path checked this far ahead (at most 8 s).
+  double conflict_margin_m = 0.5;       ///< Added to each half-length and half-width of both boxes.
+  double p_min = 0.1;                   ///< Modes less likely than this are ignored.
+  double near_radius_m = 50.0;          ///< Agents within this of the ego are predicted and checked.
+  // Response.
+  double max_decel_mps2 = 6.0;          ///< The hardest braking the planner commands.
+  double max_jerk_mps3 = 8.0;           ///< Bound on the change of the commanded acceleration.
+  double stop_buffer_m = 2.0;           ///< Stop this far before the ego's front would reach the conflict.
+};
+
+/// The ego now: centre, heading (math convention), speed and acceleration.
+struct EgoKinematics {
+  Eigen::Vector2d centre_m = Eigen::Vector2d::Zero();
+  double heading_rad = 0.0;
+  double speed_mps = 0.0;
+  double accel_mps2 = 0.0;
+  double length_m = 4.5;
+  double width_m = 1.8;
+};
+
+/// The lanes ahead of the ego as one polyline with arc lengths (s = 0 at the
+/// ego's centre), and the speed limit along it.
+class EgoPath {
+ public:
+  struct Point {
+    Eigen::Vector2d xy;
+    double s_m = 0.0;
+    double speed_limit_mps = 0.0;
+  };
+  /// Throws std::invalid_argument for fewer than two points or arc lengths that do not increase.
+  explicit EgoPath(std::vector<Point> points);
+  const std::vector<Point>& points() const { return points_; }
+  double length_m() const { return points_.back().s_m; }
+  /// Position and heading at arc length s (clamped to the path; beyond its
+  /// end it goes straight on).
+  std::pair<Eigen::Vector2d, double> pose_at(double s_m) const;
+  double speed_limit_at(double s_m) const;
+
+ private:
+  std::vector<Point> points_;
+};
+
+/// Something IDM keeps its gap to: a vehicle ahead or a stop line.
+struct Obstacle {
+  double gap_m = 0.0;         ///< From the ego's front to the obstacle's back (the stop line).
+  double speed_mps = 0.0;     ///< 0 for a stop line.
+  std::string what;           ///< "leader veh12", "red light J3", ...
+};
+
+/// IDM's acceleration towards `desired_mps`, behind `obstacle` if any.
+double idm_accel_mps2(const PlannerParams& p, double speed_mps, double desired_mps, const std::optional<Obstacle>& obstacle);
+
+/// The constant deceleration that stops within `distance_m` from `speed_mps`
+/// (max_decel when the distance is gone), as a negative number; 0 at standstill.
+double stop_accel_mps2(const PlannerParams& p, double speed_mps, double distance_m);
+
+/// One pose of the ego's plan.
+struct PlannedPose {
+  Eigen::Vector2d centre_m;
+  double heading_rad = 0.0;
+  double s_m = 0.0;
+  double speed_mps = 0.0;
+};
+/// The ego's planned poses 0.1 s … horizon ahead along the path, holding
+/// `accel_mps2`; the speed stays within 0 and the desired speed (the limit
+/// there × speed_limit_factor) when it accelerates.
+std::vector<PlannedPose> plan_poses(const EgoPath& path, const EgoKinematics& ego, double accel_mps2, const PlannerParams& p);
+
+/// A predicted agent the ego checks against: its box and its modes.
+struct PredictedAgent {
+  std::string id;
+  double length_m = 4.5, width_m = 1.8;
+  double heading_rad = 0.0;     ///< Now: the heading of a mode that stands still.
+  TargetPrediction prediction;  ///< Modes in the map frame, probabilities summing to 1.
+};
+
+struct Conflict {
+  std::string agent;
+  int step = 0;               ///< 0-based 0.1 s step of the horizon where the boxes first meet.
+  double ego_s_m = 0.0;       ///< Where the ego's centre would be then, along the path.
+  double probability = 0.0;   ///< Of the mode that meets it.
+};
+
+/// The earliest step at which the planned ego box, grown by the margin, meets
+/// the box of any mode with probability ≥ p_min (a mode's heading is its
+/// direction of travel, or the agent's last heading while it stands).
+std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, const EgoKinematics& ego,
+                                       const std::vector<PredictedAgent>& agents, const PlannerParams& p);
+
+/// What the planner decided in one tick.
+struct EgoCommand {
+  double accel_mps2 = 0.0;      ///< Commanded, after the jerk and deceleration bounds.
+  double speed_mps = 0.0;       ///< The speed it gives after one step.
+  double idm_accel_mps2 = 0.0;  ///< What IDM alone asked for.
+  std::optional<Conflict> conflict;  ///< The conflict that it brakes for, if any.
+  bool braking_for_conflict = false; ///< The conflict's stop is what limits the acceleration.
+};
+
+/// One planning tick: IDM, the conflict check on IDM's plan, the stop, the bounds.
+EgoCommand plan_tick(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
+                     const std::vector<PredictedAgent>& agents, const PlannerParams& p);
+
+}  // namespace intentloop
