@@ -272,6 +272,12 @@ class Session final : public SumoSession {
     control(id, "read the acceleration of vehicle", [&] { v = api::Vehicle::getAccel(id); });
     return v;
   }
+  void set_speed(const std::string& id, double speed_mps) override {
+    control(id, "set the speed of vehicle", [&] { api::Vehicle::setSpeed(id, speed_mps); });
+  }
+  void change_lane(const std::string& id, int lane_index, double duration_s) override {
+    control(id, "change the lane of vehicle", [&] { api::Vehicle::changeLane(id, lane_index, duration_s); });
+  }
   std::vector<NextSignal> next_signals(const std::string& id) override {
     std::vector<NextSignal> out;
     control(id, "read the next signals of vehicle", [&] {

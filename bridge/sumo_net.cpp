@@ -52,6 +52,7 @@ class NetReader {
     }
     read_lanes(net);
     read_connections(net);
+    read_junctions(net);
     bool has_vehicle_lane = std::any_of(specs_.begin(), specs_.end(),
                                         [](const LaneSpec& s) { return s.permitted.contains(AgentClass::vehicle); });
     if (!has_vehicle_lane) {
@@ -59,7 +60,7 @@ class NetReader {
                      " lanes read); dynamic intents need a road network");
     }
     LaneGraph graph = LaneGraph::build(std::move(specs_), successor_links_, opposite_links_, path_.string(), options_);
-    return SumoNet{path_, std::move(graph), std::move(connections_)};
+    return SumoNet{path_, std::move(graph), std::move(connections_), std::move(junction_shapes_)};
   }
 
   [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) {
@@ -250,6 +251,16 @@ class NetReader {
     return lane;
   }
 
+  void read_junctions(const pugi::xml_node& net) {
+    for (pugi::xml_node j = net.child("junction"); j; j = j.next_sibling("junction")) {
+      const std::string_view type = j.attribute("type").value();
+      const pugi::xml_attribute shape = j.attribute("shape");
+      if (type == "internal" || type == "dead_end" || !shape) continue;
+      std::vector<Eigen::Vector2d> outline = parse_shape(j, shape, std::string("<junction id=\"") + j.attribute("id").value() + "\">");
+      if (outline.size() >= 3) junction_shapes_.push_back(std::move(outline));
+    }
+  }
+
   void read_connections(const pugi::xml_node& net) {
     for (pugi::xml_node conn = net.child("connection"); conn; conn = conn.next_sibling("connection")) {
       SumoConnection c;
@@ -296,6 +307,7 @@ class NetReader {
   std::vector<LaneLink> opposite_links_;
   std::vector<pugi::xml_node> neigh_nodes_;
   std::vector<SumoConnection> connections_;
+  std::vector<std::vector<Eigen::Vector2d>> junction_shapes_;
 };
 
 }  // namespace

@@ -26,6 +26,9 @@ struct SumoNet {
   std::filesystem::path path;
   LaneGraph graph;
   std::vector<SumoConnection> connections;  ///< In file order.
+  /// Outlines of the junctions vehicles cross (not internal or dead-end ones):
+  /// drivable area that no lane polygon covers whole.
+  std::vector<std::vector<Eigen::Vector2d>> junction_shapes;
 };
 
 /// Loads and validates a SUMO network. Throws MapError naming the file, and the line

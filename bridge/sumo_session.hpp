@@ -124,6 +124,12 @@ class SumoSession {
   virtual std::vector<std::string> route(const std::string& id) = 0;
   /// Simulation time of the traffic light's next phase switch.
   virtual double next_switch_s(const std::string& traffic_light) = 0;
+  /// The speed the vehicle has after the next step (TraCI setSpeed; with speed
+  /// mode 0 SUMO neither limits nor checks it). Negative: back to SUMO's own.
+  virtual void set_speed(const std::string& id, double speed_mps) = 0;
+  /// Starts a change to lane `lane_index` of the vehicle's edge, held for
+  /// `duration_s` (the change itself is continuous, lanechange.duration).
+  virtual void change_lane(const std::string& id, int lane_index, double duration_s) = 0;
   /// Reroutes to `edge`; false when SUMO finds no route there.
   virtual bool change_target(const std::string& id, const std::string& edge) = 0;
 };

@@ -12,6 +12,8 @@ add_library(sim
   maneuver.cpp
   ego/planner.cpp
   ego/closed_loop_metrics.cpp
+  ego/drive.cpp
+  ego/route_path.cpp
   violations/injector.cpp
   violations/road.cpp
   violations/illegal_uturn.cpp
@@ -27,6 +29,7 @@ target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json T
 add_executable(intentloop
   cli/main.cpp
   cli/demo_command.cpp
+  cli/drive_command.cpp
   cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp

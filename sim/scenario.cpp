@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "bridge/process.hpp"
+#include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
 #include "predictor/content_hash.hpp"
 #include "predictor/time_base.hpp"
@@ -248,7 +249,100 @@ void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::
   }
 }
 
+// What of the ego changes SUMO's inputs (the planner's constants do not).
+std::string ego_key(const EgoSpec& e) {
+  std::string k = "ego=1;vclass=" + e.vclass + ";depart=" + fmt(e.depart_s) + ";size=" + fmt(e.length_m) + "x" + fmt(e.width_m) +
+                  ";from=" + e.from + ";to=" + e.to + ";route=";
+  for (const std::string& edge : e.route) k += edge + " ";
+  return k;
+}
+
+// ego.rou.xml: the ego's type and its route (or trip), after checking its edges exist.
+std::filesystem::path write_ego_routes(const Scenario& s, const std::filesystem::path& net_file, const std::filesystem::path& dir) {
+  const EgoSpec& e = *s.ego;
+  const SumoNet net = load_sumo_net(net_file);
+  std::set<std::string> edges;
+  for (const Lane& l : net.graph.lanes()) edges.insert(l.edge_id);
+  std::vector<std::string> named = e.route;
+  if (named.empty()) named = {e.from, e.to};
+  for (const std::string& edge : named) {
+    if (!edges.contains(edge)) {
+      throw ScenarioError(s.source.string() + ":" + std::to_string(e.route_line) + ": 'ego' names edge '" + edge +
+                          "', which the net " + net_file.string() + " does not have");
+    }
+  }
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<routes>\n"
+    << "  <vType id=\"intentloop_ego\" vClass=\"" << e.vclass << "\" length=\"" << fmt(e.length_m) << "\" width=\""
+    << fmt(e.width_m) << "\" minGap=\"" << fmt(e.planner.min_gap_m) << "\" color=\"1,0,0\"/>\n";
+  const std::string common = std::string(" id=\"") + kEgoId + "\" type=\"intentloop_ego\" depart=\"" + fmt(e.depart_s) +
+                             "\" departLane=\"best\" departSpeed=\"0\"";
+  if (!e.route.empty()) {
+    std::string list;
+    for (const std::string& edge : e.route) list += (list.empty() ? "" : " ") + edge;
+    x << "  <vehicle" << common << ">\n    <route edges=\"" << list << "\"/>\n  </vehicle>\n";
+  } else {
+    x << "  <trip" << common << " from=\"" << e.from << "\" to=\"" << e.to << "\"/>\n";
+  }
+  x << "</routes>\n";
+  const auto path = dir / "ego.rou.xml";
+  write_file_atomically(path, x.str());
+  return path;
+}
+
 }  // namespace
+
+PlannerParams read_planner(Fields& f) {
+  PlannerParams p;
+  p.max_accel_mps2 = f.positive("max_accel", p.max_accel_mps2);
+  p.comfortable_decel_mps2 = f.positive("comfortable_decel", p.comfortable_decel_mps2);
+  p.time_headway_s = f.positive("time_headway", p.time_headway_s, true);
+  p.min_gap_m = f.positive("min_gap", p.min_gap_m, true);
+  p.accel_exponent = f.positive("accel_exponent", p.accel_exponent);
+  p.speed_limit_factor = f.positive("speed_limit_factor", p.speed_limit_factor);
+  p.horizon_s = f.positive("horizon", p.horizon_s);
+  if (p.horizon_s > kFutureSteps * kStepLength_s + 1e-9) f.fail(f.take("horizon"), "'" + f.name("horizon") + "' must be at most 8 s");
+  p.conflict_margin_m = f.positive("conflict_margin", p.conflict_margin_m, true);
+  p.p_min = f.positive("p_min", p.p_min, true);
+  if (p.p_min > 1.0) f.fail(f.take("p_min"), "'" + f.name("p_min") + "' is a probability, at most 1");
+  p.near_radius_m = f.positive("near_radius", p.near_radius_m);
+  p.max_decel_mps2 = f.positive("max_decel", p.max_decel_mps2);
+  p.max_jerk_mps3 = f.positive("max_jerk", p.max_jerk_mps3);
+  p.stop_buffer_m = f.positive("stop_buffer", p.stop_buffer_m, true);
+  f.finish();
+  return p;
+}
+
+EgoSpec read_ego(Fields& f, const YAML::Node& node) {
+  EgoSpec e;
+  const YAML::Node route = f.take("route");
+  const bool has_route = static_cast<bool>(route), has_od = f.has("from") || f.has("to");
+  if (has_route == has_od) f.fail(node, "'ego' needs either 'route' (a list of edges) or both 'from' and 'to'");
+  if (has_route) {
+    if (!route.IsSequence() || route.size() == 0) f.fail(route, "'ego.route' must be a non-empty list of edge ids");
+    for (const auto& edge : route) e.route.push_back(edge.as<std::string>());
+    e.route_line = route.Mark().line + 1;
+  } else {
+    e.from = f.get<std::string>("from", "");
+    e.to = f.get<std::string>("to", "");
+    if (e.from.empty() || e.to.empty()) f.fail(node, "'ego' needs both 'from' and 'to'");
+    e.route_line = f.take("from").Mark().line + 1;
+  }
+  e.vclass = f.get<std::string>("vclass", e.vclass);
+  e.depart_s = f.positive("depart", e.depart_s < 0.0 ? 0.0 : e.depart_s, true);
+  if (!f.has("depart")) e.depart_s = -1.0;
+  e.length_m = f.positive("length", e.length_m);
+  e.width_m = f.positive("width", e.width_m);
+  e.lane_change_s = f.positive("lane_change", e.lane_change_s);
+  if (f.has("planner")) {
+    Fields planner = f.child("planner");
+    e.planner = read_planner(planner);
+  } else {
+    f.take("planner");
+  }
+  f.finish();
+  return e;
+}
 
 ViolationSpec read_violation(Fields& section, ViolationType type) {
   const std::string key(to_string(type));
@@ -404,6 +498,14 @@ Scenario load_scenario(const std::filesystem::path& path) {
   demand.finish();
   if (!s.vehicle.any() && !s.cyclist.any() && !s.pedestrian.any()) top.fail(root["demand"], "'demand' has no class with traffic");
   s.violations = read_violations(top);
+  if (top.has("ego")) {
+    Fields ego = top.child("ego");
+    s.ego = read_ego(ego, root["ego"]);
+    if (s.ego->depart_s < 0.0) s.ego->depart_s = s.warmup_s;
+    if (s.ego->depart_s >= s.duration_s) ego.fail(root["ego"]["depart"], "'ego.depart' must be before the end of the run");
+  } else {
+    top.take("ego");
+  }
   for (ViolationSpec& v : s.violations.types) {
     if (v.after_s < 0.0) v.after_s = s.warmup_s;
   }
@@ -430,6 +532,7 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
     h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
     for (const auto& r : d->route_files) h.add_file(r);
   }
+  if (s.ego) h.add(ego_key(*s.ego));
   CompiledScenario c;
   c.name = s.name;
   c.hash = h.hex();
@@ -445,6 +548,7 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
   build_folder(c.dir, [&](const std::filesystem::path& tmp) {
     std::vector<std::filesystem::path> routes;
     build_demand(s, seed, net, tmp, routes);
+    if (s.ego) routes.push_back(write_ego_routes(s, net, tmp));
     std::string route_list;
     for (const auto& r : routes) {
       // Files made here are referenced by name: the folder is renamed after this.

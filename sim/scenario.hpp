@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/ego/spec.hpp"
 #include "sim/violations/spec.hpp"
 
 namespace intentloop {
@@ -61,6 +62,7 @@ struct Scenario {
   std::uint64_t seed = 1;
   double sample_every_s = 1.0;  ///< Spacing of sample times.
   ViolationsSpec violations;    ///< Injected rule violations; none by default.
+  std::optional<EgoSpec> ego;   ///< The vehicle our planner drives (`intentloop drive`); none by default.
 };
 
 /// Parses and validates a scenario file. Unknown keys and bad values are

@@ -25,6 +25,7 @@ add_executable(intentloop_tests
   dds_test.cpp
   run_test.cpp
   ego_test.cpp
+  drive_test.cpp
 )
 target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp GTest::gtest_main intentloop_warnings)
 set_source_files_properties(bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

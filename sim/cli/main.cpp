@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   intentloop::cli::register_demo_command(app);
   intentloop::cli::register_predictor_commands(app);
   intentloop::cli::register_run_command(app);
+  intentloop::cli::register_drive_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

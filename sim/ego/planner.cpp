@@ -96,6 +96,8 @@ std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, con
         heading = mode_heading(mode, k, heading);
         const PlannedPose& e = plan[static_cast<std::size_t>(k)];
         if ((xy - e.centre_m).norm() > reach_m) continue;
+        // Only what lies ahead of the ego then: braking cannot help against a hit from behind.
+        if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
         if (!boxes_overlap(e.centre_m, e.heading_rad, ego_l, ego_w, xy, heading, a_l, a_w)) continue;
         if (!first || k < first->step) first = Conflict{a.id, k, e.s_m, mode.score};
         break;
@@ -105,13 +107,30 @@ std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, con
   return first;
 }
 
+double desired_speed_mps(const EgoPath& path, const PlannerParams& p) {
+  // A lower limit ahead (a turn's internal lane) caps the speed now at what
+  // still slows to it with the comfortable deceleration.
+  double desired = p.speed_limit_factor * path.speed_limit_at(0.0);
+  for (const EgoPath::Point& q : path.points()) {
+    if (q.s_m <= 0.0) continue;
+    const double limit = p.speed_limit_factor * q.speed_limit_mps;
+    desired = std::min(desired, std::sqrt(limit * limit + 2.0 * p.comfortable_decel_mps2 * q.s_m));
+  }
+  return desired;
+}
+
 EgoCommand plan_tick(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
                      const std::vector<PredictedAgent>& agents, const PlannerParams& p) {
   EgoCommand c;
-  const double desired_mps = p.speed_limit_factor * path.speed_limit_at(0.0);
+  const double desired_mps = desired_speed_mps(path, p);
   c.idm_accel_mps2 = idm_accel_mps2(p, ego.speed_mps, desired_mps, obstacle);
   double target = c.idm_accel_mps2;
-  c.conflict = first_conflict(plan_poses(path, ego, c.idm_accel_mps2, p), ego, agents, p);
+  // The leader IDM follows is IDM's to handle: its modes would only repeat that, with the plan's constant acceleration.
+  std::vector<PredictedAgent> others;
+  for (const PredictedAgent& a : agents) {
+    if (!obstacle || obstacle->agent != a.id) others.push_back(a);
+  }
+  c.conflict = first_conflict(plan_poses(path, ego, c.idm_accel_mps2, p), ego, others, p);
   if (c.conflict) {
     // Stop the centre stop_buffer short of where it would meet the conflict;
     // standing, stay stood.

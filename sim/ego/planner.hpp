@@ -73,6 +73,7 @@ struct Obstacle {
   double gap_m = 0.0;         ///< From the ego's front to the obstacle's back (the stop line).
   double speed_mps = 0.0;     ///< 0 for a stop line.
   std::string what;           ///< "leader veh12", "red light J3", ...
+  std::string agent;          ///< The leader's id (also behind a nearer stop line); "" without one.
 };
 
 /// IDM's acceleration towards `desired_mps`, behind `obstacle` if any.
@@ -110,8 +111,9 @@ struct Conflict {
 };
 
 /// The earliest step at which the planned ego box, grown by the margin, meets
-/// the box of any mode with probability ≥ p_min (a mode's heading is its
-/// direction of travel, or the agent's last heading while it stands).
+/// the box of any mode with probability ≥ p_min, ahead of the ego's centre (a
+/// mode's heading is its direction of travel, or the agent's last heading
+/// while it stands).
 std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, const EgoKinematics& ego,
                                        const std::vector<PredictedAgent>& agents, const PlannerParams& p);
 
@@ -124,7 +126,12 @@ struct EgoCommand {
   bool braking_for_conflict = false; ///< The conflict's stop is what limits the acceleration.
 };
 
-/// One planning tick: IDM, the conflict check on IDM's plan, the stop, the bounds.
+/// The speed IDM aims for: the limit here × speed_limit_factor, lowered so
+/// that every lower limit ahead is reached at comfortable_decel.
+double desired_speed_mps(const EgoPath& path, const PlannerParams& p);
+
+/// One planning tick: IDM, the conflict check on IDM's plan (every agent but
+/// the leader IDM follows), the stop, the bounds.
 EgoCommand plan_tick(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
                      const std::vector<PredictedAgent>& agents, const PlannerParams& p);
 

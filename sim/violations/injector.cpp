@@ -182,6 +182,8 @@ void ViolationInjector::act(const Frame& frame, SumoSession& session) {
   for (std::size_t i = 0; i < impl_->spec.types.size(); ++i) impl_->start_new(i, frame, session);
 }
 
+void ViolationInjector::spare(const std::string& agent) { impl_->done.insert(agent); }
+
 void ViolationInjector::finish(double time_s) {
   for (auto& [id, run] : impl_->active) impl_->book.end(run->record(), time_s);
   impl_->active.clear();

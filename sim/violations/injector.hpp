@@ -45,6 +45,8 @@ class ViolationInjector {
   /// Call with each frame as it comes from the session: advances running
   /// violations and starts new ones. The commands take effect in the next step.
   void act(const Frame& frame, SumoSession& session);
+  /// Never picks `agent` (the ego, which our planner drives).
+  void spare(const std::string& agent);
   /// Ends what still runs at the end of the run.
   void finish(double time_s);
 

@@ -1,0 +1,40 @@
+# grid_small with an ego our planner drives across the grid: two straight
+# blocks, a left turn at the centre junction, two more blocks.
+name: grid_small_ego
+network:
+  generate: grid
+  size: 3              # junctions per direction
+  block_length: 100    # m
+  lanes: 2
+  junction_type: traffic_light
+  sidewalks: true
+  bike_lanes: true
+  crossings: true
+  turnarounds: false
+demand:
+  vehicle: {period: 1.5}      # s between departures
+  cyclist: {period: 8.0}
+  pedestrian: {period: 4.0}
+duration: 90       # s simulated
+warmup: 10         # s
+step_length: 0.1   # s
+sample_every: 1.0  # s
+seed: 1
+violations:
+  illegal_uturn: {fraction: 0.2}
+  lane_cut: {fraction: 0.1}
+  red_light: {fraction: 0.1}
+ego:
+  route: [A0A1, A1B1, B1C1]   # edges (netgenerate's grid names: column letter, row digit)
+  depart: 15                  # s
+  vclass: passenger
+  planner:                    # sim/ego/planner.hpp; every key has a unit
+    max_accel: 1.5            # m/s^2
+    comfortable_decel: 2.0    # m/s^2
+    time_headway: 1.5         # s
+    min_gap: 2.0              # m
+    conflict_margin: 0.5      # m
+    p_min: 0.1
+    max_decel: 6.0            # m/s^2
+    max_jerk: 8.0             # m/s^3
+    stop_buffer: 2.0          # m

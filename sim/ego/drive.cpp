@@ -1,0 +1,385 @@
+#include "sim/ego/drive.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <sstream>
+
+#include "bridge/sumo_net.hpp"
+#include "predictor/atomic_file.hpp"
+#include "predictor/static_intents.hpp"
+#include "predictor/vclass.hpp"
+#include "sim/ego/route_path.hpp"
+#include "sim/progress.hpp"
+#include "sim/violations/injector.hpp"
+
+namespace intentloop {
+namespace {
+
+// The last 11 states of every agent present, for the predictor's histories.
+class Histories {
+ public:
+  void push(const Frame& frame) {
+    for (const AgentState& a : frame.agents) {
+      auto& q = states_[a.id];
+      q.push_back({frame.step, a});
+      if (q.size() > static_cast<std::size_t>(kHistorySteps)) q.pop_front();
+    }
+    // Agents gone for longer than a history can forget theirs.
+    for (auto it = states_.begin(); it != states_.end();) {
+      if (frame.step - it->second.back().first >= kHistorySteps) it = states_.erase(it);
+      else ++it;
+    }
+  }
+
+  AgentHistory history(const AgentState& now, std::int64_t step) const {
+    AgentHistory h;
+    h.id = now.id;
+    h.agent_class = now.agent_class;
+    h.vclass = vclass_of_agent(now.vclass);
+    h.length_m = now.length_m;
+    h.width_m = now.width_m;
+    for (const auto& [s, a] : states_.at(now.id)) {
+      const std::int64_t k = kHistorySteps - 1 - (step - s);
+      if (k < 0 || k >= kHistorySteps) continue;
+      const auto i = static_cast<std::size_t>(k);
+      h.xy[i] = a.centre_m;
+      h.heading_rad[i] = a.heading_rad;
+      h.speed_mps[i] = a.speed_mps;
+      h.valid[i] = true;
+    }
+    return h;
+  }
+
+ private:
+  std::map<std::string, std::deque<std::pair<std::int64_t, AgentState>>> states_;
+};
+
+// Asks the run's predictor about the agents near the ego; "none" sees them
+// standing where they are.
+class NearPredictor {
+ public:
+  NearPredictor(const LaneGraph& graph, const DriveOptions& o)
+      : generator_(graph, o.static_intents.empty() ? default_static_intents() : load_static_intents(o.static_intents)),
+        name_(o.predictor) {
+    if (name_ != "none") predictor_ = make_predictor(name_, generator_, o.intents);
+  }
+
+  std::vector<PredictedAgent> predict(Scene scene) const {
+    std::vector<PredictedAgent> out;
+    if (scene.targets.empty()) return out;
+    std::vector<TargetPrediction> predictions;
+    if (predictor_) {
+      predictions = predictor_->predict(scene);
+    } else {
+      for (std::size_t t : scene.targets) {
+        Trajectory standing;
+        standing.xy.fill(scene.agents[t].xy[kHistorySteps - 1]);
+        predictions.push_back({t, {standing}, std::nullopt});
+      }
+    }
+    for (TargetPrediction& p : predictions) {
+      const AgentHistory& a = scene.agents.at(p.agent);
+      out.push_back({a.id, a.length_m, a.width_m, a.heading_rad[kHistorySteps - 1], std::move(p)});
+    }
+    return out;
+  }
+
+ private:
+  IntentGenerator generator_;
+  std::string name_;
+  std::unique_ptr<Predictor> predictor_;
+};
+
+OtherStep other_of(const AgentState& a) {
+  return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
+}
+
+// The tightest obstacle ahead: the leader, or the stop line of a red (or a
+// yellow it can still stop for) light.
+std::optional<Obstacle> obstacle_ahead(SumoSession& session, const Frame& frame, const AgentState& ego, const PlannerParams& p) {
+  std::optional<Obstacle> best;
+  const auto leader = session.leader(kEgoId, 150.0);
+  if (leader) {
+    double speed = 0.0;
+    for (const AgentState& a : frame.agents) {
+      if (a.id == leader->id) speed = a.speed_mps;
+    }
+    // SUMO's gap already leaves out the ego's minGap, which IDM counts itself.
+    best = Obstacle{leader->gap_m + p.min_gap_m, speed, "leader " + leader->id, leader->id};
+  }
+  for (const NextSignal& s : session.next_signals(kEgoId)) {
+
+    const bool red = s.state == 'r' || s.state == 'u';
+    const bool stoppable_yellow = s.state == 'y' && ego.speed_mps * ego.speed_mps < 2.0 * p.comfortable_decel_mps2 * s.distance_m;
+    if ((red || stoppable_yellow) && (!best || s.distance_m < best->gap_m)) {
+      // The leader, if any, stays the one the conflict check leaves to IDM.
+      best = Obstacle{s.distance_m, 0.0, std::string("red light ") + s.traffic_light, leader ? leader->id : ""};
+    }
+    break;  // only the next light matters
+  }
+  return best;
+}
+
+// Whether `p` lies inside the polygon (even-odd rule).
+bool inside(const std::vector<Eigen::Vector2d>& polygon, const Eigen::Vector2d& p) {
+  bool in = false;
+  for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
+    const Eigen::Vector2d& a = polygon[i];
+    const Eigen::Vector2d& b = polygon[j];
+    if ((a.y() > p.y()) != (b.y() > p.y()) && p.x() < a.x() + (p.y() - a.y()) * (b.x() - a.x()) / (b.y() - a.y())) in = !in;
+  }
+  return in;
+}
+
+// The drivable-area check of nuPlan: every corner, moved the margin inwards,
+// on a lane the ego may use or inside a junction.
+bool corners_on_road(const SumoNet& net, const AgentState& ego, VClass vclass, double margin_m) {
+  const Eigen::Vector2d f(std::cos(ego.heading_rad), std::sin(ego.heading_rad)), l(-f.y(), f.x());
+  const double hl = std::max(0.0, 0.5 * ego.length_m - margin_m), hw = std::max(0.0, 0.5 * ego.width_m - margin_m);
+  for (const double a : {-1.0, 1.0}) {
+    for (const double b : {-1.0, 1.0}) {
+      const Eigen::Vector2d corner = ego.centre_m + a * hl * f + b * hw * l;
+      if (net.graph.is_drivable(corner, vclass)) continue;
+      if (std::none_of(net.junction_shapes.begin(), net.junction_shapes.end(),
+                       [&](const std::vector<Eigen::Vector2d>& j) { return inside(j, corner); })) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+Scene scene_near_ego(const Frame& frame, const Histories& histories, const AgentState& ego, const SumoNet& net, double radius_m) {
+  Scene scene;
+  scene.time_s = frame.time_s;
+  for (const AgentState& a : frame.agents) {
+    const bool is_ego = a.id == kEgoId;
+    if (!is_ego && (a.centre_m - ego.centre_m).norm() > radius_m) continue;
+    if (is_ego) scene.ego = scene.agents.size();
+    else scene.targets.push_back(scene.agents.size());
+    scene.agents.push_back(histories.history(a, frame.step));
+  }
+  for (const SumoConnection& c : net.connections) {
+    if (c.traffic_light.empty() || c.link_index < 0) continue;
+    scene.signals.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
+  }
+  return scene;
+}
+
+// What one tick of the run keeps.
+struct TickRecord {
+  EgoStep ego;
+  EgoCommand command;
+  std::string lane_id;
+  std::string obstacle;  // what IDM followed ("" on a free road)
+};
+
+// Everything the run collects until it is scored.
+struct RunLog {
+  std::vector<TickRecord> ticks;
+  std::vector<std::vector<OtherStep>> others;  // per tick, within 150 m of the ego
+  std::vector<ConflictBrake> brakes;
+  double distance_m = 0.0;
+  bool departed = false, arrived = false;
+};
+
+nlohmann::json collision_json(const Collision& c) {
+  return {{"time_s", c.time_s}, {"agent", c.agent}, {"class", to_string(c.agent_class)}, {"kind", to_string(c.kind)},
+          {"at_fault", c.at_fault}, {"ego_speed_mps", c.ego_speed_mps}};
+}
+
+}  // namespace
+
+namespace {
+
+DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
+  const ClosedLoopThresholds& t = options.thresholds;
+  std::vector<EgoStep> ego;
+  for (const TickRecord& r : log.ticks) ego.push_back(r.ego);
+  DriveSummary s;
+  s.departed = log.departed;
+  s.arrived = log.arrived;
+  s.distance_m = log.distance_m;
+  const std::vector<Collision> collisions = find_collisions(ego, log.others, t);
+  std::optional<double> min_ttc;
+  for (std::size_t i = 0; i < ego.size(); ++i) {
+    const auto ttc = time_to_collision_s(ego[i], log.others[i], t);
+    if (ttc && (!min_ttc || *ttc < *min_ttc)) min_ttc = ttc;
+  }
+  const ComfortResult comfort = comfort_of(ego, t);
+  // A brake was a false alarm when the agent's simulated future never met the plan it braked on.
+  std::map<std::int64_t, std::size_t> tick_of;
+  for (std::size_t i = 0; i < ego.size(); ++i) tick_of[std::llround(ego[i].time_s * 10.0)] = i;
+  nlohmann::json brakes = nlohmann::json::array();
+  for (const ConflictBrake& b : log.brakes) {
+    std::vector<std::optional<OtherStep>> future(kFutureSteps);
+    for (int k = 0; k < kFutureSteps; ++k) {
+      const auto it = tick_of.find(std::llround(b.time_s * 10.0) + k + 1);
+      if (it == tick_of.end()) continue;
+      for (const OtherStep& o : log.others[it->second]) {
+        if (o.id == b.agent) future[static_cast<std::size_t>(k)] = o;
+      }
+    }
+    const bool real = conflict_happened(b, future, planner);
+    s.false_alarm_brakes += real ? 0 : 1;
+    brakes.push_back({{"time_s", b.time_s}, {"agent", b.agent}, {"false_alarm", !real}});
+  }
+  s.conflict_brakes = log.brakes.size();
+  s.collisions = collisions.size();
+  for (const Collision& c : collisions) s.at_fault_collisions += c.at_fault ? 1 : 0;
+  s.hard_brakes = static_cast<std::size_t>(count_hard_brakes(ego, t));
+  s.min_ttc_s = min_ttc ? *min_ttc : -1.0;
+  ClosedLoopScore parts;
+  parts.no_at_fault_collisions = s.at_fault_collisions > 0 ? 0.0 : 1.0;
+  parts.drivable_area = std::all_of(ego.begin(), ego.end(), [](const EgoStep& e) { return e.corners_on_road; }) ? 1.0 : 0.0;
+  parts.driving_direction = driving_direction_compliance(ego, t);
+  parts.ttc_within_bound = !min_ttc || *min_ttc >= t.ttc_bound_s ? 1.0 : 0.0;
+  parts.speed_limit = speed_limit_compliance(ego, t);
+  parts.comfort = comfort.comfortable ? 1.0 : 0.0;
+  s.score = combine_score(parts);
+  nlohmann::json cs = nlohmann::json::array();
+  for (const Collision& c : collisions) cs.push_back(collision_json(c));
+  out["ego"] = {{"departed", s.departed}, {"arrived", s.arrived}, {"distance_m", s.distance_m},
+                {"driven_s", ego.empty() ? 0.0 : ego.back().time_s - ego.front().time_s}};
+  out["collisions"] = cs;
+  out["conflict_brakes"] = brakes;
+  out["metrics"] = {{"at_fault_collisions", s.at_fault_collisions},
+                    {"collisions", s.collisions},
+                    {"min_ttc_s", min_ttc ? nlohmann::json(*min_ttc) : nlohmann::json(nullptr)},
+                    {"hard_brakes", s.hard_brakes},
+                    {"conflict_brakes", s.conflict_brakes},
+                    {"false_alarm_brakes", s.false_alarm_brakes},
+                    {"comfort_worst", comfort.worst},
+                    {"no_at_fault_collisions", parts.no_at_fault_collisions},
+                    {"drivable_area", parts.drivable_area},
+                    {"driving_direction", parts.driving_direction},
+                    {"ttc_within_bound", parts.ttc_within_bound},
+                    {"speed_limit", parts.speed_limit},
+                    {"comfort", parts.comfort},
+                    {"score_without_progress", s.score.score}};
+  return s;
+}
+
+std::string ego_csv(const RunLog& log) {
+  std::ostringstream csv;
+  csv.precision(10);
+  csv << "time_s,x_m,y_m,heading_rad,speed_mps,accel_cmd_mps2,idm_accel_mps2,braking_for_conflict,conflict_agent,lane_id,"
+         "idm_obstacle,corners_on_road\n";
+  for (const TickRecord& r : log.ticks) {
+    csv << r.ego.time_s << ',' << r.ego.centre_m.x() << ',' << r.ego.centre_m.y() << ',' << r.ego.heading_rad << ','
+        << r.ego.speed_mps << ',' << r.command.accel_mps2 << ',' << r.command.idm_accel_mps2 << ','
+        << (r.command.braking_for_conflict ? 1 : 0) << ',' << (r.command.conflict ? r.command.conflict->agent : "") << ','
+        << r.lane_id << ',' << r.obstacle << ',' << (r.ego.corners_on_road ? 1 : 0) << '\n';
+  }
+  return csv.str();
+}
+
+}  // namespace
+
+DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, const DriveOptions& options,
+                               const std::filesystem::path& out_dir) {
+  if (!scenario.ego) throw ScenarioError(scenario.source.string() + ": `drive` needs an 'ego' section (scenarios/README.md)");
+  const EgoSpec& spec = *scenario.ego;
+  const PlannerParams& p = spec.planner;
+  const CompiledScenario compiled = build_scenario(scenario, seed, options.cache_dir);
+  const SumoNet net = load_sumo_net(compiled.net_file);
+  const NearPredictor predictor(net.graph, options);
+  const VClass ego_vclass = vclass_of_agent(spec.vclass);
+  std::unique_ptr<ViolationInjector> injector;
+  if (scenario.violations.any()) {
+    injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
+    injector->spare(kEgoId);
+  }
+  std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
+  Histories histories;
+  std::unique_ptr<RouteLanes> route;
+  RunLog log;
+  double accel_mps2 = 0.0;
+  std::optional<Eigen::Vector2d> last_centre;
+  bool braking = false;
+  const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
+  Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
+  for (std::int64_t step = 1; step <= steps; ++step) {
+    const Frame frame = session->step();
+    if (injector) injector->act(frame, *session);
+    histories.push(frame);
+    const auto it = std::find_if(frame.agents.begin(), frame.agents.end(), [](const AgentState& a) { return a.id == kEgoId; });
+    if (it == frame.agents.end()) {
+      if (log.departed) {
+        log.arrived = true;
+        break;
+      }
+      progress.update(static_cast<double>(step), "waiting for the ego");
+      continue;
+    }
+    const AgentState& ego = *it;
+    if (!log.departed) {
+      log.departed = true;
+      session->set_speed_mode(kEgoId, 0);        // our planner, not SUMO's driver, sets its speed ...
+      session->set_lane_change_mode(kEgoId, 0);  // ... and its lanes
+      route = std::make_unique<RouteLanes>(net.graph, session->route(kEgoId));
+    }
+    const auto lane = ego.lane_id.empty() ? std::nullopt : net.graph.find_lane(ego.lane_id);
+    if (!lane) {
+      progress.update(static_cast<double>(step), "ego off its lanes");
+      continue;  // between lanes for a step (SUMO places it on one again)
+    }
+    const Lane& on = net.graph.lane(*lane);
+    if (on.function != LaneFunction::internal) {
+      if (const auto index = route->advance_to(on.edge_id)) {
+        const int side = route->lane_change_towards_route(*lane, *index, ego_vclass);
+        if (side != 0) session->change_lane(kEgoId, on.index + side, spec.lane_change_s);
+      }
+    }
+    EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2, ego.length_m, ego.width_m};
+    const EgoPath path = route->path_ahead(*lane, ego.centre_m, std::max(60.0, 1.2 * p.horizon_s * 20.0));
+    const std::optional<Obstacle> obstacle = obstacle_ahead(*session, frame, ego, p);
+    const std::vector<PredictedAgent> near = predictor.predict(scene_near_ego(frame, histories, ego, net, p.near_radius_m));
+    const EgoCommand command = plan_tick(path, k, obstacle, near, p);
+    session->set_speed(kEgoId, command.speed_mps);
+    accel_mps2 = command.accel_mps2;
+    if (command.braking_for_conflict && (!braking || log.brakes.back().agent != command.conflict->agent)) {
+      log.brakes.push_back({frame.time_s, command.conflict->agent, plan_poses(path, k, command.idm_accel_mps2, p), k});
+    }
+    braking = command.braking_for_conflict;
+    // The record of this tick.
+    EgoStep e;
+    e.time_s = frame.time_s;
+    e.centre_m = ego.centre_m;
+    e.heading_rad = ego.heading_rad;
+    e.speed_mps = ego.speed_mps;
+    e.length_m = ego.length_m;
+    e.width_m = ego.width_m;
+    e.speed_limit_mps = on.speed_limit_mps;
+    e.changing_lane = std::abs(session->lateral_lane_offset_m(kEgoId)) > 0.05;
+    e.lane_heading_rad = net.graph.node(net.graph.nearest_node_on_lane(*lane, ego.centre_m)).heading_rad;
+    e.corners_on_road = corners_on_road(net, ego, ego_vclass, options.thresholds.drivable_margin_m);
+    std::vector<OtherStep> others;
+    for (const AgentState& a : frame.agents) {
+      if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 150.0) others.push_back(other_of(a));
+    }
+    if (last_centre) log.distance_m += (ego.centre_m - *last_centre).norm();
+    last_centre = ego.centre_m;
+    log.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string()});
+    log.others.push_back(std::move(others));
+    progress.update(static_cast<double>(step), "ego at " + std::to_string(static_cast<int>(log.distance_m)) + " m");
+  }
+  progress.finish(log.arrived ? "ego arrived" : "run ended");
+  if (!log.departed) {
+    throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seed) + ": the ego never entered the simulation (depart " +
+                             std::to_string(spec.depart_s) + " s, run " + std::to_string(scenario.duration_s) + " s)");
+  }
+  nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
+                        {"predictor", options.predictor}, {"intents", to_string(options.intents)}};
+  const DriveSummary summary = score_run(log, options, p, out);
+  std::filesystem::create_directories(out_dir);
+  write_file_atomically(out_dir / "ego.csv", ego_csv(log));
+  write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");
+  return summary;
+}
+
+}  // namespace intentloop

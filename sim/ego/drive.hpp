@@ -1,0 +1,47 @@
+#pragma once
+// `intentloop drive`: one closed-loop run. SUMO drives everyone but the ego;
+// our planner drives the ego (SUMO's speed and lane-change control of it off),
+// asking a predictor about the agents near it at every 0.1 s tick, and the run
+// is scored with the closed-loop metrics (sim/ego/EGO.md).
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "bridge/sumo_session.hpp"
+#include "predictor/intent_generator.hpp"
+#include "sim/ego/closed_loop_metrics.hpp"
+#include "sim/scenario.hpp"
+
+namespace intentloop {
+
+/// Reference predictors beside make_predictor's: "none" sees the agents where
+/// they are now, standing still (an ego that reacts only to the current state).
+inline constexpr const char* kDrivePredictorNames = "cv, ctra, intent-kinematic, none";
+
+struct DriveOptions {
+  std::string predictor = "intent-kinematic";
+  IntentMode intents = IntentMode::mixed;
+  std::filesystem::path static_intents;  ///< Empty: the built-in set.
+  SessionOptions session;
+  std::filesystem::path cache_dir = "build/cache";
+  bool progress = true;
+  ClosedLoopThresholds thresholds;
+};
+
+struct DriveSummary {
+  bool departed = false, arrived = false;
+  double distance_m = 0.0;  ///< Driven along its path.
+  ClosedLoopScore score;    ///< progress and making_progress are 1 here: a report sets them against a reference run.
+  std::size_t at_fault_collisions = 0, collisions = 0, hard_brakes = 0, conflict_brakes = 0, false_alarm_brakes = 0;
+  double min_ttc_s = -1.0;  ///< Negative when no track ever came within the TTC horizon.
+};
+
+/// Runs `scenario` (it must have an `ego:` section) for one seed, writing
+/// closed_loop.json and ego.csv into out_dir atomically at the end; a failed
+/// run writes neither. Throws ScenarioError without an ego section, and
+/// std::runtime_error naming the ego when it never enters.
+DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, const DriveOptions& options,
+                               const std::filesystem::path& out_dir);
+
+}  // namespace intentloop

@@ -1,0 +1,123 @@
+// `intentloop drive`: the ego on real SUMO, its scenario keys, and the
+// closed-loop outputs checked against the planner's own bounds.
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "bridge/process.hpp"
+#include "sim/scenario.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+const std::string kScenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml";
+
+std::string read_all(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The ego.csv columns as numbers, by header name.
+std::vector<std::map<std::string, std::string>> read_csv(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  for (std::stringstream h(line); std::getline(h, line, ',');) header.push_back(line);
+  std::vector<std::map<std::string, std::string>> rows;
+  while (std::getline(in, line)) {
+    std::map<std::string, std::string> row;
+    std::stringstream cells(line);
+    std::string cell;
+    for (const std::string& name : header) {
+      std::getline(cells, cell, ',');
+      row[name] = cell;
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+class Drive : public ::testing::Test {
+ protected:
+  test::ScratchDir dir{"drive"};
+  ProcessResult drive(const std::string& scenario, const std::string& predictor, const std::filesystem::path& out) {
+    return run_process({INTENTLOOP_CLI, "drive", scenario, "--predictor", predictor, "-q", "--cache", (dir / "cache").string(), "-o",
+                        out.string()},
+                       {.check = false});
+  }
+  std::filesystem::path scenario_with(const std::string& ego_section) {
+    std::string text = read_all(kScenario);
+    text = text.substr(0, text.find("ego:")) + ego_section;
+    return test::write_text(dir.path(), "s.yaml", text);
+  }
+};
+
+TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
+  const ProcessResult a = drive(kScenario, "cv", dir / "a");
+  ASSERT_EQ(a.exit_code, 0) << a.stderr_text;
+  const ProcessResult b = drive(kScenario, "cv", dir / "b");
+  ASSERT_EQ(b.exit_code, 0) << b.stderr_text;
+  for (const char* f : {"closed_loop.json", "ego.csv"}) EXPECT_EQ(read_all(dir / "a" / f), read_all(dir / "b" / f)) << f;
+  const auto j = nlohmann::json::parse(read_all(dir / "a/closed_loop.json"));
+  EXPECT_TRUE(j["ego"]["arrived"].get<bool>()) << j.dump(1);
+  EXPECT_GT(j["ego"]["distance_m"].get<double>(), 250.0) << "three 100 m blocks, minus the junction halves";
+  EXPECT_EQ(j["metrics"]["at_fault_collisions"], 0);
+  EXPECT_EQ(j["metrics"]["drivable_area"], 1.0);
+  // Every commanded acceleration within the planner's bounds (scenario: 1.5, 6, 8 m/s^3).
+  const auto rows = read_csv(dir / "a/ego.csv");
+  ASSERT_GT(rows.size(), 300u);
+  double previous = 0.0;
+  std::set<std::string> lanes;
+  for (const auto& r : rows) {
+    const double accel = std::stod(r.at("accel_cmd_mps2"));
+    EXPECT_LE(accel, 1.5 + 1e-9);
+    EXPECT_GE(accel, -6.0 - 1e-9);
+    EXPECT_LE(std::abs(accel - previous), 8.0 * 0.1 + 1e-9) << "at " << r.at("time_s");
+    previous = accel;
+    lanes.insert(r.at("lane_id").substr(0, r.at("lane_id").find('_')));
+  }
+  // Its route's edges, in order, and the junctions between them.
+  for (const char* edge : {"A0A1", "A1B1", "B1C1"}) EXPECT_TRUE(lanes.contains(edge)) << edge;
+}
+
+TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
+  auto error_of = [&](const std::string& ego) -> std::string {
+    try {
+      const Scenario s = load_scenario(scenario_with(ego));
+      build_scenario(s, 1, dir / "cache");
+    } catch (const ScenarioError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  // The ego section starts on line 27 of the scenario.
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_mim: 0.2\n").find(":30: unknown key 'ego.planner.p_mim'"), std::string::npos)
+      << error_of("ego:\n  route: [A0A1]\n  planner:\n    p_mim: 0.2\n");
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  from: A0A1\n  to: B1C1\n").find("either 'route'"), std::string::npos);
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_min: 2\n").find(":30: 'ego.planner.p_min' is a probability"),
+            std::string::npos);
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    max_decel: -1\n").find("'ego.planner.max_decel' must be positive"),
+            std::string::npos);
+  EXPECT_NE(error_of("ego:\n  route: [A0A1, nowhere]\n").find(":28: 'ego' names edge 'nowhere'"), std::string::npos)
+      << error_of("ego:\n  route: [A0A1, nowhere]\n");
+  // And the CLI: a non-zero exit with the message, and no output.
+  const ProcessResult r = drive(scenario_with("ego:\n  route: [A0A1, nowhere]\n").string(), "cv", dir / "bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.stderr_text.find("nowhere"), std::string::npos) << r.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad/closed_loop.json"));
+}
+
+TEST_F(Drive, AScenarioWithoutAnEgoIsRefusedByName) {
+  const ProcessResult r = drive(std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml", "cv", dir / "none");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.stderr_text.find("needs an 'ego' section"), std::string::npos) << r.stderr_text;
+}
+
+}  // namespace
+}  // namespace intentloop
