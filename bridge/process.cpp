@@ -1,8 +1,10 @@
 #include "bridge/process.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <poll.h>
 #include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -111,6 +113,70 @@ ProcessResult run_process(const std::vector<std::string>& argv, const ProcessOpt
                        (err.empty() ? std::string() : ":\n" + err));
   }
   return result;
+}
+
+BackgroundProcess::BackgroundProcess(const std::vector<std::string>& argv, const std::filesystem::path& stdout_file,
+                                     const std::filesystem::path& stderr_file) {
+  if (argv.empty()) throw ProcessError("BackgroundProcess: empty command");
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  const int out = ::open(stdout_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const int err = ::open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (out < 0 || err < 0) {
+    if (out >= 0) ::close(out);
+    if (err >= 0) ::close(err);
+    throw ProcessError("cannot open the output files of '" + argv[0] + "' in " + stdout_file.parent_path().string());
+  }
+  const pid_t parent = ::getpid();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    // In the child: only async-signal-safe calls until exec.
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (::getppid() != parent) ::_exit(127);  // the parent died before prctl took hold
+    ::dup2(out, STDOUT_FILENO);
+    ::dup2(err, STDERR_FILENO);
+    const int null = ::open("/dev/null", O_RDONLY);
+    if (null >= 0) ::dup2(null, STDIN_FILENO);
+    ::execvp(args[0], args.data());
+    ::_exit(127);
+  }
+  ::close(out);
+  ::close(err);
+  if (pid < 0) throw ProcessError("cannot start '" + argv[0] + "': " + std::strerror(errno));
+  pid_ = pid;
+}
+
+BackgroundProcess::~BackgroundProcess() {
+  if (!exit_code_) stop(0.0);
+}
+
+std::optional<int> BackgroundProcess::poll() {
+  if (exit_code_) return exit_code_;
+  int status = 0;
+  const pid_t r = ::waitpid(static_cast<pid_t>(pid_), &status, WNOHANG);
+  if (r == static_cast<pid_t>(pid_)) exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return exit_code_;
+}
+
+int BackgroundProcess::wait() {
+  if (exit_code_) return *exit_code_;
+  int status = 0;
+  while (::waitpid(static_cast<pid_t>(pid_), &status, 0) < 0 && errno == EINTR) {
+  }
+  exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return *exit_code_;
+}
+
+int BackgroundProcess::stop(double grace_s) {
+  if (poll()) return *exit_code_;
+  ::kill(static_cast<pid_t>(pid_), SIGTERM);
+  for (double waited_s = 0.0; waited_s < grace_s; waited_s += 0.02) {
+    if (poll()) return *exit_code_;
+    ::usleep(20000);
+  }
+  ::kill(static_cast<pid_t>(pid_), SIGKILL);
+  return wait();
 }
 
 std::filesystem::path sumo_home() {

@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -30,6 +31,31 @@ struct ProcessOptions {
 
 /// Runs argv[0] (looked up in PATH) with the given arguments and waits for it.
 ProcessResult run_process(const std::vector<std::string>& argv, const ProcessOptions& options = {});
+
+/// A child process that runs while its owner does something else: its stdout
+/// and stderr go to files, and it dies with its owner (PR_SET_PDEATHSIG), so a
+/// killed parent leaves no orphans behind. The destructor kills and reaps it.
+class BackgroundProcess {
+ public:
+  /// Starts argv[0] (looked up in PATH). Throws ProcessError if it cannot start.
+  BackgroundProcess(const std::vector<std::string>& argv, const std::filesystem::path& stdout_file,
+                    const std::filesystem::path& stderr_file);
+  ~BackgroundProcess();
+  BackgroundProcess(const BackgroundProcess&) = delete;
+  BackgroundProcess& operator=(const BackgroundProcess&) = delete;
+
+  long pid() const { return pid_; }
+  /// The exit code once it has exited (128 + signal if killed); nullopt while it runs.
+  std::optional<int> poll();
+  /// Waits for it to exit.
+  int wait();
+  /// SIGTERM, then SIGKILL after `grace_s`; returns the exit code.
+  int stop(double grace_s = 1.0);
+
+ private:
+  long pid_ = -1;
+  std::optional<int> exit_code_;
+};
 
 /// SUMO_HOME from the environment, or the Debian location.
 std::filesystem::path sumo_home();

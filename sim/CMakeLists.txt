@@ -14,6 +14,8 @@ add_library(sim
   ego/closed_loop_metrics.cpp
   ego/drive.cpp
   ego/route_path.cpp
+  sweep/sweep.cpp
+  sweep/report.cpp
   violations/injector.cpp
   violations/road.cpp
   violations/illegal_uturn.cpp
@@ -30,6 +32,7 @@ add_executable(intentloop
   cli/main.cpp
   cli/demo_command.cpp
   cli/drive_command.cpp
+  cli/sweep_commands.cpp
   cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp

@@ -19,6 +19,7 @@ void register_demo_command(CLI::App& app);
 void register_predictor_commands(CLI::App& app);
 void register_run_command(CLI::App& app);
 void register_drive_command(CLI::App& app);
+void register_sweep_commands(CLI::App& app);
 
 /// The static intention points every command uses unless told otherwise: fit
 /// from recorded endpoints, shipped in results/intents/ (see results/README.md).

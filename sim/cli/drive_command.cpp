@@ -12,7 +12,7 @@ void register_drive_command(CLI::App& app) {
   struct DriveArgs {
     std::string scenario, output, seeds, predictor = "intent-kinematic", intents = "mixed", statics, cache = "build/cache";
     std::string backend = "libsumo";
-    double duration_s = 0.0;
+    double duration_s = 0.0, violation_scale = 1.0;
     bool quiet = false;
   };
   auto a = std::make_shared<DriveArgs>();
@@ -25,12 +25,15 @@ void register_drive_command(CLI::App& app) {
   drive->add_option("--static", a->statics, kStaticOptionHelp);
   drive->add_option("--seeds", a->seeds, "Seeds, e.g. 1-3 (default: the scenario's)");
   drive->add_option("--duration", a->duration_s, "Simulated seconds, instead of the scenario's")->check(CLI::PositiveNumber);
+  drive->add_option("--violation-scale", a->violation_scale, "Multiplies the scenario's violation rates (0: none)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   drive->add_option("--backend", a->backend, "libsumo or libtraci")->capture_default_str()->check(CLI::IsMember({"libsumo", "libtraci"}));
   drive->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
   drive->add_flag("-q,--quiet", a->quiet, "No progress bar");
   drive->callback([a] {
     Scenario s = load_scenario(a->scenario);
     if (a->duration_s > 0.0) s.duration_s = a->duration_s;
+    s.violations = scaled(s.violations, a->violation_scale);
     DriveOptions o;
     o.predictor = a->predictor;
     if (o.predictor != "none") check_predictor_name(o.predictor);

@@ -1,9 +1,11 @@
 // intentloop eval | report
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
 #include "sim/cli/commands.hpp"
+#include "sim/sweep/report.hpp"
 #include "sim/eval.hpp"
 
 namespace intentloop::cli {
@@ -49,13 +51,23 @@ void register_eval_commands(CLI::App& app) {
   struct ReportArgs {
     std::vector<std::string> dirs;
     std::string output;
+    bool no_figures = false;
   };
   auto r = std::make_shared<ReportArgs>();
-  CLI::App* report = app.add_subcommand("report", "Compare several eval folders side by side");
-  report->add_option("DIR", r->dirs, "Eval folders")->required();
-  report->add_option("-o,--output", r->output, "Output markdown")->required();
+  CLI::App* report = app.add_subcommand(
+      "report", "Compare eval folders side by side (-o a markdown file), or merge sweep folders and their shards into one "
+                "comparison with 95% CIs and a figure per metric (-o a folder)");
+  report->add_option("DIR", r->dirs, "Eval folders, or sweep output folders (with runs/)")->required()->check(CLI::ExistingDirectory);
+  report->add_option("-o,--output", r->output, "Output markdown (eval folders) or folder (sweeps)")->required();
+  report->add_flag("--no-figures", r->no_figures, "Sweeps: only report.md and report.json");
   report->callback([r] {
     std::vector<std::filesystem::path> dirs(r->dirs.begin(), r->dirs.end());
+    const bool sweeps = std::all_of(dirs.begin(), dirs.end(), [](const auto& d) { return std::filesystem::is_directory(d / "runs"); });
+    if (sweeps) {
+      std::printf("%s", write_report(collect_report(dirs), r->output, !r->no_figures).c_str());
+      std::printf("wrote %s/report.md, report.json%s\n", r->output.c_str(), r->no_figures ? "" : " and a figure per metric");
+      return;
+    }
     write_comparison(dirs, r->output);
     std::printf("wrote %s\n", r->output.c_str());
   });

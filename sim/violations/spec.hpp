@@ -2,6 +2,7 @@
 // The `violations:` section of a scenario file: which rule violations to
 // inject, how often, into which vehicles, and how they drive.
 
+#include <algorithm>
 #include <limits>
 #include <string>
 #include <vector>
@@ -45,5 +46,15 @@ struct ViolationsSpec {
   std::vector<ViolationSpec> types;  ///< In the order of kInjectedViolations; absent types are not injected.
   bool any() const { return !types.empty(); }
 };
+
+/// Every rate × `scale` (fractions capped at 1); scale 0 injects nothing.
+inline ViolationsSpec scaled(ViolationsSpec spec, double scale) {
+  if (scale <= 0.0) return {};
+  for (ViolationSpec& v : spec.types) {
+    v.fraction = std::min(1.0, v.fraction * scale);
+    v.per_hour *= scale;
+  }
+  return spec;
+}
 
 }  // namespace intentloop

@@ -1,0 +1,10 @@
+# The README's main job: the three intent modes against the references on
+# grid_small with an ego, a few minutes on 2 cores (sim/sweep/SWEEP.md).
+name: quick
+scenarios: [../closed_loop/grid_small_ego.yaml]   # relative to this file
+predictors:
+  - intent-kinematic: [static, dynamic, mixed]
+  - cv
+  - none               # reacts only to the current state
+violation_scales: [1.0]   # x the scenario's violation rates
+seeds: 1-3

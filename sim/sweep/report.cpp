@@ -1,0 +1,149 @@
+#include "sim/sweep/report.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "bridge/process.hpp"
+#include "predictor/atomic_file.hpp"
+
+namespace intentloop {
+namespace {
+
+std::string read_file(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Student's t at 0.975 for n − 1 degrees of freedom (1 … 30), then the normal's.
+double t975(std::size_t dof) {
+  static const double table[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+                                 2.201,  2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+                                 2.080,  2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042};
+  return dof >= 1 && dof <= 30 ? table[dof - 1] : 1.960;
+}
+
+MetricSummary summarise(const std::vector<double>& values) {
+  MetricSummary m;
+  m.n = values.size();
+  if (m.n == 0) return m;
+  for (double v : values) m.mean += v;
+  m.mean /= static_cast<double>(m.n);
+  if (m.n < 2) return m;
+  double ss = 0.0;
+  for (double v : values) ss += (v - m.mean) * (v - m.mean);
+  m.ci95 = t975(m.n - 1) * std::sqrt(ss / static_cast<double>(m.n - 1)) / std::sqrt(static_cast<double>(m.n));
+  return m;
+}
+
+// A metric's value in one run's closed_loop.json; NaN where it has none.
+double value_of(const nlohmann::json& run, const std::string& metric) {
+  if (metric == "distance_m") return run["ego"]["distance_m"].get<double>();
+  if (metric == "arrived") return run["ego"]["arrived"].get<bool>() ? 1.0 : 0.0;
+  const std::string key = metric == "score" ? "score_without_progress" : metric;
+  const nlohmann::json& v = run["metrics"][key];
+  return v.is_number() ? v.get<double>() : std::nan("");
+}
+
+std::string cell(const MetricSummary& m) {
+  if (m.n == 0) return "–";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(std::abs(m.mean) >= 100 ? 0 : 2) << m.mean;
+  if (m.n > 1) s << " ± " << std::setprecision(std::abs(m.mean) >= 100 ? 0 : 2) << m.ci95;
+  return s.str();
+}
+
+}  // namespace
+
+const std::vector<std::string>& report_metrics() {
+  static const std::vector<std::string> names = {"score", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
+                                                 "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
+                                                 "distance_m", "arrived"};
+  return names;
+}
+
+std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>& sweep_dirs) {
+  // key (scenario/arm/violations/seed) -> file; the same key twice must be the same bytes.
+  std::map<std::string, std::filesystem::path> files;
+  for (const auto& dir : sweep_dirs) {
+    const auto runs = dir / "runs";
+    if (!std::filesystem::is_directory(runs)) throw std::runtime_error(dir.string() + ": no runs/ folder (not a sweep output)");
+    for (const auto& e : std::filesystem::recursive_directory_iterator(runs)) {
+      if (e.path().filename() != "closed_loop.json") continue;
+      const std::string key = std::filesystem::relative(e.path().parent_path(), runs).generic_string();
+      const auto [it, inserted] = files.emplace(key, e.path());
+      if (!inserted && read_file(it->second) != read_file(e.path())) {
+        throw std::runtime_error("run " + key + " differs between " + it->second.string() + " and " + e.path().string());
+      }
+    }
+  }
+  std::map<std::string, ReportGroup> groups;
+  std::map<std::string, std::map<std::string, std::vector<double>>> values;
+  for (const auto& [key, file] : files) {
+    std::vector<std::string> parts;
+    for (const auto& p : std::filesystem::path(key)) parts.push_back(p.string());
+    if (parts.size() != 4) throw std::runtime_error(file.string() + ": not at runs/<scenario>/<arm>/<violations>/<seed>/");
+    const std::string group_key = parts[0] + "/" + parts[1] + "/" + parts[2];
+    ReportGroup& g = groups[group_key];
+    g.scenario = parts[0];
+    g.arm = parts[1];
+    g.violations = parts[2];
+    g.seeds.push_back(parts[3]);
+    const nlohmann::json run = nlohmann::json::parse(read_file(file));
+    for (const std::string& m : report_metrics()) {
+      const double v = value_of(run, m);
+      if (!std::isnan(v)) values[group_key][m].push_back(v);
+    }
+  }
+  std::vector<ReportGroup> out;
+  for (auto& [k, g] : groups) {
+    for (const std::string& m : report_metrics()) g.metrics[m] = summarise(values[k][m]);
+    out.push_back(std::move(g));
+  }
+  return out;
+}
+
+std::string write_report(const std::vector<ReportGroup>& groups, const std::filesystem::path& out_dir, bool figures) {
+  std::filesystem::create_directories(out_dir);
+  std::ostringstream md;
+  md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
+        "closed-loop score without its progress terms (sim/ego/EGO.md).\n";
+  nlohmann::json j = nlohmann::json::array();
+  std::string section;
+  for (const ReportGroup& g : groups) {
+    const std::string here = g.scenario + ", " + g.violations;
+    if (here != section) {
+      section = here;
+      md << "\n## " << here << "\n\n| arm | seeds |";
+      for (const std::string& m : report_metrics()) md << ' ' << m << " |";
+      md << "\n|---|---|";
+      for (std::size_t i = 0; i < report_metrics().size(); ++i) md << "---|";
+      md << '\n';
+    }
+    md << "| " << g.arm << " | " << g.seeds.size() << " |";
+    nlohmann::json metrics;
+    for (const std::string& m : report_metrics()) {
+      const MetricSummary& s = g.metrics.at(m);
+      md << ' ' << cell(s) << " |";
+      metrics[m] = {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}};
+    }
+    md << '\n';
+    j.push_back({{"scenario", g.scenario}, {"arm", g.arm}, {"violations", g.violations}, {"seeds", g.seeds}, {"metrics", metrics}});
+  }
+  write_file_atomically(out_dir / "report.md", md.str());
+  write_file_atomically(out_dir / "report.json", j.dump(1) + "\n");
+  if (figures && !groups.empty()) {
+    const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "sim/sweep/report_figures.py";
+    run_process({system_python(), script.string(), (out_dir / "report.json").string(), out_dir.string()});
+  }
+  return md.str();
+}
+
+}  // namespace intentloop

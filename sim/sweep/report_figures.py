@@ -1,0 +1,44 @@
+"""One figure per closed-loop metric from a sweep's report.json: bars per
+predictor arm, grouped by scenario and violation scale, with 95% CI whiskers.
+
+    /usr/bin/python3 sim/sweep/report_figures.py REPORT.json OUT_DIR
+"""
+import json
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main(report_path, out_dir):
+    groups = json.load(open(report_path))
+    sections = sorted({(g["scenario"], g["violations"]) for g in groups})
+    arms = sorted({g["arm"] for g in groups})
+    metrics = list(groups[0]["metrics"].keys())
+    width = 0.8 / max(1, len(arms))
+    for metric in metrics:
+        fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(sections) * max(1, len(arms)) / 2), 4))
+        for a, arm in enumerate(arms):
+            xs, means, cis = [], [], []
+            for s, section in enumerate(sections):
+                for g in groups:
+                    if (g["scenario"], g["violations"]) == section and g["arm"] == arm and g["metrics"][metric]["n"] > 0:
+                        xs.append(s + (a - (len(arms) - 1) / 2) * width)
+                        means.append(g["metrics"][metric]["mean"])
+                        cis.append(g["metrics"][metric]["ci95"])
+            ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
+        ax.set_xticks(range(len(sections)))
+        ax.set_xticklabels([f"{s}\n{v}" for s, v in sections])
+        ax.set_ylabel(metric)
+        ax.set_title(f"{metric}: mean over seeds, 95% CI")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, f"{metric}.png"), dpi=100, metadata={"Software": None})
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])
