@@ -13,6 +13,8 @@ packages=(
   # libtorch links libblas.so.3; without OpenBLAS (OpenMP build, to match torch's
   # OpenMP) it falls back to the reference BLAS and runs 7-10x slower.
   libtorch-dev libopenblas0-openmp
+  # Sweeps as Slurm job arrays; the tests start a one-node cluster on localhost.
+  slurm-wlm munge
   # Debian's python3 packages, for plots, the sumolib benchmark and cross-checks.
   python3 python3-numpy python3-matplotlib python3-sklearn python3-h5py
 )

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(test_support STATIC support/nets.cpp support/net_checks.cpp support/dds.cpp)
+add_library(test_support STATIC support/nets.cpp support/net_checks.cpp support/dds.cpp support/slurm.cpp)
 target_include_directories(test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_support PUBLIC bridge nlohmann_json::nlohmann_json GTest::gtest)
 target_compile_definitions(test_support PUBLIC
@@ -26,6 +26,7 @@ add_executable(intentloop_tests
   run_test.cpp
   ego_test.cpp
   drive_test.cpp
+  sweep_test.cpp
 )
 target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp GTest::gtest_main intentloop_warnings)
 set_source_files_properties(bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
