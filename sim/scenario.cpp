@@ -188,6 +188,10 @@ std::string ego_key(const EgoSpec& e) {
   std::string k = "ego=1;vclass=" + e.vclass + ";depart=" + fmt(e.depart_s) + ";size=" + fmt(e.length_m) + "x" + fmt(e.width_m) +
                   ";from=" + e.from + ";to=" + e.to + ";route=";
   for (const std::string& edge : e.route) k += edge + " ";
+  if (e.cut_in) {
+    k += ";cut_in=" + fmt(e.cut_in->depart_after_ego_s) + ":";
+    for (const std::string& edge : e.cut_in->edges) k += edge + " ";
+  }
   return k;
 }
 
@@ -217,6 +221,22 @@ std::filesystem::path write_ego_routes(const Scenario& s, const std::filesystem:
     x << "  <vehicle" << common << ">\n    <route edges=\"" << list << "\"/>\n  </vehicle>\n";
   } else {
     x << "  <trip" << common << " from=\"" << e.from << "\" to=\"" << e.to << "\"/>\n";
+  }
+  if (e.cut_in) {
+    // Leftmost car lane of its first edge: it overtakes the ego there before it cuts in.
+    int left = -1;
+    for (const Lane& l : net.graph.lanes()) {
+      if (l.edge_id == e.cut_in->edges.front() && l.vclasses.contains(VClass::passenger)) left = std::max(left, l.index);
+    }
+    for (const std::string& edge : e.cut_in->edges) {
+      if (!edges.contains(edge)) {
+        throw ScenarioError(s.source.string() + ": 'ego.events.cut_in.edges' names edge '" + edge + "', which the net does not have");
+      }
+    }
+    std::string list;
+    for (const std::string& edge : e.cut_in->edges) list += (list.empty() ? "" : " ") + edge;
+    x << "  <vehicle id=\"" << kCutInId << "\" type=\"intentloop_ego\" depart=\"" << fmt(e.depart_s + e.cut_in->depart_after_ego_s)
+      << "\" departLane=\"" << left << "\" departSpeed=\"max\" color=\"1,0.5,0\">\n    <route edges=\"" << list << "\"/>\n  </vehicle>\n";
   }
   x << "</routes>\n";
   const auto path = dir / "ego.rou.xml";
@@ -273,6 +293,38 @@ EgoSpec read_ego(Fields& f, const YAML::Node& node) {
     e.planner = read_planner(planner);
   } else {
     f.take("planner");
+  }
+  if (f.has("events")) {
+    Fields events = f.child("events");
+    if (events.has("cut_in")) {
+      const YAML::Node node = events.take("cut_in");
+      CutInSpec c;
+      c.after_s = -1.0;
+      if (!node.IsNull()) {
+        Fields ci = events.child("cut_in");
+        c.after_s = ci.has("after") ? ci.positive("after", 0.0, true) : -1.0;
+        c.min_gap_m = ci.positive("min_gap", c.min_gap_m, true);
+        c.max_gap_m = ci.positive("max_gap", c.max_gap_m);
+        c.min_ego_speed_mps = ci.positive("min_ego_speed", c.min_ego_speed_mps, true);
+        c.min_speed_mps = ci.positive("min_speed", c.min_speed_mps, true);
+        c.depart_after_ego_s = ci.positive("depart_after_ego", c.depart_after_ego_s, true);
+        if (const YAML::Node edges = ci.take("edges")) {
+          if (!edges.IsSequence() || edges.size() == 0) ci.fail(edges, "'ego.events.cut_in.edges' must be a non-empty list of edge ids");
+          for (const auto& edge : edges) c.edges.push_back(edge.as<std::string>());
+        }
+        c.window_s = ci.positive("window", c.window_s);
+        if (c.max_gap_m <= c.min_gap_m) ci.fail(node, "'ego.events.cut_in.max_gap' must exceed 'min_gap'");
+        ci.finish();
+      }
+      if (c.edges.empty()) {
+        if (e.route.empty()) f.fail(node, "'ego.events.cut_in' needs 'edges' when the ego has 'from' and 'to'");
+        c.edges.assign(e.route.begin(), e.route.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(2, e.route.size())));
+      }
+      e.cut_in = c;
+    }
+    events.finish();
+  } else {
+    f.take("events");
   }
   f.finish();
   return e;

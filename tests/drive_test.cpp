@@ -83,7 +83,40 @@ TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
     lanes.insert(r.at("lane_id").substr(0, r.at("lane_id").find('_')));
   }
   // Its route's edges, in order, and the junctions between them.
-  for (const char* edge : {"A0A1", "A1B1", "B1C1"}) EXPECT_TRUE(lanes.contains(edge)) << edge;
+  for (const char* edge : {"A0A1", "A1A2", "A2B2"}) EXPECT_TRUE(lanes.contains(edge)) << edge;
+}
+
+TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHarder) {
+  // Seed 6: the cutter overtakes and cuts in 2 m ahead, for both egos (on seeds 2-5 it never gets the gap).
+  std::map<std::string, double> min_accel;
+  for (const char* predictor : {"cv", "none"}) {
+    const auto out = dir / predictor;
+    const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", predictor, "--seeds", "6", "-q", "--cache",
+                                         (dir / "cache").string(), "-o", out.string()},
+                                        {.check = false});
+    ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+    const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+    ASSERT_EQ(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
+    const auto& e = j["events"][0];
+    EXPECT_EQ(e["type"], "cut_in");
+    EXPECT_EQ(e["agent"], "cut_in");
+    EXPECT_GE(e["gap_m"].get<double>(), 2.0);
+    EXPECT_LE(e["gap_m"].get<double>(), 25.0);
+    EXPECT_EQ(e["at_fault_collisions"], 0) << predictor;
+    // Once it is in the lane the ego follows it (IDM's leader).
+    const double t0 = e["time_s"].get<double>();
+    bool follows = false;
+    min_accel[predictor] = 0.0;
+    for (const auto& row : read_csv(out / "ego.csv")) {
+      const double t = std::stod(row.at("time_s"));
+      if (t < t0 || t >= t0 + 10.0) continue;
+      follows |= row.at("idm_obstacle") == "leader cut_in";
+      min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
+    }
+    EXPECT_TRUE(follows) << predictor;
+  }
+  // The ego that sees only the current state brakes harder for the cut than the one that predicts it.
+  EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.5) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
 }
 
 TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {

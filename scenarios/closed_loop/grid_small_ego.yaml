@@ -1,5 +1,5 @@
-# grid_small with an ego our planner drives across the grid: two straight
-# blocks, a left turn at the centre junction, two more blocks.
+# grid_small with an ego our planner drives across the grid: two blocks north,
+# a right turn, one block east; a car started beside it overtakes and cuts in.
 name: grid_small_ego
 network:
   generate: grid
@@ -15,7 +15,7 @@ demand:
   vehicle: {period: 1.5}      # s between departures
   cyclist: {period: 8.0}
   pedestrian: {period: 4.0}
-duration: 90       # s simulated
+duration: 120      # s simulated
 warmup: 10         # s
 step_length: 0.1   # s
 sample_every: 1.0  # s
@@ -25,7 +25,7 @@ violations:
   lane_cut: {fraction: 0.1}
   red_light: {fraction: 0.1}
 ego:
-  route: [A0A1, A1B1, B1C1]   # edges (netgenerate's grid names: column letter, row digit)
+  route: [A0A1, A1A2, A2B2]   # edges (netgenerate's grid names: column letter, row digit)
   depart: 15                  # s
   vclass: passenger
   planner:                    # sim/ego/planner.hpp; every key has a unit
@@ -38,3 +38,5 @@ ego:
     max_decel: 6.0            # m/s^2
     max_jerk: 8.0             # m/s^3
     stop_buffer: 2.0          # m
+  events:                     # stress events aimed at the ego (sim/ego/EGO.md)
+    cut_in: {min_gap: 2, max_gap: 25}   # m ahead, bumper to bumper: a car beside the ego cuts into its lane

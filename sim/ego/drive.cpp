@@ -153,6 +153,27 @@ bool corners_on_road(const SumoNet& net, const AgentState& ego, VClass vclass, d
   return true;
 }
 
+// The event's cutter when it is in a lane beside the ego, ahead within the
+// event's gaps, on a road with two lanes this way (so the cut goes to the ego's).
+std::optional<std::pair<std::string, double>> cut_in_candidate(const Frame& frame, const AgentState& ego, const Lane& ego_lane,
+                                                                const LaneGraph& graph, const CutInSpec& c) {
+  std::optional<std::pair<std::string, double>> best;
+  const Eigen::Vector2d forward(std::cos(ego.heading_rad), std::sin(ego.heading_rad));
+  for (const LaneId side : {ego_lane.left.lane, ego_lane.right.lane}) {
+    if (side == kNoId) continue;
+    const Lane& beside = graph.lane(side);
+    const LaneId across = beside.left.lane == kNoId ? beside.right.lane : beside.left.lane;
+    if (beside.left.lane != kNoId && beside.right.lane != kNoId) continue;  // three lanes or more: the cut could go elsewhere
+    if (across != graph.find_lane(ego_lane.id)) continue;
+    for (const AgentState& a : frame.agents) {
+      if (a.id != kCutInId || a.lane_id != beside.id || a.speed_mps < c.min_speed_mps) continue;
+      const double gap = (a.centre_m - ego.centre_m).dot(forward) - 0.5 * (a.length_m + ego.length_m);
+      if (gap >= c.min_gap_m && gap <= c.max_gap_m && (!best || gap < best->second)) best = std::make_pair(a.id, gap);
+    }
+  }
+  return best;
+}
+
 Scene scene_near_ego(const Frame& frame, const Histories& histories, const AgentState& ego, const SumoNet& net, double radius_m) {
   Scene scene;
   scene.time_s = frame.time_s;
@@ -179,7 +200,16 @@ struct TickRecord {
 };
 
 // Everything the run collects until it is scored.
+// A stress event that happened.
+struct EventRecord {
+  std::string type;   // "cut_in"
+  double time_s = 0.0;
+  std::string agent;
+  double gap_m = 0.0;  // ahead of the ego, bumper to bumper, when it began
+};
+
 struct RunLog {
+  std::vector<EventRecord> events;
   std::vector<TickRecord> ticks;
   std::vector<std::vector<OtherStep>> others;  // per tick, within 150 m of the ego
   std::vector<ConflictBrake> brakes;
@@ -196,7 +226,8 @@ nlohmann::json collision_json(const Collision& c) {
 
 namespace {
 
-DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
+DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, double event_window_s,
+                       nlohmann::json& out) {
   const ClosedLoopThresholds& t = options.thresholds;
   std::vector<EgoStep> ego;
   for (const TickRecord& r : log.ticks) ego.push_back(r.ego);
@@ -215,6 +246,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
   std::map<std::int64_t, std::size_t> tick_of;
   for (std::size_t i = 0; i < ego.size(); ++i) tick_of[std::llround(ego[i].time_s * 10.0)] = i;
   nlohmann::json brakes = nlohmann::json::array();
+  std::vector<bool> false_alarm;
   for (const ConflictBrake& b : log.brakes) {
     std::vector<std::optional<OtherStep>> future(kFutureSteps);
     for (int k = 0; k < kFutureSteps; ++k) {
@@ -226,6 +258,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
     }
     const bool real = conflict_happened(b, future, planner);
     s.false_alarm_brakes += real ? 0 : 1;
+    false_alarm.push_back(!real);
     brakes.push_back({{"time_s", b.time_s}, {"agent", b.agent}, {"false_alarm", !real}});
   }
   s.conflict_brakes = log.brakes.size();
@@ -241,6 +274,40 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
   parts.speed_limit = speed_limit_compliance(ego, t);
   parts.comfort = comfort.comfortable ? 1.0 : 0.0;
   s.score = combine_score(parts);
+  // Each stress event's window: the same metrics from its start for window_s.
+  nlohmann::json events = nlohmann::json::array();
+  std::size_t event_at_fault = 0, event_hard_brakes = 0;
+  std::optional<double> event_min_ttc;
+  for (const EventRecord& ev : log.events) {
+    std::vector<EgoStep> e;
+    std::vector<std::vector<OtherStep>> o;
+    for (std::size_t i = 0; i < ego.size(); ++i) {
+      if (ego[i].time_s + 1e-9 < ev.time_s || ego[i].time_s >= ev.time_s + event_window_s) continue;
+      e.push_back(ego[i]);
+      o.push_back(log.others[i]);
+    }
+    std::size_t at_fault = 0;
+    for (const Collision& c : find_collisions(e, o, t)) at_fault += c.at_fault ? 1 : 0;
+    std::optional<double> ttc;
+    for (std::size_t i = 0; i < e.size(); ++i) {
+      const auto v = time_to_collision_s(e[i], o[i], t);
+      if (v && (!ttc || *v < *ttc)) ttc = v;
+    }
+    std::size_t in_window = 0, alarms = 0;
+    for (std::size_t b = 0; b < log.brakes.size(); ++b) {
+      if (log.brakes[b].time_s + 1e-9 < ev.time_s || log.brakes[b].time_s >= ev.time_s + event_window_s) continue;
+      ++in_window;
+      alarms += false_alarm[b] ? 1 : 0;
+    }
+    const auto hard = static_cast<std::size_t>(count_hard_brakes(e, t));
+    event_at_fault += at_fault;
+    event_hard_brakes += hard;
+    if (ttc && (!event_min_ttc || *ttc < *event_min_ttc)) event_min_ttc = ttc;
+    events.push_back({{"type", ev.type}, {"time_s", ev.time_s}, {"agent", ev.agent}, {"gap_m", ev.gap_m}, {"window_s", event_window_s},
+                      {"at_fault_collisions", at_fault}, {"min_ttc_s", ttc ? nlohmann::json(*ttc) : nlohmann::json(nullptr)},
+                      {"hard_brakes", hard}, {"conflict_brakes", in_window}, {"false_alarm_brakes", alarms}});
+  }
+  out["events"] = events;
   nlohmann::json cs = nlohmann::json::array();
   for (const Collision& c : collisions) cs.push_back(collision_json(c));
   out["ego"] = {{"departed", s.departed}, {"arrived", s.arrived}, {"distance_m", s.distance_m},
@@ -260,7 +327,11 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
                     {"ttc_within_bound", parts.ttc_within_bound},
                     {"speed_limit", parts.speed_limit},
                     {"comfort", parts.comfort},
-                    {"score_without_progress", s.score.score}};
+                    {"score_without_progress", s.score.score},
+                    {"events", log.events.size()},
+                    {"event_at_fault_collisions", event_at_fault},
+                    {"event_min_ttc_s", event_min_ttc ? nlohmann::json(*event_min_ttc) : nlohmann::json(nullptr)},
+                    {"event_hard_brakes", event_hard_brakes}};
   return s;
 }
 
@@ -290,7 +361,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   const NearPredictor predictor(net.graph, options);
   const VClass ego_vclass = vclass_of_agent(spec.vclass);
   std::unique_ptr<ViolationInjector> injector;
-  if (scenario.violations.any()) {
+  if (scenario.violations.any() || spec.cut_in) {
     injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
     injector->spare(kEgoId);
   }
@@ -335,6 +406,15 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
         if (side != 0) session->change_lane(kEgoId, on.index + side, spec.lane_change_s);
       }
     }
+    if (spec.cut_in && log.events.empty()) {
+      const double after_s = std::max(0.0, spec.cut_in->after_s);
+      if (frame.time_s >= after_s && ego.speed_mps >= spec.cut_in->min_ego_speed_mps && on.function == LaneFunction::normal) {
+        const auto candidate = cut_in_candidate(frame, ego, on, net.graph, *spec.cut_in);
+        if (candidate && injector->start_aimed(ViolationType::lane_cut, candidate->first, kEgoId, frame, *session)) {
+          log.events.push_back({"cut_in", frame.time_s, candidate->first, candidate->second});
+        }
+      }
+    }
     EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2, ego.length_m, ego.width_m};
     const EgoPath path = route->path_ahead(*lane, ego.centre_m, std::max(60.0, 1.2 * p.horizon_s * 20.0));
     const std::optional<Obstacle> obstacle = obstacle_ahead(*session, frame, ego, p);
@@ -375,7 +455,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
                         {"predictor", options.predictor}, {"intents", to_string(options.intents)}};
-  const DriveSummary summary = score_run(log, options, p, out);
+  const DriveSummary summary = score_run(log, options, p, spec.cut_in ? spec.cut_in->window_s : 10.0, out);
   std::filesystem::create_directories(out_dir);
   write_file_atomically(out_dir / "ego.csv", ego_csv(log));
   write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");

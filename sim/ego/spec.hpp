@@ -13,6 +13,24 @@ namespace intentloop {
 /// The SUMO id of the ego.
 inline constexpr const char* kEgoId = "ego";
 
+/// The SUMO id of the vehicle a cut-in event adds.
+inline constexpr const char* kCutInId = "cut_in";
+
+/// A stress event aimed at the ego: a vehicle of its own, started in the
+/// leftmost lane of the ego's first edge after the ego, overtakes it and cuts
+/// into its lane (the lane_cut manoeuvre, sim/violations/VIOLATIONS.md) once
+/// it is between min_gap and max_gap ahead.
+struct CutInSpec {
+  std::vector<std::string> edges;  ///< The cutter's route; default: the ego's first two edges.
+  double depart_after_ego_s = 4.0;
+  double after_s = 0.0;     ///< Not before this time (s); negative: as soon as the gap is right.
+  double min_gap_m = 3.0;   ///< Bumper to bumper ahead of the ego, at the start of the cut.
+  double max_gap_m = 15.0;
+  double min_ego_speed_mps = 3.0;
+  double min_speed_mps = 5.0;  ///< Of the vehicle that cuts in (a lane cut's own minimum).
+  double window_s = 10.0;   ///< The event's metrics cover this long from its start.
+};
+
 struct EgoSpec {
   std::vector<std::string> route;  ///< Edges to drive, in order; or empty with from / to.
   std::string from, to;            ///< Origin and destination edges (SUMO routes between them).
@@ -22,6 +40,7 @@ struct EgoSpec {
   double length_m = 4.5, width_m = 1.8;
   double lane_change_s = 3.0;      ///< How long one lane change takes.
   PlannerParams planner;
+  std::optional<CutInSpec> cut_in;  ///< `ego.events.cut_in`.
 };
 
 }  // namespace intentloop

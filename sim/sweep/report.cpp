@@ -65,7 +65,8 @@ std::string cell(const MetricSummary& m) {
 const std::vector<std::string>& report_metrics() {
   static const std::vector<std::string> names = {"score", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
                                                  "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
-                                                 "distance_m", "arrived"};
+                                                 "distance_m", "arrived", "events", "event_at_fault_collisions",
+                                                 "event_min_ttc_s", "event_hard_brakes"};
   return names;
 }
 

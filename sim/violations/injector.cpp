@@ -81,6 +81,7 @@ struct ViolationInjector::Impl {
   std::unordered_set<std::string> done;                   // at most one violation per vehicle
   std::vector<double> next_event_s;                       // per spec; per_hour types only
   std::vector<std::uint64_t> events_drawn;
+  std::map<ViolationType, std::unique_ptr<Kind>> aimed_kinds;  // for start_aimed, made when first asked
 
   Impl(const ViolationsSpec& s, const SumoNet& net, std::uint64_t sd, double step_s) : spec(s), seed(sd), road(net, step_s) {
     next_event_s.assign(spec.types.size(), std::numeric_limits<double>::infinity());
@@ -183,6 +184,33 @@ void ViolationInjector::act(const Frame& frame, SumoSession& session) {
 }
 
 void ViolationInjector::spare(const std::string& agent) { impl_->done.insert(agent); }
+
+bool ViolationInjector::start_aimed(ViolationType type, const std::string& agent, const std::string& target, const Frame& frame,
+                                    SumoSession& session) {
+  Impl& m = *impl_;
+  if (m.active.contains(agent)) return false;
+  const auto a = std::find_if(frame.agents.begin(), frame.agents.end(), [&](const AgentState& s) { return s.id == agent; });
+  if (a == frame.agents.end()) return false;
+  ViolationSpec v = default_violation_spec(type);
+  for (const ViolationSpec& s : m.spec.types) {
+    if (s.type == type) v = s;
+  }
+  if (type == ViolationType::lane_cut) {
+    v.target = LaneCutTarget::same_direction;
+    v.lanes = 1;
+  }
+  auto& kind = m.aimed_kinds[type];
+  if (!kind) kind = make_kind(type, m.road);
+  const auto w = m.road.where_is(*a);
+  if (!w || (kind->scripted() && !m.may_script(*a, *w, session))) return false;
+  m.road.aim_at(target);
+  std::unique_ptr<Running> run = kind->try_start(v, *a, *w, frame, session, m.book);
+  m.road.aim_at("");
+  if (!run) return false;
+  m.done.insert(agent);
+  m.active[agent] = std::move(run);
+  return true;
+}
 
 void ViolationInjector::finish(double time_s) {
   for (auto& [id, run] : impl_->active) impl_->book.end(run->record(), time_s);

@@ -47,6 +47,12 @@ class ViolationInjector {
   void act(const Frame& frame, SumoSession& session);
   /// Never picks `agent` (the ego, which our planner drives).
   void spare(const std::string& agent);
+  /// Starts `type` on `agent` now, if its manoeuvre fits here, aimed at
+  /// `target` (the ego): its path keeps clear of everyone but the target. A
+  /// lane cut goes to the lane next to it. Uses the scenario's settings for
+  /// the type, or its defaults. Recorded and labelled like any other.
+  bool start_aimed(ViolationType type, const std::string& agent, const std::string& target, const Frame& frame,
+                   SumoSession& session);
   /// Ends what still runs at the end of the run.
   void finish(double time_s);
 

@@ -62,12 +62,16 @@ class Road {
   /// Whether a scripted drive meets nobody: every other agent of `frame`, moved
   /// on at its velocity, stays 4 m clear of the path up to 2 s past its end.
   bool path_is_free(const std::vector<Pose>& poses, const Frame& frame, const std::string& self) const;
+  /// An agent path_is_free does not keep clear of: the ego a stress event is
+  /// aimed at ("" for none).
+  void aim_at(std::string agent) { aimed_at_ = std::move(agent); }
 
  private:
   const SumoNet& net_;
   double step_s_;
   std::unordered_map<std::string, std::vector<LaneId>> edge_lanes_;
   std::set<std::pair<std::string, std::string>> connected_edges_;
+  std::string aimed_at_;
 };
 
 /// The violations of a run and their phases: what labels the samples.

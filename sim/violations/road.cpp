@@ -111,7 +111,7 @@ bool Road::path_is_free(const std::vector<Pose>& poses, const Frame& frame, cons
         k < poses.size() ? poses[k].centre_m
                          : Eigen::Vector2d(last.centre_m + last.speed_mps * static_cast<double>(k + 1 - poses.size()) * step_s_ * last_forward);
     for (const AgentState& a : frame.agents) {
-      if (a.id == self) continue;
+      if (a.id == self || a.id == aimed_at_) continue;
       if ((a.centre_m + tau * a.velocity_mps - p).squaredNorm() < kClearance_m * kClearance_m) return false;
     }
   }
