@@ -1,5 +1,5 @@
 #!/bin/sh
-# Regenerates everything results/README.md shows. Long (about 30 min on two
+# Regenerates everything results/README.md shows. Long (about an hour on two
 # cores): run it in the background, e.g.
 #   nohup results/make.sh /tmp/results-work > /tmp/results.log 2>&1 &
 # WORK holds the recordings and evaluations; results/ gets the reports,
@@ -46,4 +46,9 @@ for f in fit_grid_urban fit_berlin fit_bologna_acosta plain violations; do
   echo "$f: $(/usr/bin/python3 "$ROOT/tests/tools/smoothness.py" $f.h5 | tr -d '\n ')"
 done
 "$IL" dataset info violations.h5
+
+# 4. Closed loop: the intent modes driving an ego on grid_urban and Berlin, 5 seeds each.
+"$IL" sweep "$ROOT/results/closed_loop/sweep.yaml" -o closed_loop -j 2 -q --no-report
+"$IL" report closed_loop -o "$ROOT/results/closed_loop"
+/usr/bin/python3 "$ROOT/tests/tools/check_closed_loop.py" --sweep closed_loop
 echo done

@@ -10,6 +10,7 @@
 #include <memory>
 #include <sstream>
 #include <thread>
+#include <tuple>
 
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
@@ -184,6 +185,10 @@ class ProgressLine {
     if (!enabled_) return;
     const auto now = Clock::now();
     if (!final && now - last_ < std::chrono::milliseconds(500)) return;
+    // Into a log (no terminal): a line only when something changed.
+    const auto state = std::make_tuple(t.done, t.failed, running);
+    if (!final && !isatty(2) && state == last_state_) return;
+    last_state_ = state;
     last_ = now;
     const std::size_t left = total_ - t.skipped - t.done - t.failed;
     std::string eta = "?";
@@ -199,6 +204,7 @@ class ProgressLine {
   std::size_t total_;
   bool enabled_;
   Clock::time_point last_{};
+  std::tuple<std::size_t, std::size_t, std::size_t> last_state_{~std::size_t{0}, 0, 0};
 };
 
 // Moves a finished run into place, or records why it failed.

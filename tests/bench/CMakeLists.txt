@@ -27,3 +27,7 @@ target_compile_definitions(bench_dds PRIVATE INTENTLOOP_CLI="$<TARGET_FILE:inten
 add_executable(bench_run bench_run.cpp)
 target_link_libraries(bench_run PRIVATE sim intentloop_warnings)
 target_compile_definitions(bench_run PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+
+add_executable(bench_closed_loop bench_closed_loop.cpp)
+target_link_libraries(bench_closed_loop PRIVATE bridge intentloop_warnings)
+target_compile_definitions(bench_closed_loop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")

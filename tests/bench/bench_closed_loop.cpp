@@ -1,0 +1,62 @@
+// The closed loop's cost, in the same run: the real-time factor of
+// `intentloop drive` on grid_urban_ego (simulated seconds per wall second,
+// from the ego's departure to its arrival or the run's end) with each
+// predictor, against `record` of the same scenario; then sweep throughput
+// (runs per hour) of four grid_small_ego runs at -j 1 and -j 2.
+//
+//   build/tests/bench/bench_closed_loop [--cache DIR]
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "bridge/process.hpp"
+
+using namespace intentloop;
+
+namespace {
+
+double seconds_of(const std::vector<std::string>& argv) {
+  const auto t = std::chrono::steady_clock::now();
+  run_process(argv);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string cache = "build/cache";
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--cache") == 0) cache = argv[i + 1];
+  }
+  const std::string source = INTENTLOOP_SOURCE_DIR;
+  const std::string urban = source + "/scenarios/closed_loop/grid_urban_ego.yaml";
+  const auto tmp = std::filesystem::temp_directory_path() / ("intentloop-bench-closed-loop-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(tmp);
+  // Compile once, so no timing below includes netconvert or randomTrips.
+  run_process({INTENTLOOP_CLI, "drive", urban, "--predictor", "none", "--duration", "130", "-q", "--cache", cache, "-o", (tmp / "warm").string()});
+  const double sim_s = 260.0;  // the scenario's duration
+  const double record_s = seconds_of({INTENTLOOP_CLI, "record", urban, "-q", "--cache", cache, "-o", (tmp / "r.h5").string()});
+  std::printf("grid_urban_ego, %.0f simulated s (the ego from 125 s)\n", sim_s);
+  std::printf("  record                      : %6.2f s wall, real-time factor %5.1fx\n", record_s, sim_s / record_s);
+  for (const char* p : {"none", "cv", "intent-kinematic"}) {
+    const double s = seconds_of({INTENTLOOP_CLI, "drive", urban, "--predictor", p, "--intents", "dynamic", "-q", "--cache", cache, "-o",
+                                 (tmp / p).string()});
+    std::printf("  drive --predictor %-10s: %6.2f s wall, real-time factor %5.1fx, %.2fx record's time\n", p, s, sim_s / s, s / record_s);
+  }
+  const std::string sweep_file = (tmp / "four.yaml").string();
+  std::ofstream(sweep_file) << "name: bench\nscenarios: [" << source << "/scenarios/closed_loop/grid_small_ego.yaml]\n"
+                            << "predictors: [cv, none]\nseeds: 1-2\n";
+  for (const char* jobs : {"1", "2"}) {
+    const double s = seconds_of({INTENTLOOP_CLI, "sweep", sweep_file, "-o", (tmp / ("sweep-j" + std::string(jobs))).string(), "-j", jobs,
+                                 "-q", "--no-report", "--cache", cache});
+    std::printf("sweep of 4 grid_small_ego runs at -j %s: %6.2f s, %6.0f runs/hour\n", jobs, s, 4 * 3600.0 / s);
+  }
+  std::filesystem::remove_all(tmp);
+  return 0;
+}
