@@ -21,6 +21,14 @@ using namespace intentloop;
 
 namespace {
 
+// The simulated time a drive covered: it stops once the ego has arrived.
+double simulated_s(const std::filesystem::path& run_dir, double fallback_s) {
+  std::ifstream in(run_dir / "ego.csv");
+  std::string line, last;
+  while (std::getline(in, line)) last = line;
+  return last.empty() || last[0] == 't' ? fallback_s : std::stod(last.substr(0, last.find(','))) + 0.1;
+}
+
 double seconds_of(const std::vector<std::string>& argv) {
   const auto t = std::chrono::steady_clock::now();
   run_process(argv);
@@ -43,11 +51,13 @@ int main(int argc, char** argv) {
   const double sim_s = 260.0;  // the scenario's duration
   const double record_s = seconds_of({INTENTLOOP_CLI, "record", urban, "-q", "--cache", cache, "-o", (tmp / "r.h5").string()});
   std::printf("grid_urban_ego, %.0f simulated s (the ego from 125 s)\n", sim_s);
-  std::printf("  record                      : %6.2f s wall, real-time factor %5.1fx\n", record_s, sim_s / record_s);
+  std::printf("  record                            : %6.2f s wall, real-time factor %5.1fx\n", record_s, sim_s / record_s);
   for (const char* p : {"none", "cv", "intent-kinematic"}) {
     const double s = seconds_of({INTENTLOOP_CLI, "drive", urban, "--predictor", p, "--intents", "dynamic", "-q", "--cache", cache, "-o",
                                  (tmp / p).string()});
-    std::printf("  drive --predictor %-10s: %6.2f s wall, real-time factor %5.1fx, %.2fx record's time\n", p, s, sim_s / s, s / record_s);
+    const double covered_s = simulated_s(tmp / p, sim_s);
+    std::printf("  drive --predictor %-16s: %6.2f s wall for %.0f simulated s, real-time factor %5.1fx (record's %5.1fx)\n", p, s,
+                covered_s, covered_s / s, sim_s / record_s);
   }
   const std::string sweep_file = (tmp / "four.yaml").string();
   std::ofstream(sweep_file) << "name: bench\nscenarios: [" << source << "/scenarios/closed_loop/grid_small_ego.yaml]\n"
