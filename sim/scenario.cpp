@@ -322,6 +322,24 @@ EgoSpec read_ego(Fields& f, const YAML::Node& node) {
       }
       e.cut_in = c;
     }
+    const auto aimed = [&](const char* key, double min_m, double max_m) -> std::optional<AimedEventSpec> {
+      if (!events.has(key)) {
+        events.take(key);
+        return std::nullopt;
+      }
+      AimedEventSpec a{0.0, min_m, max_m, 10.0};
+      if (events.take(key).IsNull()) return a;
+      Fields ev = events.child(key);
+      a.after_s = ev.positive("after", a.after_s, true);
+      a.min_distance_m = ev.positive("min_distance", a.min_distance_m, true);
+      a.max_distance_m = ev.positive("max_distance", a.max_distance_m);
+      a.window_s = ev.positive("window", a.window_s);
+      if (a.max_distance_m <= a.min_distance_m) ev.fail(events.take(key), "'" + ev.name("max_distance") + "' must exceed 'min_distance'");
+      ev.finish();
+      return a;
+    };
+    e.oncoming_uturn = aimed("oncoming_uturn", 25.0, 70.0);
+    e.red_light_runner = aimed("red_light_runner", 10.0, 50.0);
     events.finish();
   } else {
     f.take("events");

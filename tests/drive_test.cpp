@@ -119,6 +119,40 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
   EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.5) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
 }
 
+TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
+  // Seed 3: both happen (a red-light runner at 21 s, a U-turn 59 m ahead at 34 s).
+  const auto out = dir / "events";
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "3", "-q", "--cache",
+                                       (dir / "cache").string(), "-o", out.string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+  std::map<std::string, nlohmann::json> events;
+  for (const auto& e : j["events"]) events[e["type"].get<std::string>()] = e;
+  ASSERT_TRUE(events.contains("oncoming_uturn")) << j["events"].dump(1);
+  ASSERT_TRUE(events.contains("red_light_runner")) << j["events"].dump(1);
+  EXPECT_GE(events["oncoming_uturn"]["gap_m"].get<double>(), 25.0);
+  EXPECT_LE(events["oncoming_uturn"]["gap_m"].get<double>(), 70.0);
+  // Each event's vehicle did what it was chosen for: its violation is on record, with the behaviour's phase.
+  auto violation_of = [&](const std::string& agent) -> nlohmann::json {
+    for (const auto& v : j["violations"]) {
+      if (v["agent"] == agent) return v;
+    }
+    return nullptr;
+  };
+  const auto uturn = violation_of(events["oncoming_uturn"]["agent"].get<std::string>());
+  ASSERT_FALSE(uturn.is_null());
+  EXPECT_EQ(uturn["type"], "illegal_uturn");
+  EXPECT_FALSE(uturn["phases"].empty());
+  const auto red = violation_of(events["red_light_runner"]["agent"].get<std::string>());
+  ASSERT_FALSE(red.is_null());
+  EXPECT_EQ(red["type"], "red_light");
+  ASSERT_FALSE(red["phases"].empty()) << "the runner's light had turned before it entered";
+  EXPECT_EQ(red["phases"][0]["phase"], "red_entry");
+  EXPECT_EQ(j["metrics"]["at_fault_collisions"], 0);
+  EXPECT_EQ(j["metrics"]["events"], j["events"].size());
+}
+
 TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
   auto error_of = [&](const std::string& ego) -> std::string {
     try {

@@ -40,3 +40,5 @@ ego:
     stop_buffer: 2.0          # m
   events:                     # stress events aimed at the ego (sim/ego/EGO.md)
     cut_in: {min_gap: 2, max_gap: 25}   # m ahead, bumper to bumper: a car beside the ego cuts into its lane
+    oncoming_uturn: {min_distance: 25, max_distance: 70}   # m ahead: an oncoming car U-turns across the ego's path
+    red_light_runner: {min_distance: 10, max_distance: 50} # m to the ego's green stop line: a crossing car runs its red

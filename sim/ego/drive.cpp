@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <deque>
 #include <map>
 #include <memory>
@@ -174,6 +176,99 @@ std::optional<std::pair<std::string, double>> cut_in_candidate(const Frame& fram
   return best;
 }
 
+// What one tick of the run keeps.
+struct TickRecord {
+  EgoStep ego;
+  EgoCommand command;
+  std::string lane_id;
+  std::string obstacle;  // what IDM followed ("" on a free road)
+};
+
+// Everything the run collects until it is scored.
+// A stress event that happened.
+struct EventRecord {
+  std::string type;   // cut_in, oncoming_uturn, red_light_runner
+  double time_s = 0.0;
+  std::string agent;
+  double gap_m = 0.0;  // cut_in: ahead of the ego, bumper to bumper; the others: the distance the event was chosen at
+  double window_s = 10.0;
+};
+
+struct RunLog {
+  std::vector<EventRecord> events;
+  std::vector<TickRecord> ticks;
+  std::vector<std::vector<OtherStep>> others;  // per tick, within 150 m of the ego
+  std::vector<ConflictBrake> brakes;
+  double distance_m = 0.0;
+  bool departed = false, arrived = false;
+};
+
+// An oncoming vehicle ahead of the ego, on the road's other side, within the distances.
+std::optional<std::pair<std::string, double>> oncoming_candidate(const Frame& frame, const AgentState& ego, const AimedEventSpec& e) {
+  std::optional<std::pair<std::string, double>> best;
+  const Eigen::Vector2d f(std::cos(ego.heading_rad), std::sin(ego.heading_rad));
+  for (const AgentState& a : frame.agents) {
+    if (a.agent_class != AgentClass::vehicle || a.id == kEgoId || a.speed_mps < 3.0) continue;
+    const Eigen::Vector2d rel = a.centre_m - ego.centre_m;
+    const double ahead = rel.dot(f), lateral = std::abs(f.x() * rel.y() - f.y() * rel.x());
+    const bool facing = std::cos(a.heading_rad - ego.heading_rad) < -0.85;
+    if (facing && lateral < 12.0 && ahead >= e.min_distance_m && ahead <= e.max_distance_m && (!best || ahead < best->second)) {
+      best = std::make_pair(a.id, ahead);
+    }
+  }
+  return best;
+}
+
+// Vehicles that have red at the junction whose green the ego is about to
+// take, nearest their stop line first.
+std::vector<std::pair<std::string, double>> red_light_candidates(SumoSession& session, const Frame& frame, const AgentState& ego,
+                                                                 const AimedEventSpec& e) {
+  std::vector<std::pair<std::string, double>> out;
+  const std::vector<NextSignal> mine = session.next_signals(kEgoId);
+  if (mine.empty() || (mine.front().state != 'g' && mine.front().state != 'G')) return out;
+  if (mine.front().distance_m < e.min_distance_m || mine.front().distance_m > e.max_distance_m) return out;
+  for (const AgentState& a : frame.agents) {
+    if (a.agent_class != AgentClass::vehicle || a.id == kEgoId || (a.centre_m - ego.centre_m).norm() > 120.0) continue;
+    const std::vector<NextSignal> theirs = session.next_signals(a.id);
+    if (theirs.empty() || theirs.front().traffic_light != mine.front().traffic_light || theirs.front().state != 'r') continue;
+    out.emplace_back(a.id, theirs.front().distance_m);
+  }
+  std::sort(out.begin(), out.end(), [](const auto& x, const auto& y) { return x.second < y.second || (x.second == y.second && x.first < y.first); });
+  return out;
+}
+
+bool has_event(const RunLog& log, const std::string& type) {
+  return std::any_of(log.events.begin(), log.events.end(), [&](const EventRecord& e) { return e.type == type; });
+}
+
+// Starts each of the ego's stress events once, when its moment comes.
+void trigger_events(const EgoSpec& spec, const Frame& frame, const AgentState& ego, const Lane& on, const SumoNet& net,
+                    SumoSession& session, ViolationInjector& injector, RunLog& log) {
+  const double t = frame.time_s;
+  if (on.function != LaneFunction::normal) return;
+  if (spec.cut_in && !has_event(log, "cut_in") && t >= std::max(0.0, spec.cut_in->after_s) &&
+      ego.speed_mps >= spec.cut_in->min_ego_speed_mps) {
+    const auto c = cut_in_candidate(frame, ego, on, net.graph, *spec.cut_in);
+    if (c && injector.start_aimed(ViolationType::lane_cut, c->first, kEgoId, frame, session)) {
+      log.events.push_back({"cut_in", t, c->first, c->second, spec.cut_in->window_s});
+    }
+  }
+  if (spec.oncoming_uturn && !has_event(log, "oncoming_uturn") && t >= spec.oncoming_uturn->after_s) {
+    const auto c = oncoming_candidate(frame, ego, *spec.oncoming_uturn);
+    if (c && injector.start_aimed(ViolationType::illegal_uturn, c->first, kEgoId, frame, session)) {
+      log.events.push_back({"oncoming_uturn", t, c->first, c->second, spec.oncoming_uturn->window_s});
+    }
+  }
+  if (spec.red_light_runner && !has_event(log, "red_light_runner") && t >= spec.red_light_runner->after_s) {
+    for (const auto& [id, distance] : red_light_candidates(session, frame, ego, *spec.red_light_runner)) {
+      if (injector.start_aimed(ViolationType::red_light, id, kEgoId, frame, session)) {
+        log.events.push_back({"red_light_runner", t, id, distance, spec.red_light_runner->window_s});
+        break;
+      }
+    }
+  }
+}
+
 Scene scene_near_ego(const Frame& frame, const Histories& histories, const AgentState& ego, const SumoNet& net, double radius_m) {
   Scene scene;
   scene.time_s = frame.time_s;
@@ -191,31 +286,6 @@ Scene scene_near_ego(const Frame& frame, const Histories& histories, const Agent
   return scene;
 }
 
-// What one tick of the run keeps.
-struct TickRecord {
-  EgoStep ego;
-  EgoCommand command;
-  std::string lane_id;
-  std::string obstacle;  // what IDM followed ("" on a free road)
-};
-
-// Everything the run collects until it is scored.
-// A stress event that happened.
-struct EventRecord {
-  std::string type;   // "cut_in"
-  double time_s = 0.0;
-  std::string agent;
-  double gap_m = 0.0;  // ahead of the ego, bumper to bumper, when it began
-};
-
-struct RunLog {
-  std::vector<EventRecord> events;
-  std::vector<TickRecord> ticks;
-  std::vector<std::vector<OtherStep>> others;  // per tick, within 150 m of the ego
-  std::vector<ConflictBrake> brakes;
-  double distance_m = 0.0;
-  bool departed = false, arrived = false;
-};
 
 nlohmann::json collision_json(const Collision& c) {
   return {{"time_s", c.time_s}, {"agent", c.agent}, {"class", to_string(c.agent_class)}, {"kind", to_string(c.kind)},
@@ -226,8 +296,7 @@ nlohmann::json collision_json(const Collision& c) {
 
 namespace {
 
-DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, double event_window_s,
-                       nlohmann::json& out) {
+DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
   const ClosedLoopThresholds& t = options.thresholds;
   std::vector<EgoStep> ego;
   for (const TickRecord& r : log.ticks) ego.push_back(r.ego);
@@ -282,7 +351,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
     std::vector<EgoStep> e;
     std::vector<std::vector<OtherStep>> o;
     for (std::size_t i = 0; i < ego.size(); ++i) {
-      if (ego[i].time_s + 1e-9 < ev.time_s || ego[i].time_s >= ev.time_s + event_window_s) continue;
+      if (ego[i].time_s + 1e-9 < ev.time_s || ego[i].time_s >= ev.time_s + ev.window_s) continue;
       e.push_back(ego[i]);
       o.push_back(log.others[i]);
     }
@@ -295,7 +364,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
     }
     std::size_t in_window = 0, alarms = 0;
     for (std::size_t b = 0; b < log.brakes.size(); ++b) {
-      if (log.brakes[b].time_s + 1e-9 < ev.time_s || log.brakes[b].time_s >= ev.time_s + event_window_s) continue;
+      if (log.brakes[b].time_s + 1e-9 < ev.time_s || log.brakes[b].time_s >= ev.time_s + ev.window_s) continue;
       ++in_window;
       alarms += false_alarm[b] ? 1 : 0;
     }
@@ -303,7 +372,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
     event_at_fault += at_fault;
     event_hard_brakes += hard;
     if (ttc && (!event_min_ttc || *ttc < *event_min_ttc)) event_min_ttc = ttc;
-    events.push_back({{"type", ev.type}, {"time_s", ev.time_s}, {"agent", ev.agent}, {"gap_m", ev.gap_m}, {"window_s", event_window_s},
+    events.push_back({{"type", ev.type}, {"time_s", ev.time_s}, {"agent", ev.agent}, {"gap_m", ev.gap_m}, {"window_s", ev.window_s},
                       {"at_fault_collisions", at_fault}, {"min_ttc_s", ttc ? nlohmann::json(*ttc) : nlohmann::json(nullptr)},
                       {"hard_brakes", hard}, {"conflict_brakes", in_window}, {"false_alarm_brakes", alarms}});
   }
@@ -361,7 +430,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   const NearPredictor predictor(net.graph, options);
   const VClass ego_vclass = vclass_of_agent(spec.vclass);
   std::unique_ptr<ViolationInjector> injector;
-  if (scenario.violations.any() || spec.cut_in) {
+  if (scenario.violations.any() || spec.cut_in || spec.oncoming_uturn || spec.red_light_runner) {
     injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
     injector->spare(kEgoId);
   }
@@ -406,15 +475,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
         if (side != 0) session->change_lane(kEgoId, on.index + side, spec.lane_change_s);
       }
     }
-    if (spec.cut_in && log.events.empty()) {
-      const double after_s = std::max(0.0, spec.cut_in->after_s);
-      if (frame.time_s >= after_s && ego.speed_mps >= spec.cut_in->min_ego_speed_mps && on.function == LaneFunction::normal) {
-        const auto candidate = cut_in_candidate(frame, ego, on, net.graph, *spec.cut_in);
-        if (candidate && injector->start_aimed(ViolationType::lane_cut, candidate->first, kEgoId, frame, *session)) {
-          log.events.push_back({"cut_in", frame.time_s, candidate->first, candidate->second});
-        }
-      }
-    }
+    if (injector) trigger_events(spec, frame, ego, on, net, *session, *injector, log);
     EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2, ego.length_m, ego.width_m};
     const EgoPath path = route->path_ahead(*lane, ego.centre_m, std::max(60.0, 1.2 * p.horizon_s * 20.0));
     const std::optional<Obstacle> obstacle = obstacle_ahead(*session, frame, ego, p);
@@ -453,9 +514,21 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
     throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seed) + ": the ego never entered the simulation (depart " +
                              std::to_string(spec.depart_s) + " s, run " + std::to_string(scenario.duration_s) + " s)");
   }
+  // The injected violations, the events' included: what the ego met.
+  nlohmann::json violations = nlohmann::json::array();
+  if (injector) {
+    injector->finish(session->time_s());
+    for (const ViolationRecord& v : injector->records()) {
+      nlohmann::json phases = nlohmann::json::array();
+      for (const PhaseSpan& ph : v.phases) phases.push_back({{"phase", to_string(ph.phase)}, {"start_s", ph.start_s}, {"end_s", ph.end_s}});
+      violations.push_back({{"agent", v.agent}, {"type", to_string(v.type)}, {"start_s", v.start_s},
+                            {"end_s", std::isfinite(v.end_s) ? nlohmann::json(v.end_s) : nlohmann::json(nullptr)}, {"phases", phases}});
+    }
+  }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
                         {"predictor", options.predictor}, {"intents", to_string(options.intents)}};
-  const DriveSummary summary = score_run(log, options, p, spec.cut_in ? spec.cut_in->window_s : 10.0, out);
+  out["violations"] = violations;
+  const DriveSummary summary = score_run(log, options, p, out);
   std::filesystem::create_directories(out_dir);
   write_file_atomically(out_dir / "ego.csv", ego_csv(log));
   write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");

@@ -31,6 +31,19 @@ struct CutInSpec {
   double window_s = 10.0;   ///< The event's metrics cover this long from its start.
 };
 
+/// A stress event that turns one of the scenario's violations on a vehicle
+/// chosen for the ego: `oncoming_uturn` (an oncoming vehicle between
+/// min_distance and max_distance ahead makes an illegal U-turn across the
+/// ego's path) or `red_light_runner` (while the ego's light is green and its
+/// stop line between min_distance and max_distance ahead, a vehicle that has
+/// red at the same junction runs it).
+struct AimedEventSpec {
+  double after_s = 0.0;        ///< Not before this time (s).
+  double min_distance_m = 0.0;
+  double max_distance_m = 0.0;
+  double window_s = 10.0;      ///< The event's metrics cover this long from its start.
+};
+
 struct EgoSpec {
   std::vector<std::string> route;  ///< Edges to drive, in order; or empty with from / to.
   std::string from, to;            ///< Origin and destination edges (SUMO routes between them).
@@ -41,6 +54,7 @@ struct EgoSpec {
   double lane_change_s = 3.0;      ///< How long one lane change takes.
   PlannerParams planner;
   std::optional<CutInSpec> cut_in;  ///< `ego.events.cut_in`.
+  std::optional<AimedEventSpec> oncoming_uturn, red_light_runner;  ///< `ego.events.*`.
 };
 
 }  // namespace intentloop
