@@ -420,74 +420,92 @@ std::string ego_csv(const RunLog& log) {
 
 }  // namespace
 
-DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, const DriveOptions& options,
-                               const std::filesystem::path& out_dir) {
-  if (!scenario.ego) throw ScenarioError(scenario.source.string() + ": `drive` needs an 'ego' section (scenarios/README.md)");
-  const EgoSpec& spec = *scenario.ego;
-  const PlannerParams& p = spec.planner;
-  const CompiledScenario compiled = build_scenario(scenario, seed, options.cache_dir);
-  const SumoNet net = load_sumo_net(compiled.net_file);
-  const NearPredictor predictor(net.graph, options);
-  const VClass ego_vclass = vclass_of_agent(spec.vclass);
-  std::unique_ptr<ViolationInjector> injector;
-  if (scenario.violations.any() || spec.cut_in || spec.oncoming_uturn || spec.red_light_runner) {
-    injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
-    injector->spare(kEgoId);
+namespace {
+
+// The run's injected violations, the events' included: what the ego met.
+nlohmann::json violations_json(ViolationInjector* injector, double end_s) {
+  nlohmann::json out = nlohmann::json::array();
+  if (!injector) return out;
+  injector->finish(end_s);
+  for (const ViolationRecord& v : injector->records()) {
+    nlohmann::json phases = nlohmann::json::array();
+    for (const PhaseSpan& ph : v.phases) phases.push_back({{"phase", to_string(ph.phase)}, {"start_s", ph.start_s}, {"end_s", ph.end_s}});
+    out.push_back({{"agent", v.agent}, {"type", to_string(v.type)}, {"start_s", v.start_s},
+                   {"end_s", std::isfinite(v.end_s) ? nlohmann::json(v.end_s) : nlohmann::json(nullptr)}, {"phases", phases}});
   }
-  std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
-  Histories histories;
-  std::unique_ptr<RouteLanes> route;
-  RunLog log;
-  double accel_mps2 = 0.0;
-  std::optional<Eigen::Vector2d> last_centre;
-  bool braking = false;
-  const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
-  Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
-  for (std::int64_t step = 1; step <= steps; ++step) {
-    const Frame frame = session->step();
-    if (injector) injector->act(frame, *session);
-    histories.push(frame);
+  return out;
+}
+
+// Drives the ego one tick at a time and keeps what the run is scored on.
+class EgoDriver {
+ public:
+  EgoDriver(const EgoSpec& spec, const SumoNet& net, const NearPredictor& predictor, ViolationInjector* injector,
+            SumoSession& session, const DriveOptions& options)
+      : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
+        vclass_(vclass_of_agent(spec.vclass)) {}
+
+  // One frame; false once the ego has arrived (left the simulation).
+  bool step(const Frame& frame, Progress& progress, double done) {
+    histories_.push(frame);
     const auto it = std::find_if(frame.agents.begin(), frame.agents.end(), [](const AgentState& a) { return a.id == kEgoId; });
     if (it == frame.agents.end()) {
-      if (log.departed) {
-        log.arrived = true;
-        break;
+      if (log_.departed) {
+        log_.arrived = true;
+        return false;
       }
-      progress.update(static_cast<double>(step), "waiting for the ego");
-      continue;
+      progress.update(done, "waiting for the ego");
+      return true;
     }
-    const AgentState& ego = *it;
-    if (!log.departed) {
-      log.departed = true;
-      session->set_speed_mode(kEgoId, 0);        // our planner, not SUMO's driver, sets its speed ...
-      session->set_lane_change_mode(kEgoId, 0);  // ... and its lanes
-      route = std::make_unique<RouteLanes>(net.graph, session->route(kEgoId));
-    }
-    const auto lane = ego.lane_id.empty() ? std::nullopt : net.graph.find_lane(ego.lane_id);
+    if (!log_.departed) depart();
+    const auto lane = it->lane_id.empty() ? std::nullopt : net_.graph.find_lane(it->lane_id);
     if (!lane) {
-      progress.update(static_cast<double>(step), "ego off its lanes");
-      continue;  // between lanes for a step (SUMO places it on one again)
+      progress.update(done, "ego off its lanes");
+      return true;  // between lanes for a step (SUMO places it on one again)
     }
-    const Lane& on = net.graph.lane(*lane);
-    if (on.function != LaneFunction::internal) {
-      if (const auto index = route->advance_to(on.edge_id)) {
-        const int side = route->lane_change_towards_route(*lane, *index, ego_vclass);
-        if (side != 0) session->change_lane(kEgoId, on.index + side, spec.lane_change_s);
-      }
+    tick(frame, *it, *lane);
+    progress.update(done, "ego at " + std::to_string(static_cast<int>(log_.distance_m)) + " m");
+    return true;
+  }
+
+  const RunLog& log() const { return log_; }
+
+ private:
+  void depart() {
+    log_.departed = true;
+    session_.set_speed_mode(kEgoId, 0);        // our planner, not SUMO's driver, sets its speed ...
+    session_.set_lane_change_mode(kEgoId, 0);  // ... and its lanes
+    route_ = std::make_unique<RouteLanes>(net_.graph, session_.route(kEgoId));
+  }
+
+  // Onto a lane of the route's next edge, where the current one does not lead there.
+  void keep_to_route(const Lane& on, LaneId lane) {
+    if (on.function == LaneFunction::internal) return;
+    if (const auto index = route_->advance_to(on.edge_id)) {
+      const int side = route_->lane_change_towards_route(lane, *index, vclass_);
+      if (side != 0) session_.change_lane(kEgoId, on.index + side, spec_.lane_change_s);
     }
-    if (injector) trigger_events(spec, frame, ego, on, net, *session, *injector, log);
-    EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2, ego.length_m, ego.width_m};
-    const EgoPath path = route->path_ahead(*lane, ego.centre_m, std::max(60.0, 1.2 * p.horizon_s * 20.0));
-    const std::optional<Obstacle> obstacle = obstacle_ahead(*session, frame, ego, p);
-    const std::vector<PredictedAgent> near = predictor.predict(scene_near_ego(frame, histories, ego, net, p.near_radius_m));
-    const EgoCommand command = plan_tick(path, k, obstacle, near, p);
-    session->set_speed(kEgoId, command.speed_mps);
-    accel_mps2 = command.accel_mps2;
-    if (command.braking_for_conflict && (!braking || log.brakes.back().agent != command.conflict->agent)) {
-      log.brakes.push_back({frame.time_s, command.conflict->agent, plan_poses(path, k, command.idm_accel_mps2, p), k});
+  }
+
+  void tick(const Frame& frame, const AgentState& ego, LaneId lane) {
+    const Lane& on = net_.graph.lane(lane);
+    keep_to_route(on, lane);
+    if (injector_) trigger_events(spec_, frame, ego, on, net_, session_, *injector_, log_);
+    const EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2_, ego.length_m, ego.width_m};
+    const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0));
+    const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
+    const std::vector<PredictedAgent> near = predictor_.predict(scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m));
+    const EgoCommand command = plan_tick(path, k, obstacle, near, p_);
+    session_.set_speed(kEgoId, command.speed_mps);
+    accel_mps2_ = command.accel_mps2;
+    if (command.braking_for_conflict && (!braking_ || log_.brakes.back().agent != command.conflict->agent)) {
+      log_.brakes.push_back({frame.time_s, command.conflict->agent, plan_poses(path, k, command.idm_accel_mps2, p_), k});
     }
-    braking = command.braking_for_conflict;
-    // The record of this tick.
+    braking_ = command.braking_for_conflict;
+    record(frame, ego, on, lane, command, obstacle);
+  }
+
+  void record(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane, const EgoCommand& command,
+              const std::optional<Obstacle>& obstacle) {
     EgoStep e;
     e.time_s = frame.time_s;
     e.centre_m = ego.centre_m;
@@ -496,39 +514,68 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
     e.length_m = ego.length_m;
     e.width_m = ego.width_m;
     e.speed_limit_mps = on.speed_limit_mps;
-    e.changing_lane = std::abs(session->lateral_lane_offset_m(kEgoId)) > 0.05;
-    e.lane_heading_rad = net.graph.node(net.graph.nearest_node_on_lane(*lane, ego.centre_m)).heading_rad;
-    e.corners_on_road = corners_on_road(net, ego, ego_vclass, options.thresholds.drivable_margin_m);
+    e.changing_lane = std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05;
+    e.lane_heading_rad = net_.graph.node(net_.graph.nearest_node_on_lane(lane, ego.centre_m)).heading_rad;
+    e.corners_on_road = corners_on_road(net_, ego, vclass_, options_.thresholds.drivable_margin_m);
     std::vector<OtherStep> others;
     for (const AgentState& a : frame.agents) {
       if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 150.0) others.push_back(other_of(a));
     }
-    if (last_centre) log.distance_m += (ego.centre_m - *last_centre).norm();
-    last_centre = ego.centre_m;
-    log.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string()});
-    log.others.push_back(std::move(others));
-    progress.update(static_cast<double>(step), "ego at " + std::to_string(static_cast<int>(log.distance_m)) + " m");
+    if (last_centre_) log_.distance_m += (ego.centre_m - *last_centre_).norm();
+    last_centre_ = ego.centre_m;
+    log_.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string()});
+    log_.others.push_back(std::move(others));
   }
+
+  const EgoSpec& spec_;
+  const PlannerParams& p_;
+  const SumoNet& net_;
+  const NearPredictor& predictor_;
+  ViolationInjector* injector_;
+  SumoSession& session_;
+  const DriveOptions& options_;
+  VClass vclass_;
+  Histories histories_;
+  std::unique_ptr<RouteLanes> route_;
+  RunLog log_;
+  double accel_mps2_ = 0.0;  // the last command: the jerk bound starts from it
+  std::optional<Eigen::Vector2d> last_centre_;
+  bool braking_ = false;
+};
+
+}  // namespace
+
+DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, const DriveOptions& options,
+                               const std::filesystem::path& out_dir) {
+  if (!scenario.ego) throw ScenarioError(scenario.source.string() + ": `drive` needs an 'ego' section (scenarios/README.md)");
+  const EgoSpec& spec = *scenario.ego;
+  const CompiledScenario compiled = build_scenario(scenario, seed, options.cache_dir);
+  const SumoNet net = load_sumo_net(compiled.net_file);
+  const NearPredictor predictor(net.graph, options);
+  std::unique_ptr<ViolationInjector> injector;
+  if (scenario.violations.any() || spec.cut_in || spec.oncoming_uturn || spec.red_light_runner) {
+    injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
+    injector->spare(kEgoId);
+  }
+  std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
+  EgoDriver driver(spec, net, predictor, injector.get(), *session, options);
+  const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
+  Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
+  for (std::int64_t step = 1; step <= steps; ++step) {
+    const Frame frame = session->step();
+    if (injector) injector->act(frame, *session);
+    if (!driver.step(frame, progress, static_cast<double>(step))) break;
+  }
+  const RunLog& log = driver.log();
   progress.finish(log.arrived ? "ego arrived" : "run ended");
   if (!log.departed) {
     throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seed) + ": the ego never entered the simulation (depart " +
                              std::to_string(spec.depart_s) + " s, run " + std::to_string(scenario.duration_s) + " s)");
   }
-  // The injected violations, the events' included: what the ego met.
-  nlohmann::json violations = nlohmann::json::array();
-  if (injector) {
-    injector->finish(session->time_s());
-    for (const ViolationRecord& v : injector->records()) {
-      nlohmann::json phases = nlohmann::json::array();
-      for (const PhaseSpan& ph : v.phases) phases.push_back({{"phase", to_string(ph.phase)}, {"start_s", ph.start_s}, {"end_s", ph.end_s}});
-      violations.push_back({{"agent", v.agent}, {"type", to_string(v.type)}, {"start_s", v.start_s},
-                            {"end_s", std::isfinite(v.end_s) ? nlohmann::json(v.end_s) : nlohmann::json(nullptr)}, {"phases", phases}});
-    }
-  }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
                         {"predictor", options.predictor}, {"intents", to_string(options.intents)}};
-  out["violations"] = violations;
-  const DriveSummary summary = score_run(log, options, p, out);
+  out["violations"] = violations_json(injector.get(), session->time_s());
+  const DriveSummary summary = score_run(log, options, spec.planner, out);
   std::filesystem::create_directories(out_dir);
   write_file_atomically(out_dir / "ego.csv", ego_csv(log));
   write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");
