@@ -78,6 +78,15 @@ ObjectPrediction context_object_of(const NeighbourTrack& nb, std::int64_t scene)
   return o;
 }
 
+std::vector<SignalLinkState> signal_link_states(const SumoNet& net, const Frame& frame) {
+  std::vector<SignalLinkState> out;
+  for (const SumoConnection& c : net.connections) {
+    if (c.traffic_light.empty() || c.link_index < 0) continue;
+    out.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
+  }
+  return out;
+}
+
 Scene scene_of_samples(const std::vector<const Sample*>& samples) {
   Scene scene;
   if (samples.empty()) return scene;

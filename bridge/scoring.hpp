@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "bridge/motion_metrics.hpp"
+#include "bridge/sumo_net.hpp"
 #include "bridge/track_store.hpp"
 #include "predictor/predictor.hpp"
 #include "predictor/road_graph.hpp"
@@ -35,6 +36,10 @@ ObjectPrediction context_object_of(const NeighbourTrack& neighbour, std::int64_t
 /// The scene of samples cut at one time: their targets in order, then every
 /// other agent they see, once each (no signal states).
 Scene scene_of_samples(const std::vector<const Sample*>& samples);
+
+/// The state in `frame` of every signalled connection of the net, in the
+/// net's connection order: a scene's signals.
+std::vector<SignalLinkState> signal_link_states(const SumoNet& net, const Frame& frame);
 
 /// Each sample's neighbours that are not targets of the same scene (too young
 /// for a full history), appended as scene-context objects (context_object_of),

@@ -133,10 +133,7 @@ Scene scene_of_tick(const std::vector<Sample>& samples, const Frame& frame, cons
   for (const Sample& s : samples) targets.push_back(&s);
   Scene scene = scene_of_samples(targets);
   scene.time_s = frame.time_s;
-  for (const SumoConnection& c : net.connections) {
-    if (c.traffic_light.empty() || c.link_index < 0) continue;
-    scene.signals.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
-  }
+  scene.signals = signal_link_states(net, frame);
   return scene;
 }
 

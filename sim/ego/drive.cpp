@@ -10,6 +10,7 @@
 #include <optional>
 #include <sstream>
 
+#include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
 #include "predictor/static_intents.hpp"
@@ -279,10 +280,7 @@ Scene scene_near_ego(const Frame& frame, const Histories& histories, const Agent
     else scene.targets.push_back(scene.agents.size());
     scene.agents.push_back(histories.history(a, frame.step));
   }
-  for (const SumoConnection& c : net.connections) {
-    if (c.traffic_light.empty() || c.link_index < 0) continue;
-    scene.signals.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
-  }
+  scene.signals = signal_link_states(net, frame);
   return scene;
 }
 

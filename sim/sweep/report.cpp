@@ -3,7 +3,6 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
-#include <fstream>
 #include <iomanip>
 #include <set>
 #include <sstream>
@@ -11,16 +10,10 @@
 
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
+#include "predictor/content_hash.hpp"
 
 namespace intentloop {
 namespace {
-
-std::string read_file(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // Student's t at 0.975 for n − 1 degrees of freedom (1 … 30), then the normal's.
 double t975(std::size_t dof) {
@@ -80,7 +73,7 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
       if (e.path().filename() != "closed_loop.json") continue;
       const std::string key = std::filesystem::relative(e.path().parent_path(), runs).generic_string();
       const auto [it, inserted] = files.emplace(key, e.path());
-      if (!inserted && read_file(it->second) != read_file(e.path())) {
+      if (!inserted && read_file_bytes(it->second) != read_file_bytes(e.path())) {
         throw std::runtime_error("run " + key + " differs between " + it->second.string() + " and " + e.path().string());
       }
     }
@@ -97,7 +90,7 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
     g.arm = parts[1];
     g.violations = parts[2];
     g.seeds.push_back(parts[3]);
-    const nlohmann::json run = nlohmann::json::parse(read_file(file));
+    const nlohmann::json run = nlohmann::json::parse(read_file_bytes(file));
     for (const std::string& m : report_metrics()) {
       const double v = value_of(run, m);
       if (!std::isnan(v)) values[group_key][m].push_back(v);

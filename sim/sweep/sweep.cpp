@@ -301,7 +301,8 @@ std::string sbatch_script(const SweepSpec& spec, const std::filesystem::path& ou
 
 std::string run_sweep_on_slurm(const SweepSpec& spec, const std::filesystem::path& out_dir, const SweepOptions& options,
                                const SlurmOptions& slurm) {
-  const std::size_t runs = expand_sweep(spec).size();
+  const std::vector<SweepRun> all = expand_sweep(spec);
+  const std::size_t runs = all.size();
   const int tasks = slurm.tasks > 0 ? slurm.tasks : static_cast<int>(std::min<std::size_t>(runs, 100));
   for (const char* sub : {"runs", "failed", "logs", "tmp"}) std::filesystem::create_directories(out_dir / sub);
   const auto script = out_dir / "sweep.sbatch";
@@ -319,7 +320,7 @@ std::string run_sweep_on_slurm(const SweepSpec& spec, const std::filesystem::pat
   }
   // What the tasks left: every run finished, or recorded as failed.
   std::vector<std::string> missing;
-  for (const SweepRun& r : expand_sweep(spec)) {
+  for (const SweepRun& r : all) {
     if (!std::filesystem::exists(out_dir / "runs" / r.key() / "closed_loop.json")) missing.push_back(r.key());
   }
   if (!missing.empty()) {
