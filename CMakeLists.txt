@@ -25,6 +25,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(SUMO REQUIRED CONFIG)
 find_package(yaml-cpp REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
+# libtorch (CPU) for the learned model; only predictor/model/*.cpp include its headers.
+find_package(Torch REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 

@@ -1,5 +1,6 @@
 #include "bridge/scoring.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <map>
@@ -83,6 +84,18 @@ std::vector<SignalLinkState> signal_link_states(const SumoNet& net, const Frame&
   for (const SumoConnection& c : net.connections) {
     if (c.traffic_light.empty() || c.link_index < 0) continue;
     out.push_back({c.from, c.to, link_state(frame.signals, c.traffic_light, c.link_index)});
+  }
+  return out;
+}
+
+std::vector<SignalLinkState> signals_at(const DatasetSignals& signals, double time_s, const LaneGraph& graph) {
+  std::vector<SignalLinkState> out;
+  const auto it = std::lower_bound(signals.times_s.begin(), signals.times_s.end(), time_s - 1e-6);
+  if (it == signals.times_s.end() || std::abs(*it - time_s) > 1e-6) return out;
+  const auto row = static_cast<std::size_t>(it - signals.times_s.begin());
+  for (std::size_t l = 0; l < signals.links.size(); ++l) {
+    const auto from = graph.find_lane(signals.links[l].from_lane), to = graph.find_lane(signals.links[l].to_lane);
+    if (from && to) out.push_back({*from, *to, signals.states[row * signals.links.size() + l]});
   }
   return out;
 }

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "bridge/dataset.hpp"
 #include "bridge/motion_metrics.hpp"
 #include "bridge/sumo_net.hpp"
 #include "bridge/track_store.hpp"
@@ -40,6 +41,10 @@ Scene scene_of_samples(const std::vector<const Sample*>& samples);
 /// The state in `frame` of every signalled connection of the net, in the
 /// net's connection order: a scene's signals.
 std::vector<SignalLinkState> signal_link_states(const SumoNet& net, const Frame& frame);
+
+/// The signal states of a run at `time_s` (a sample time of `signals`), on the
+/// predictor's lane graph; empty at other times.
+std::vector<SignalLinkState> signals_at(const DatasetSignals& signals, double time_s, const LaneGraph& graph);
 
 /// Each sample's neighbours that are not targets of the same scene (too young
 /// for a full history), appended as scene-context objects (context_object_of),

@@ -5,6 +5,8 @@
 #include <thread>
 
 #include "predictor/predictor.hpp"
+#include "predictor/parallel.hpp"
+#include "predictor/model/mtr.hpp"
 
 namespace intentloop {
 
@@ -45,27 +47,7 @@ class PerAgentPredictor : public Predictor {
       }
     };
     // Targets are independent: contiguous slices on threads give the same bytes as one thread.
-    const std::size_t workers = std::min<std::size_t>(static_cast<std::size_t>(threads_), out.size());
-    if (workers <= 1) {
-      predict_range(0, out.size());
-      return out;
-    }
-    std::vector<std::exception_ptr> failures(workers);
-    {
-      std::vector<std::jthread> pool;
-      for (std::size_t w = 0; w < workers; ++w) {
-        pool.emplace_back([&, w] {
-          try {
-            predict_range(w * out.size() / workers, (w + 1) * out.size() / workers);
-          } catch (...) {
-            failures[w] = std::current_exception();
-          }
-        });
-      }
-    }
-    for (const std::exception_ptr& f : failures) {
-      if (f) std::rethrow_exception(f);
-    }
+    parallel_slices(out.size(), threads_, predict_range);
     return out;
   }
 
@@ -241,8 +223,9 @@ std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generato
 }
 
 void check_predictor_name(const std::string& name) {
-  if (name != "cv" && name != "ctra" && name != "intent-kinematic") {
-    throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + "; learned models come later)");
+  if (name != "cv" && name != "ctra" && name != "intent-kinematic" && !is_model_path(name)) {
+    throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + ", or a trained model's folder or " +
+                                kModelFileName + ")");
   }
 }
 
@@ -251,7 +234,9 @@ std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentG
   if (name == "cv") return make_constant_velocity();
   if (name == "ctra") return make_ctra();
   if (name == "intent-kinematic") return make_intent_kinematic(generator, mode, {}, threads);
-  throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + "; learned models come later)");
+  return MtrModel::load(name).predictor(generator, mode, threads);
 }
+
+bool uses_intention_points(const std::string& name) { return name == "intent-kinematic" || is_model_path(name); }
 
 }  // namespace intentloop

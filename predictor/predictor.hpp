@@ -98,7 +98,8 @@ struct IntentKinematicParams {
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
                                                  IntentKinematicParams params = {}, int threads = 1);
 
-/// The names make_predictor knows: "cv, ctra, intent-kinematic".
+/// The names make_predictor knows: "cv, ctra, intent-kinematic", and any path
+/// to a trained MTR model (predictor/model/mtr.hpp).
 inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
 /// Throws std::invalid_argument unless make_predictor knows `name`.
 void check_predictor_name(const std::string& name);
@@ -107,5 +108,7 @@ void check_predictor_name(const std::string& name);
 /// make_intent_kinematic (cv and ctra, a few microseconds per target, use one).
 std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode,
                                           int threads = 1);
+/// Whether the named predictor queries intention points (and so has an intent mode).
+bool uses_intention_points(const std::string& name);
 
 }  // namespace intentloop

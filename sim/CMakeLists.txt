@@ -1,6 +1,7 @@
 # sim: scenarios, violations, ego, runs and sweeps, figures, and the intentloop CLI.
 add_library(sim
   eval.cpp
+  train.cpp
   figure.cpp
   intents_view.cpp
   map_view.cpp
@@ -33,6 +34,7 @@ add_executable(intentloop
   cli/demo_command.cpp
   cli/drive_command.cpp
   cli/sweep_commands.cpp
+  cli/train_command.cpp
   cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp

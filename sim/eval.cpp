@@ -132,19 +132,6 @@ std::vector<const Sample*> all_samples(const Dataset& ds) {
   return out;
 }
 
-// The signal states of a run at time t, on the predictor's lane graph.
-std::vector<SignalLinkState> signals_at(const DatasetSignals& signals, double time_s, const LaneGraph& graph) {
-  std::vector<SignalLinkState> out;
-  const auto it = std::lower_bound(signals.times_s.begin(), signals.times_s.end(), time_s - 1e-6);
-  if (it == signals.times_s.end() || std::abs(*it - time_s) > 1e-6) return out;
-  const auto row = static_cast<std::size_t>(it - signals.times_s.begin());
-  for (std::size_t l = 0; l < signals.links.size(); ++l) {
-    const auto from = graph.find_lane(signals.links[l].from_lane), to = graph.find_lane(signals.links[l].to_lane);
-    if (from && to) out.push_back({*from, *to, signals.states[row * signals.links.size() + l]});
-  }
-  return out;
-}
-
 // The scene of `members` (samples of one run at one time): their targets, every
 // neighbour they see, and the signal states then.
 Scene scene_of_samples(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph) {
@@ -244,7 +231,7 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
   metrics["version"] = 1;
   metrics["predictor"] = header.predictor;
   // Only the intent-following predictor uses intention points.
-  metrics["intents"] = header.predictor == "intent-kinematic" ? std::string(to_string(header.intents)) : std::string("none");
+  metrics["intents"] = uses_intention_points(header.predictor) ? std::string(to_string(header.intents)) : std::string("none");
   metrics["dataset"] = header.dataset;
   metrics["samples"] = header.samples;
   metrics["buckets"] = to_string(header.buckets);

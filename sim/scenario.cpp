@@ -16,9 +16,11 @@
 #include "predictor/atomic_file.hpp"
 #include "predictor/content_hash.hpp"
 #include "predictor/time_base.hpp"
-#include "sim/yaml_fields.hpp"
+#include "predictor/yaml_fields.hpp"
 
 namespace intentloop {
+
+using Fields = YamlFields<ScenarioError>;
 namespace {
 
 

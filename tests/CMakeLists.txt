@@ -27,8 +27,13 @@ add_executable(intentloop_tests
   ego_test.cpp
   drive_test.cpp
   sweep_test.cpp
+  model_test.cpp
+  model_loss_test.cpp
 )
 target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp GTest::gtest_main intentloop_warnings)
+# model_loss_test.cpp checks the loss on tensors: the one test that includes torch.
+target_link_libraries(intentloop_tests PRIVATE torch)
+set_source_files_properties(model_loss_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-old-style-cast")
 set_source_files_properties(bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 add_dependencies(intentloop_tests intentloop)
 gtest_discover_tests(intentloop_tests

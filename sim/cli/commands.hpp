@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "predictor/predictor.hpp"
 #include "predictor/static_intents.hpp"
 
 namespace intentloop::cli {
@@ -20,6 +21,7 @@ void register_predictor_commands(CLI::App& app);
 void register_run_command(CLI::App& app);
 void register_drive_command(CLI::App& app);
 void register_sweep_commands(CLI::App& app);
+void register_train_command(CLI::App& app);
 
 /// The static intention points every command uses unless told otherwise: fit
 /// from recorded endpoints, shipped in results/intents/ (see results/README.md).
@@ -34,6 +36,19 @@ inline constexpr const char* kStaticOptionHelp =
     "(default: results/intents/static_64.json, fit from recorded endpoints)";
 inline std::filesystem::path static_intents_file(const std::string& option) {
   return option.empty() ? shipped_static_intents_file() : std::filesystem::path(option);
+}
+/// Accepts what make_predictor knows: a baseline's name or a trained model's path.
+inline CLI::Validator predictor_validator() {
+  return CLI::Validator(
+      [](std::string& name) {
+        try {
+          check_predictor_name(name);
+          return std::string();
+        } catch (const std::exception& e) {
+          return std::string(e.what());
+        }
+      },
+      "PREDICTOR");
 }
 inline StaticIntents static_intents_of(const std::string& option) {
   return option == "builtin" ? default_static_intents() : load_static_intents(static_intents_file(option));

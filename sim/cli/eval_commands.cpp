@@ -21,8 +21,8 @@ void register_eval_commands(CLI::App& app) {
   CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
   eval->add_option("DATASET", a->dataset, "Recorded dataset (.h5)")->required();
   eval->add_option("-o,--output", a->output, "Output folder")->required();
-  eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic")
-      ->capture_default_str()->check(CLI::IsMember({"cv", "ctra", "intent-kinematic"}));
+  eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic | a trained model (folder or model.pt)")
+      ->capture_default_str()->check(predictor_validator());
   eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
   eval->add_option("--static", a->static_file, kStaticOptionHelp);

@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   intentloop::cli::register_run_command(app);
   intentloop::cli::register_drive_command(app);
   intentloop::cli::register_sweep_commands(app);
+  intentloop::cli::register_train_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

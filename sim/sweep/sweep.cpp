@@ -15,9 +15,11 @@
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
 #include "sim/scenario.hpp"
-#include "sim/yaml_fields.hpp"
+#include "predictor/yaml_fields.hpp"
 
 namespace intentloop {
+
+using Fields = YamlFields<ScenarioError>;
 
 std::string SweepArm::label() const {
   return predictor == "intent-kinematic" ? predictor + "-" + intents : predictor;

@@ -1,6 +1,7 @@
 #pragma once
 // Reading YAML mappings whose keys must all be known, with errors that name
-// the file, the line and the dotted key (scenario and sweep files).
+// the file, the line and the dotted key (scenario, sweep and model config
+// files). `Error` is the exception type thrown, constructed from the message.
 
 #include <yaml-cpp/yaml.h>
 
@@ -8,21 +9,21 @@
 #include <set>
 #include <string>
 
-#include "sim/scenario.hpp"
 
 namespace intentloop {
 
 // A YAML mapping whose keys must all be known: every read marks a key as used,
 // and finish() reports the first key nobody read.
-class Fields {
+template <class Error>
+class YamlFields {
  public:
-  Fields(const YAML::Node& node, std::string file, std::string path) : node_(node), file_(std::move(file)), path_(std::move(path)) {
+  YamlFields(const YAML::Node& node, std::string file, std::string path) : node_(node), file_(std::move(file)), path_(std::move(path)) {
     if (!node_.IsMap()) fail(node_, "'" + path_ + "' must be a mapping");
   }
 
   [[noreturn]] void fail(const YAML::Node& at, const std::string& message) const {
     const int line = at.Mark().line >= 0 ? at.Mark().line + 1 : 0;
-    throw ScenarioError(file_ + (line > 0 ? ":" + std::to_string(line) : "") + ": " + message);
+    throw Error(file_ + (line > 0 ? ":" + std::to_string(line) : "") + ": " + message);
   }
 
   bool has(const std::string& key) const { return static_cast<bool>(node_[key]); }
@@ -57,7 +58,7 @@ class Fields {
     return v;
   }
 
-  Fields child(const std::string& key) { return Fields(take(key), file_, name(key)); }
+  YamlFields child(const std::string& key) { return YamlFields(take(key), file_, name(key)); }
 
   void finish() const {
     for (const auto& kv : node_) {

@@ -1,0 +1,28 @@
+#pragma once
+// What MtrModel holds (torch). Included only by the model's own .cpp files.
+
+#include <filesystem>
+
+#include "predictor/model/mtr.hpp"
+#include "predictor/model/mtr_net.hpp"
+
+namespace intentloop {
+
+struct MtrModel::Impl {
+  Impl(const MtrConfig& config, StaticIntents statics, IntentMode mode);
+  void write(torch::serialize::OutputArchive& archive) const;
+
+  MtrConfig config;
+  StaticIntents statics;
+  IntentMode mode;
+  mtr::Net net{nullptr};
+};
+
+void save_archive_atomically(torch::serialize::OutputArchive& archive, const std::filesystem::path& file);
+
+/// The network's last layer turned into predictions: softmax over the queries,
+/// NMS of endpoints down to `modes`, probabilities renormalised, map frame.
+std::vector<TargetPrediction> decode_predictions(const mtr::Output& out, const Scene& scene, const std::vector<std::size_t>& targets,
+                                                 const MtrModelConfig& config);
+
+}  // namespace intentloop

@@ -1,0 +1,222 @@
+// MtrModel: weights with their config and static points, saved as one file;
+// and the Predictor that runs them on a scene.
+#include <malloc.h>
+
+#include <cmath>
+#include <fstream>
+#include <mutex>
+#include <stdexcept>
+
+#include "predictor/model/mtr.hpp"
+#include "predictor/model/mtr_impl.hpp"
+#include "predictor/parallel.hpp"
+
+namespace intentloop {
+
+void tune_allocator_for_torch() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    // glibc caps the mmap threshold at 32 MiB on 64-bit; below that, blocks come
+    // from the heap, and a trim threshold this high keeps them there.
+    mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  });
+}
+
+MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)
+    : impl_(std::make_shared<Impl>(config, std::move(statics), trained_mode)) {}
+
+MtrModel::Impl::Impl(const MtrConfig& c, StaticIntents s, IntentMode m) : config(c), statics(std::move(s)), mode(m) {
+  tune_allocator_for_torch();
+  torch::manual_seed(c.train.seed);
+  net = mtr::Net(c.model);
+}
+
+const MtrConfig& MtrModel::config() const { return impl_->config; }
+const StaticIntents& MtrModel::statics() const { return impl_->statics; }
+IntentMode MtrModel::trained_mode() const { return impl_->mode; }
+
+std::size_t MtrModel::parameter_count() const {
+  std::size_t n = 0;
+  for (const auto& p : impl_->net->parameters()) n += static_cast<std::size_t>(p.numel());
+  return n;
+}
+
+namespace {
+
+std::filesystem::path model_file(const std::filesystem::path& path) {
+  return std::filesystem::is_directory(path) ? path / kModelFileName : path;
+}
+
+torch::Tensor statics_tensor(const StaticIntents& s) {
+  torch::Tensor t = torch::zeros({3, 2, s.k}, torch::kDouble);
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (int k = 0; k < s.k; ++k) {
+      t[static_cast<std::int64_t>(c)][0][k] = s.points[c](0, k);
+      t[static_cast<std::int64_t>(c)][1][k] = s.points[c](1, k);
+    }
+  }
+  return t;
+}
+
+StaticIntents statics_of(const torch::Tensor& t, std::string provenance) {
+  StaticIntents s;
+  s.k = static_cast<int>(t.size(2));
+  s.provenance = std::move(provenance);
+  const auto a = t.accessor<double, 3>();
+  for (std::size_t c = 0; c < 3; ++c) {
+    s.points[c].resize(2, s.k);
+    for (int k = 0; k < s.k; ++k) s.points[c].col(k) = Eigen::Vector2d(a[static_cast<std::int64_t>(c)][0][k], a[static_cast<std::int64_t>(c)][1][k]);
+  }
+  return s;
+}
+
+}  // namespace
+
+void MtrModel::Impl::write(torch::serialize::OutputArchive& archive) const {
+  net->save(archive);
+  archive.write("intentloop_format", torch::IValue(std::string("intentloop-mtr-1")));
+  archive.write("intentloop_config", torch::IValue(to_yaml(config)));
+  archive.write("intentloop_mode", torch::IValue(std::string(to_string(mode))));
+  archive.write("intentloop_statics", statics_tensor(statics));
+  archive.write("intentloop_statics_provenance", torch::IValue(statics.provenance));
+}
+
+void MtrModel::save(const std::filesystem::path& file) const {
+  torch::serialize::OutputArchive archive;
+  impl_->write(archive);
+  save_archive_atomically(archive, file);
+}
+
+void save_archive_atomically(torch::serialize::OutputArchive& archive, const std::filesystem::path& file) {
+  const std::filesystem::path tmp = file.string() + ".tmp";
+  archive.save_to(tmp.string());
+  std::filesystem::rename(tmp, file);
+}
+
+MtrModel MtrModel::load(const std::filesystem::path& path) {
+  const std::filesystem::path file = model_file(path);
+  if (!std::filesystem::is_regular_file(file)) throw std::runtime_error(file.string() + ": no model file there");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(file.string());
+  } catch (const c10::Error& e) {
+    throw std::runtime_error(file.string() + ": not a torch archive (" + std::string(e.what_without_backtrace()) + ")");
+  }
+  torch::IValue format, config, mode, provenance;
+  torch::Tensor statics;
+  if (!archive.try_read("intentloop_format", format) || format.toStringRef() != "intentloop-mtr-1" ||
+      !archive.try_read("intentloop_config", config) || !archive.try_read("intentloop_mode", mode) ||
+      !archive.try_read("intentloop_statics", statics) || !archive.try_read("intentloop_statics_provenance", provenance)) {
+    throw std::runtime_error(file.string() + ": not an intentloop MTR model (format intentloop-mtr-1)");
+  }
+  const auto trained = parse_intent_mode(mode.toStringRef());
+  if (!trained) throw std::runtime_error(file.string() + ": unknown intent mode '" + mode.toStringRef() + "'");
+  auto impl = std::make_shared<Impl>(parse_mtr_config(config.toStringRef(), file.string() + ":intentloop_config"),
+                                     statics_of(statics, provenance.toStringRef()), *trained);
+  try {
+    impl->net->load(archive);
+  } catch (const c10::Error& e) {
+    throw std::runtime_error(file.string() + ": weights do not fit the stored config (" + std::string(e.what_without_backtrace()) + ")");
+  }
+  return MtrModel(std::move(impl));
+}
+
+bool is_model_path(const std::string& name) {
+  std::error_code ec;
+  return std::filesystem::is_regular_file(model_file(name), ec);
+}
+
+std::vector<TargetPrediction> decode_predictions(const mtr::Output& out, const Scene& scene, const std::vector<std::size_t>& targets,
+                                                 const MtrModelConfig& config) {
+  const torch::Tensor probs = torch::softmax(out.scores.back(), -1).to(torch::kDouble).contiguous();
+  const torch::Tensor mu = out.trajectories.back().narrow(-1, 0, 2).to(torch::kDouble).contiguous();
+  const auto p = probs.accessor<double, 2>();
+  const auto m = mu.accessor<double, 4>();
+  const auto Q = probs.size(1);
+  std::vector<TargetPrediction> result(targets.size());
+  for (std::size_t t = 0; t < targets.size(); ++t) {
+    const auto ti = static_cast<std::int64_t>(t);
+    std::vector<Eigen::Vector2d> ends(static_cast<std::size_t>(Q));
+    std::vector<double> scores(static_cast<std::size_t>(Q));
+    for (std::int64_t q = 0; q < Q; ++q) {
+      ends[static_cast<std::size_t>(q)] = {m[ti][q][kFutureSteps - 1][0], m[ti][q][kFutureSteps - 1][1]};
+      scores[static_cast<std::size_t>(q)] = p[ti][q];
+    }
+    const AgentPose pose = scene.agents[targets[t]].current_pose();
+    TargetPrediction& tp = result[t];
+    tp.agent = targets[t];
+    double total = 0.0;
+    for (int q : nms_select(ends, scores, config.modes, config.nms_distance_m)) {
+      Trajectory traj;
+      for (std::size_t k = 0; k < kFutureSteps; ++k) {
+        traj.xy[k] = to_map_frame(pose, {m[ti][q][static_cast<std::int64_t>(k)][0], m[ti][q][static_cast<std::int64_t>(k)][1]});
+      }
+      traj.score = scores[static_cast<std::size_t>(q)];
+      total += traj.score;
+      tp.modes.push_back(traj);
+    }
+    for (Trajectory& traj : tp.modes) traj.score = total > 0 ? traj.score / total : 1.0 / static_cast<double>(tp.modes.size());
+  }
+  return result;
+}
+
+namespace {
+
+constexpr std::size_t kDecodeChunk = 32;
+
+class MtrPredictor final : public Predictor {
+ public:
+  MtrPredictor(std::shared_ptr<MtrModel::Impl> model, const IntentGenerator& generator, IntentMode mode, int threads)
+      : model_(std::move(model)), generator_(generator.graph(), model_->statics, generator.params()), mode_(mode),
+        threads_(std::max(1, threads)), map_(generator.graph(), model_->config.model) {}
+
+  std::string name() const override { return "mtr"; }
+
+  std::vector<TargetPrediction> predict(const Scene& scene) const override {
+    if (scene.targets.empty()) return {};
+    std::vector<Intents> intents(scene.targets.size());
+    parallel_slices(intents.size(), threads_, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t i = begin; i < end; ++i) intents[i] = generator_.generate(scene.agents.at(scene.targets[i]).current_pose(), mode_);
+    });
+    std::vector<const Eigen::Matrix2Xd*> points;
+    for (const Intents& i : intents) points.push_back(&i.points);
+    const SceneInputs inputs = build_scene_inputs(map_, scene, scene.targets, points, model_->config.model, /*crop=*/false);
+    std::vector<TargetPrediction> out;
+    {
+      const std::lock_guard lock(mutex_);  // one forward at a time: torch's thread count is global
+      torch::set_num_threads(threads_);
+      torch::NoGradGuard no_grad;
+      model_->net->eval();
+      const mtr::Batch batch = mtr::to_batch(inputs);
+      const mtr::Encoding encoding = model_->net->encode(batch);
+      // Targets in chunks: the decoder's tensors stay small enough for the
+      // allocator's heap and the caches (one 280-target block is ~60 MB each).
+      for (std::size_t begin = 0; begin < scene.targets.size(); begin += kDecodeChunk) {
+        const std::size_t n = std::min(kDecodeChunk, scene.targets.size() - begin);
+        const std::vector<std::size_t> chunk(scene.targets.begin() + static_cast<std::ptrdiff_t>(begin),
+                                             scene.targets.begin() + static_cast<std::ptrdiff_t>(begin + n));
+        const mtr::Output o = model_->net->decode(encoding, batch, static_cast<std::int64_t>(begin), static_cast<std::int64_t>(n));
+        for (TargetPrediction& tp : decode_predictions(o, scene, chunk, model_->config.model)) out.push_back(std::move(tp));
+      }
+    }
+    for (std::size_t i = 0; i < out.size(); ++i) out[i].intents = std::move(intents[i]);
+    return out;
+  }
+
+ private:
+  std::shared_ptr<MtrModel::Impl> model_;
+  IntentGenerator generator_;  // the caller's graph and parameters, the model's own static points
+  IntentMode mode_;
+  int threads_;
+  MapPolylines map_;
+  mutable std::mutex mutex_;
+};
+
+}  // namespace
+
+std::unique_ptr<Predictor> MtrModel::predictor(const IntentGenerator& generator, IntentMode mode, int threads) const {
+  return std::make_unique<MtrPredictor>(impl_, generator, mode, threads);
+}
+
+}  // namespace intentloop

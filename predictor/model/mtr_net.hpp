@@ -1,0 +1,83 @@
+#pragma once
+// The network and its loss (torch). Included only by the model's own .cpp files.
+
+#include <torch/torch.h>
+
+#include <vector>
+
+#include "predictor/model/mtr_config.hpp"
+#include "predictor/model/scene_inputs.hpp"
+
+namespace intentloop::mtr {
+
+/// SceneInputs as tensors.
+struct Batch {
+  torch::Tensor agent_points, agent_valid, map_points, map_valid, token_pose, token_neighbours;
+  torch::Tensor target_token, target_context_agents, target_context_polylines, target_speed, intention_points;
+  torch::Tensor target_future, target_future_valid, agent_future, agent_future_valid;  // undefined without labels
+  std::int64_t agents = 0, polylines = 0;
+};
+Batch to_batch(const SceneInputs& in);
+
+struct Output {
+  std::vector<torch::Tensor> scores;  ///< Per decoder layer: targets x queries (logits).
+  /// Per layer: targets x queries x 80 x 7: mu x, mu y (m, target frame), log sigma x,
+  /// log sigma y, rho (raw), vx, vy (m/s).
+  std::vector<torch::Tensor> trajectories;
+  torch::Tensor dense;  ///< agents x 80 x 4: x, y, vx, vy in each agent's own frame.
+};
+
+/// The scene encoding every target's decoder reads.
+struct Encoding {
+  torch::Tensor tokens;  ///< tokens x D, after the encoder layers
+  torch::Tensor agents;  ///< agents x D, with their dense future fed back
+  torch::Tensor dense;   ///< As Output::dense
+};
+
+struct LossTerms {
+  torch::Tensor total, reg, vel, cls, dense;
+};
+
+class NetImpl;
+
+/// The whole model. Build under torch::manual_seed for reproducible weights.
+class Net : public torch::nn::ModuleHolder<NetImpl> {
+ public:
+  using torch::nn::ModuleHolder<NetImpl>::ModuleHolder;
+  explicit Net(const MtrModelConfig& config);
+};
+
+class NetImpl : public torch::nn::Module {
+ public:
+  explicit NetImpl(const MtrModelConfig& config);
+  Output forward(const Batch& batch);
+  Encoding encode(const Batch& batch);
+  /// Targets [begin, begin + count) decoded against `encoding` (no dense output).
+  Output decode(const Encoding& encoding, const Batch& batch, std::int64_t begin, std::int64_t count);
+  const MtrModelConfig& config() const { return config_; }
+
+ private:
+  struct Parts;
+  MtrModelConfig config_;
+  std::shared_ptr<Parts> parts_;
+};
+
+/// MTR's loss (mtr-and-womd-metrics.md 1.5): per layer the positive query's GMM
+/// NLL and velocity L1 summed over valid steps plus cross-entropy over the
+/// queries, averaged over targets and layers; plus the dense future loss.
+LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weights);
+
+/// The positive query of each target: the intention point nearest (L2) to the
+/// ground-truth endpoint (the last valid future step; the origin if none).
+torch::Tensor positive_queries(const torch::Tensor& intention_points, const torch::Tensor& future, const torch::Tensor& valid);
+
+/// Per-step NLL of a bivariate Gaussian (log 2 pi dropped) with MTR's clamps.
+torch::Tensor gaussian_nll(const torch::Tensor& traj7, const torch::Tensor& gt_xy);
+
+/// The anchor path of each intention point (targets x queries x 80 x 2): a
+/// quadratic Bezier from the agent along its heading to the point, driven from
+/// the current speed with the constant acceleration (clamped to [-5, 3] m/s^2)
+/// that covers its length in 8 s.
+torch::Tensor anchor_paths(const torch::Tensor& points, const torch::Tensor& speed_mps);
+
+}  // namespace intentloop::mtr

@@ -1,0 +1,294 @@
+// Training: one scene per step, a cluster of its targets decoded against one
+// shared encoding; AdamW with step decay and clipping; a checkpoint per epoch.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <numeric>
+#include <random>
+
+#include "predictor/model/mtr.hpp"
+#include "predictor/model/mtr_impl.hpp"
+
+namespace intentloop {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr const char* kCheckpointName = "checkpoint.pt";
+
+// Intention points per (scene, target), computed on first use: the same input
+// gives the same points, and dynamic ones cost about a millisecond each.
+class PointCache {
+ public:
+  PointCache(const std::vector<TrainingScene>& scenes, IntentMode mode) : scenes_(scenes), mode_(mode), points_(scenes.size()) {}
+  const Eigen::Matrix2Xd& get(std::size_t scene, std::size_t target_slot) {
+    auto& row = points_[scene];
+    if (row.empty()) row.resize(scenes_[scene].scene.targets.size());
+    auto& p = row[target_slot];
+    if (p.cols() == 0) {
+      const TrainingScene& s = scenes_[scene];
+      p = s.generator->generate(s.scene.agents[s.scene.targets[target_slot]].current_pose(), mode_).points;
+    }
+    return p;
+  }
+
+ private:
+  const std::vector<TrainingScene>& scenes_;
+  IntentMode mode_;
+  std::vector<std::vector<Eigen::Matrix2Xd>> points_;
+};
+
+// The step's targets: a random one and its nearest fellow targets (slots into scene.targets).
+std::vector<std::size_t> target_cluster(const Scene& scene, std::size_t count, std::mt19937_64& rng) {
+  const std::size_t n = scene.targets.size();
+  const std::size_t seed = static_cast<std::size_t>(rng() % n);
+  const Eigen::Vector2d centre = scene.agents[scene.targets[seed]].xy.back();
+  std::vector<std::size_t> slots(n);
+  std::iota(slots.begin(), slots.end(), 0);
+  std::vector<double> d(n);
+  for (std::size_t i = 0; i < n; ++i) d[i] = (scene.agents[scene.targets[i]].xy.back() - centre).squaredNorm();
+  std::stable_sort(slots.begin(), slots.end(), [&](std::size_t a, std::size_t b) { return d[a] < d[b]; });
+  slots.resize(std::min(count, n));
+  std::sort(slots.begin(), slots.end());
+  return slots;
+}
+
+// Fisher-Yates with the raw generator: the same order on every standard library.
+std::vector<std::size_t> epoch_order(std::size_t n, int stride, std::uint64_t seed, int epoch) {
+  std::vector<std::size_t> order;
+  for (std::size_t i = 0; i < n; i += static_cast<std::size_t>(stride)) order.push_back(i);
+  std::mt19937_64 rng(seed * 1000003u + static_cast<std::uint64_t>(epoch));
+  for (std::size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng() % i]);
+  return order;
+}
+
+double learning_rate(const MtrTrainConfig& t, int epoch) {
+  double lr = t.learning_rate;
+  for (int e : t.decay_epochs) {
+    if (epoch >= e) lr *= t.decay_factor;
+  }
+  return lr;
+}
+
+struct Progress {
+  int epoch = 0;
+  double best_map = -1.0;
+  int best_epoch = -1;
+};
+
+void save_checkpoint(const MtrModel::Impl& model, torch::optim::AdamW& optimizer, const Progress& p, const std::filesystem::path& file) {
+  torch::serialize::OutputArchive archive, opt;
+  model.write(archive);
+  optimizer.save(opt);
+  archive.write("optimizer", opt);
+  archive.write("epoch_done", torch::IValue(static_cast<std::int64_t>(p.epoch)));
+  archive.write("best_map", torch::IValue(p.best_map));
+  archive.write("best_epoch", torch::IValue(static_cast<std::int64_t>(p.best_epoch)));
+  save_archive_atomically(archive, file);
+}
+
+Progress load_checkpoint(MtrModel::Impl& model, torch::optim::AdamW& optimizer, const std::filesystem::path& file) {
+  torch::serialize::InputArchive archive, opt;
+  archive.load_from(file.string());
+  model.net->load(archive);
+  archive.read("optimizer", opt);
+  optimizer.load(opt);
+  torch::IValue epoch, best, best_epoch;
+  archive.read("epoch_done", epoch);
+  archive.read("best_map", best);
+  archive.read("best_epoch", best_epoch);
+  return {static_cast<int>(epoch.toInt()), best.toDouble(), static_cast<int>(best_epoch.toInt())};
+}
+
+void append_line(const std::filesystem::path& file, const std::string& line) {
+  std::ofstream out(file, std::ios::app);
+  out << line << '\n';
+}
+
+}  // namespace
+
+namespace {
+
+struct EpochStats {
+  double loss = 0, reg = 0, vel = 0, cls = 0, dense = 0;
+  std::size_t steps = 0, targets = 0;
+  double inputs_s = 0, forward_s = 0, backward_s = 0;  // where a step's time goes
+  void add(const mtr::LossTerms& t, std::size_t n) {
+    loss += t.total.item<double>();
+    reg += t.reg.item<double>();
+    vel += t.vel.item<double>();
+    cls += t.cls.item<double>();
+    dense += t.dense.item<double>();
+    ++steps;
+    targets += n;
+  }
+  std::string line() const {
+    const double s = static_cast<double>(std::max<std::size_t>(steps, 1));
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "loss %.2f (nll %.2f, vel %.2f, ce %.3f, dense %.2f)", loss / s, reg / s, vel / s, cls / s, dense / s);
+    return buf;
+  }
+  std::string timing() const {
+    const double total = std::max(inputs_s + forward_s + backward_s, 1e-9);
+    char buf[120];
+    std::snprintf(buf, sizeof buf, "inputs %.0f%%, forward %.0f%%, backward+step %.0f%%", 100 * inputs_s / total, 100 * forward_s / total,
+                  100 * backward_s / total);
+    return buf;
+  }
+};
+
+class Trainer {
+ public:
+  Trainer(const std::vector<TrainingScene>& scenes, const MtrModel& model, const TrainOptions& o)
+      : scenes_(scenes), model_(model), impl_(*model.impl()), o_(o), cfg_(o.config), points_(scenes, o.intents),
+        optimizer_(impl_.net->parameters(), torch::optim::AdamWOptions(cfg_.train.learning_rate).weight_decay(cfg_.train.weight_decay)) {
+    for (const TrainingScene& s : scenes) {
+      const LaneGraph* g = &s.generator->graph();
+      if (!maps_.contains(g)) maps_.emplace(g, MapPolylines(*g, cfg_.model));
+    }
+  }
+
+  TrainSummary run() {
+    TrainSummary summary;
+    const std::filesystem::path checkpoint = o_.out_dir / kCheckpointName;
+    if (std::filesystem::exists(checkpoint)) {
+      progress_ = load_checkpoint(impl_, optimizer_, checkpoint);
+      summary.resumed = true;
+      std::fprintf(stderr, "train: resumed from %s after epoch %d\n", checkpoint.c_str(), progress_.epoch);
+    }
+    const auto start = Clock::now();
+    std::size_t targets = 0;
+    while (progress_.epoch < cfg_.train.epochs) {
+      const EpochStats stats = epoch(progress_.epoch);
+      targets += stats.targets;
+      finish_epoch(stats);
+      summary.epochs_done = progress_.epoch;
+      const double minutes = std::chrono::duration<double>(Clock::now() - start).count() / 60.0;
+      if (o_.max_minutes > 0 && minutes >= o_.max_minutes) {
+        std::fprintf(stderr, "train: stopping after epoch %d, past the %.0f-minute budget\n", progress_.epoch, o_.max_minutes);
+        break;
+      }
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    summary.epochs_done = progress_.epoch;
+    summary.best_epoch = progress_.best_epoch;
+    summary.best_map = progress_.best_map;
+    summary.target_samples_per_s = seconds > 0 ? static_cast<double>(targets) / seconds : 0.0;
+    summary.first_step_loss = first_loss_;
+    summary.last_step_loss = last_loss_;
+    return summary;
+  }
+
+ private:
+  EpochStats epoch(int e) {
+    torch::set_num_threads(o_.threads);
+    impl_.net->train();
+    const double lr = learning_rate(cfg_.train, e);
+    for (auto& group : optimizer_.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+    const std::vector<std::size_t> order = epoch_order(scenes_.size(), cfg_.train.scene_stride, cfg_.train.seed, e);
+    std::mt19937_64 rng(cfg_.train.seed * 7919u + static_cast<std::uint64_t>(e));
+    EpochStats stats;
+    tokens_ = 0;
+    const auto start = Clock::now();
+    auto last_report = start;
+    for (std::size_t i = 0; i < order.size(); ++i) {
+      const std::size_t n = step(order[i], rng, stats);
+      (void)n;
+      const auto now = Clock::now();
+      if (o_.progress && (now - last_report > std::chrono::seconds(20) || i + 1 == order.size())) {
+        last_report = now;
+        const double s = std::chrono::duration<double>(now - start).count();
+        const double rate = static_cast<double>(stats.targets) / std::max(s, 1e-9);
+        const double eta = s / static_cast<double>(i + 1) * static_cast<double>(order.size() - i - 1);
+        std::fprintf(stderr, "epoch %d/%d  step %zu/%zu  %s  %.0f targets/s (%s; %.0f tokens/step)  lr %.2g  epoch ETA %.0f s\n", e + 1,
+                     cfg_.train.epochs, i + 1, order.size(), stats.line().c_str(), rate, stats.timing().c_str(),
+                     tokens_ / static_cast<double>(std::max<std::size_t>(stats.steps, 1)), lr, eta);
+      }
+    }
+    return stats;
+  }
+
+  std::size_t step(std::size_t scene_index, std::mt19937_64& rng, EpochStats& stats) {
+    const TrainingScene& ts = scenes_[scene_index];
+    if (ts.scene.targets.empty()) return 0;
+    const std::vector<std::size_t> slots = target_cluster(ts.scene, static_cast<std::size_t>(cfg_.train.targets_per_step), rng);
+    std::vector<std::size_t> targets;
+    std::vector<const Eigen::Matrix2Xd*> points;
+    for (std::size_t slot : slots) {
+      targets.push_back(ts.scene.targets[slot]);
+      points.push_back(&points_.get(scene_index, slot));
+    }
+    const auto t0 = Clock::now();
+    const SceneInputs inputs =
+        build_scene_inputs(maps_.at(&ts.generator->graph()), ts.scene, targets, points, cfg_.model, /*crop=*/true, &ts.futures);
+    const mtr::Batch batch = mtr::to_batch(inputs);
+    const auto t1 = Clock::now();
+    const mtr::LossTerms terms = mtr::loss(impl_.net->forward(batch), batch, cfg_.train);
+    const auto t2 = Clock::now();
+    optimizer_.zero_grad();
+    terms.total.backward();
+    torch::nn::utils::clip_grad_norm_(impl_.net->parameters(), cfg_.train.grad_clip_norm);
+    optimizer_.step();
+    stats.inputs_s += std::chrono::duration<double>(t1 - t0).count();
+    stats.forward_s += std::chrono::duration<double>(t2 - t1).count();
+    stats.backward_s += std::chrono::duration<double>(Clock::now() - t2).count();
+    tokens_ += static_cast<double>(inputs.tokens());
+    stats.add(terms, targets.size());
+    last_loss_ = terms.total.item<double>();
+    if (std::isnan(first_loss_)) first_loss_ = last_loss_;
+    return targets.size();
+  }
+
+  void finish_epoch(const EpochStats& stats) {
+    const int e = progress_.epoch;
+    model_.save(o_.out_dir / "last.pt");
+    ValidationResult v;
+    if (o_.validate) {
+      v = o_.validate(model_);
+      impl_.net->train();
+    } else {
+      v.map = static_cast<double>(e);  // without validation the newest epoch counts as the best
+    }
+    if (v.map > progress_.best_map) {
+      progress_.best_map = v.map;
+      progress_.best_epoch = e + 1;
+      model_.save(o_.out_dir / kModelFileName);
+    }
+    progress_.epoch = e + 1;
+    char head[128];
+    std::snprintf(head, sizeof head, "{\"epoch\": %d, \"targets\": %zu, \"steps\": %zu, ", e + 1, stats.targets, stats.steps);
+    const double s = static_cast<double>(std::max<std::size_t>(stats.steps, 1));
+    char losses[256];
+    std::snprintf(losses, sizeof losses, "\"loss\": %.6g, \"nll\": %.6g, \"vel\": %.6g, \"ce\": %.6g, \"dense\": %.6g, \"best_epoch\": %d",
+                  stats.loss / s, stats.reg / s, stats.vel / s, stats.cls / s, stats.dense / s, progress_.best_epoch);
+    append_line(o_.out_dir / "train_log.jsonl",
+                std::string(head) + losses + (v.json.empty() ? "" : ", \"validation\": " + v.json) + "}");
+    std::fprintf(stderr, "epoch %d done: %s%s%s (best: epoch %d)\n", e + 1, stats.line().c_str(), v.summary.empty() ? "" : "; ",
+                 v.summary.c_str(), progress_.best_epoch);
+    save_checkpoint(impl_, optimizer_, progress_, o_.out_dir / kCheckpointName);
+  }
+
+  const std::vector<TrainingScene>& scenes_;
+  MtrModel model_;
+  MtrModel::Impl& impl_;
+  const TrainOptions& o_;
+  const MtrConfig& cfg_;
+  PointCache points_;
+  torch::optim::AdamW optimizer_;
+  std::map<const LaneGraph*, MapPolylines> maps_;
+  Progress progress_;
+  double tokens_ = 0;
+  double first_loss_ = NAN, last_loss_ = NAN;
+};
+
+}  // namespace
+
+TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
+  tune_allocator_for_torch();
+  if (scenes.empty()) throw std::invalid_argument("train: no training scenes");
+  std::filesystem::create_directories(options.out_dir);
+  return Trainer(scenes, initial, options).run();
+}
+
+}  // namespace intentloop

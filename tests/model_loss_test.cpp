@@ -1,0 +1,72 @@
+// The model's loss terms against values computed by hand.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "predictor/model/mtr_net.hpp"
+
+namespace intentloop::mtr {
+namespace {
+
+TEST(ModelLoss, GaussianNllMatchesTheFormula) {
+  // mu (1, 2), log sigma (0, ln 2), rho 0.25; ground truth (2, 0): dx = 1, dy = -2.
+  const torch::Tensor traj = torch::tensor({1.0f, 2.0f, 0.0f, std::log(2.0f), 0.25f, 0.0f, 0.0f}).view({1, 7});
+  const torch::Tensor gt = torch::tensor({2.0f, 0.0f}).view({1, 2});
+  const double s1 = 1, s2 = 2, rho = 0.25, dx = 1, dy = -2;
+  const double expected = std::log(s1) + std::log(s2) + 0.5 * std::log(1 - rho * rho) +
+                          (dx * dx / (s1 * s1) + dy * dy / (s2 * s2) - 2 * rho * dx * dy / (s1 * s2)) / (2 * (1 - rho * rho));
+  EXPECT_NEAR(gaussian_nll(traj, gt).item<double>(), expected, 1e-5);
+  // MTR's clamps: sigma no smaller than 0.2 m, |rho| no larger than 0.5.
+  const torch::Tensor tight = torch::tensor({2.0f, 0.0f, -9.0f, -9.0f, 0.9f, 0.0f, 0.0f}).view({1, 7});
+  EXPECT_NEAR(gaussian_nll(tight, gt).item<double>(), 2 * -1.609 + 0.5 * std::log(0.75), 1e-4);
+}
+
+TEST(ModelLoss, ThePositiveQueryIsTheIntentionPointNearestTheLastValidEndpoint) {
+  const torch::Tensor points = torch::tensor({0.0f, 0.0f, 10.0f, 0.0f, 20.0f, 5.0f}).view({1, 3, 2});
+  torch::Tensor future = torch::zeros({2, kFutureSteps, 4});
+  torch::Tensor valid = torch::zeros({2, kFutureSteps}, torch::kBool);
+  future[0][40][0] = 19.0f;  // target 0 leaves after step 40, at (19, 4)
+  future[0][40][1] = 4.0f;
+  valid[0].narrow(0, 0, 41).fill_(true);
+  const torch::Tensor pts = points.expand({2, 3, 2}).contiguous();
+  const torch::Tensor positive = positive_queries(pts, future, valid);  // target 1: no valid step, the origin
+  EXPECT_EQ(positive[0].item<std::int64_t>(), 2);
+  EXPECT_EQ(positive[1].item<std::int64_t>(), 0);
+}
+
+TEST(ModelLoss, LayersAverageAndOnlyThePositiveQueryIsRegressed) {
+  // One target, two queries, one layer; the ground truth sits still at (0, 0).
+  Output out;
+  torch::Tensor traj = torch::zeros({1, 2, kFutureSteps, 7});
+  traj.select(1, 1).select(-1, 0).fill_(100.0f);  // query 1 is far off, but query 0 is the positive
+  out.trajectories = {traj, traj};
+  out.scores = {torch::tensor({0.0f, 0.0f}).view({1, 2}), torch::tensor({0.0f, 0.0f}).view({1, 2})};
+  out.dense = torch::zeros({1, kFutureSteps, 4});
+  Batch b;
+  b.intention_points = torch::tensor({1.0f, 0.0f, 50.0f, 0.0f}).view({1, 2, 2});
+  b.target_future = torch::zeros({1, kFutureSteps, 4});
+  b.target_future_valid = torch::ones({1, kFutureSteps}, torch::kBool);
+  b.agent_future = torch::ones({1, kFutureSteps, 4});  // dense error 1 per channel and step
+  b.agent_future_valid = torch::ones({1, kFutureSteps}, torch::kBool);
+  MtrTrainConfig w;
+  const LossTerms t = loss(out, b, w);
+  EXPECT_NEAR(t.reg.item<double>(), kFutureSteps * 0.5 * std::log(1.0), 1e-4);  // sigma 1, rho 0, no error: log terms only
+  EXPECT_NEAR(t.vel.item<double>(), 0.0, 1e-6);
+  EXPECT_NEAR(t.cls.item<double>(), std::log(2.0), 1e-5);
+  EXPECT_NEAR(t.dense.item<double>(), kFutureSteps * 4.0, 1e-3);
+  EXPECT_NEAR(t.total.item<double>(), w.weight_cls * std::log(2.0) + w.weight_dense * kFutureSteps * 4.0, 1e-3);
+}
+
+TEST(ModelLoss, AnchorPathsStartAtTheAgentAndReachReachablePoints) {
+  const torch::Tensor points = torch::tensor({40.0f, 0.0f, 30.0f, 10.0f}).view({1, 2, 2});
+  const torch::Tensor speed = torch::tensor({5.0f});
+  const torch::Tensor a = anchor_paths(points, speed);
+  ASSERT_EQ(a.sizes(), (std::vector<std::int64_t>{1, 2, kFutureSteps, 2}));
+  EXPECT_NEAR(a[0][0][kFutureSteps - 1][0].item<double>(), 40.0, 1e-3);  // 40 m in 8 s from 5 m/s: reachable
+  EXPECT_NEAR(a[0][0][0][0].item<double>(), 0.5, 0.05);                 // 0.1 s at about 5 m/s
+  EXPECT_NEAR(a[0][1][kFutureSteps - 1][1].item<double>(), 10.0, 1e-3);
+}
+
+}  // namespace
+}  // namespace intentloop::mtr
