@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iomanip>
 #include <map>
+#include <random>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -184,6 +185,21 @@ SampleScore score_sample(const Dataset& ds, std::size_t i, const ObjectPredictio
   return score;
 }
 
+// Keeps the samples of every n-th scene, scenes counted in order of first appearance.
+void keep_every_nth_scene(Dataset& ds, int n) {
+  std::map<std::int64_t, std::size_t> scene_number;
+  std::vector<Sample> samples;
+  std::vector<std::uint16_t> runs;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    const auto [it, fresh] = scene_number.try_emplace(scene_of(ds, i), scene_number.size());
+    if (it->second % static_cast<std::size_t>(n) != 0) continue;
+    samples.push_back(std::move(ds.samples[i]));
+    runs.push_back(ds.sample_run[i]);
+  }
+  ds.samples = std::move(samples);
+  ds.sample_run = std::move(runs);
+}
+
 struct Scored {
   std::vector<ObjectPrediction> objects;  // by sample, then the scenes' context agents
   std::vector<SampleScore> scores;        // by sample
@@ -223,6 +239,71 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
 
 }  // namespace
 
+namespace {
+
+// 95% intervals of minADE, minFDE and miss rate per class and horizon, by
+// resampling scenes with replacement: the samples of a scene share traffic, so
+// they are not independent draws.
+void add_bootstrap_intervals(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores, int resamples,
+                             Json& metrics) {
+  std::map<std::int64_t, std::size_t> scene_index;
+  for (std::size_t i = 0; i < scores.size(); ++i) scene_index.try_emplace(objects[i].scene, scene_index.size());
+  const std::size_t S = scene_index.size();
+  if (S == 0) return;
+  // Per scene, class, horizon and metric: sum and count.
+  struct Sum { double ade = 0, fde = 0, miss = 0; int ade_n = 0, fde_n = 0, miss_n = 0; };
+  std::vector<std::array<std::array<Sum, 3>, 3>> per(S);
+  for (std::size_t i = 0; i < scores.size(); ++i) {
+    const SampleScore& sc = scores[i];
+    for (std::size_t h = 0; h < 3; ++h) {
+      Sum& x = per[scene_index.at(objects[i].scene)][static_cast<std::size_t>(sc.agent_class)][h];
+      if (std::isfinite(sc.min_ade_m[h])) { x.ade += sc.min_ade_m[h]; ++x.ade_n; }
+      if (std::isfinite(sc.min_fde_m[h])) { x.fde += sc.min_fde_m[h]; ++x.fde_n; }
+      if (sc.miss[h] >= 0) { x.miss += sc.miss[h]; ++x.miss_n; }
+    }
+  }
+  std::mt19937_64 rng(1);  // fixed: the same evaluation gives the same intervals
+  std::array<std::array<std::array<std::vector<double>, 3>, 3>, 3> draws;  // [class][horizon][metric]
+  for (int r = 0; r < resamples; ++r) {
+    std::array<std::array<Sum, 3>, 3> total{};
+    for (std::size_t k = 0; k < S; ++k) {
+      const auto& s = per[rng() % S];
+      for (std::size_t c = 0; c < 3; ++c) {
+        for (std::size_t h = 0; h < 3; ++h) {
+          Sum& t = total[c][h];
+          t.ade += s[c][h].ade; t.ade_n += s[c][h].ade_n;
+          t.fde += s[c][h].fde; t.fde_n += s[c][h].fde_n;
+          t.miss += s[c][h].miss; t.miss_n += s[c][h].miss_n;
+        }
+      }
+    }
+    for (std::size_t c = 0; c < 3; ++c) {
+      for (std::size_t h = 0; h < 3; ++h) {
+        const Sum& t = total[c][h];
+        if (t.ade_n > 0) draws[c][h][0].push_back(t.ade / t.ade_n);
+        if (t.fde_n > 0) draws[c][h][1].push_back(t.fde / t.fde_n);
+        if (t.miss_n > 0) draws[c][h][2].push_back(t.miss / t.miss_n);
+      }
+    }
+  }
+  auto interval = [](std::vector<double> v) {
+    if (v.size() < 2) return Json(nullptr);
+    std::sort(v.begin(), v.end());
+    auto at = [&](double q) { return v[static_cast<std::size_t>(std::lround(q * static_cast<double>(v.size() - 1)))]; };
+    return Json::array({at(0.025), at(0.975)});
+  };
+  const char* names[] = {"min_ade_m", "min_fde_m", "miss_rate"};
+  for (AgentClass c : kAgentClasses) {
+    for (std::size_t h = 0; h < 3; ++h) {
+      Json& cell = metrics["classes"][std::string(to_string(c))][std::to_string(static_cast<int>(kHorizons[h].seconds)) + "s"];
+      for (std::size_t m = 0; m < 3; ++m) cell["ci95"][names[m]] = interval(draws[static_cast<std::size_t>(c)][h][m]);
+    }
+  }
+  metrics["bootstrap"] = {{"resamples", resamples}, {"unit", "scene"}, {"scenes", S}};
+}
+
+}  // namespace
+
 void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
                         const std::filesystem::path& out_dir) {
   const EvalTables tables = evaluate_split(objects, scores, header.buckets);
@@ -239,6 +320,7 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
   metrics["overall"] = all["overall"];
   metrics["classes"] = all["classes"];
   for (const auto& [label, m] : tables.by_violation) metrics["by_violation"][label] = metrics_json(m);
+  if (header.bootstrap > 0) add_bootstrap_intervals(objects, scores, header.bootstrap, metrics);
 
   std::filesystem::create_directories(out_dir);
   write_file_atomically(out_dir / "metrics.json", metrics.dump(2) + "\n");
@@ -261,7 +343,8 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
 
 void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
   // With the neighbours: scenes carry them, and the overlap rate checks every agent.
-  const Dataset ds = read_dataset(dataset_path);
+  Dataset ds = read_dataset(dataset_path);
+  if (options.scene_stride > 1) keep_every_nth_scene(ds, options.scene_stride);
   if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
   std::map<std::string, RunContext> contexts;  // by net content hash
@@ -273,7 +356,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
       ctx.net = std::make_unique<SumoNet>(
           parse_sumo_net(read_embedded_net(dataset_path, run), dataset_path.string() + ":/nets/" + run.net_hash));
       ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
-      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents);
+      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents, options.threads);
     }
     context_of_run.push_back(&ctx);
   }
@@ -281,7 +364,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   const std::vector<ObjectPrediction>& objects = scored.objects;
   const std::vector<SampleScore>& scores = scored.scores;
   const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
-  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets};
+  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets, options.bootstrap};
   write_eval_outputs(header, objects, scores, out_dir);
   if (options.dump_predictions) dump_predictions(out_dir / "predictions.h5", objects);
 

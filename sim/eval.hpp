@@ -23,6 +23,9 @@ struct EvalOptions {
   std::size_t example_scenes = 3;
   BucketRules buckets = BucketRules::womd2024;  ///< mAP's trajectory classifier.
   std::size_t deviation_window = 0;            ///< Moving-average window in samples; 0: n / 20, at most 7,500 (the paper's).
+  int threads = 1;                             ///< Predictor threads.
+  int scene_stride = 1;                        ///< Score every n-th scene (run and sample time) only.
+  int bootstrap = 200;                         ///< Resamples of scenes for the 95% intervals (0: none).
 };
 
 /// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots
@@ -36,6 +39,7 @@ struct EvalHeader {
   std::string dataset;  ///< The dataset file, or the scenario of a live run.
   std::size_t samples = 0;
   BucketRules buckets = BucketRules::womd2024;
+  int bootstrap = 0;  ///< Scene resamples for the 95% intervals (0: none).
 };
 
 /// metrics.json, samples.csv and report.md of scored objects (the first

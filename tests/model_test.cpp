@@ -223,3 +223,49 @@ TEST(ModelErrors, ABadFileOrConfigIsNamed) {
 
 }  // namespace
 }  // namespace intentloop
+
+namespace intentloop {
+namespace {
+
+ProcessOptions unchecked() {
+  ProcessOptions o;
+  o.check = false;
+  return o;
+}
+
+TEST_F(Model, TrainAndEvalFromTheCommandLine) {
+  test::ScratchDir out("model_cli");
+  const std::string config = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml";
+  const std::vector<std::string> train = {INTENTLOOP_CLI, "train", "--config", config, "--intents", "dynamic", "--train", dataset().string(),
+                                          "--val", dataset().string(), "--static", "builtin", "-q", "-o", (out / "m").string()};
+  const ProcessResult t = run_process(train, unchecked());
+  ASSERT_EQ(t.exit_code, 0) << t.stderr_text;
+  EXPECT_TRUE(std::filesystem::exists(out / "m" / "model.pt"));
+  const auto log = log_of(out / "m");
+  ASSERT_EQ(log.size(), 2u);  // the tiny config's epochs
+  EXPECT_GT(log.back()["validation"][0]["overall"]["objects"].get<int>(), 0);
+  // Run again: nothing left to do, and it says it resumed.
+  const ProcessResult again = run_process(train, unchecked());
+  EXPECT_EQ(again.exit_code, 0);
+  EXPECT_NE(again.stdout_text.find("resumed"), std::string::npos) << again.stdout_text;
+
+  const ProcessResult e = run_process({INTENTLOOP_CLI, "eval", dataset().string(), "--predictor", (out / "m").string(), "--intents", "dynamic",
+                                       "--static", "builtin", "-q", "--no-plots", "-o", (out / "eval").string()},
+                                      unchecked());
+  ASSERT_EQ(e.exit_code, 0) << e.stderr_text;
+  std::ifstream in(out / "eval" / "metrics.json");
+  const auto metrics = nlohmann::json::parse(in);
+  EXPECT_EQ(metrics["intents"], "dynamic");
+  EXPECT_GT(metrics["samples"].get<int>(), 0);
+  EXPECT_TRUE(metrics["classes"]["vehicle"]["8s"]["ci95"]["min_fde_m"].is_array());
+
+  const ProcessResult bad = run_process({INTENTLOOP_CLI, "eval", dataset().string(), "--predictor", (out / "nothing").string(), "-o",
+                                         (out / "bad").string()},
+                                        unchecked());
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.stderr_text.find("nothing"), std::string::npos) << bad.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(out / "bad" / "metrics.json"));
+}
+
+}  // namespace
+}  // namespace intentloop

@@ -11,6 +11,7 @@
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
 #include "predictor/intent_generator.hpp"
+#include "predictor/model/mtr.hpp"
 #include "sim/cli/commands.hpp"
 #include "sim/intents_view.hpp"
 #include "sim/map_view.hpp"
@@ -22,12 +23,14 @@ void register_demo_command(CLI::App& app) {
     std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml";
     std::string out_dir = "out/demo";
     std::string cache_dir = "build/cache";
+    std::string model = std::string(INTENTLOOP_SOURCE_DIR) + "/results/models/mixed";
   };
   auto args = std::make_shared<DemoArgs>();
   CLI::App* demo = app.add_subcommand("demo", "Run the main job on the built-in default scenario (grid_small)");
   demo->add_option("--scenario", args->scenario, "Scenario file")->capture_default_str();
   demo->add_option("-o,--out", args->out_dir, "Output folder")->capture_default_str();
   demo->add_option("--cache", args->cache_dir, "Cache folder for compiled scenarios")->capture_default_str();
+  demo->add_option("--model", args->model, "Trained model whose six modes the figures draw ('none': no predictions)")->capture_default_str();
   demo->callback([args] {
     const std::filesystem::path out(args->out_dir);
     const Scenario scenario = load_scenario(args->scenario);
@@ -54,6 +57,24 @@ void register_demo_command(CLI::App& app) {
     std::printf("[4/5] static, dynamic and mixed intention points of a recorded vehicle\n");
     const Dataset ds = read_dataset(dataset_path);
     const IntentGenerator generator(net.graph, static_intents_of(""));
+    std::unique_ptr<Predictor> model;
+    if (args->model != "none" && is_model_path(args->model)) model = make_predictor(args->model, generator, IntentMode::mixed, 2);
+    // The model's six modes for sample s, predicted in its scene (every sample of that time).
+    auto predict_modes = [&](const Sample& s, nlohmann::json& out) {
+      std::vector<const Sample*> members{&s};
+      for (const Sample& o : ds.samples) {
+        if (o.time_s == s.time_s && &o != &s) members.push_back(&o);
+      }
+      Scene scene = scene_of_samples(members);
+      if (!ds.signals.empty()) scene.signals = signals_at(ds.signals.front(), scene.time_s, net.graph);
+      scene.targets = {0};
+      std::vector<std::vector<Eigen::Vector2d>> paths;
+      for (const Trajectory& m : model->predict(scene).at(0).modes) {
+        paths.emplace_back(m.xy.begin(), m.xy.end());
+        out["model_mode_scores"].push_back(m.score);
+      }
+      return paths;
+    };
     // The figure and JSON of one sample, if its vehicle gets dynamic points.
     auto show = [&](const Sample& s, const std::string& stem) {
       const StateRow& now = s.track.history.back();
@@ -79,6 +100,10 @@ void register_demo_command(CLI::App& app) {
       modes["time_s"] = s.time_s;
       modes["violation"] = to_string(s.violation);
       modes["endpoint_road_graph_deviation_m"] = road_graph_deviation_m(net.graph, fig.intents[1].road_graph, *end);
+      if (model) {
+        fig.predictions = predict_modes(s, modes);
+        std::printf("      the trained model's six modes (mixed points) drawn dark, scores in %s.json\n", stem.c_str());
+      }
       render_intents(net.graph, fig, out / (stem + ".png"));
       write_file_atomically(out / (stem + ".json"), modes.dump(2) + "\n");
       std::printf("      %s (agent %s at t = %.1f s, %s)\n", (out / (stem + ".png")).c_str(), s.agent_id.c_str(), s.time_s,

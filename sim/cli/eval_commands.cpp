@@ -16,6 +16,7 @@ void register_eval_commands(CLI::App& app) {
     bool dump = false, no_plots = false, quiet = false;
     std::size_t window = 0;
     std::string buckets = "2024";
+    int threads = 1, scene_stride = 1, bootstrap = 200;
   };
   auto a = std::make_shared<EvalArgs>();
   CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
@@ -30,6 +31,12 @@ void register_eval_commands(CLI::App& app) {
   eval->add_flag("--no-plots", a->no_plots, "Skip the PNG plots");
   eval->add_option("--window", a->window, "Deviation-curve moving-average window in samples (default: n/20, at most 7500)");
   eval->add_flag("-q,--quiet", a->quiet, "No progress bar");
+  eval->add_option("--threads", a->threads, "Predictor threads (a trained model's torch threads; intent-kinematic's target split)")
+      ->capture_default_str()->check(CLI::Range(1, 64));
+  eval->add_option("--scene-stride", a->scene_stride, "Score every n-th scene (run and sample time) only")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  eval->add_option("--bootstrap", a->bootstrap, "Scene resamples for the 95% bootstrap intervals in metrics.json (0: none)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
   eval->add_option("--buckets", a->buckets,
                    "mAP trajectory buckets: 2024 (WOMD since March 2024) or mtr (2021-2024 rules, used by MTR's published numbers and the paper)")
       ->capture_default_str()->check(CLI::IsMember({"2024", "mtr"}));
@@ -44,6 +51,9 @@ void register_eval_commands(CLI::App& app) {
     o.progress = !a->quiet;
     o.deviation_window = a->window;
     o.buckets = *bucket_rules_from_string(a->buckets);
+    o.threads = a->threads;
+    o.scene_stride = a->scene_stride;
+    o.bootstrap = a->bootstrap;
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
   });

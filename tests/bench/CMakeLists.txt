@@ -31,3 +31,7 @@ target_compile_definitions(bench_run PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SO
 add_executable(bench_closed_loop bench_closed_loop.cpp)
 target_link_libraries(bench_closed_loop PRIVATE bridge intentloop_warnings)
 target_compile_definitions(bench_closed_loop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+
+add_executable(bench_model bench_model.cpp)
+target_link_libraries(bench_model PRIVATE sim intentloop_warnings)
+target_compile_definitions(bench_model PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
