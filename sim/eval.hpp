@@ -13,6 +13,9 @@
 
 namespace intentloop {
 
+/// Scene resamples behind the 95% intervals of eval and run.
+inline constexpr int kBootstrapResamples = 200;
+
 struct EvalOptions {
   std::string predictor = "intent-kinematic";  ///< cv | ctra | intent-kinematic
   IntentMode intents = IntentMode::mixed;
@@ -25,7 +28,7 @@ struct EvalOptions {
   std::size_t deviation_window = 0;            ///< Moving-average window in samples; 0: n / 20, at most 7,500 (the paper's).
   int threads = 1;                             ///< Predictor threads.
   int scene_stride = 1;                        ///< Score every n-th scene (run and sample time) only.
-  int bootstrap = 200;                         ///< Resamples of scenes for the 95% intervals (0: none).
+  int bootstrap = kBootstrapResamples;         ///< Resamples of scenes for the 95% intervals (0: none).
 };
 
 /// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots

@@ -244,7 +244,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
     dump_predictions(out_dir / "predictions.h5", scored.objects);
   }
   const EvalHeader header{options.predictor, options.intents, scenario.source.string() + " seed " + std::to_string(seed), scored_samples,
-                          BucketRules::womd2024};
+                          BucketRules::womd2024, kBootstrapResamples};
   write_eval_outputs(header, scored.objects, scored.scores, out_dir);
 }
 

@@ -69,7 +69,8 @@ void register_demo_command(CLI::App& app) {
       if (!ds.signals.empty()) scene.signals = signals_at(ds.signals.front(), scene.time_s, net.graph);
       scene.targets = {0};
       std::vector<std::vector<Eigen::Vector2d>> paths;
-      for (const Trajectory& m : model->predict(scene).at(0).modes) {
+      const std::vector<TargetPrediction> predicted = model->predict(scene);
+      for (const Trajectory& m : predicted.at(0).modes) {
         paths.emplace_back(m.xy.begin(), m.xy.end());
         out["model_mode_scores"].push_back(m.score);
       }

@@ -16,7 +16,7 @@ void register_eval_commands(CLI::App& app) {
     bool dump = false, no_plots = false, quiet = false;
     std::size_t window = 0;
     std::string buckets = "2024";
-    int threads = 1, scene_stride = 1, bootstrap = 200;
+    int threads = 1, scene_stride = 1, bootstrap = kBootstrapResamples;
   };
   auto a = std::make_shared<EvalArgs>();
   CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
