@@ -155,9 +155,11 @@ def main():
                 data[(s, key)] = load(eval_dir, f"{s}_{key}")
                 check_against_metrics(*data[(s, key)], d)
     md = ["## Per test set\n", "Vehicle minFDE and miss rate with the eval's 95% scene-bootstrap interval; mAP is the mean over 3, 5 and 8 s (March 2024 buckets).\n"]
-    for s, title in SETS:
+    present = [(s, t) for s, t in SETS if any((s, k) in data for k, _ in PREDICTORS)]
+    for s, title in present:
         md.append(set_table(s, title, data))
-    held_out = [s for s, _ in SETS[:3]]
+    held_out = [s for s, _ in present if s != "pasubio"]
+    held_out_title = "Held-out seeds (" + ", ".join(t for s, t in present if s in held_out) + (", pooled)" if len(held_out) > 1 else ")")
     P = {key: pooled(data, held_out, key) for key, _ in PREDICTORS}
     U = {key: pooled(data, ["pasubio"], key) for key, _ in PREDICTORS}
     for key in P:
@@ -170,7 +172,7 @@ def main():
     if base is None:
         sys.exit("no mtr_static evaluation of a held-out set")
     labels = sorted(set(base["violation"]))
-    md.append("## By violation label (held-out seeds, pooled)\n\nVehicle minFDE at 8 s [95% CI]; n = vehicle samples with a valid 8 s ground truth.\n")
+    md.append("## By violation label: " + held_out_title + "\n\nVehicle minFDE at 8 s [95% CI]; n = vehicle samples with a valid 8 s ground truth.\n")
     md.append("| label | n | " + " | ".join(l for _, l in PREDICTORS) + " |")
     md.append("|---|---|" + "---|" * len(PREDICTORS))
     veh = base["class"] == "vehicle"
@@ -188,7 +190,7 @@ def main():
     md.append("")
 
     # Deviation curve (all four sets pooled).
-    A = {key: pooled(data, [s for s, _ in SETS], key) for key, _ in PREDICTORS}
+    A = {key: pooled(data, [s for s, _ in present], key) for key, _ in PREDICTORS}
     edges = np.arange(0.0, 6.01, 0.5)
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     curve = {}
@@ -255,7 +257,7 @@ def main():
         ("mixed − static, pedestrians", "mtr_mixed", "mtr_static", lambda g: g["class"] == "pedestrian", ("8s",)),
     ]
     md.append("## The paper's findings, as paired differences\n")
-    for title, G, key in (("Held-out seeds (grid_urban, Berlin, Acosta pooled)", P, "held_out"), ("Unseen net (Pasubio)", U, "unseen")):
+    for title, G, key in ((held_out_title, P, "held_out"), ("Unseen net (Bologna Pasubio)", U, "unseen")):
         text, rows = diff_rows(title, G, cases)
         md.append(text)
         findings[key] = rows
@@ -265,7 +267,7 @@ def main():
     md.append("| set | model | − intent-kinematic (same mode) | − constant velocity | ΔmAP vs intent-kinematic | ΔmAP vs cv |")
     md.append("|---|---|---|---|---|---|")
     margins = []
-    for s, title in SETS:
+    for s, title in present:
         G = pooled(data, [s], "mtr_static") and {key: pooled(data, [s], key) for key, _ in PREDICTORS}
         if not G:
             continue
@@ -284,7 +286,7 @@ def main():
                             "fde8_vs_cv_ci": list(d_cv[1]), "map_vs_ik": dm_ik, "map_vs_cv": dm_cv})
     findings["margins"] = margins
     md.append("")
-    for s, title in SETS:
+    for s, title in present:
         md.append(full_table(s, title, data))
     with open(os.path.join(out_dir, "tables.md"), "w") as f:
         f.write("\n".join(md) + "\n")
