@@ -9,6 +9,8 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "predictor/math_util.hpp"
+
 namespace intentloop {
 
 const char* to_string(LaneFunction function) {
@@ -54,25 +56,17 @@ void resample(const std::vector<Eigen::Vector2d>& shape, double max_spacing_m, L
   // Scratch buffers reused across lanes: per-lane allocations add up on city nets.
   thread_local std::vector<double> cumulative, segment_heading;
   thread_local std::vector<std::size_t> segment_of;
-  cumulative.assign(shape.size(), 0.0);
-  for (std::size_t i = 1; i < shape.size(); ++i) cumulative[i] = cumulative[i - 1] + (shape[i] - shape[i - 1]).norm();
-  const double total = cumulative.back();
-  const auto segments = static_cast<std::size_t>(std::max(1.0, std::ceil(total / max_spacing_m - 1e-9)));
   const std::size_t begin = out.size();
-  segment_of.resize(segments + 1);
-  std::size_t seg = 0;
-  for (std::size_t i = 0; i <= segments; ++i) {
-    const double s = total * static_cast<double>(i) / static_cast<double>(segments);
-    while (seg + 2 < shape.size() && cumulative[seg + 1] < s) ++seg;
-    const double seg_len = cumulative[seg + 1] - cumulative[seg];
-    const double t = seg_len > 0.0 ? std::clamp((s - cumulative[seg]) / seg_len, 0.0, 1.0) : 0.0;
+  segment_of.clear();
+  resample_uniform(shape, max_spacing_m, cumulative, [&](double s, std::size_t seg, const Eigen::Vector2d& p) {
     LaneNode node;
-    node.position = shape[seg] + t * (shape[seg + 1] - shape[seg]);
+    node.position = p;
     node.arc_length_m = s;
     node.lane = lane;
     out.push_back(node);
-    segment_of[i] = seg;
-  }
+    segment_of.push_back(seg);
+  });
+  const std::size_t segments = segment_of.size() - 1;
   // A chord inside one shape segment has that segment's direction, so most nodes
   // reuse one atan2 per segment; chords that cut a corner get their own.
   segment_heading.resize(shape.size() - 1);

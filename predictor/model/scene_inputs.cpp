@@ -55,20 +55,9 @@ class PointIndex {
 };
 
 std::vector<Eigen::Vector2d> resample_shape(const std::vector<Eigen::Vector2d>& shape, double spacing_m) {
-  std::vector<double> cumulative(shape.size(), 0.0);
-  for (std::size_t i = 1; i < shape.size(); ++i) cumulative[i] = cumulative[i - 1] + (shape[i] - shape[i - 1]).norm();
-  const double total = cumulative.back();
-  const auto n = static_cast<std::size_t>(std::max(1.0, std::ceil(total / spacing_m - 1e-9)));
+  std::vector<double> cumulative;
   std::vector<Eigen::Vector2d> out;
-  out.reserve(n + 1);
-  std::size_t seg = 0;
-  for (std::size_t i = 0; i <= n; ++i) {
-    const double s = total * static_cast<double>(i) / static_cast<double>(n);
-    while (seg + 2 < shape.size() && cumulative[seg + 1] < s) ++seg;
-    const double len = cumulative[seg + 1] - cumulative[seg];
-    const double u = len > 0 ? std::clamp((s - cumulative[seg]) / len, 0.0, 1.0) : 0.0;
-    out.push_back(shape[seg] + u * (shape[seg + 1] - shape[seg]));
-  }
+  resample_uniform(shape, spacing_m, cumulative, [&](double, std::size_t, const Eigen::Vector2d& p) { out.push_back(p); });
   return out;
 }
 

@@ -60,7 +60,7 @@ void register_demo_command(CLI::App& app) {
     std::unique_ptr<Predictor> model;
     if (args->model != "none" && is_model_path(args->model)) model = make_predictor(args->model, generator, IntentMode::mixed, 2);
     // The model's six modes for sample s, predicted in its scene (every sample of that time).
-    auto predict_modes = [&](const Sample& s, nlohmann::json& out) {
+    auto predict_modes = [&](const Sample& s, nlohmann::json& record) {
       std::vector<const Sample*> members{&s};
       for (const Sample& o : ds.samples) {
         if (o.time_s == s.time_s && &o != &s) members.push_back(&o);
@@ -72,7 +72,7 @@ void register_demo_command(CLI::App& app) {
       const std::vector<TargetPrediction> predicted = model->predict(scene);
       for (const Trajectory& m : predicted.at(0).modes) {
         paths.emplace_back(m.xy.begin(), m.xy.end());
-        out["model_mode_scores"].push_back(m.score);
+        record["model_mode_scores"].push_back(m.score);
       }
       return paths;
     };
