@@ -19,17 +19,17 @@ void parallel_slices(std::size_t n, int threads, Fn&& slice) {
     return;
   }
   std::vector<std::exception_ptr> failures(workers);
+  auto run = [&](std::size_t w) {
+    try {
+      slice(w * n / workers, (w + 1) * n / workers);
+    } catch (...) {
+      failures[w] = std::current_exception();
+    }
+  };
   {
     std::vector<std::jthread> pool;
-    for (std::size_t w = 0; w < workers; ++w) {
-      pool.emplace_back([&, w] {
-        try {
-          slice(w * n / workers, (w + 1) * n / workers);
-        } catch (...) {
-          failures[w] = std::current_exception();
-        }
-      });
-    }
+    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(run, w);
+    run(0);  // on the calling thread, whose thread-local state (allocator arena, torch settings) is warm
   }
   for (const std::exception_ptr& f : failures) {
     if (f) std::rethrow_exception(f);

@@ -151,6 +151,17 @@ TEST_F(Model, SaveThenLoadPredictsTheSame) {
                                loaded.predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene)));
 }
 
+TEST_F(Model, ThreadsDoNotChangeAPrediction) {
+  // The threads split the intention points and the decoder's chunks; each
+  // chunk runs on one torch thread, so the bytes must not change.
+  const MtrModel model(tiny(), default_static_intents(), IntentMode::mixed);
+  const TrainingScene& ts = busiest();
+  ASSERT_GE(ts.scene.targets.size(), 40u);  // several chunks
+  const auto one = model.predictor(*ts.generator, IntentMode::mixed, 1)->predict(ts.scene);
+  EXPECT_TRUE(same_predictions(one, model.predictor(*ts.generator, IntentMode::mixed, 2)->predict(ts.scene)));
+  EXPECT_TRUE(same_predictions(one, model.predictor(*ts.generator, IntentMode::mixed, 3)->predict(ts.scene)));
+}
+
 TEST_F(Model, ASmallModelOverfitsOneSceneOf32Targets) {
   // The default model's widths (the tiny config's 16 channels cannot memorise
   // every agent's 8 s future for the dense loss), one layer each.

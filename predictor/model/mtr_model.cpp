@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <mutex>
 #include <stdexcept>
 
@@ -163,7 +164,7 @@ std::vector<TargetPrediction> decode_predictions(const mtr::Output& out, const S
 
 namespace {
 
-constexpr std::size_t kDecodeChunk = 32;
+constexpr std::size_t kMaxDecodeChunk = 32;  // targets decoded in one call
 
 class MtrPredictor final : public Predictor {
  public:
@@ -175,31 +176,67 @@ class MtrPredictor final : public Predictor {
 
   std::vector<TargetPrediction> predict(const Scene& scene) const override {
     if (scene.targets.empty()) return {};
+    const std::lock_guard lock(mutex_);  // torch's thread count is global
+    // One torch thread, and our own threads over independent work: these ops
+    // are too small for torch's intra-op threads to pay (bench_model: two were
+    // no faster on a full scene and 1.6x slower on a small one).
+    torch::set_num_threads(1);
+    model_->net->eval();
     std::vector<Intents> intents(scene.targets.size());
-    parallel_slices(intents.size(), threads_, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t i = begin; i < end; ++i) intents[i] = generator_.generate(scene.agents.at(scene.targets[i]).current_pose(), mode_);
-    });
+    SceneInputs inputs;
+    mtr::Batch batch;
+    mtr::Encoding encoding;
+    // The encoder does not read the intention points: one thread encodes the
+    // scene while the others compute them.
+    const std::size_t helpers = threads_ > 1 ? static_cast<std::size_t>(threads_ - 1) : 1;
+    auto points_share = [&](std::size_t h) {  // strided: the costly vehicles cluster in scene order
+      for (std::size_t i = h; i < intents.size(); i += helpers) {
+        intents[i] = generator_.generate(scene.agents.at(scene.targets[i]).current_pose(), mode_);
+      }
+    };
+    auto encode_scene = [&] {
+      at::init_num_threads();  // a new thread has OpenMP's default team size, not torch's
+      const torch::InferenceMode inference;  // thread-local, as below
+      // Cropped as in training: agents beyond agent_radius_m of every target stay out.
+      inputs = build_scene_inputs(map_, scene, scene.targets, model_->config.model, /*crop=*/true);
+      batch = mtr::to_batch(inputs);
+      encoding = model_->net->encode(batch);
+    };
+    if (threads_ == 1) {
+      points_share(0);
+      encode_scene();
+    } else {
+      parallel_slices(helpers + 1, threads_, [&](std::size_t first, std::size_t last) {
+        for (std::size_t w = first; w < last; ++w) w == 0 ? encode_scene() : points_share(w - 1);
+      });
+    }
     std::vector<const Eigen::Matrix2Xd*> points;
     for (const Intents& i : intents) points.push_back(&i.points);
-    const SceneInputs inputs = build_scene_inputs(map_, scene, scene.targets, points, model_->config.model, /*crop=*/false);
-    std::vector<TargetPrediction> out;
-    {
-      const std::lock_guard lock(mutex_);  // one forward at a time: torch's thread count is global
-      torch::set_num_threads(threads_);
-      torch::NoGradGuard no_grad;
-      model_->net->eval();
-      const mtr::Batch batch = mtr::to_batch(inputs);
-      const mtr::Encoding encoding = model_->net->encode(batch);
-      // Targets in chunks: the decoder's tensors stay small enough for the
-      // allocator's heap and the caches (one 280-target block is ~60 MB each).
-      for (std::size_t begin = 0; begin < scene.targets.size(); begin += kDecodeChunk) {
-        const std::size_t n = std::min(kDecodeChunk, scene.targets.size() - begin);
+    set_intention_points(inputs, points);
+    batch.intention_points = mtr::intention_point_tensor(inputs);
+    // Targets in chunks over the threads: the decoder's tensors stay small
+    // enough for the allocator's heap and the caches.
+    // An even number of chunks, so that two threads share even a small scene;
+    // a function of the target count only, so that results do not depend on threads.
+    const std::size_t n_targets = scene.targets.size();
+    const std::size_t chunks = std::min(n_targets, 2 * ((n_targets + 2 * kMaxDecodeChunk - 1) / (2 * kMaxDecodeChunk)));
+    const std::size_t chunk_size = (n_targets + chunks - 1) / chunks;
+    std::vector<std::vector<TargetPrediction>> decoded(chunks);
+    parallel_slices(chunks, threads_, [&](std::size_t first, std::size_t last) {
+      at::init_num_threads();
+      const torch::InferenceMode inference;
+      for (std::size_t c = first; c < last; ++c) {
+        const std::size_t begin = std::min(n_targets, c * chunk_size), n = std::min(chunk_size, n_targets - begin);
+        if (n == 0) continue;
         const std::vector<std::size_t> chunk(scene.targets.begin() + static_cast<std::ptrdiff_t>(begin),
                                              scene.targets.begin() + static_cast<std::ptrdiff_t>(begin + n));
         const mtr::Output o = model_->net->decode(encoding, batch, static_cast<std::int64_t>(begin), static_cast<std::int64_t>(n));
-        for (TargetPrediction& tp : decode_predictions(o, scene, chunk, model_->config.model)) out.push_back(std::move(tp));
+        decoded[c] = decode_predictions(o, scene, chunk, model_->config.model);
       }
-    }
+    });
+    std::vector<TargetPrediction> out;
+    out.reserve(scene.targets.size());
+    for (auto& part : decoded) std::move(part.begin(), part.end(), std::back_inserter(out));
     for (std::size_t i = 0; i < out.size(); ++i) out[i].intents = std::move(intents[i]);
     return out;
   }

@@ -1,6 +1,9 @@
 #include "predictor/model/mtr_net.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 
 namespace intentloop::mtr {
 
@@ -92,7 +95,8 @@ struct AttentionImpl : nn::Module {
     v = register_module("v", nn::Linear(d, d));
     o = register_module("o", nn::Linear(d, d));
   }
-  // query: B x Lq x D, key/value: B x Lk x D, mask: B x Lk (bool, true = attend) or undefined.
+  // query: B x Lq x D, key/value: B x Lk x D, mask (bool, true = attend): B x Lk,
+  // B x Lq x Lk (multi-query only), or undefined.
   Tensor forward(const Tensor& query, const Tensor& key, const Tensor& value, const Tensor& mask = {}) {
     return attend(query, k->forward(key), v->forward(value), mask);
   }
@@ -112,7 +116,10 @@ struct AttentionImpl : nn::Module {
       return o->forward(att.reshape({B, 1, D}));
     }
     Tensor logits = torch::matmul(Q, K.transpose(-1, -2)) * norm;
-    if (mask.defined()) logits = logits.masked_fill(mask.logical_not().view({B, 1, 1, Lk}), -1e9);
+    if (mask.defined()) {
+      const Tensor blocked = mask.dim() == 3 ? mask.logical_not().view({B, 1, Lq, Lk}) : mask.logical_not().view({B, 1, 1, Lk});
+      logits = logits.masked_fill(blocked, -1e9);
+    }
     const Tensor att = torch::matmul(torch::softmax(logits, -1), V);
     return o->forward(att.transpose(1, 2).reshape({B, Lq, D}));
   }
@@ -229,6 +236,41 @@ Tensor relative_to(const Tensor& frame, const Tensor& token_pose, const Tensor& 
   return relative_pose(f.expand(shape), pose, 1.0);
 }
 
+// The dynamic map collection's choice: per query (waypoints T x Q x W x 2), the
+// `k` valid candidates (map_xy T x Km x 2, valid T x Km) nearest to any of its
+// waypoints, as a T x Q x Km mask. Ties go to the lower index.
+Tensor nearest_candidates(const Tensor& waypoints, const Tensor& map_xy, const Tensor& valid, std::int64_t k) {
+  const Tensor w = waypoints.contiguous(), m = map_xy.contiguous();
+  const Tensor ok = valid.contiguous();
+  const std::int64_t T = w.size(0), Q = w.size(1), W = w.size(2), Km = m.size(1);
+  Tensor out = torch::zeros({T, Q, Km}, torch::kBool);
+  const float* wp = w.data_ptr<float>();
+  const float* mp = m.data_ptr<float>();
+  const bool* vp = ok.data_ptr<bool>();
+  bool* op = out.data_ptr<bool>();
+  at::parallel_for(0, T * Q, 64, [&](std::int64_t begin, std::int64_t end) {
+    std::vector<std::pair<float, std::int64_t>> d;
+    for (std::int64_t tq = begin; tq < end; ++tq) {
+      const std::int64_t t = tq / Q;
+      d.clear();
+      for (std::int64_t j = 0; j < Km; ++j) {
+        if (!vp[t * Km + j]) continue;
+        const float mx = mp[(t * Km + j) * 2], my = mp[(t * Km + j) * 2 + 1];
+        float best = std::numeric_limits<float>::infinity();
+        for (std::int64_t i = 0; i < W; ++i) {
+          const float dx = wp[(tq * W + i) * 2] - mx, dy = wp[(tq * W + i) * 2 + 1] - my;
+          best = std::min(best, dx * dx + dy * dy);
+        }
+        d.emplace_back(best, j);
+      }
+      const auto n = std::min<std::size_t>(static_cast<std::size_t>(k), d.size());
+      std::partial_sort(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(n), d.end());
+      for (std::size_t i = 0; i < n; ++i) op[tq * Km + d[i].second] = true;
+    }
+  });
+  return out;
+}
+
 }  // namespace
 
 Encoding NetImpl::encode(const Batch& b) {
@@ -300,21 +342,12 @@ Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, st
     const Tensor qk = content + query_pos;
     content = layer->ln1->forward(content + layer->self_attn->forward(qk, qk, content));
     const Tensor a = layer->agent_attn->forward(content + dq, context_agents, context_agents, agent_mask);
-    // Dynamic map collection: the candidates nearest to the query's predicted path.
-    Tensor selected, selected_mask;
-    {
-      torch::NoGradGuard no_grad;
-      Tensor dist = (waypoints.unsqueeze(3) - map_xy.view({T, 1, 1, Km, 2})).norm(2, -1).amin(2);
-      dist = dist.masked_fill(map_mask.logical_not().unsqueeze(1), 1e9);
-      selected = std::get<1>(dist.topk(kq, -1, /*largest=*/false, /*sorted=*/true));
-      selected_mask = map_mask.unsqueeze(1).expand({T, Q, Km}).gather(2, selected);
-      selected = selected + torch::arange(T, torch::kLong).view({T, 1, 1}) * Km;
-    }
-    const Tensor flat = selected.reshape({-1});
-    const Tensor keys = layer->map_attn->k->forward(context_map).reshape({T * Km, D}).index_select(0, flat).view({T * Q, kq, D});
-    const Tensor values = layer->map_attn->v->forward(context_map).reshape({T * Km, D}).index_select(0, flat).view({T * Q, kq, D});
-    const Tensor m = layer->map_attn->attend((content + dq).reshape({T * Q, 1, D}), keys, values, selected_mask.reshape({T * Q, kq}))
-                         .view({T, Q, D}) * selected_mask.any(-1, true).to(content.dtype());
+    // Dynamic map collection: each query attends to the candidates nearest to
+    // its predicted path. As a mask over all of the target's candidates, so the
+    // attention is one batched matrix product rather than a gather per query.
+    const Tensor collected = nearest_candidates(waypoints.detach(), map_xy, map_mask, kq);
+    const Tensor m = layer->map_attn->forward(content + dq, context_map, context_map, collected) *
+                     collected.any(-1, true).to(content.dtype());
     content = layer->ln2->forward(content + layer->fuse->forward(torch::cat({center, a, m}, -1)));
     content = layer->ln3->forward(content + layer->ffn->forward(content));
     out.scores.push_back(layer->score->forward(content).squeeze(-1));
@@ -399,6 +432,10 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w) {
   return terms;
 }
 
+torch::Tensor intention_point_tensor(const SceneInputs& in) {
+  return torch::from_blob(const_cast<float*>(in.intention_points.data()), {in.targets, in.queries, 2}, torch::kFloat).clone();
+}
+
 Batch to_batch(const SceneInputs& in) {
   auto f32 = [](const std::vector<float>& v, std::vector<std::int64_t> shape) {
     return torch::from_blob(const_cast<float*>(v.data()), shape, torch::kFloat).clone();
@@ -423,7 +460,7 @@ Batch to_batch(const SceneInputs& in) {
   b.target_context_agents = i64(in.target_context_agents, {T, in.target_agents});
   b.target_context_polylines = i64(in.target_context_polylines, {T, in.target_polylines});
   b.target_speed = f32(in.target_speed_mps, {T});
-  b.intention_points = f32(in.intention_points, {T, in.queries, 2});
+  b.intention_points = intention_point_tensor(in);
   if (!in.target_future.empty()) {
     b.target_future = f32(in.target_future, {T, kFutureSteps, kFutureFeatures});
     b.target_future_valid = mask(in.target_future_valid, {T, kFutureSteps});

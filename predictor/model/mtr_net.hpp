@@ -18,6 +18,8 @@ struct Batch {
   std::int64_t agents = 0, polylines = 0;
 };
 Batch to_batch(const SceneInputs& in);
+/// SceneInputs::intention_points as targets x queries x 2.
+torch::Tensor intention_point_tensor(const SceneInputs& in);
 
 struct Output {
   std::vector<torch::Tensor> scores;  ///< Per decoder layer: targets x queries (logits).

@@ -251,14 +251,33 @@ void fill_target_context(SceneInputs& in, const MtrModelConfig& c) {
 
 }  // namespace
 
+void set_intention_points(SceneInputs& in, const std::vector<const Eigen::Matrix2Xd*>& intention_points) {
+  if (intention_points.size() != static_cast<std::size_t>(in.targets)) {
+    throw std::invalid_argument("set_intention_points: one intention point set per target");
+  }
+  in.queries = static_cast<int>(intention_points.front()->cols());
+  in.intention_points.clear();
+  in.intention_points.reserve(static_cast<std::size_t>(in.targets * in.queries * 2));
+  for (const Eigen::Matrix2Xd* pts : intention_points) {
+    if (pts->cols() != in.queries) throw std::invalid_argument("set_intention_points: targets differ in their number of intention points");
+    for (int q = 0; q < in.queries; ++q) in.intention_points.insert(in.intention_points.end(), {float((*pts)(0, q)), float((*pts)(1, q))});
+  }
+}
+
 SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
                                const std::vector<const Eigen::Matrix2Xd*>& intention_points, const MtrModelConfig& c, bool crop,
                                const std::vector<AgentFuture>* futures) {
-  if (targets.empty()) throw std::invalid_argument("build_scene_inputs: no targets");
   if (intention_points.size() != targets.size()) throw std::invalid_argument("build_scene_inputs: one intention point set per target");
+  SceneInputs in = build_scene_inputs(map, scene, targets, c, crop, futures);
+  set_intention_points(in, intention_points);
+  return in;
+}
+
+SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
+                               const MtrModelConfig& c, bool crop, const std::vector<AgentFuture>* futures) {
+  if (targets.empty()) throw std::invalid_argument("build_scene_inputs: no targets");
   SceneInputs in;
   in.targets = static_cast<int>(targets.size());
-  in.queries = static_cast<int>(intention_points.front()->cols());
   in.points_per_polyline = c.map_points_per_polyline;
   in.neighbours = c.encoder_neighbours;
   in.target_agents = c.target_agents;
@@ -308,9 +327,6 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
     const AgentHistory& a = scene.agents[targets[t]];
     in.target_token.push_back(token_of_agent[targets[t]]);
     in.target_speed_mps.push_back(float(a.speed_mps.back()));
-    const Eigen::Matrix2Xd& pts = *intention_points[t];
-    if (pts.cols() != in.queries) throw std::invalid_argument("build_scene_inputs: targets differ in their number of intention points");
-    for (int q = 0; q < in.queries; ++q) in.intention_points.insert(in.intention_points.end(), {float(pts(0, q)), float(pts(1, q))});
   }
   fill_target_context(in, c);
 

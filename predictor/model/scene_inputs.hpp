@@ -96,6 +96,12 @@ struct SceneInputs {
 SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
                                const std::vector<const Eigen::Matrix2Xd*>& intention_points, const MtrModelConfig& config,
                                bool crop, const std::vector<AgentFuture>* futures = nullptr);
+/// The same without intention points (queries = 0), for a caller that computes
+/// them meanwhile; set_intention_points adds them.
+SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
+                               const MtrModelConfig& config, bool crop, const std::vector<AgentFuture>* futures = nullptr);
+/// Each target's points (2 x Q, agent frame, the same Q for all), replacing any.
+void set_intention_points(SceneInputs& inputs, const std::vector<const Eigen::Matrix2Xd*>& intention_points);
 
 /// MTR's inference selection: indices of at most `modes` candidates, by score
 /// descending, skipping any whose endpoint lies within `distance_m` of one

@@ -118,6 +118,7 @@ int main(int argc, char** argv) {
   int worse = 0, compared = 0;
   for (std::size_t i = 0; std::getline(lines, line); ++i) {
     const auto j = nlohmann::json::parse(line);
+    if (j["seconds"].is_null()) continue;  // fewer road-graph nodes than k
     sk_seconds.push_back(j["seconds"].get<double>());
     if (padded[i]) continue;
     const double ratio = inertia[i] / j["inertia"].get<double>();

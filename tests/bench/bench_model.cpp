@@ -1,7 +1,8 @@
 // The MTR-style model's costs on this machine, in one run (default config):
 // inference latency for one grid_urban scene with all its targets in one call
-// (10, 50, 150, 280 targets, and the targets within 50 m of one agent as the
-// closed loop asks), intention points included; and training target-samples/s.
+// (10, 50, 150, 280 targets; the targets within 50 m of one agent, and the 40
+// nearest one, as the closed loop asks), intention points included; and
+// training target-samples/s.
 //
 //   build/tests/bench/bench_model [--dataset grid_urban.h5] [--model DIR] [--threads N]
 // Without --dataset it records 180 s of grid_urban; without --model it times
@@ -58,6 +59,17 @@ Scene around_one_agent(const Scene& scene) {
   return best;
 }
 
+// The `n` targets nearest to the first one (itself included): a closed loop's ego and its surroundings.
+Scene nearest_targets(const Scene& scene, std::size_t n) {
+  Scene s = scene;
+  const Eigen::Vector2d centre = scene.agents[scene.targets.front()].xy.back();
+  std::stable_sort(s.targets.begin(), s.targets.end(), [&](std::size_t a, std::size_t b) {
+    return (scene.agents[a].xy.back() - centre).squaredNorm() < (scene.agents[b].xy.back() - centre).squaredNorm();
+  });
+  s.targets.resize(std::min(n, s.targets.size()));
+  return s;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -94,6 +106,7 @@ int main(int argc, char** argv) {
   std::vector<std::pair<std::string, Scene>> cases;
   for (std::size_t n : {10, 50, 150, 280}) cases.emplace_back(std::to_string(n), with_targets(busiest->scene, n));
   cases.emplace_back("within 50 m of one agent", around_one_agent(busiest->scene));
+  cases.emplace_back("40 nearest one agent", nearest_targets(busiest->scene, 40));
   for (const auto& [label, scene] : cases) {
     const double s_ms = median_ms(*stat, scene, 5), d_ms = median_ms(*dyn, scene, 5);
     const auto t = Clock::now();

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Peer for bench_intents: scikit-learn KMeans (k-means++, n_init=1) on the same
 road-graph points. Input: a binary file of agents, each `uint32 n` then n (x, y)
-float64 pairs. Output: one JSON line per agent with fit seconds and inertia."""
+float64 pairs. Output: one JSON line per agent with fit seconds and inertia
+(null for fewer points than clusters)."""
 import json
 import struct
 import sys
@@ -21,6 +22,9 @@ def main(path, k):
         offset += 4
         x = np.frombuffer(data, dtype="<f8", count=2 * n, offset=offset).reshape(n, 2).copy()
         offset += 16 * n
+        if n < k:  # scikit-learn refuses fewer points than clusters; ours pads
+            print(json.dumps({"n": n, "seconds": None, "inertia": None}))
+            continue
         best = float("inf")
         inertia = None
         for _ in range(3):
