@@ -13,6 +13,8 @@
 #include <thread>
 
 #include "bridge/process.hpp"
+#include "predictor/model/mtr.hpp"
+#include "predictor/static_intents.hpp"
 #include "sim/scenario.hpp"
 #include "sim/sweep/sweep.hpp"
 #include "tests/support/nets.hpp"
@@ -116,6 +118,37 @@ TEST_F(Sweep, RunsAsAJobArrayOnASingleNodeSlurmCluster) {
   // The same runs as a local sweep gives, byte for byte.
   ASSERT_EQ(sweep({"-o", (dir / "local").string(), "-j", "2", "-q"}).exit_code, 0);
   EXPECT_EQ(run_files(dir / "out"), run_files(dir / "local"));
+}
+
+TEST_F(Sweep, ATrainedModelIsAnArmInItsTrainedModeOrTheListedOnes) {
+  const MtrConfig tiny = load_mtr_config(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml");
+  std::filesystem::create_directories(dir / "models/mixed");
+  MtrModel(tiny, default_static_intents(), IntentMode::mixed).save(dir / "models/mixed" / kModelFileName);
+  const std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml";
+  const auto file = test::write_text(dir.path(), "m.yaml",
+                                     "scenarios: [" + scenario + "]\npredictors:\n  - models/mixed\n  - models/mixed: [static]\nseeds: 1\n");
+  const SweepSpec spec = load_sweep(file);
+  ASSERT_EQ(spec.arms.size(), 2u);
+  EXPECT_EQ(spec.arms[0].label(), "mtr-mixed");
+  EXPECT_EQ(spec.arms[0].intents, "mixed");
+  EXPECT_EQ(spec.arms[1].label(), "mtr-mixed-static");
+  EXPECT_EQ(spec.arms[0].predictor, (dir / "models/mixed").string());
+  // Both drive the ego to the end.
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "sweep", file.string(), "--cache", (dir / "cache").string(), "-j", "2", "-o",
+                                       (dir / "out").string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  for (const char* arm : {"mtr-mixed", "mtr-mixed-static"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir / "out/runs/grid_small_ego" / arm / "violations-1/seed-1/closed_loop.json")) << arm;
+  }
+  // A folder without a model is named with what is missing.
+  const auto bad = test::write_text(dir.path(), "b.yaml", "scenarios: [" + scenario + "]\npredictors: [models/none_here]\n");
+  try {
+    load_sweep(bad);
+    ADD_FAILURE() << "a folder without a model was accepted";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("models/none_here/model.pt"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(Sweep, BadSweepKeysNameTheKeyAndTheLine) {

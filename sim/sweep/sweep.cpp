@@ -14,6 +14,8 @@
 
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
+#include "predictor/intent_generator.hpp"
+#include "predictor/model/mtr.hpp"
 #include "sim/scenario.hpp"
 #include "predictor/yaml_fields.hpp"
 
@@ -22,6 +24,13 @@ namespace intentloop {
 using Fields = YamlFields<ScenarioError>;
 
 std::string SweepArm::label() const {
+  if (model) {
+    // The model's folder name; its intent mode too when that differs (a model trained with mixed points run with static ones).
+    std::filesystem::path path(predictor);
+    if (path.filename() == kModelFileName) path = path.parent_path();
+    const std::string folder = path.filename().string();
+    return "mtr-" + folder + (folder == intents ? "" : "-" + intents);
+  }
   return predictor == "intent-kinematic" ? predictor + "-" + intents : predictor;
 }
 
@@ -40,16 +49,39 @@ std::string flat(const std::string& key) {
   return f;
 }
 
-std::vector<SweepArm> read_arms(Fields& top, const YAML::Node& list) {
+bool is_builtin_predictor(const std::string& name) {
+  return name == "none" || name == "cv" || name == "ctra" || name == "intent-kinematic";
+}
+
+// A predictor entry's name: a built-in one as it is, a trained model's folder
+// (relative to the sweep file) as its absolute path.
+SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, const std::filesystem::path& base) {
+  if (is_builtin_predictor(name)) return {name, "mixed"};
+  const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
+  if (!is_model_path(folder.string())) {
+    top.fail(at, "'predictors' names '" + name + "' (cv, ctra, intent-kinematic, none, or a trained model's folder: no " +
+                     (folder / kModelFileName).string() + ")");
+  }
+  SweepArm arm{folder.string(), "mixed", true};
+  try {
+    arm.intents = std::string(to_string(MtrModel::load(folder).trained_mode()));  // a bare entry runs as trained
+  } catch (const std::exception& e) {
+    top.fail(at, "'predictors' names '" + name + "': " + e.what());
+  }
+  return arm;
+}
+
+std::vector<SweepArm> read_arms(Fields& top, const YAML::Node& list, const std::filesystem::path& base) {
   std::vector<SweepArm> arms;
   if (!list || !list.IsSequence() || list.size() == 0) top.fail(list ? list : YAML::Node(), "'predictors' must be a non-empty list");
   for (const auto& entry : list) {
     if (entry.IsScalar()) {
-      arms.push_back({entry.as<std::string>(), "mixed"});
+      arms.push_back(arm_of(top, entry, entry.as<std::string>(), base));
       continue;
     }
     if (!entry.IsMap() || entry.size() != 1) top.fail(entry, "a 'predictors' entry is a name, or 'name: [intent modes]'");
     const std::string name = entry.begin()->first.as<std::string>();
+    const SweepArm arm = arm_of(top, entry, name, base);
     const YAML::Node modes = entry.begin()->second;
     if (!modes.IsSequence() || modes.size() == 0) top.fail(modes, "'predictors." + name + "' must list intent modes");
     for (const auto& m : modes) {
@@ -57,12 +89,7 @@ std::vector<SweepArm> read_arms(Fields& top, const YAML::Node& list) {
       if (mode != "static" && mode != "dynamic" && mode != "mixed") {
         top.fail(m, "'predictors." + name + "' has intent mode '" + mode + "' (static, dynamic or mixed)");
       }
-      arms.push_back({name, mode});
-    }
-  }
-  for (const SweepArm& a : arms) {
-    if (a.predictor != "none" && a.predictor != "cv" && a.predictor != "ctra" && a.predictor != "intent-kinematic") {
-      top.fail(list, "'predictors' names '" + a.predictor + "' (cv, ctra, intent-kinematic, none)");
+      arms.push_back({arm.predictor, mode, arm.model});
     }
   }
   return arms;
@@ -97,7 +124,7 @@ SweepSpec load_sweep(const std::filesystem::path& path) {
     if (!scenario.ego) top.fail(f, "'scenarios': " + p.string() + " has no 'ego' section to drive");
     s.scenarios.push_back(p);
   }
-  s.arms = read_arms(top, top.take("predictors"));
+  s.arms = read_arms(top, top.take("predictors"), base);
   if (const YAML::Node scales = top.take("violation_scales")) {
     s.violation_scales.clear();
     if (!scales.IsSequence() || scales.size() == 0) top.fail(scales, "'violation_scales' must be a non-empty list of numbers");

@@ -14,9 +14,12 @@ namespace intentloop {
 
 /// One predictor of a sweep and the intent mode it runs with.
 struct SweepArm {
-  std::string predictor;  ///< make_predictor's names, or "none".
+  std::string predictor;  ///< make_predictor's names, "none", or a trained model's folder (absolute).
   std::string intents;    ///< static | dynamic | mixed.
-  /// "intent-kinematic-dynamic", "cv", "none": the arm's name in paths and reports.
+  bool model = false;     ///< `predictor` is a trained model.
+  /// "intent-kinematic-dynamic", "cv", "none", "mtr-mixed" (a model's folder,
+  /// with the intent mode when it differs from the folder's name): the arm's
+  /// name in paths and reports.
   std::string label() const;
 };
 
