@@ -118,6 +118,29 @@ Scene scene_of_samples(const std::vector<const Sample*>& samples) {
   return scene;
 }
 
+std::vector<std::vector<std::size_t>> scene_groups(const Dataset& ds, int stride) {
+  std::map<std::pair<std::uint16_t, std::int64_t>, std::size_t> group_of;
+  std::vector<std::vector<std::size_t>> groups;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    const auto key = std::make_pair(ds.sample_run[i], std::llround(ds.samples[i].time_s * 10.0));
+    const auto [it, fresh] = group_of.try_emplace(key, groups.size());
+    if (fresh) groups.emplace_back();
+    groups[it->second].push_back(i);
+  }
+  std::vector<std::vector<std::size_t>> kept;
+  for (std::size_t g = 0; g < groups.size(); g += static_cast<std::size_t>(std::max(1, stride))) kept.push_back(std::move(groups[g]));
+  return kept;
+}
+
+Scene scene_of_group(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph) {
+  std::vector<const Sample*> samples;
+  for (std::size_t i : members) samples.push_back(&ds.samples[i]);
+  Scene scene = scene_of_samples(samples);
+  const std::uint16_t run = ds.sample_run[members.front()];
+  if (run < ds.signals.size()) scene.signals = signals_at(ds.signals[run], scene.time_s, graph);
+  return scene;
+}
+
 void append_scene_context(const std::vector<const Sample*>& samples, const std::function<std::int64_t(std::size_t)>& scene_of,
                           std::vector<ObjectPrediction>& objects) {
   std::set<std::pair<std::int64_t, std::string>> seen;

@@ -38,6 +38,13 @@ ObjectPrediction context_object_of(const NeighbourTrack& neighbour, std::int64_t
 /// other agent they see, once each (no signal states).
 Scene scene_of_samples(const std::vector<const Sample*>& samples);
 
+/// A dataset's samples grouped by scene (run and time), each group in sample
+/// order, the groups by their first sample; every `stride`-th group only.
+std::vector<std::vector<std::size_t>> scene_groups(const Dataset& ds, int stride = 1);
+
+/// The scene of one of those groups, with its run's signal states.
+Scene scene_of_group(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph);
+
 /// The state in `frame` of every signalled connection of the net, in the
 /// net's connection order: a scene's signals.
 std::vector<SignalLinkState> signal_link_states(const SumoNet& net, const Frame& frame);

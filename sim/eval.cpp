@@ -133,29 +133,6 @@ std::vector<const Sample*> all_samples(const Dataset& ds) {
   return out;
 }
 
-// The scene of `members` (samples of one run at one time): their targets, every
-// neighbour they see, and the signal states then.
-Scene scene_of_samples(const Dataset& ds, const std::vector<std::size_t>& members, const LaneGraph& graph) {
-  std::vector<const Sample*> samples;
-  for (std::size_t i : members) samples.push_back(&ds.samples[i]);
-  Scene scene = scene_of_samples(samples);
-  const std::uint16_t run = ds.sample_run[members.front()];
-  if (run < ds.signals.size()) scene.signals = signals_at(ds.signals[run], scene.time_s, graph);
-  return scene;
-}
-
-// Samples grouped by scene, each group in sample order, the groups by their first sample.
-std::vector<std::vector<std::size_t>> scenes_of(const Dataset& ds) {
-  std::map<std::int64_t, std::size_t> group_of;
-  std::vector<std::vector<std::size_t>> groups;
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const auto [it, fresh] = group_of.try_emplace(scene_of(ds, i), groups.size());
-    if (fresh) groups.emplace_back();
-    groups[it->second].push_back(i);
-  }
-  return groups;
-}
-
 // One sample's per-sample numbers: errors, label, intent mode and the paper's deviation.
 SampleScore score_sample(const Dataset& ds, std::size_t i, const ObjectPrediction& object, const TargetPrediction& prediction,
                          const LaneGraph& graph) {
@@ -213,9 +190,9 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
   out.scores.resize(ds.samples.size());
   Progress progress("eval " + options.predictor, static_cast<double>(ds.samples.size()), options.progress);
   std::size_t done = 0;
-  for (const std::vector<std::size_t>& members : scenes_of(ds)) {
+  for (const std::vector<std::size_t>& members : scene_groups(ds)) {
     const RunContext& ctx = *context_of_run[ds.sample_run[members.front()]];
-    const std::vector<TargetPrediction> predictions = ctx.predictor->predict(scene_of_samples(ds, members, ctx.net->graph));
+    const std::vector<TargetPrediction> predictions = ctx.predictor->predict(scene_of_group(ds, members, ctx.net->graph));
     for (std::size_t k = 0; k < members.size(); ++k) {
       const std::size_t i = members[k];
       out.objects[i] = object_of(ds.samples[i], predictions.at(k));

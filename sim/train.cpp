@@ -33,34 +33,15 @@ AgentFuture future_of(const std::array<StateRow, kFutureSteps>& states, const st
   return f;
 }
 
-// Samples grouped by (run, time), in file order.
-std::vector<std::vector<std::size_t>> scene_groups(const Dataset& ds, int stride) {
-  std::map<std::pair<std::uint16_t, std::int64_t>, std::size_t> group_of;
-  std::vector<std::vector<std::size_t>> groups;
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const auto key = std::make_pair(ds.sample_run[i], std::llround(ds.samples[i].time_s * 10.0));
-    const auto [it, fresh] = group_of.try_emplace(key, groups.size());
-    if (fresh) groups.emplace_back();
-    groups[it->second].push_back(i);
-  }
-  std::vector<std::vector<std::size_t>> kept;
-  for (std::size_t g = 0; g < groups.size(); g += static_cast<std::size_t>(stride)) kept.push_back(std::move(groups[g]));
-  return kept;
-}
-
 TrainingScene training_scene(const Dataset& ds, const std::vector<std::size_t>& members, const IntentGenerator& generator) {
   TrainingScene ts;
   ts.generator = &generator;
-  std::vector<const Sample*> samples;
-  for (std::size_t i : members) samples.push_back(&ds.samples[i]);
-  ts.scene = scene_of_samples(samples);
-  const std::uint16_t run = ds.sample_run[members.front()];
-  if (run < ds.signals.size()) ts.scene.signals = signals_at(ds.signals[run], ts.scene.time_s, generator.graph());
-  // scene_of_samples lists the targets first, then each new neighbour in sample order.
+  ts.scene = scene_of_group(ds, members, generator.graph());
   std::map<std::string, std::size_t> index;
   for (std::size_t a = 0; a < ts.scene.agents.size(); ++a) index[ts.scene.agents[a].id] = a;
   ts.futures.resize(ts.scene.agents.size());
-  for (const Sample* s : samples) {
+  for (std::size_t i : members) {
+    const Sample* s = &ds.samples[i];
     ts.futures[index.at(s->agent_id)] = future_of(s->future, s->future_valid);
     for (const NeighbourTrack& nb : s->neighbours) ts.futures[index.at(nb.id)] = future_of(nb.future().states, nb.future().valid);
   }

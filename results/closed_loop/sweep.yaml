@@ -9,5 +9,8 @@ predictors:
   - intent-kinematic: [static, dynamic, mixed]
   - cv
   - none
+  - ../models/static     # the trained MTR-style models (results/models/), each in its trained mode
+  - ../models/dynamic
+  - ../models/mixed
 violation_scales: [1.0]
 seeds: 1-5

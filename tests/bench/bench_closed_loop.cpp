@@ -1,7 +1,8 @@
 // The closed loop's cost, in the same run: the real-time factor of
 // `intentloop drive` on grid_urban_ego (simulated seconds per wall second,
 // from the ego's departure to its arrival or the run's end) with each
-// predictor, against `record` of the same scenario; then sweep throughput
+// predictor (the trained mixed model of results/models/ among them), against
+// `record` of the same scenario; then sweep throughput
 // (runs per hour) of four grid_small_ego runs at -j 1 and -j 2.
 //
 //   build/tests/bench/bench_closed_loop [--cache DIR]
@@ -14,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "bridge/process.hpp"
 
@@ -52,11 +54,20 @@ int main(int argc, char** argv) {
   const double record_s = seconds_of({INTENTLOOP_CLI, "record", urban, "-q", "--cache", cache, "-o", (tmp / "r.h5").string()});
   std::printf("grid_urban_ego, %.0f simulated s (the ego from 125 s)\n", sim_s);
   std::printf("  record                            : %6.2f s wall, real-time factor %5.1fx\n", record_s, sim_s / record_s);
-  for (const char* p : {"none", "cv", "intent-kinematic"}) {
-    const double s = seconds_of({INTENTLOOP_CLI, "drive", urban, "--predictor", p, "--intents", "dynamic", "-q", "--cache", cache, "-o",
-                                 (tmp / p).string()});
-    const double covered_s = simulated_s(tmp / p, sim_s);
-    std::printf("  drive --predictor %-16s: %6.2f s wall for %.0f simulated s, real-time factor %5.1fx (record's %5.1fx)\n", p, s,
+  struct Arm {
+    std::string label, predictor, intents;
+  };
+  const std::vector<Arm> arms = {{"none", "none", "dynamic"},
+                                 {"cv", "cv", "dynamic"},
+                                 {"intent-kinematic", "intent-kinematic", "dynamic"},
+                                 {"trained mixed model", source + "/results/models/mixed", "mixed"}};
+  for (std::size_t i = 0; i < arms.size(); ++i) {
+    const Arm& a = arms[i];
+    const auto out = tmp / ("arm" + std::to_string(i));
+    const double s = seconds_of({INTENTLOOP_CLI, "drive", urban, "--predictor", a.predictor, "--intents", a.intents, "-q", "--cache", cache, "-o",
+                                 out.string()});
+    const double covered_s = simulated_s(out, sim_s);
+    std::printf("  drive %-28s: %6.2f s wall for %.0f simulated s, real-time factor %5.1fx (record's %5.1fx)\n", a.label.c_str(), s,
                 covered_s, covered_s / s, sim_s / record_s);
   }
   const std::string sweep_file = (tmp / "four.yaml").string();
