@@ -299,10 +299,10 @@ EgoSpec read_ego(Fields& f, const YAML::Node& node) {
   if (f.has("events")) {
     Fields events = f.child("events");
     if (events.has("cut_in")) {
-      const YAML::Node node = events.take("cut_in");
+      const YAML::Node cut_in = events.take("cut_in");
       CutInSpec c;
       c.after_s = -1.0;
-      if (!node.IsNull()) {
+      if (!cut_in.IsNull()) {
         Fields ci = events.child("cut_in");
         c.after_s = ci.has("after") ? ci.positive("after", 0.0, true) : -1.0;
         c.min_gap_m = ci.positive("min_gap", c.min_gap_m, true);
@@ -315,11 +315,11 @@ EgoSpec read_ego(Fields& f, const YAML::Node& node) {
           for (const auto& edge : edges) c.edges.push_back(edge.as<std::string>());
         }
         c.window_s = ci.positive("window", c.window_s);
-        if (c.max_gap_m <= c.min_gap_m) ci.fail(node, "'ego.events.cut_in.max_gap' must exceed 'min_gap'");
+        if (c.max_gap_m <= c.min_gap_m) ci.fail(cut_in, "'ego.events.cut_in.max_gap' must exceed 'min_gap'");
         ci.finish();
       }
       if (c.edges.empty()) {
-        if (e.route.empty()) f.fail(node, "'ego.events.cut_in' needs 'edges' when the ego has 'from' and 'to'");
+        if (e.route.empty()) f.fail(cut_in, "'ego.events.cut_in' needs 'edges' when the ego has 'from' and 'to'");
         c.edges.assign(e.route.begin(), e.route.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(2, e.route.size())));
       }
       e.cut_in = c;
