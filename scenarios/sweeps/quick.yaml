@@ -3,6 +3,9 @@
 name: quick
 scenarios: [../closed_loop/grid_small_ego.yaml]   # relative to this file
 predictors:
+  - ../../results/models/static    # the trained MTR-style models, each with the points it was trained with
+  - ../../results/models/dynamic
+  - ../../results/models/mixed
   - intent-kinematic: [static, dynamic, mixed]
   - cv
   - none               # reacts only to the current state
