@@ -222,8 +222,10 @@ std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generato
   return std::make_unique<IntentKinematic>(generator, mode, params, threads);
 }
 
+bool is_builtin_predictor(const std::string& name) { return name == "cv" || name == "ctra" || name == "intent-kinematic"; }
+
 void check_predictor_name(const std::string& name) {
-  if (name != "cv" && name != "ctra" && name != "intent-kinematic" && !is_model_path(name)) {
+  if (!is_builtin_predictor(name) && !is_model_path(name)) {
     throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + ", or a trained model's folder or " +
                                 kModelFileName + ")");
   }

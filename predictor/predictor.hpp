@@ -101,6 +101,8 @@ std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generato
 /// The names make_predictor knows: "cv, ctra, intent-kinematic", and any path
 /// to a trained MTR model (predictor/model/mtr.hpp).
 inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
+/// Whether `name` is one of kPredictorNames (a built-in predictor, not a model path).
+bool is_builtin_predictor(const std::string& name);
 /// Throws std::invalid_argument unless make_predictor knows `name`.
 void check_predictor_name(const std::string& name);
 /// A predictor by name; `generator` (and its lane graph) must outlive it.

@@ -202,22 +202,18 @@ class MtrPredictor final : public Predictor {
       batch = mtr::to_batch(inputs);
       encoding = model_->net->encode(batch);
     };
-    if (threads_ == 1) {
-      points_share(0);
-      encode_scene();
-    } else {
-      parallel_slices(helpers + 1, threads_, [&](std::size_t first, std::size_t last) {
-        for (std::size_t w = first; w < last; ++w) w == 0 ? encode_scene() : points_share(w - 1);
-      });
-    }
+    // With one thread, both run in turn on it.
+    parallel_slices(helpers + 1, threads_, [&](std::size_t first, std::size_t last) {
+      for (std::size_t w = first; w < last; ++w) w == 0 ? encode_scene() : points_share(w - 1);
+    });
     std::vector<const Eigen::Matrix2Xd*> points;
     for (const Intents& i : intents) points.push_back(&i.points);
     set_intention_points(inputs, points);
     batch.intention_points = mtr::intention_point_tensor(inputs);
-    // Targets in chunks over the threads: the decoder's tensors stay small
-    // enough for the allocator's heap and the caches.
-    // An even number of chunks, so that two threads share even a small scene;
-    // a function of the target count only, so that results do not depend on threads.
+    // Targets in chunks shared by the threads, small enough for the allocator's
+    // heap and the caches; an even number, so that two threads share even a
+    // small scene, and a function of the target count only, so that results do
+    // not depend on the thread count.
     const std::size_t n_targets = scene.targets.size();
     const std::size_t chunks = std::min(n_targets, 2 * ((n_targets + 2 * kMaxDecodeChunk - 1) / (2 * kMaxDecodeChunk)));
     const std::size_t chunk_size = (n_targets + chunks - 1) / chunks;
