@@ -39,7 +39,7 @@ class TickPredictor {
 class InprocPredictor final : public TickPredictor {
  public:
   InprocPredictor(const LaneGraph& graph, const StaticIntents& statics, const RunOptions& o)
-      : generator_(graph, statics), predictor_(make_predictor(o.predictor, generator_, o.intents)) {}
+      : generator_(graph, statics), predictor_(make_predictor(o.predictor, generator_, o.intents, o.threads)) {}
   std::vector<TargetPrediction> predict(const Scene& scene, std::uint64_t) override { return predictor_->predict(scene); }
 
  private:
@@ -52,7 +52,7 @@ class SpawnedNode {
  public:
   SpawnedNode(const RunOptions& o) {
     std::vector<std::string> argv = {o.intentloop_binary.string(), "predictor", "serve", "--predictor", o.predictor, "--intents",
-                                     std::string(to_string(o.intents)), "--domain", std::to_string(o.domain.domain_id),
+                                     std::string(to_string(o.intents)), "--domain", std::to_string(o.domain.domain_id), "--threads", std::to_string(o.threads),
                                      "--static", o.static_intents.empty() ? std::string("builtin") : o.static_intents.string()};
     if (!o.domain.config_file.empty()) argv.insert(argv.end(), {"--dds-config", o.domain.config_file.string()});
     std::vector<char*> args;

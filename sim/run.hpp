@@ -20,6 +20,7 @@ enum class Transport { inproc, dds };
 struct RunOptions {
   std::string predictor = "intent-kinematic";  ///< make_predictor's names.
   IntentMode intents = IntentMode::mixed;
+  int threads = 1;                             ///< The predictor's threads, in process or in the spawned node.
   std::filesystem::path static_intents;        ///< Empty: the built-in set ("builtin").
   Transport transport = Transport::inproc;
   bool spawn = false;                          ///< dds: start `intentloop predictor serve` for the run.

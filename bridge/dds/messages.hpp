@@ -54,6 +54,9 @@ class LaneMapMessage {
  public:
   explicit LaneMapMessage(const MapContent& map);
   const intentloop_msg_LaneMap& get() const { return msg_; }
+  // msg_ points into the members: a copy or move would leave it dangling.
+  LaneMapMessage(const LaneMapMessage&) = delete;
+  LaneMapMessage& operator=(const LaneMapMessage&) = delete;
 
  private:
   const MapContent& map_;
@@ -72,6 +75,9 @@ class SceneMessage {
   /// `signal_states`: one letter per map signal link, in map order.
   SceneMessage(const Scene& scene, const std::string& run_id, std::uint64_t step, const std::string& signal_states);
   const intentloop_msg_Scene& get() const { return msg_; }
+  // msg_ points into the members: a copy or move would leave it dangling.
+  SceneMessage(const SceneMessage&) = delete;
+  SceneMessage& operator=(const SceneMessage&) = delete;
 
  private:
   std::string run_id_, signal_states_;
@@ -103,6 +109,9 @@ class PredictionsMessage {
   PredictionsMessage(const std::vector<TargetPrediction>& predictions, const std::string& run_id, std::uint64_t step,
                      const std::string& predictor, double compute_s);
   const intentloop_msg_Predictions& get() const { return msg_; }
+  // msg_ points into the members: a copy or move would leave it dangling.
+  PredictionsMessage(const PredictionsMessage&) = delete;
+  PredictionsMessage& operator=(const PredictionsMessage&) = delete;
 
  private:
   std::string run_id_, predictor_;

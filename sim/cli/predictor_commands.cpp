@@ -66,6 +66,7 @@ void register_run_command(CLI::App& app) {
     bool spawn = false, dump = false, quiet = false;
     double tick_s = 0.1, timeout_s = 10.0, duration_s = 0.0;
     std::uint32_t domain = 0;
+    int threads = 1;
   };
   auto a = std::make_shared<RunArgs>();
   CLI::App* run = app.add_subcommand("run", "Drive SUMO, ask a predictor at every tick (in process or over DDS) and score what it says");
@@ -74,6 +75,8 @@ void register_run_command(CLI::App& app) {
   run->add_option("--predictor", a->predictor, kPredictorNames)->capture_default_str();
   run->add_option("--intents", a->intents, "static | dynamic | mixed")->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
   run->add_option("--static", a->statics, kStaticOptionHelp);
+  run->add_option("--threads", a->threads, "Predictor threads (a trained model's; intent-kinematic splits the targets), in process or in the spawned node")
+      ->capture_default_str()->check(CLI::Range(1, 64));
   run->add_option("--transport", a->transport, "inproc (this process) or dds (a predictor node over DDS)")
       ->capture_default_str()->check(CLI::IsMember({"inproc", "dds"}));
   run->add_flag("--spawn", a->spawn, "dds: start `intentloop predictor serve` for the run (otherwise wait for one)");
@@ -97,6 +100,7 @@ void register_run_command(CLI::App& app) {
     o.predictor = a->predictor;
     check_predictor_name(o.predictor);
     o.intents = *parse_intent_mode(a->intents);
+    o.threads = a->threads;
     o.static_intents = a->statics == "builtin" ? std::filesystem::path() : static_intents_file(a->statics);
     o.transport = a->transport == "dds" ? Transport::dds : Transport::inproc;
     o.spawn = a->spawn;

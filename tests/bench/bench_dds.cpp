@@ -1,17 +1,24 @@
 // Round trip Scene -> Predictions through `intentloop predictor serve` (cv) in
 // another process, against ddsperf's ping-pong with the Scene's payload size,
-// in the same run, both on the loopback-only configuration.
+// in the same run, both on the loopback-only configuration. Two clients: one
+// answering from the Predictions listener (ddsperf's default ping), one waiting
+// on a waitset as `intentloop run` does (against ddsperf's waitset ping).
 //
 //   build/tests/bench/bench_dds [--agents 100] [--targets 10] [--rounds 1000] [--domain 41]
 
+#include <fcntl.h>
 #include <signal.h>
+#include <unistd.h>
 #include <spawn.h>
 #include <sys/wait.h>
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
+#include <mutex>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <regex>
 #include <string>
 #include <thread>
@@ -31,12 +38,18 @@ extern char** environ;
 
 namespace {
 
-pid_t spawn(std::vector<std::string> argv) {
+// `quiet`: the child's stdout goes to /dev/null (ddsperf pong prints its stats).
+pid_t spawn(std::vector<std::string> argv, bool quiet = false) {
   std::vector<char*> args;
   for (std::string& a : argv) args.push_back(a.data());
   args.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  if (quiet) posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
   pid_t pid = -1;
-  if (posix_spawnp(&pid, args[0], nullptr, nullptr, args.data(), environ) != 0) throw std::runtime_error("cannot start " + argv[0]);
+  const int rc = posix_spawnp(&pid, args[0], &actions, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
   return pid;
 }
 
@@ -85,21 +98,35 @@ double percentile(std::vector<double> v, double p) {
   return v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1))];
 }
 
-// ddsperf ping against ddsperf pong, `size` bytes: the median of its last report, in us.
-double ddsperf_median_us(std::size_t size, std::uint32_t domain) {
+struct PeerRoundTrip {
+  double median_us = -1.0;  // twice ddsperf's median latency
+  double mean_us = -1.0;    // twice ddsperf's mean latency
+  double counted_us = -1.0; // the report's second divided by its round-trip count
+};
+
+// ddsperf ping against ddsperf pong, `size` bytes, each side triggered by a
+// listener or a waitset, from its last report. ddsperf prints half the round
+// trip (its one-way estimate; ddsperf.c divides by 2), so the round trip is
+// twice that; the count of trips in the report's second checks it.
+PeerRoundTrip ddsperf_round_trip(std::size_t size, std::uint32_t domain, const std::string& ping_mode, const std::string& pong_mode) {
   const std::string uri =
       "<Domain Id=\"" + std::to_string(domain) + "\"/><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
       "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>";
   ::setenv("CYCLONEDDS_URI", uri.c_str(), 1);
-  const pid_t pong = spawn({"ddsperf", "-D", "8", "pong"});
+  const pid_t pong = spawn({"ddsperf", "-D", "8", "pong", pong_mode}, true);
   std::this_thread::sleep_for(300ms);
-  const ProcessResult ping = run_process({"ddsperf", "-D", "5", "ping", "size", std::to_string(size)}, {.check = false});
+  const ProcessResult ping =
+      run_process({"ddsperf", "-D", "5", "ping", "size", std::to_string(size), ping_mode}, {.check = false});
   stop(pong);
   ::unsetenv("CYCLONEDDS_URI");
-  double median = -1.0;
-  const std::regex pattern(R"(size \d+ mean [0-9.]+us min [0-9.]+us 50% ([0-9.]+)us)");
-  for (std::sregex_iterator it(ping.stdout_text.begin(), ping.stdout_text.end(), pattern), end; it != end; ++it) median = std::stod((*it)[1]);
-  return median;
+  PeerRoundTrip trip;
+  const std::regex pattern(R"(size \d+ mean ([0-9.]+)us min [0-9.]+us 50% ([0-9.]+)us .* cnt (\d+))");
+  for (std::sregex_iterator it(ping.stdout_text.begin(), ping.stdout_text.end(), pattern), end; it != end; ++it) {
+    trip.mean_us = 2.0 * std::stod((*it)[1]);
+    trip.median_us = 2.0 * std::stod((*it)[2]);
+    trip.counted_us = 1e6 / std::stod((*it)[3]);
+  }
+  return trip;
 }
 
 // The node's own work per scene, in this process (medians over 2,000 scenes, us).
@@ -128,6 +155,68 @@ NodeCosts node_costs(const dds::MapContent& map, const Scene& scene) {
   return {percentile(convert, 0.5), percentile(predict, 0.5), percentile(answer, 0.5)};
 }
 
+using SceneWriter = dds::Writer<intentloop_msg_Scene>;
+using PredictionsReader = dds::Reader<intentloop_msg_Predictions>;
+
+// Round trips with this thread waiting on a waitset for each answer, as
+// `intentloop run` does: one wake-up per trip. The first 50 warm up.
+std::vector<double> waitset_round_trips(const SceneWriter& scenes, const PredictionsReader& answers,
+                                        const std::deque<dds::SceneMessage>& messages) {
+  std::vector<double> rtt_us;
+  for (std::size_t r = 0; r < messages.size(); ++r) {
+    const std::uint64_t step = messages[r].get().step;
+    const auto t0 = std::chrono::steady_clock::now();
+    scenes.write(messages[r].get());
+    bool got = false;
+    while (!got && answers.take(2000ms, [&](const intentloop_msg_Predictions& a) { got = a.step == step; })) {
+    }
+    if (!got) return {};
+    if (r >= 50) rtt_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return rtt_us;
+}
+
+// Round trips with each answer's listener writing the next scene on Cyclone's
+// receive thread, as ddsperf's default ping does: no thread wakes in between.
+std::vector<double> listener_round_trips(const SceneWriter& scenes, PredictionsReader& answers,
+                                         const std::deque<dds::SceneMessage>& messages) {
+  std::vector<double> rtt_us;
+  std::mutex mutex;
+  std::condition_variable finished;
+  std::size_t next = 0;
+  auto sent_at = std::chrono::steady_clock::now();
+  answers.listen([&](const intentloop_msg_Predictions& a) {
+    std::lock_guard lock(mutex);
+    if (next == 0 || next > messages.size() || a.step != messages[next - 1].get().step) return;
+    const auto now = std::chrono::steady_clock::now();
+    if (next > 50) rtt_us.push_back(std::chrono::duration<double, std::micro>(now - sent_at).count());
+    if (next == messages.size()) {
+      ++next;
+      finished.notify_one();
+      return;
+    }
+    sent_at = std::chrono::steady_clock::now();
+    scenes.write(messages[next++].get());
+  });
+  std::unique_lock lock(mutex);
+  next = 1;
+  sent_at = std::chrono::steady_clock::now();
+  scenes.write(messages[0].get());
+  const bool done = finished.wait_for(lock, 60s, [&] { return next > messages.size(); });
+  lock.unlock();
+  answers.stop_listening();
+  return done ? rtt_us : std::vector<double>{};
+}
+
+void report(const char* client, const std::vector<double>& rtt_us, const PeerRoundTrip& peer, const char* peer_modes) {
+  const double ours = percentile(rtt_us, 0.5);
+  std::printf("  %s client: round trip median %.1f us, p90 %.1f us, p99 %.1f us\n", client, ours, percentile(rtt_us, 0.9),
+              percentile(rtt_us, 0.99));
+  std::printf("    ddsperf %s: round trip median %.1f us (mean %.1f us; 1 s / its count of trips: %.1f us)\n", peer_modes,
+              peer.median_us, peer.mean_us, peer.counted_us);
+  std::printf("    ratio of medians: %.2fx (target <= 1.5x)\n", ours / peer.median_us);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -153,34 +242,25 @@ int main(int argc, char** argv) {
     return 1;
   }
   const NodeCosts costs = node_costs(map, scene);
-  std::vector<double> rtt_us;
-  std::size_t payload = 0;
-  for (int r = -50; r < rounds; ++r) {
-    const dds::SceneMessage m(scene, "bench", static_cast<std::uint64_t>(r + 100), std::string());
-    if (r == 0) {
-      const auto& msg = m.get();
-      payload = msg.x_m._length * 8 * 4 + msg.valid._length + msg.agent_ids._length * 12 + msg.targets._length * 4;
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    scenes.write(m.get());
-    bool got = false;
-    while (!got && answers.take(2000ms, [&](const intentloop_msg_Predictions& a) { got = a.step == static_cast<std::uint64_t>(r + 100); })) {
-    }
-    if (!got) {
-      std::fprintf(stderr, "bench_dds: no answer to round %d\n", r);
-      stop(node);
-      return 1;
-    }
-    if (r >= 0) rtt_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  // Messages built beforehand: the clock covers the write, the trip and the take.
+  std::deque<dds::SceneMessage> messages;
+  for (int r = 0; r < rounds + 50; ++r) messages.emplace_back(scene, "bench", static_cast<std::uint64_t>(r + 50), std::string());
+  const auto& first = messages.front().get();
+  const std::size_t payload = first.x_m._length * 8 * 4 + first.valid._length + first.agent_ids._length * 12 + first.targets._length * 4;
+  const std::vector<double> waitset_us = waitset_round_trips(scenes, answers, messages);
+  const std::vector<double> listener_us = listener_round_trips(scenes, answers, messages);
+  if (waitset_us.empty() || listener_us.empty()) {
+    std::fprintf(stderr, "bench_dds: the predictor node stopped answering\n");
+    stop(node);
+    return 1;
   }
   stop(node);
-  const double peer = ddsperf_median_us(payload, domain + 1);
-  const double ours = percentile(rtt_us, 0.5);
+  const PeerRoundTrip peer_listener = ddsperf_round_trip(payload, domain + 1, "listener", "listener");
+  const PeerRoundTrip peer_waitset = ddsperf_round_trip(payload, domain + 2, "waitset", "listener");
   std::printf("Scene (%d agents, %d targets, ~%zu B) -> Predictions via `predictor serve --predictor cv`, %d rounds\n", agents, targets,
               payload, rounds);
-  std::printf("  ours    : median %.1f us, p90 %.1f us, p99 %.1f us\n", ours, percentile(rtt_us, 0.9), percentile(rtt_us, 0.99));
-  std::printf("  ddsperf : ping-pong %zu B, median %.1f us\n", payload, peer);
-  std::printf("  ratio   : %.2fx (target <= 1.5x)\n", ours / peer);
+  report("listener", listener_us, peer_listener, "ping listener, pong listener");
+  report("waitset", waitset_us, peer_waitset, "ping waitset, pong listener");
   std::printf("  node's work, in process (median): Scene -> scene %.1f us, cv predict %.1f us, Predictions message %.1f us\n",
               costs.convert_us, costs.predict_us, costs.answer_us);
   return 0;

@@ -1,8 +1,9 @@
 // Real-time factor of `run` with the cv predictor, in process and over DDS
 // (a spawned `predictor serve`), against `record` of the same scenario, in the
-// same run. Plain traffic (the scenario's violations off), 10 Hz ticks.
+// same run. Plain traffic (the scenario's violations off), 10 Hz ticks. With
+// --model, the trained model (in its trained intent mode) runs both ways too.
 //
-//   build/tests/bench/bench_run [--scenario FILE] [--duration S] [--cache DIR]
+//   build/tests/bench/bench_run [--scenario FILE] [--duration S] [--cache DIR] [--model DIR --threads N]
 
 #include <unistd.h>
 
@@ -10,7 +11,9 @@
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <utility>
 
+#include "predictor/model/mtr.hpp"
 #include "sim/record.hpp"
 #include "sim/run.hpp"
 
@@ -30,11 +33,15 @@ double seconds_of(F&& f) {
 int main(int argc, char** argv) {
   std::string scenario_file = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_urban.yaml";
   std::string cache = "build/cache";
+  std::string model;
+  int threads = 2;
   double duration_s = 200.0;  // grid_urban warms up for 120 s
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--scenario") == 0) scenario_file = argv[i + 1];
     else if (std::strcmp(argv[i], "--cache") == 0) cache = argv[i + 1];
     else if (std::strcmp(argv[i], "--duration") == 0) duration_s = std::stod(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--model") == 0) model = argv[i + 1];
+    else if (std::strcmp(argv[i], "--threads") == 0) threads = std::stoi(argv[i + 1]);
   }
   Scenario s = load_scenario(scenario_file);
   s.violations = {};
@@ -48,15 +55,38 @@ int main(int argc, char** argv) {
   run.predictor = "cv";
   run.cache_dir = cache;
   run.progress = false;
-  const double inproc_s = seconds_of([&] { run_live(s, s.seed, run, tmp + "-inproc"); });
-  run.transport = Transport::dds;
-  run.spawn = true;
   run.intentloop_binary = INTENTLOOP_CLI;
   run.domain.domain_id = 43;
-  const double dds_s = seconds_of([&] { run_live(s, s.seed, run, tmp + "-dds"); });
-  std::printf("scenario %s, %.0f simulated s, cv predictor, ticks every 0.1 s\n", s.name.c_str(), duration_s);
-  std::printf("  record        : %6.2f s wall, real-time factor %5.1fx\n", record_s, duration_s / record_s);
-  std::printf("  run inproc    : %6.2f s wall, real-time factor %5.1fx (%.2fx record's time)\n", inproc_s, duration_s / inproc_s, inproc_s / record_s);
-  std::printf("  run over DDS  : %6.2f s wall, real-time factor %5.1fx (%.2fx record's time)\n", dds_s, duration_s / dds_s, dds_s / record_s);
+  auto both_ways = [&](const std::string& label) {
+    run.transport = Transport::inproc;
+    run.spawn = false;
+    const double inproc_s = seconds_of([&] { run_live(s, s.seed, run, tmp + "-inproc-" + label); });
+    run.transport = Transport::dds;
+    run.spawn = true;
+    const double dds_s = seconds_of([&] { run_live(s, s.seed, run, tmp + "-dds-" + label); });
+    return std::pair{inproc_s, dds_s};
+  };
+  const auto [cv_inproc_s, cv_dds_s] = both_ways("cv");
+  std::printf("scenario %s, %.0f simulated s (%.0f s of ticks after the warm-up), ticks every 0.1 s\n", s.name.c_str(), duration_s,
+              duration_s - s.warmup_s);
+  std::printf("  record               : %6.2f s wall, real-time factor %5.1fx\n", record_s, duration_s / record_s);
+  // The warm-up has no ticks, so the wall time beyond record's, per tick, is
+  // what the predictor and the scoring cost.
+  const double ticks = (duration_s - s.warmup_s) / run.tick_s;
+  auto print = [&](const char* what, double wall_s) {
+    std::printf("  %-21s: %6.2f s wall, real-time factor %5.1fx (%.2fx record's time; %.1f ms per tick beyond it)\n", what, wall_s,
+                duration_s / wall_s, wall_s / record_s, 1e3 * (wall_s - record_s) / ticks);
+  };
+  print("run cv inproc", cv_inproc_s);
+  print("run cv over DDS", cv_dds_s);
+  if (!model.empty()) {
+    run.predictor = model;
+    run.intents = MtrModel::load(model).trained_mode();
+    run.threads = threads;
+    const auto [model_inproc_s, model_dds_s] = both_ways("model");
+    std::printf("  trained model %s (%s intents, %d threads):\n", model.c_str(), std::string(to_string(run.intents)).c_str(), threads);
+    print("run model inproc", model_inproc_s);
+    print("run model over DDS", model_dds_s);
+  }
   return 0;
 }
