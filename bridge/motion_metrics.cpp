@@ -7,6 +7,8 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <stdexcept>
+#include <string>
 
 namespace intentloop {
 namespace {
@@ -193,6 +195,51 @@ int overlaps(const std::vector<ObjectPrediction>& objects, const std::vector<std
   return 0;
 }
 
+// An object's first 6 scores normalised to sum to 1 (uniform when they sum to
+// 0), its speed scale and its trajectory bucket: what every horizon shares.
+struct ScoredObject {
+  std::size_t modes = 0;
+  std::array<double, kMaxModes> score{};
+  std::array<std::size_t, kMaxModes> by_score{};  // mode indices, highest score first
+  double scale = 1.0;
+  bool bucketed = false;
+  TrajectoryBucket bucket{};
+};
+
+ScoredObject scored_object(const ObjectPrediction& obj, BucketRules rules) {
+  ScoredObject o;
+  o.modes = std::min<std::size_t>(obj.predictions.size(), kMaxModes);
+  double total = 0.0;
+  for (std::size_t m = 0; m < o.modes; ++m) total += obj.predictions[m].score;
+  for (std::size_t m = 0; m < o.modes; ++m) {
+    o.score[m] = total > 0.0 ? obj.predictions[m].score / total : 1.0 / static_cast<double>(o.modes);
+    o.by_score[m] = m;
+  }
+  std::stable_sort(o.by_score.begin(), o.by_score.begin() + static_cast<std::ptrdiff_t>(o.modes),
+                   [&](std::size_t x, std::size_t y) { return o.score[x] > o.score[y]; });
+  o.scale = speed_scale(obj.current.velocity_mps.norm());
+  o.bucketed = classify_trajectory(obj.current, obj.future, o.bucket, rules);
+  // Right U-turns are scored with right turns (both versions).
+  if (o.bucketed && o.bucket == TrajectoryBucket::right_u_turn) o.bucket = TrajectoryBucket::right_turn;
+  return o;
+}
+
+// WOMD's mAP entries of one object at one horizon, by score: the first match
+// is a true positive, later matches false positives (which soft mAP drops),
+// non-matches false positives. `use(score, true_positive, later_match)`.
+template <class Use>
+void map_entries(const ObjectPrediction& obj, const ScoredObject& o, const Horizon& horizon, Use&& use) {
+  const GtState& gt = obj.future[static_cast<std::size_t>(horizon.future_index())];
+  bool found = false;
+  for (std::size_t i = 0; i < o.modes; ++i) {
+    const std::size_t m = o.by_score[i];
+    const Eigen::Vector2d& end = obj.predictions[m].xy[static_cast<std::size_t>(horizon.prediction_step)];
+    const bool match = is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, o.scale);
+    use(o.score[m], match && !found, match && found);
+    found |= match;
+  }
+}
+
 }  // namespace
 
 MetricCell MotionMetrics::class_mean(AgentClass c) const {
@@ -232,18 +279,10 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, cons
     const std::size_t index = subset != nullptr ? (*subset)[s] : s;
     const ObjectPrediction& obj = objects.at(index);
     if (!obj.current.valid) continue;
-    const std::size_t k = std::min<std::size_t>(obj.predictions.size(), kMaxModes);
+    const ScoredObject o = scored_object(obj, rules);
+    const std::size_t k = o.modes;
     if (k == 0) continue;
-    double total = 0.0;
-    for (std::size_t m = 0; m < k; ++m) total += obj.predictions[m].score;
-    std::vector<double> score(k);
-    for (std::size_t m = 0; m < k; ++m) score[m] = total > 0.0 ? obj.predictions[m].score / total : 1.0 / static_cast<double>(k);
-    const double scale = speed_scale(obj.current.velocity_mps.norm());
-    const std::size_t top = static_cast<std::size_t>(std::max_element(score.begin(), score.end()) - score.begin());
-    TrajectoryBucket bucket{};
-    const bool bucketed = classify_trajectory(obj.current, obj.future, bucket, rules);
-    // Right U-turns are scored with right turns (both versions).
-    if (bucketed && bucket == TrajectoryBucket::right_u_turn) bucket = TrajectoryBucket::right_turn;
+    const std::size_t top = o.by_score[0];
 
     for (std::size_t h = 0; h < kHorizons.size(); ++h) {
       const Horizon& horizon = kHorizons[h];
@@ -276,34 +315,18 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, cons
       for (std::size_t m = 0; m < k; ++m) {
         const Eigen::Vector2d& end = obj.predictions[m].xy[static_cast<std::size_t>(horizon.prediction_step)];
         best_fde = std::min(best_fde, (end - gt.xy).norm());
-        matched |= is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, scale);
+        matched |= is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, o.scale);
       }
       a.fde_sum += best_fde;
       ++a.fde_n;
       a.miss_sum += matched ? 0.0 : 1.0;
       ++a.mr_n;
-      if (!bucketed) continue;
-      // mAP: predictions by score; the first match is a TP, later matches are FPs
-      // (dropped for soft mAP), non-matches FPs.
-      std::vector<std::size_t> order(k);
-      for (std::size_t m = 0; m < k; ++m) order[m] = m;
-      std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return score[x] > score[y]; });
-      bool found = false;
-      const auto b = static_cast<std::size_t>(bucket);
-      for (std::size_t m : order) {
-        const Eigen::Vector2d& end = obj.predictions[m].xy[static_cast<std::size_t>(horizon.prediction_step)];
-        const bool match = is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, scale);
-        if (match && !found) {
-          a.pr[b].push_back({score[m], true});
-          a.soft_pr[b].push_back({score[m], true});
-          found = true;
-        } else if (match) {
-          a.pr[b].push_back({score[m], false});
-        } else {
-          a.pr[b].push_back({score[m], false});
-          a.soft_pr[b].push_back({score[m], false});
-        }
-      }
+      if (!o.bucketed) continue;
+      const auto b = static_cast<std::size_t>(o.bucket);
+      map_entries(obj, o, horizon, [&](double score, bool true_positive, bool later_match) {
+        a.pr[b].push_back({score, true_positive});
+        if (!later_match) a.soft_pr[b].push_back({score, true_positive});
+      });
       ++a.gt[b];
     }
   }
@@ -334,6 +357,91 @@ MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, cons
       }
       cell.map = buckets > 0 ? map_sum / buckets : kNan;
       cell.soft_map = buckets > 0 ? soft_sum / buckets : kNan;
+    }
+  }
+  return out;
+}
+
+ObjectMapEntries object_map_entries(const ObjectPrediction& obj, BucketRules rules) {
+  ObjectMapEntries out;
+  if (!obj.current.valid || obj.predictions.empty()) return out;
+  const ScoredObject o = scored_object(obj, rules);
+  if (!o.bucketed) return out;
+  for (std::size_t h = 0; h < kHorizons.size(); ++h) {
+    if (!obj.future[static_cast<std::size_t>(kHorizons[h].future_index())].valid) continue;
+    out.bucket[h] = o.bucket;
+    map_entries(obj, o, kHorizons[h], [&](double score, bool true_positive, bool) { out.entries[h].push_back({score, true_positive}); });
+  }
+  return out;
+}
+
+MapResampler::MapResampler(const std::vector<ObjectPrediction>& objects, const std::vector<std::uint32_t>& scene_of,
+                           BucketRules rules) {
+  if (scene_of.size() != objects.size()) {
+    throw std::invalid_argument("MapResampler: " + std::to_string(scene_of.size()) + " scene indices for " +
+                                std::to_string(objects.size()) + " objects");
+  }
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const ObjectMapEntries e = object_map_entries(objects[i], rules);
+    for (std::size_t h = 0; h < kHorizons.size(); ++h) {
+      if (!e.bucket[h]) continue;
+      Bucket& b = buckets_[static_cast<std::size_t>(objects[i].agent_class)][h][static_cast<std::size_t>(*e.bucket[h])];
+      for (const PrEntry& entry : e.entries[h]) b.entries.push_back({entry.score, scene_of[i], entry.true_positive});
+      b.truths.push_back(scene_of[i]);
+    }
+  }
+  for (auto& row : buckets_) {
+    for (auto& cell : row) {
+      for (Bucket& b : cell) {
+        std::stable_sort(b.entries.begin(), b.entries.end(), [](const Entry& x, const Entry& y) {
+          if (x.score != y.score) return x.score > y.score;
+          return !x.true_positive && y.true_positive;  // ties: false positives first, as average_precision
+        });
+      }
+    }
+  }
+}
+
+// With w copies of an entry: the copies of a true positive raise the precision
+// one after the other, so the envelope from the right over them is the one
+// after the last copy (or later); false positives never top the envelope of
+// the entries before them. So AP = sum over true positives of w / G times the
+// highest precision at or after the end of their copies.
+double MapResampler::weighted_ap(const Bucket& b, const std::vector<double>& w) {
+  double truths = 0.0;
+  for (std::uint32_t s : b.truths) truths += w[s];
+  if (truths <= 0.0) return kNan;
+  std::vector<std::pair<double, double>> tp;  // (weight, precision after its copies)
+  double seen = 0.0, hits = 0.0;
+  for (const Entry& e : b.entries) {
+    const double weight = w[e.scene];
+    if (weight <= 0.0) continue;
+    seen += weight;
+    if (!e.true_positive) continue;
+    hits += weight;
+    tp.emplace_back(weight, hits / seen);
+  }
+  double ap = 0.0, envelope = 0.0;
+  for (std::size_t i = tp.size(); i-- > 0;) {
+    envelope = std::max(envelope, tp[i].second);
+    ap += tp[i].first * envelope;
+  }
+  return ap / truths;
+}
+
+std::array<std::array<double, 3>, 3> MapResampler::map(const std::vector<double>& scene_weight) const {
+  std::array<std::array<double, 3>, 3> out{};
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (std::size_t h = 0; h < 3; ++h) {
+      double sum = 0.0;
+      int n = 0;
+      for (const Bucket& b : buckets_[c][h]) {
+        const double ap = weighted_ap(b, scene_weight);
+        if (std::isnan(ap)) continue;
+        sum += ap;
+        ++n;
+      }
+      out[c][h] = n > 0 ? sum / n : kNan;
     }
   }
   return out;

@@ -126,4 +126,41 @@ bool boxes_overlap(const Eigen::Vector2d& centre_a, double heading_a, double len
 MotionMetrics evaluate_motion(const std::vector<ObjectPrediction>& objects, const std::vector<std::size_t>* subset = nullptr,
                               BucketRules rules = BucketRules::womd2024);
 
+/// One object's mAP inputs per horizon: its trajectory bucket (none without a
+/// bucket, predictions or ground truth at the horizon) and its entries in
+/// score order, as evaluate_motion counts them (normalised scores; the first
+/// matching mode a true positive).
+struct ObjectMapEntries {
+  std::array<std::optional<TrajectoryBucket>, 3> bucket;
+  std::array<std::vector<PrEntry>, 3> entries;
+};
+ObjectMapEntries object_map_entries(const ObjectPrediction& object, BucketRules rules = BucketRules::womd2024);
+
+/// mAP per class and horizon again under scene weights, without scoring
+/// again: a bootstrap resample weights each scene by how often it was drawn.
+/// The entries are sorted once; each call is one pass over them. Equals
+/// evaluate_motion's mAP exactly when every weight is 1 (weight w acts as w
+/// copies of the scene's objects).
+class MapResampler {
+ public:
+  /// `scene_of[i]`: object i's scene, 0 ... scenes - 1.
+  MapResampler(const std::vector<ObjectPrediction>& objects, const std::vector<std::uint32_t>& scene_of, BucketRules rules);
+  /// [class][horizon]; NaN where no bucket has a ground truth of weight > 0.
+  std::array<std::array<double, 3>, 3> map(const std::vector<double>& scene_weight) const;
+
+ private:
+  struct Entry {
+    double score;
+    std::uint32_t scene;
+    bool true_positive;
+  };
+  struct Bucket {
+    std::vector<Entry> entries;         ///< In average_precision's order.
+    std::vector<std::uint32_t> truths;  ///< The scene of each ground truth.
+  };
+  std::array<std::array<std::array<Bucket, kBucketCount>, 3>, 3> buckets_;  ///< [class][horizon][bucket]
+  /// AP of one bucket under the weights; NaN without ground truth.
+  static double weighted_ap(const Bucket& bucket, const std::vector<double>& scene_weight);
+};
+
 }  // namespace intentloop

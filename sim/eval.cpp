@@ -218,11 +218,36 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
 
 namespace {
 
-// 95% intervals of minADE, minFDE and miss rate per class and horizon, by
-// resampling scenes with replacement: the samples of a scene share traffic, so
-// they are not independent draws.
+using MapDraws = std::array<std::array<std::array<std::vector<double>, 4>, 3>, 3>;
+
+// One resample's mAP per cell, per class (mean over horizons) and overall
+// (mean over classes), aggregated as overall_of does.
+void add_map_draws(const std::array<std::array<double, 3>, 3>& map, MapDraws& draws, std::array<std::vector<double>, 3>& class_draws,
+                   std::vector<double>& overall_draws) {
+  double overall = 0.0;
+  int classes = 0;
+  for (std::size_t c = 0; c < 3; ++c) {
+    double sum = 0.0;
+    int n = 0;
+    for (std::size_t h = 0; h < 3; ++h) {
+      if (std::isnan(map[c][h])) continue;
+      draws[c][h][3].push_back(map[c][h]);
+      sum += map[c][h];
+      ++n;
+    }
+    if (n == 0) continue;
+    class_draws[c].push_back(sum / n);
+    overall += sum / n;
+    ++classes;
+  }
+  if (classes > 0) overall_draws.push_back(overall / classes);
+}
+
+// 95% intervals of minADE, minFDE, miss rate and mAP per class and horizon,
+// and of mAP per class and overall, by resampling scenes with replacement: the
+// samples of a scene share traffic, so they are not independent draws.
 void add_bootstrap_intervals(const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores, int resamples,
-                             Json& metrics) {
+                             BucketRules buckets, Json& metrics) {
   std::map<std::int64_t, std::size_t> scene_index;
   for (std::size_t i = 0; i < scores.size(); ++i) scene_index.try_emplace(objects[i].scene, scene_index.size());
   const std::size_t S = scene_index.size();
@@ -239,12 +264,24 @@ void add_bootstrap_intervals(const std::vector<ObjectPrediction>& objects, const
       if (sc.miss[h] >= 0) { x.miss += sc.miss[h]; ++x.miss_n; }
     }
   }
+  // mAP pools its entries across scenes, so it is resampled by weighting each
+  // scene with how often it was drawn; objects of no scored scene weigh 0.
+  std::vector<std::uint32_t> scene_of(objects.size(), static_cast<std::uint32_t>(S));
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    if (const auto it = scene_index.find(objects[i].scene); it != scene_index.end()) scene_of[i] = static_cast<std::uint32_t>(it->second);
+  }
+  const MapResampler map_resampler(objects, scene_of, buckets);
   std::mt19937_64 rng(1);  // fixed: the same evaluation gives the same intervals
-  std::array<std::array<std::array<std::vector<double>, 3>, 3>, 3> draws;  // [class][horizon][metric]
+  MapDraws draws;  // [class][horizon][metric]
+  std::array<std::vector<double>, 3> class_map_draws;
+  std::vector<double> overall_map_draws;
   for (int r = 0; r < resamples; ++r) {
     std::array<std::array<Sum, 3>, 3> total{};
+    std::vector<double> weight(S + 1, 0.0);
     for (std::size_t k = 0; k < S; ++k) {
-      const auto& s = per[rng() % S];
+      const std::size_t drawn = rng() % S;
+      weight[drawn] += 1.0;
+      const auto& s = per[drawn];
       for (std::size_t c = 0; c < 3; ++c) {
         for (std::size_t h = 0; h < 3; ++h) {
           Sum& t = total[c][h];
@@ -262,6 +299,7 @@ void add_bootstrap_intervals(const std::vector<ObjectPrediction>& objects, const
         if (t.miss_n > 0) draws[c][h][2].push_back(t.miss / t.miss_n);
       }
     }
+    add_map_draws(map_resampler.map(weight), draws, class_map_draws, overall_map_draws);
   }
   auto interval = [](std::vector<double> v) {
     if (v.size() < 2) return Json(nullptr);
@@ -269,13 +307,16 @@ void add_bootstrap_intervals(const std::vector<ObjectPrediction>& objects, const
     auto at = [&](double q) { return v[static_cast<std::size_t>(std::lround(q * static_cast<double>(v.size() - 1)))]; };
     return Json::array({at(0.025), at(0.975)});
   };
-  const char* names[] = {"min_ade_m", "min_fde_m", "miss_rate"};
+  const char* names[] = {"min_ade_m", "min_fde_m", "miss_rate", "map"};
   for (AgentClass c : kAgentClasses) {
+    Json& class_json = metrics["classes"][std::string(to_string(c))];
     for (std::size_t h = 0; h < 3; ++h) {
-      Json& cell = metrics["classes"][std::string(to_string(c))][std::to_string(static_cast<int>(kHorizons[h].seconds)) + "s"];
-      for (std::size_t m = 0; m < 3; ++m) cell["ci95"][names[m]] = interval(draws[static_cast<std::size_t>(c)][h][m]);
+      Json& cell = class_json[std::to_string(static_cast<int>(kHorizons[h].seconds)) + "s"];
+      for (std::size_t m = 0; m < 4; ++m) cell["ci95"][names[m]] = interval(draws[static_cast<std::size_t>(c)][h][m]);
     }
+    class_json["mean"]["ci95"]["map"] = interval(class_map_draws[static_cast<std::size_t>(c)]);
   }
+  metrics["overall"]["ci95"]["map"] = interval(overall_map_draws);
   metrics["bootstrap"] = {{"resamples", resamples}, {"unit", "scene"}, {"scenes", S}};
 }
 
@@ -297,20 +338,31 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
   metrics["overall"] = all["overall"];
   metrics["classes"] = all["classes"];
   for (const auto& [label, m] : tables.by_violation) metrics["by_violation"][label] = metrics_json(m);
-  if (header.bootstrap > 0) add_bootstrap_intervals(objects, scores, header.bootstrap, metrics);
+  if (header.bootstrap > 0) add_bootstrap_intervals(objects, scores, header.bootstrap, header.buckets, metrics);
 
   std::filesystem::create_directories(out_dir);
   write_file_atomically(out_dir / "metrics.json", metrics.dump(2) + "\n");
   std::ostringstream csv;
   csv << "index,agent_id,class,time_s,run,violation,deviation_m,mode_used,fallback";
   for (const char* h : {"3s", "5s", "8s"}) csv << ",min_ade_" << h << "_m,min_fde_" << h << "_m,miss_" << h;
+  // mAP's inputs, so that it can be recomputed outside: the trajectory bucket
+  // and the entries "score:true_positive" in score order (METRICS.md).
+  for (const char* h : {"3s", "5s", "8s"}) csv << ",map_bucket_" << h << ",map_entries_" << h;
   csv << "\n" << std::setprecision(9);
   auto num = [](double v) { return std::isfinite(v) ? std::to_string(v) : std::string(); };
-  for (const SampleScore& s : scores) {
+  for (std::size_t i = 0; i < scores.size(); ++i) {
+    const SampleScore& s = scores[i];
     csv << s.index << ',' << s.agent_id << ',' << to_string(s.agent_class) << ',' << s.time_s << ',' << s.run << ','
         << s.violation << ',' << num(s.deviation_m) << ',' << s.mode_used << ',' << s.fallback;
     for (std::size_t h = 0; h < 3; ++h) {
       csv << ',' << num(s.min_ade_m[h]) << ',' << num(s.min_fde_m[h]) << ',' << (s.miss[h] < 0 ? std::string() : std::to_string(s.miss[h]));
+    }
+    const ObjectMapEntries map = object_map_entries(objects[i], header.buckets);
+    for (std::size_t h = 0; h < 3; ++h) {
+      csv << ',' << (map.bucket[h] ? to_string(*map.bucket[h]) : "") << ',';
+      for (std::size_t e = 0; e < map.entries[h].size(); ++e) {
+        csv << (e > 0 ? " " : "") << map.entries[h][e].score << ':' << (map.entries[h][e].true_positive ? 1 : 0);
+      }
     }
     csv << '\n';
   }

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <numbers>
+#include <random>
+#include <stdexcept>
 
 #include <Eigen/Geometry>
 
@@ -288,6 +290,70 @@ TEST(MotionMetrics, OverlapRateAgainstTheOthersGroundTruth) {
   b.scene = 7;
   std::swap(a.predictions[0].score, a.predictions[1].score);
   EXPECT_EQ(evaluate_motion({a, b}).cells[0][2].overlap_rate, 0.0);
+}
+
+// Objects of 12 scenes, every class, several buckets, six modes each at
+// random offsets with random scores (some matching, some not).
+std::vector<ObjectPrediction> random_scenes(std::vector<std::uint32_t>& scene_of) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<ObjectPrediction> objects;
+  for (std::uint32_t scene = 0; scene < 12; ++scene) {
+    for (int k = 0; k < 9; ++k) {
+      const double speed = 1.0 + 15.0 * unit(rng);
+      ObjectPrediction o = shaped({8.0 * speed * (0.3 + unit(rng)), 30.0 * (unit(rng) - 0.5)}, 2.0 * (unit(rng) - 0.5), speed);
+      o.agent_class = kAgentClasses[static_cast<std::size_t>(k % 3)];
+      o.scene = scene;
+      for (int m = 0; m < 6; ++m) {
+        const double spread = 6.0 * unit(rng);
+        o.predictions.push_back(offset_prediction(o, {spread * (unit(rng) - 0.5), spread * (unit(rng) - 0.5)}, unit(rng)));
+      }
+      objects.push_back(o);
+      scene_of.push_back(scene);
+    }
+  }
+  return objects;
+}
+
+TEST(MotionMetrics, ResampledMapWithUnitWeightsIsTheMap) {
+  std::vector<std::uint32_t> scene_of;
+  const std::vector<ObjectPrediction> objects = random_scenes(scene_of);
+  const MotionMetrics m = evaluate_motion(objects);
+  const auto resampled = MapResampler(objects, scene_of, BucketRules::womd2024).map(std::vector<double>(12, 1.0));
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (std::size_t h = 0; h < 3; ++h) {
+      ASSERT_TRUE(std::isfinite(m.cells[c][h].map));
+      EXPECT_NEAR(resampled[c][h], m.cells[c][h].map, 1e-12) << "class " << c << " horizon " << h;
+    }
+  }
+}
+
+TEST(MotionMetrics, ResampledMapWeighsAScenesObjectsAsCopies) {
+  std::vector<std::uint32_t> scene_of;
+  const std::vector<ObjectPrediction> objects = random_scenes(scene_of);
+  const std::vector<double> weight = {0, 1, 2, 3, 1, 0, 0, 2, 1, 1, 0, 1};
+  std::vector<ObjectPrediction> copies;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    for (int k = 0; k < static_cast<int>(weight[scene_of[i]]); ++k) copies.push_back(objects[i]);
+  }
+  const MotionMetrics m = evaluate_motion(copies);
+  const auto resampled = MapResampler(objects, scene_of, BucketRules::womd2024).map(weight);
+  bool differs_from_unit = false;
+  const auto unit = MapResampler(objects, scene_of, BucketRules::womd2024).map(std::vector<double>(12, 1.0));
+  for (std::size_t c = 0; c < 3; ++c) {
+    for (std::size_t h = 0; h < 3; ++h) {
+      EXPECT_NEAR(resampled[c][h], m.cells[c][h].map, 1e-12) << "class " << c << " horizon " << h;
+      differs_from_unit |= std::abs(resampled[c][h] - unit[c][h]) > 1e-6;
+    }
+  }
+  EXPECT_TRUE(differs_from_unit);  // the weights matter for this fixture
+}
+
+TEST(MotionMetrics, ResamplerRejectsMismatchedSceneIndices) {
+  std::vector<std::uint32_t> scene_of;
+  const std::vector<ObjectPrediction> objects = random_scenes(scene_of);
+  scene_of.pop_back();
+  EXPECT_THROW(MapResampler(objects, scene_of, BucketRules::womd2024), std::invalid_argument);
 }
 
 }  // namespace

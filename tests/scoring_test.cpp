@@ -255,6 +255,14 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
       EXPECT_NE(check.stdout_text.find("ok"), std::string::npos) << check.stdout_text;
       // Agents too young to be targets are in the scenes, as obstacles for the overlap rate.
       EXPECT_EQ(check.stdout_text.find(" 0 context"), std::string::npos) << check.stdout_text;
+      // mAP and its scene-bootstrap interval, recomputed with numpy from samples.csv.
+      const auto map_script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "tests/tools/check_map.py";
+      const ProcessResult map_check = run_process({system_python(), map_script.string(), out.string()}, {.check = false});
+      EXPECT_EQ(map_check.exit_code, 0) << map_check.stdout_text << map_check.stderr_text;
+      const auto& map_ci = metrics["overall"]["ci95"]["map"];
+      ASSERT_TRUE(map_ci.is_array()) << metrics["overall"].dump();
+      EXPECT_LT(map_ci[0].get<double>(), map_ci[1].get<double>());
+      EXPECT_TRUE(metrics["classes"]["vehicle"]["8s"]["ci95"]["map"].is_array());
     }
     dirs.push_back(out.string());
   }

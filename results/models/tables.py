@@ -19,6 +19,10 @@ import sys
 import numpy as np
 import matplotlib
 
+# mAP from samples.csv: the independent recomputation shared with the tests.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tests", "tools"))
+from check_map import MapInputs, scene_ids  # noqa: E402
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
@@ -44,12 +48,6 @@ def column(rows, key):
     return np.array([float(r[key]) if r[key] != "" else math.nan for r in rows])
 
 
-def scene_ids(rows):
-    keys = [(r["run"], r["time_s"]) for r in rows]
-    index = {}
-    return np.array([index.setdefault(k, len(index)) for k in keys])
-
-
 def boot_mean(values, scenes, mask):
     """Mean of values[mask] and its 95% interval, resampling scenes."""
     ok = mask & np.isfinite(values)
@@ -68,6 +66,18 @@ def boot_diff(a, b, scenes, mask):
     return boot_mean(a - b, scenes, mask & np.isfinite(a) & np.isfinite(b))
 
 
+def boot_map_diff(a, b, scenes_count):
+    """Overall mAP of a minus b on the same scene resamples (paired), with its interval."""
+    point = a.overall(np.ones(scenes_count))[0] - b.overall(np.ones(scenes_count))[0]
+    draws = []
+    for chunk in range(0, RESAMPLES, 50):
+        idx = RNG.integers(0, scenes_count, size=(min(50, RESAMPLES - chunk), scenes_count))
+        w = np.zeros((idx.shape[0], scenes_count))
+        np.add.at(w, (np.arange(idx.shape[0])[:, None], idx), 1.0)
+        draws.append(a.overall(w) - b.overall(w))
+    return point, tuple(np.percentile(np.concatenate(draws), [2.5, 97.5]))
+
+
 def fmt(m, ci=None, digits=2):
     if m is None or (isinstance(m, float) and math.isnan(m)):
         return "–"
@@ -78,13 +88,21 @@ def fmt(m, ci=None, digits=2):
 
 
 def check_against_metrics(metrics, rows, label):
-    """The csv's vehicle minFDE at 8 s must equal metrics.json's (an outside recomputation)."""
+    """The csv's vehicle minFDE at 8 s and its overall mAP must equal metrics.json's
+    (an outside recomputation). Returns the mAP inputs."""
     cls = np.array([r["class"] for r in rows])
     fde = column(rows, "min_fde_8s_m")
     ours = np.nanmean(fde[cls == "vehicle"])
     theirs = metrics["classes"]["vehicle"]["8s"]["min_fde_m"]
     if abs(ours - theirs) > 1e-6 * max(1.0, abs(theirs)):
         sys.exit(f"{label}: samples.csv gives vehicle minFDE@8s {ours}, metrics.json {theirs}")
+    scenes = scene_ids(rows)
+    inputs = MapInputs(rows, scenes)
+    ours = inputs.overall(np.ones(scenes.max() + 1))[0]
+    theirs = metrics["overall"]["map"]
+    if abs(ours - theirs) > 1e-6:
+        sys.exit(f"{label}: samples.csv gives overall mAP {ours}, metrics.json {theirs}")
+    return inputs
 
 
 def class_cell(metrics, cls, h):
@@ -92,7 +110,7 @@ def class_cell(metrics, cls, h):
 
 
 def set_table(name, title, data):
-    out = [f"### {title}\n", "| predictor | veh minFDE 3 s | veh minFDE 5 s | veh minFDE 8 s [95% CI] | veh MR 8 s [95% CI] | veh mAP | cyc minFDE 8 s | ped minFDE 8 s | mAP (all) |",
+    out = [f"### {title}\n", "| predictor | veh minFDE 3 s | veh minFDE 5 s | veh minFDE 8 s [95% CI] | veh MR 8 s [95% CI] | veh mAP | cyc minFDE 8 s | ped minFDE 8 s | mAP (all) [95% CI] |",
            "|---|---|---|---|---|---|---|---|---|"]
     for key, label in PREDICTORS:
         if (name, key) not in data:
@@ -104,7 +122,7 @@ def set_table(name, title, data):
             label, fmt(class_cell(m, "vehicle", "3s").get("min_fde_m")), fmt(class_cell(m, "vehicle", "5s").get("min_fde_m")),
             fmt(v8.get("min_fde_m"), ci.get("min_fde_m")), fmt(v8.get("miss_rate"), ci.get("miss_rate"), 3),
             fmt(m["classes"]["vehicle"]["mean"]["map"], None, 3), fmt(class_cell(m, "cyclist", "8s").get("min_fde_m")),
-            fmt(class_cell(m, "pedestrian", "8s").get("min_fde_m")), fmt(m["overall"]["map"], None, 3)]) + " |")
+            fmt(class_cell(m, "pedestrian", "8s").get("min_fde_m")), fmt(m["overall"]["map"], m["overall"].get("ci95", {}).get("map"), 3)]) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -152,8 +170,8 @@ def main():
         for key, _ in PREDICTORS:
             d = os.path.join(eval_dir, f"{s}_{key}")
             if os.path.isdir(d):
-                data[(s, key)] = load(eval_dir, f"{s}_{key}")
-                check_against_metrics(*data[(s, key)], d)
+                metrics, rows = load(eval_dir, f"{s}_{key}")
+                data[(s, key)] = (metrics, rows, check_against_metrics(metrics, rows, d))
     md = ["## Per test set\n", "Vehicle minFDE and miss rate with the eval's 95% scene-bootstrap interval; mAP is the mean over 3, 5 and 8 s (March 2024 buckets).\n"]
     present = [(s, t) for s, t in SETS if any((s, k) in data for k, _ in PREDICTORS)]
     for s, title in present:
@@ -262,8 +280,8 @@ def main():
         md.append(text)
         findings[key] = rows
 
-    # Margins over the baselines (vehicle minFDE at 8 s, paired; mAP from the evals).
-    md.append("## Margins over the baselines\n\nVehicle minFDE at 8 s, model minus baseline, paired [95% CI]; mAP (all classes) model minus baseline, per set.\n")
+    # Margins over the baselines (vehicle minFDE at 8 s and mAP, paired).
+    md.append("## Margins over the baselines\n\nVehicle minFDE at 8 s and mAP (all classes), model minus baseline, paired over the same scene resamples [95% CI], per set.\n")
     md.append("| set | model | − intent-kinematic (same mode) | − constant velocity | ΔmAP vs intent-kinematic | ΔmAP vs cv |")
     md.append("|---|---|---|---|---|---|")
     margins = []
@@ -278,12 +296,13 @@ def main():
             mask = vehicle(G[a])
             d_ik = boot_diff(G[a]["fde"]["8s"], G[ik]["fde"]["8s"], G[a]["scene"], mask)
             d_cv = boot_diff(G[a]["fde"]["8s"], G["cv"]["fde"]["8s"], G[a]["scene"], mask)
-            map_a = data[(s, a)][0]["overall"]["map"]
-            dm_ik = map_a - data[(s, ik)][0]["overall"]["map"]
-            dm_cv = map_a - data[(s, "cv")][0]["overall"]["map"]
-            md.append(f"| {title} | {mode} | {fmt(*d_ik)} | {fmt(*d_cv)} | {dm_ik:+.3f} | {dm_cv:+.3f} |")
+            scenes = int(G[a]["scene"].max()) + 1
+            dm_ik = boot_map_diff(data[(s, a)][2], data[(s, ik)][2], scenes)
+            dm_cv = boot_map_diff(data[(s, a)][2], data[(s, "cv")][2], scenes)
+            md.append(f"| {title} | {mode} | {fmt(*d_ik)} | {fmt(*d_cv)} | {fmt(*dm_ik, 3)} | {fmt(*dm_cv, 3)} |")
             margins.append({"set": s, "mode": mode, "fde8_vs_ik": d_ik[0], "fde8_vs_ik_ci": list(d_ik[1]), "fde8_vs_cv": d_cv[0],
-                            "fde8_vs_cv_ci": list(d_cv[1]), "map_vs_ik": dm_ik, "map_vs_cv": dm_cv})
+                            "fde8_vs_cv_ci": list(d_cv[1]), "map_vs_ik": dm_ik[0], "map_vs_ik_ci": list(dm_ik[1]),
+                            "map_vs_cv": dm_cv[0], "map_vs_cv_ci": list(dm_cv[1])})
     findings["margins"] = margins
     md.append("")
     for s, title in present:
