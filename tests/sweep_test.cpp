@@ -9,13 +9,18 @@
 #include <chrono>
 #include <fstream>
 #include <map>
+#include <optional>
+#include <tuple>
 #include <sstream>
 #include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include "bridge/process.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/static_intents.hpp"
 #include "sim/scenario.hpp"
+#include "sim/sweep/report.hpp"
 #include "sim/sweep/sweep.hpp"
 #include "tests/support/nets.hpp"
 #include "tests/support/slurm.hpp"
@@ -149,6 +154,45 @@ TEST_F(Sweep, ATrainedModelIsAnArmInItsTrainedModeOrTheListedOnes) {
   } catch (const ScenarioError& e) {
     EXPECT_NE(std::string(e.what()).find("models/none_here/model.pt"), std::string::npos) << e.what();
   }
+}
+
+// A run's closed_loop.json with the given stress events (type, hard brakes, min TTC or null).
+std::string run_json(const std::vector<std::tuple<std::string, int, std::optional<double>>>& events) {
+  nlohmann::json metrics = {{"at_fault_collisions", 0}, {"collisions", 0},     {"min_ttc_s", 3.0},   {"ttc_within_bound", 1},
+                            {"hard_brakes", 0},         {"conflict_brakes", 0}, {"false_alarm_brakes", 0}, {"comfort", 1},
+                            {"speed_limit", 1},         {"score_without_progress", 1}, {"events", events.size()},
+                            {"event_at_fault_collisions", 0}, {"event_min_ttc_s", nullptr}, {"event_hard_brakes", 0}};
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& [type, hard, ttc] : events) {
+    list.push_back({{"type", type}, {"at_fault_collisions", 0}, {"hard_brakes", hard}, {"conflict_brakes", 1},
+                    {"false_alarm_brakes", 0}, {"min_ttc_s", ttc ? nlohmann::json(*ttc) : nlohmann::json(nullptr)}});
+  }
+  return nlohmann::json{{"ego", {{"distance_m", 100.0}, {"arrived", true}}}, {"metrics", metrics}, {"events", list}}.dump();
+}
+
+TEST_F(Sweep, ReportSplitsEveryEventMetricByEventType) {
+  const auto runs = dir / "fixture/runs/s/cv/violations-1";
+  for (const auto& [seed, text] : std::vector<std::pair<std::string, std::string>>{
+           {"seed-1", run_json({{"cut_in", 2, 1.5}, {"cut_in", 0, 0.9}, {"oncoming_uturn", 1, std::nullopt}})},
+           {"seed-2", run_json({{"cut_in", 1, 2.0}})},
+           {"seed-3", run_json({})}}) {
+    std::filesystem::create_directories(runs / seed);
+    test::write_text(runs / seed, "closed_loop.json", text);
+  }
+  const std::vector<ReportGroup> groups = collect_report({dir / "fixture"});
+  ASSERT_EQ(groups.size(), 1u);
+  const auto& cut_in = groups[0].by_event.at("cut_in");
+  EXPECT_EQ(cut_in.at("count").n, 3u);  // every run, 0 where none happened
+  EXPECT_DOUBLE_EQ(cut_in.at("count").mean, 1.0);
+  EXPECT_EQ(cut_in.at("hard_brakes").n, 2u);  // only the runs with a cut-in
+  EXPECT_DOUBLE_EQ(cut_in.at("hard_brakes").mean, 1.5);
+  EXPECT_DOUBLE_EQ(cut_in.at("min_ttc_s").mean, (0.9 + 2.0) / 2);  // the smaller of seed 1's two
+  const auto& uturn = groups[0].by_event.at("oncoming_uturn");
+  EXPECT_EQ(uturn.at("min_ttc_s").n, 0u);  // no TTC in its window
+  EXPECT_DOUBLE_EQ(uturn.at("count").mean, 1.0 / 3.0);
+  const std::string md = write_report(groups, dir / "fixture_report", false);
+  EXPECT_NE(md.find("## Per stress event: s, violations-1"), std::string::npos) << md;
+  EXPECT_NE(md.find("| cv | oncoming_uturn |"), std::string::npos) << md;
 }
 
 TEST_F(Sweep, BadSweepKeysNameTheKeyAndTheLine) {

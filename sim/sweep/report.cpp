@@ -53,6 +53,31 @@ std::string cell(const MetricSummary& m) {
   return s.str();
 }
 
+// Per scenario and violation scale, one row per arm and event type.
+std::string event_tables(const std::vector<ReportGroup>& groups) {
+  std::ostringstream md;
+  std::string section;
+  for (const ReportGroup& g : groups) {
+    if (g.by_event.empty()) continue;
+    const std::string here = g.scenario + ", " + g.violations;
+    if (here != section) {
+      section = here;
+      md << "\n## Per stress event: " << here << "\n\nMetrics within each event's window, over the runs in which it "
+            "happened (count: over every run).\n\n| arm | event |";
+      for (const std::string& m : event_metrics()) md << ' ' << m << " |";
+      md << "\n|---|---|";
+      for (std::size_t i = 0; i < event_metrics().size(); ++i) md << "---|";
+      md << '\n';
+    }
+    for (const auto& [type, by_metric] : g.by_event) {
+      md << "| " << g.arm << " | " << type << " |";
+      for (const std::string& m : event_metrics()) md << ' ' << cell(by_metric.at(m)) << " |";
+      md << '\n';
+    }
+  }
+  return md.str();
+}
+
 }  // namespace
 
 const std::vector<std::string>& report_metrics() {
@@ -62,6 +87,33 @@ const std::vector<std::string>& report_metrics() {
                                                  "event_min_ttc_s", "event_hard_brakes"};
   return names;
 }
+
+const std::vector<std::string>& event_metrics() {
+  static const std::vector<std::string> names = {"count", "at_fault_collisions", "min_ttc_s", "hard_brakes", "conflict_brakes",
+                                                 "false_alarm_brakes"};
+  return names;
+}
+
+namespace {
+
+// One run's events of each type: their count, the sums of their counts and the
+// smallest TTC (absent when no window had one).
+std::map<std::string, std::map<std::string, double>> events_by_type(const nlohmann::json& run) {
+  std::map<std::string, std::map<std::string, double>> out;
+  if (!run.contains("events")) return out;
+  for (const nlohmann::json& e : run["events"]) {
+    std::map<std::string, double>& m = out[e["type"].get<std::string>()];
+    m["count"] += 1.0;
+    for (const char* k : {"at_fault_collisions", "hard_brakes", "conflict_brakes", "false_alarm_brakes"}) m[k] += e[k].get<double>();
+    if (e["min_ttc_s"].is_number()) {
+      const double ttc = e["min_ttc_s"].get<double>();
+      m["min_ttc_s"] = m.contains("min_ttc_s") ? std::min(m["min_ttc_s"], ttc) : ttc;
+    }
+  }
+  return out;
+}
+
+}  // namespace
 
 std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>& sweep_dirs) {
   // key (scenario/arm/violations/seed) -> file; the same key twice must be the same bytes.
@@ -80,6 +132,8 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
   }
   std::map<std::string, ReportGroup> groups;
   std::map<std::string, std::map<std::string, std::vector<double>>> values;
+  // group -> runs' events by type (one entry per run, empty where none happened)
+  std::map<std::string, std::vector<std::map<std::string, std::map<std::string, double>>>> run_events;
   for (const auto& [key, file] : files) {
     std::vector<std::string> parts;
     for (const auto& p : std::filesystem::path(key)) parts.push_back(p.string());
@@ -95,10 +149,29 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
       const double v = value_of(run, m);
       if (!std::isnan(v)) values[group_key][m].push_back(v);
     }
+    run_events[group_key].push_back(events_by_type(run));
   }
   std::vector<ReportGroup> out;
   for (auto& [k, g] : groups) {
     for (const std::string& m : report_metrics()) g.metrics[m] = summarise(values[k][m]);
+    std::set<std::string> types;
+    for (const auto& run : run_events[k]) {
+      for (const auto& [type, m] : run) types.insert(type);
+    }
+    for (const std::string& type : types) {
+      for (const std::string& metric : event_metrics()) {
+        std::vector<double> v;
+        for (const auto& run : run_events[k]) {
+          const auto it = run.find(type);
+          if (it == run.end()) {
+            if (metric == "count") v.push_back(0.0);
+          } else if (it->second.contains(metric)) {
+            v.push_back(it->second.at(metric));
+          }
+        }
+        g.by_event[type][metric] = summarise(v);
+      }
+    }
     out.push_back(std::move(g));
   }
   return out;
@@ -129,8 +202,14 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
       metrics[m] = {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}};
     }
     md << '\n';
-    j.push_back({{"scenario", g.scenario}, {"arm", g.arm}, {"violations", g.violations}, {"seeds", g.seeds}, {"metrics", metrics}});
+    nlohmann::json events = nlohmann::json::object();
+    for (const auto& [type, by_metric] : g.by_event) {
+      for (const auto& [metric, s] : by_metric) events[type][metric] = {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}};
+    }
+    j.push_back({{"scenario", g.scenario}, {"arm", g.arm}, {"violations", g.violations}, {"seeds", g.seeds}, {"metrics", metrics},
+                 {"events", events}});
   }
+  md << event_tables(groups);
   write_file_atomically(out_dir / "report.md", md.str());
   write_file_atomically(out_dir / "report.json", j.dump(1) + "\n");
   if (figures && !groups.empty()) {

@@ -2,7 +2,8 @@
 // `intentloop report`: the closed-loop runs of one or more sweep folders (or
 // shards of one) merged into one comparison: per scenario, violation scale and
 // predictor arm, the mean of every metric over seeds with its 95% confidence
-// interval, as report.md and report.json, and a figure per metric.
+// interval, the same per stress-event type, as report.md and report.json, and
+// a figure per metric (per event metric: arm x event type).
 
 #include <filesystem>
 #include <map>
@@ -21,10 +22,17 @@ struct ReportGroup {
   std::string scenario, arm, violations;            ///< From the run's key.
   std::vector<std::string> seeds;
   std::map<std::string, MetricSummary> metrics;     ///< By metric name (kReportMetrics).
+  /// By stress-event type (cut_in, ...), then event_metrics(): over the runs in
+  /// which that event happened (`count` over every run).
+  std::map<std::string, std::map<std::string, MetricSummary>> by_event;
 };
 
 /// The metrics a report summarises, in table order.
 const std::vector<std::string>& report_metrics();
+/// The per-event-type metrics: how many events of the type a run had, and
+/// within their windows the at-fault collisions, the smallest TTC, the hard
+/// brakes, the conflict brakes and the false alarms among them.
+const std::vector<std::string>& event_metrics();
 
 /// Reads every runs/<scenario>/<arm>/violations-<x>/seed-<n>/closed_loop.json
 /// under the folders. The same run in two folders must be byte-identical

@@ -1,5 +1,7 @@
 """One figure per closed-loop metric from a sweep's report.json: bars per
-predictor arm, grouped by scenario and violation scale, with 95% CI whiskers.
+predictor arm, grouped by scenario and violation scale, with 95% CI whiskers;
+and one per stress-event metric (by_event_<metric>.png), grouped by scenario
+and event type.
 
     /usr/bin/python3 sim/sweep/report_figures.py REPORT.json OUT_DIR
 """
@@ -37,6 +39,36 @@ def main(report_path, out_dir):
         ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, f"{metric}.png"), dpi=100, metadata={"Software": None})
+        plt.close(fig)
+    event_figures(groups, arms, width, out_dir)
+
+
+def event_figures(groups, arms, width, out_dir):
+    """Per event metric: bars per arm, grouped by (scenario, violations, event type)."""
+    cells = sorted({(g["scenario"], g["violations"], t) for g in groups for t in g.get("events", {})})
+    if not cells:
+        return
+    metrics = list(next(g["events"][t] for g in groups for t in g.get("events", {})).keys())
+    for metric in metrics:
+        fig, ax = plt.subplots(figsize=(max(7.5, 1.6 * len(cells) * max(1, len(arms)) / 2 + 1.5), 4))
+        for a, arm in enumerate(arms):
+            xs, means, cis = [], [], []
+            for c, (scenario, violations, event) in enumerate(cells):
+                for g in groups:
+                    m = g.get("events", {}).get(event, {}).get(metric)
+                    if (g["scenario"], g["violations"], g["arm"]) == (scenario, violations, arm) and m and m["n"] > 0:
+                        xs.append(c + (a - (len(arms) - 1) / 2) * width)
+                        means.append(m["mean"])
+                        cis.append(m["ci95"])
+            ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
+        ax.set_xticks(range(len(cells)))
+        ax.set_xticklabels([f"{s}\n{e}" for s, _, e in cells])
+        over = "every run" if metric == "count" else "runs with the event"
+        ax.set_ylabel(f"{metric}\n(mean over {over})")
+        ax.set_title(f"Per stress event: {metric}, 95% CI over seeds")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        fig.tight_layout()
+        fig.savefig(os.path.join(out_dir, f"by_event_{metric}.png"), dpi=100, metadata={"Software": None})
         plt.close(fig)
 
 
