@@ -201,6 +201,43 @@ TEST_F(Model, SameSeedOneThreadTrainsTheSameAndResumeMatchesAnUnbrokenRun) {
   EXPECT_EQ(log_of(a.path()).back()["loss"], log_of(b.path()).back()["loss"]);
 }
 
+// With two threads, two replicas split each step's targets and sum their
+// gradients: the same step as one replica up to rounding, and the same run
+// every time.
+TEST_F(Model, TwoReplicasTrainAsOneUpToRoundingAndTheSameEachTime) {
+  MtrConfig one_step = tiny();
+  one_step.train.epochs = 1;
+  one_step.train.scene_stride = static_cast<int>(scenes().size());  // one scene: one step
+  test::ScratchDir single("replica_1"), split("replica_2");
+  TrainOptions o1 = options(one_step, single.path()), o2 = options(one_step, split.path());
+  o2.threads = 2;
+  const TrainSummary s1 = train_mtr(scenes(), MtrModel(one_step, default_static_intents(), IntentMode::dynamic), o1);
+  const TrainSummary s2 = train_mtr(scenes(), MtrModel(one_step, default_static_intents(), IntentMode::dynamic), o2);
+  EXPECT_NEAR(s2.first_step_loss, s1.first_step_loss, 1e-5 * std::abs(s1.first_step_loss));
+  const TrainingScene& ts = busiest();
+  const auto p1 = MtrModel::load(single / "last.pt").predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  const auto p2 = MtrModel::load(split / "last.pt").predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  ASSERT_EQ(p1.size(), p2.size());
+  double largest_m = 0.0;
+  for (std::size_t t = 0; t < p1.size(); ++t) {
+    ASSERT_EQ(p1[t].modes.size(), p2[t].modes.size());
+    for (std::size_t m = 0; m < p1[t].modes.size(); ++m) largest_m = std::max(largest_m, (p1[t].modes[m].xy.back() - p2[t].modes[m].xy.back()).norm());
+  }
+  EXPECT_LT(largest_m, 0.01) << "endpoints after one step, one replica against two";
+
+  MtrConfig c = tiny();
+  c.train.scene_stride = 4;
+  test::ScratchDir a("replica_a"), b("replica_b");
+  TrainOptions oa = options(c, a.path()), ob = options(c, b.path());
+  oa.threads = ob.threads = 2;
+  train_mtr(scenes(), MtrModel(c, default_static_intents(), IntentMode::dynamic), oa);
+  train_mtr(scenes(), MtrModel(c, default_static_intents(), IntentMode::dynamic), ob);
+  const auto pa = MtrModel::load(a / "last.pt").predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  const auto pb = MtrModel::load(b / "last.pt").predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  EXPECT_TRUE(same_predictions(pa, pb));
+  EXPECT_EQ(log_of(a.path()).back()["loss"], log_of(b.path()).back()["loss"]);
+}
+
 TEST(ModelNms, KeepsTheBestAndSkipsNeighboursWithin2_5m) {
   const std::vector<Eigen::Vector2d> ends = {{0, 0}, {1, 0}, {10, 0}, {10, 2}, {20, 0}, {30, 0}, {40, 0}, {50, 0}};
   const std::vector<double> scores = {0.30, 0.25, 0.15, 0.10, 0.08, 0.06, 0.04, 0.02};

@@ -425,11 +425,24 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w) {
   terms.reg = terms.reg / layers;
   terms.vel = terms.vel / layers;
   terms.cls = terms.cls / layers;
-  const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
-  const Tensor dense_err = ((out.dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);
-  terms.dense = dense_err.sum() / b.agent_future_valid.any(1).sum().clamp_min(1).to(torch::kFloat);
+  if (out.dense.defined()) {
+    const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
+    const Tensor dense_err = ((out.dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);
+    terms.dense = dense_err.sum() / b.agent_future_valid.any(1).sum().clamp_min(1).to(torch::kFloat);
+  } else {
+    terms.dense = torch::zeros({});
+  }
   terms.total = w.weight_reg * terms.reg + w.weight_vel * terms.vel + w.weight_cls * terms.cls + w.weight_dense * terms.dense;
   return terms;
+}
+
+Batch target_slice(const Batch& b, std::int64_t begin, std::int64_t count) {
+  Batch out = b;
+  for (Tensor* t : {&out.target_token, &out.target_context_agents, &out.target_context_polylines, &out.target_speed,
+                    &out.intention_points, &out.target_future, &out.target_future_valid}) {
+    if (t->defined()) *t = t->narrow(0, begin, count);
+  }
+  return out;
 }
 
 torch::Tensor intention_point_tensor(const SceneInputs& in) {

@@ -66,8 +66,13 @@ class NetImpl : public torch::nn::Module {
 
 /// MTR's loss (mtr-and-womd-metrics.md 1.5): per layer the positive query's GMM
 /// NLL and velocity L1 summed over valid steps plus cross-entropy over the
-/// queries, averaged over targets and layers; plus the dense future loss.
+/// queries, averaged over targets and layers; plus the dense future loss (zero
+/// when `out` has no dense output).
 LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weights);
+
+/// The batch with only targets [begin, begin + count): what decode(..., begin,
+/// count) answers, for its loss. The scene's tensors are shared, not copied.
+Batch target_slice(const Batch& batch, std::int64_t begin, std::int64_t count);
 
 /// The positive query of each target: the intention point nearest (L2) to the
 /// ground-truth endpoint (the last valid future step; the origin if none).

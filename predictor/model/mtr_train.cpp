@@ -1,11 +1,17 @@
 // Training: one scene per step, a cluster of its targets decoded against one
 // shared encoding; AdamW with step decay and clipping; a checkpoint per epoch.
+#include <array>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <random>
+#include <thread>
+#include <utility>
 
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
@@ -106,6 +112,67 @@ void append_line(const std::filesystem::path& file, const std::string& line) {
   out << line << '\n';
 }
 
+// One long-lived helper thread for the second replica: a fresh thread per
+// step would start with a cold allocator arena, which slows torch there 2-3x.
+class HelperThread {
+ public:
+  HelperThread() : thread_([this] { loop(); }) {}
+  ~HelperThread() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+  HelperThread(const HelperThread&) = delete;
+  HelperThread& operator=(const HelperThread&) = delete;
+
+  void start(std::function<void()> task) {
+    {
+      std::lock_guard lock(mutex_);
+      task_ = std::move(task);
+      done_ = false;
+    }
+    wake_.notify_all();
+  }
+  /// Waits for the task; rethrows what it threw.
+  void wait() {
+    std::unique_lock lock(mutex_);
+    finished_.wait(lock, [&] { return done_; });
+    if (failure_) std::rethrow_exception(std::exchange(failure_, nullptr));
+  }
+
+ private:
+  void loop() {
+    std::unique_lock lock(mutex_);
+    for (;;) {
+      wake_.wait(lock, [&] { return stop_ || task_; });
+      if (stop_) return;
+      std::function<void()> task = std::exchange(task_, nullptr);
+      lock.unlock();
+      std::exception_ptr failure;
+      try {
+        at::init_num_threads();  // this thread's OpenMP team size follows torch's current setting
+        task();
+      } catch (...) {
+        failure = std::current_exception();
+      }
+      lock.lock();
+      failure_ = failure;
+      done_ = true;
+      finished_.notify_all();
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_, finished_;
+  std::function<void()> task_;
+  std::exception_ptr failure_;
+  bool done_ = true, stop_ = false;
+  std::thread thread_;
+};
+
 }  // namespace
 
 namespace {
@@ -147,6 +214,11 @@ class Trainer {
       const LaneGraph* g = &s.generator->graph();
       if (!maps_.contains(g)) maps_.emplace(g, MapPolylines(*g, cfg_.model));
     }
+    if (o_.replicas < 0 || o_.replicas > 2) throw std::invalid_argument("train: replicas must be 0 (automatic), 1 or 2");
+    if (o_.replicas == 2 || (o_.replicas == 0 && o_.threads >= 2)) {
+      replica_ = mtr::Net(cfg_.model);
+      helper_ = std::make_unique<HelperThread>();
+    }
   }
 
   TrainSummary run() {
@@ -182,7 +254,8 @@ class Trainer {
 
  private:
   EpochStats epoch(int e) {
-    torch::set_num_threads(o_.threads);
+    // With two replicas each runs on its own thread with half the torch threads.
+    torch::set_num_threads(replica_ ? std::max(1, o_.threads / 2) : o_.threads);
     impl_.net->train();
     const double lr = learning_rate(cfg_.train, e);
     for (auto& group : optimizer_.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
@@ -224,10 +297,15 @@ class Trainer {
         build_scene_inputs(maps_.at(&ts.generator->graph()), ts.scene, targets, points, cfg_.model, /*crop=*/true, &ts.futures);
     const mtr::Batch batch = mtr::to_batch(inputs);
     const auto t1 = Clock::now();
-    const mtr::LossTerms terms = mtr::loss(impl_.net->forward(batch), batch, cfg_.train);
+    mtr::LossTerms terms;
+    if (replica_) {
+      terms = replicated_forward_backward(batch);
+    } else {
+      terms = mtr::loss(impl_.net->forward(batch), batch, cfg_.train);
+      optimizer_.zero_grad();
+      terms.total.backward();
+    }
     const auto t2 = Clock::now();
-    optimizer_.zero_grad();
-    terms.total.backward();
     torch::nn::utils::clip_grad_norm_(impl_.net->parameters(), cfg_.train.grad_clip_norm);
     optimizer_.step();
     stats.inputs_s += std::chrono::duration<double>(t1 - t0).count();
@@ -238,6 +316,62 @@ class Trainer {
     last_loss_ = terms.total.item<double>();
     if (std::isnan(first_loss_)) first_loss_ = last_loss_;
     return targets.size();
+  }
+
+  // Two replicas split the step's targets: each encodes the scene (about a
+  // fifth of a step's work) and decodes its half, forward and backward, on its
+  // own core. The gradients are summed in a fixed order, so this is the
+  // one-replica step up to rounding, and the same every time.
+  mtr::LossTerms replicated_forward_backward(const mtr::Batch& batch) {
+    {
+      torch::NoGradGuard no_grad;
+      const auto from = impl_.net->parameters(), to = replica_->parameters();
+      for (std::size_t i = 0; i < from.size(); ++i) to[i].copy_(from[i]);
+    }
+    const std::int64_t T = batch.target_token.size(0), half = (T + 1) / 2;
+    std::array<mtr::LossTerms, 2> parts;
+    auto part = [&](int r) {
+      mtr::Net& net = r == 0 ? impl_.net : replica_;
+      const std::int64_t begin = r == 0 ? 0 : half, count = r == 0 ? half : T - half;
+      const mtr::Encoding e = net->encode(batch);
+      mtr::Output out = net->decode(e, batch, begin, count);
+      if (r == 0) out.dense = e.dense;  // the dense loss once
+      mtr::LossTerms t = mtr::loss(out, mtr::target_slice(batch, begin, count), cfg_.train);
+      const double share = static_cast<double>(count) / static_cast<double>(T);
+      const MtrTrainConfig& w = cfg_.train;
+      t.reg = share * t.reg;
+      t.vel = share * t.vel;
+      t.cls = share * t.cls;
+      t.total = w.weight_reg * t.reg + w.weight_vel * t.vel + w.weight_cls * t.cls + w.weight_dense * t.dense;
+      t.total.backward();
+      parts[static_cast<std::size_t>(r)] = t;
+    };
+    optimizer_.zero_grad();
+    replica_->zero_grad(/*set_to_none=*/true);
+    const bool second = T - half > 0;
+    if (second) helper_->start([&] { part(1); });
+    std::exception_ptr failure;
+    try {
+      part(0);
+    } catch (...) {
+      failure = std::current_exception();
+    }
+    if (second) helper_->wait();
+    if (failure) std::rethrow_exception(failure);
+    if (!second) return parts[0];
+    const auto primary = impl_.net->parameters(), copy = replica_->parameters();
+    for (std::size_t i = 0; i < primary.size(); ++i) {
+      const torch::Tensor& g = copy[i].grad();
+      if (!g.defined()) continue;
+      if (primary[i].grad().defined()) primary[i].mutable_grad().add_(g);
+      else primary[i].mutable_grad() = g.clone();
+    }
+    mtr::LossTerms sum = parts[0];
+    sum.reg = parts[0].reg + parts[1].reg;
+    sum.vel = parts[0].vel + parts[1].vel;
+    sum.cls = parts[0].cls + parts[1].cls;
+    sum.total = parts[0].total.detach() + parts[1].total.detach();
+    return sum;
   }
 
   void finish_epoch(const EpochStats& stats) {
@@ -280,6 +414,8 @@ class Trainer {
   Progress progress_;
   double tokens_ = 0;
   double first_loss_ = NAN, last_loss_ = NAN;
+  mtr::Net replica_{nullptr};  // with two or more threads: decodes the second half of each step's targets
+  std::unique_ptr<HelperThread> helper_;
 };
 
 }  // namespace

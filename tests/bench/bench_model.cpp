@@ -114,20 +114,27 @@ int main(int argc, char** argv) {
     const double points_ms = std::chrono::duration<double, std::milli>(Clock::now() - t).count();
     std::printf("%-26s %8zu %12.1f %12.1f %14.1f\n", label.c_str(), scene.targets.size(), s_ms, d_ms, points_ms);
   }
-  // Training throughput: one epoch over 40 scenes, validation off.
-  for (int t : {1, threads}) {
+  // Training throughput: one epoch over 40 scenes, validation off; with the
+  // thread count, one network on torch's threads against two replicas.
+  struct TrainCase {
+    int threads, replicas;
+  };
+  std::vector<TrainCase> train_cases = {{1, 1}};
+  if (threads > 1) train_cases.insert(train_cases.end(), {{threads, 1}, {threads, 2}});
+  for (const auto [t, replicas] : train_cases) {
     MtrConfig c = config;
     c.train.epochs = 1;
     std::vector<TrainingScene> part(scenes.begin(), scenes.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(40, scenes.size())));
     TrainOptions o;
     o.config = c;
     o.intents = IntentMode::static_points;
-    o.out_dir = tmp / ("train_" + std::to_string(t));
+    o.out_dir = tmp / ("train_" + std::to_string(t) + "_" + std::to_string(replicas));
     o.threads = t;
+    o.replicas = replicas;
     o.progress = false;
     const TrainSummary s = train_mtr(part, MtrModel(c, nets.statics(), IntentMode::static_points), o);
-    std::printf("training, %d thread%s: %.0f target-samples/s (%d targets per step)\n", t, t == 1 ? "" : "s", s.target_samples_per_s,
-                c.train.targets_per_step);
+    std::printf("training, %d thread%s, %d replica%s: %.0f target-samples/s (%d targets per step)\n", t, t == 1 ? "" : "s", replicas,
+                replicas == 1 ? "" : "s", s.target_samples_per_s, c.train.targets_per_step);
   }
   std::filesystem::remove_all(tmp);
   return 0;
