@@ -220,27 +220,23 @@ namespace {
 
 using MapDraws = std::array<std::array<std::array<std::vector<double>, 4>, 3>, 3>;
 
-// One resample's mAP per cell, per class (mean over horizons) and overall
-// (mean over classes), aggregated as overall_of does.
+// One resample's mAP per cell, per class and overall, aggregated by
+// class_mean and overall_of as the point estimate is: cells without mAP count
+// as empty.
 void add_map_draws(const std::array<std::array<double, 3>, 3>& map, MapDraws& draws, std::array<std::vector<double>, 3>& class_draws,
                    std::vector<double>& overall_draws) {
-  double overall = 0.0;
-  int classes = 0;
+  MotionMetrics m;
   for (std::size_t c = 0; c < 3; ++c) {
-    double sum = 0.0;
-    int n = 0;
     for (std::size_t h = 0; h < 3; ++h) {
-      if (std::isnan(map[c][h])) continue;
-      draws[c][h][3].push_back(map[c][h]);
-      sum += map[c][h];
-      ++n;
+      m.cells[c][h].map = map[c][h];
+      m.cells[c][h].mr_count = std::isnan(map[c][h]) ? 0 : 1;
+      if (!std::isnan(map[c][h])) draws[c][h][3].push_back(map[c][h]);
     }
-    if (n == 0) continue;
-    class_draws[c].push_back(sum / n);
-    overall += sum / n;
-    ++classes;
+    const double class_map = m.class_mean(kAgentClasses[c]).map;
+    if (!std::isnan(class_map)) class_draws[c].push_back(class_map);
   }
-  if (classes > 0) overall_draws.push_back(overall / classes);
+  const double overall = overall_of(m).map;
+  if (!std::isnan(overall)) overall_draws.push_back(overall);
 }
 
 // 95% intervals of minADE, minFDE, miss rate and mAP per class and horizon,

@@ -408,7 +408,7 @@ Tensor gaussian_nll(const Tensor& traj, const Tensor& gt_xy) {
          (dx * dx / (s1 * s1) + dy * dy / (s2 * s2) - 2.0 * rho * dx * dy / (s1 * s2)) / (2.0 * one_minus);
 }
 
-LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w) {
+LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w, double target_share) {
   const std::int64_t T = b.target_future.size(0);
   const Tensor positive = positive_queries(b.intention_points, b.target_future, b.target_future_valid);
   const Tensor valid = b.target_future_valid.to(torch::kFloat);
@@ -425,6 +425,11 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w) {
   terms.reg = terms.reg / layers;
   terms.vel = terms.vel / layers;
   terms.cls = terms.cls / layers;
+  if (target_share != 1.0) {
+    terms.reg = target_share * terms.reg;
+    terms.vel = target_share * terms.vel;
+    terms.cls = target_share * terms.cls;
+  }
   if (out.dense.defined()) {
     const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
     const Tensor dense_err = ((out.dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);

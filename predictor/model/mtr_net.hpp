@@ -67,8 +67,9 @@ class NetImpl : public torch::nn::Module {
 /// MTR's loss (mtr-and-womd-metrics.md 1.5): per layer the positive query's GMM
 /// NLL and velocity L1 summed over valid steps plus cross-entropy over the
 /// queries, averaged over targets and layers; plus the dense future loss (zero
-/// when `out` has no dense output).
-LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weights);
+/// when `out` has no dense output). `target_share` scales the target terms: a
+/// slice of a step's targets (target_slice) weighs its share of them.
+LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weights, double target_share = 1.0);
 
 /// The batch with only targets [begin, begin + count): what decode(..., begin,
 /// count) answers, for its loss. The scene's tensors are shared, not copied.

@@ -336,13 +336,8 @@ class Trainer {
       const mtr::Encoding e = net->encode(batch);
       mtr::Output out = net->decode(e, batch, begin, count);
       if (r == 0) out.dense = e.dense;  // the dense loss once
-      mtr::LossTerms t = mtr::loss(out, mtr::target_slice(batch, begin, count), cfg_.train);
       const double share = static_cast<double>(count) / static_cast<double>(T);
-      const MtrTrainConfig& w = cfg_.train;
-      t.reg = share * t.reg;
-      t.vel = share * t.vel;
-      t.cls = share * t.cls;
-      t.total = w.weight_reg * t.reg + w.weight_vel * t.vel + w.weight_cls * t.cls + w.weight_dense * t.dense;
+      mtr::LossTerms t = mtr::loss(out, mtr::target_slice(batch, begin, count), cfg_.train, share);
       t.total.backward();
       parts[static_cast<std::size_t>(r)] = t;
     };

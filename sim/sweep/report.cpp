@@ -53,6 +53,17 @@ std::string cell(const MetricSummary& m) {
   return s.str();
 }
 
+nlohmann::json summary_json(const MetricSummary& s) { return {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}}; }
+
+// A table's header: "| arm | <second> | <metric> | ... |" and its rule.
+void table_header(std::ostringstream& md, const char* second, const std::vector<std::string>& metrics) {
+  md << "| arm | " << second << " |";
+  for (const std::string& m : metrics) md << ' ' << m << " |";
+  md << "\n|---|---|";
+  for (std::size_t i = 0; i < metrics.size(); ++i) md << "---|";
+  md << '\n';
+}
+
 // Per scenario and violation scale, one row per arm and event type.
 std::string event_tables(const std::vector<ReportGroup>& groups) {
   std::ostringstream md;
@@ -63,11 +74,8 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
     if (here != section) {
       section = here;
       md << "\n## Per stress event: " << here << "\n\nMetrics within each event's window, over the runs in which it "
-            "happened (count: over every run).\n\n| arm | event |";
-      for (const std::string& m : event_metrics()) md << ' ' << m << " |";
-      md << "\n|---|---|";
-      for (std::size_t i = 0; i < event_metrics().size(); ++i) md << "---|";
-      md << '\n';
+            "happened (count: over every run).\n\n";
+      table_header(md, "event", event_metrics());
     }
     for (const auto& [type, by_metric] : g.by_event) {
       md << "| " << g.arm << " | " << type << " |";
@@ -188,23 +196,20 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
     const std::string here = g.scenario + ", " + g.violations;
     if (here != section) {
       section = here;
-      md << "\n## " << here << "\n\n| arm | seeds |";
-      for (const std::string& m : report_metrics()) md << ' ' << m << " |";
-      md << "\n|---|---|";
-      for (std::size_t i = 0; i < report_metrics().size(); ++i) md << "---|";
-      md << '\n';
+      md << "\n## " << here << "\n\n";
+      table_header(md, "seeds", report_metrics());
     }
     md << "| " << g.arm << " | " << g.seeds.size() << " |";
     nlohmann::json metrics;
     for (const std::string& m : report_metrics()) {
       const MetricSummary& s = g.metrics.at(m);
       md << ' ' << cell(s) << " |";
-      metrics[m] = {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}};
+      metrics[m] = summary_json(s);
     }
     md << '\n';
     nlohmann::json events = nlohmann::json::object();
     for (const auto& [type, by_metric] : g.by_event) {
-      for (const auto& [metric, s] : by_metric) events[type][metric] = {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}};
+      for (const auto& [metric, s] : by_metric) events[type][metric] = summary_json(s);
     }
     j.push_back({{"scenario", g.scenario}, {"arm", g.arm}, {"violations", g.violations}, {"seeds", g.seeds}, {"metrics", metrics},
                  {"events", events}});

@@ -15,6 +15,28 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def draw_bars(ax, groups, arms, width, cells, summary):
+    """Bars per arm over `cells` with 95% CI whiskers; summary(group, cell) is
+    that group's {n, mean, ci95} in the cell, or None."""
+    for a, arm in enumerate(arms):
+        xs, means, cis = [], [], []
+        for c, cell in enumerate(cells):
+            for g in groups:
+                m = summary(g, cell) if g["arm"] == arm else None
+                if m and m["n"] > 0:
+                    xs.append(c + (a - (len(arms) - 1) / 2) * width)
+                    means.append(m["mean"])
+                    cis.append(m["ci95"])
+        ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
+    ax.set_xticks(range(len(cells)))
+
+
+def save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, metadata={"Software": None})
+    plt.close(fig)
+
+
 def main(report_path, out_dir):
     groups = json.load(open(report_path))
     sections = sorted({(g["scenario"], g["violations"]) for g in groups})
@@ -23,23 +45,13 @@ def main(report_path, out_dir):
     width = 0.8 / max(1, len(arms))
     for metric in metrics:
         fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(sections) * max(1, len(arms)) / 2), 4))
-        for a, arm in enumerate(arms):
-            xs, means, cis = [], [], []
-            for s, section in enumerate(sections):
-                for g in groups:
-                    if (g["scenario"], g["violations"]) == section and g["arm"] == arm and g["metrics"][metric]["n"] > 0:
-                        xs.append(s + (a - (len(arms) - 1) / 2) * width)
-                        means.append(g["metrics"][metric]["mean"])
-                        cis.append(g["metrics"][metric]["ci95"])
-            ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
-        ax.set_xticks(range(len(sections)))
+        draw_bars(ax, groups, arms, width, sections,
+                  lambda g, section: g["metrics"][metric] if (g["scenario"], g["violations"]) == section else None)
         ax.set_xticklabels([f"{s}\n{v}" for s, v in sections])
         ax.set_ylabel(metric)
         ax.set_title(f"{metric}: mean over seeds, 95% CI")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, f"{metric}.png"), dpi=100, metadata={"Software": None})
-        plt.close(fig)
+        save(fig, os.path.join(out_dir, f"{metric}.png"))
     event_figures(groups, arms, width, out_dir)
 
 
@@ -51,25 +63,14 @@ def event_figures(groups, arms, width, out_dir):
     metrics = list(next(g["events"][t] for g in groups for t in g.get("events", {})).keys())
     for metric in metrics:
         fig, ax = plt.subplots(figsize=(max(7.5, 1.6 * len(cells) * max(1, len(arms)) / 2 + 1.5), 4))
-        for a, arm in enumerate(arms):
-            xs, means, cis = [], [], []
-            for c, (scenario, violations, event) in enumerate(cells):
-                for g in groups:
-                    m = g.get("events", {}).get(event, {}).get(metric)
-                    if (g["scenario"], g["violations"], g["arm"]) == (scenario, violations, arm) and m and m["n"] > 0:
-                        xs.append(c + (a - (len(arms) - 1) / 2) * width)
-                        means.append(m["mean"])
-                        cis.append(m["ci95"])
-            ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
-        ax.set_xticks(range(len(cells)))
+        draw_bars(ax, groups, arms, width, cells,
+                  lambda g, cell: g.get("events", {}).get(cell[2], {}).get(metric) if (g["scenario"], g["violations"]) == cell[:2] else None)
         ax.set_xticklabels([f"{s}\n{e}" for s, _, e in cells])
         over = "every run" if metric == "count" else "runs with the event"
         ax.set_ylabel(f"{metric}\n(mean over {over})")
         ax.set_title(f"Per stress event: {metric}, 95% CI over seeds")
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, f"by_event_{metric}.png"), dpi=100, metadata={"Software": None})
-        plt.close(fig)
+        save(fig, os.path.join(out_dir, f"by_event_{metric}.png"))
 
 
 if __name__ == "__main__":

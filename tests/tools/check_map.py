@@ -55,28 +55,29 @@ class MapInputs:
             order = np.lexsort((tp, -score))  # by score descending, then false (0) before true (1)
             self.groups[key] = (tp[order], scene[order], np.array(truths))
 
-    def overall(self, weights):
-        """Overall mAP per row of weights (resamples x scenes): per bucket AP, the
-        mean over buckets per class and horizon, then over horizons, then classes."""
+    def cell_maps(self, weights):
+        """mAP per (class, horizon) per row of weights (resamples x scenes): the
+        mean over that cell's buckets of their APs."""
         weights = np.atleast_2d(weights)
         cell = {}
         for (cls, h, _), (tp, scene, truths) in self.groups.items():
-            ap = weighted_ap(tp, weights[:, scene], weights[:, truths].sum(1))
-            cell.setdefault((cls, h), []).append(ap)
+            cell.setdefault((cls, h), []).append(weighted_ap(tp, weights[:, scene], weights[:, truths].sum(1)))
+        return {k: np.nanmean(np.vstack(v), 0) for k, v in cell.items()}
+
+    def overall(self, weights):
+        """Overall mAP per row of weights: the cells' mAP averaged over horizons,
+        then over classes."""
+        cell = self.cell_maps(weights)
         classes = []
         for cls in CLASSES:
-            per_h = [np.nanmean(np.vstack(cell[(cls, h)]), 0) for h in HORIZONS if (cls, h) in cell]
+            per_h = [cell[(cls, h)] for h in HORIZONS if (cls, h) in cell]
             if per_h:
                 classes.append(np.nanmean(np.vstack(per_h), 0))
         return np.nanmean(np.vstack(classes), 0)
 
     def cells(self, weights):
         """mAP per (class, horizon) for one weight vector."""
-        w = np.atleast_2d(weights)
-        cell = {}
-        for (cls, h, _), (tp, scene, truths) in self.groups.items():
-            cell.setdefault((cls, h), []).append(weighted_ap(tp, w[:, scene], w[:, truths].sum(1))[0])
-        return {k: float(np.nanmean(v)) for k, v in cell.items()}
+        return {k: float(v[0]) for k, v in self.cell_maps(weights).items()}
 
 
 def weighted_ap(tp, w, truths):
