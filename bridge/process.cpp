@@ -190,4 +190,72 @@ std::string system_python() {
   return std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
 }
 
+namespace {
+
+// Writes all of `bytes`, retrying short writes; false once the pipe is gone.
+bool write_all(int fd, const std::string& bytes) {
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return false;
+    done += static_cast<std::size_t>(n);
+  }
+  return true;
+}
+
+std::string read_all(int fd) {
+  std::string out;
+  std::array<char, 1 << 16> buffer{};
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer.data(), buffer.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    out.append(buffer.data(), static_cast<std::size_t>(n));
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string run_in_fork(const std::function<std::string()>& work, const std::string& what) {
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0) throw ProcessError(what + ": cannot make a pipe: " + std::strerror(errno));
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    const int err = errno;
+    ::close(fds[0]);
+    ::close(fds[1]);
+    throw ProcessError(what + ": cannot fork: " + std::strerror(err));
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    // One status byte, then the result or the error's message.
+    int code = 0;
+    std::string reply;
+    try {
+      reply = "r" + work();
+    } catch (const std::exception& e) {
+      reply = std::string("e") + e.what();
+      code = 1;
+    } catch (...) {
+      reply = "eunknown exception";
+      code = 1;
+    }
+    ::_exit(write_all(fds[1], reply) ? code : 2);
+  }
+  ::close(fds[1]);
+  const std::string reply = read_all(fds[0]);
+  ::close(fds[0]);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(status)) throw ProcessError(what + ": the forked process died of signal " + std::to_string(WTERMSIG(status)));
+  if (!reply.empty() && reply[0] == 'e') throw ProcessError(what + ": " + reply.substr(1));
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || reply.empty()) {
+    throw ProcessError(what + ": the forked process exited with status " + std::to_string(WEXITSTATUS(status)));
+  }
+  return reply.substr(1);
+}
+
 }  // namespace intentloop

@@ -2,6 +2,7 @@
 // Runs external tools (netgenerate, netconvert, randomTrips, sumo) without a shell.
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -56,6 +57,14 @@ class BackgroundProcess {
   long pid_ = -1;
   std::optional<int> exit_code_;
 };
+
+/// Runs `work` in a fork of this process and returns the bytes it returned:
+/// the child sees this process's memory as it is now (an in-process simulation
+/// included) and changes none of it. The child runs only `work` and leaves
+/// with _exit, so no destructor or atexit handler of the parent's runs twice.
+/// Throws ProcessError naming `what` when the child throws (with its
+/// message), exits otherwise or dies by a signal.
+std::string run_in_fork(const std::function<std::string()>& work, const std::string& what);
 
 /// SUMO_HOME from the environment, or the Debian location.
 std::filesystem::path sumo_home();

@@ -220,6 +220,11 @@ class Session final : public SumoSession {
 
   double time_s() const override { return time_s_; }
   long sumo_pid() const override { return pid_; }
+#ifdef USE_LIBSUMO
+  bool in_process() const override { return true; }
+#else
+  bool in_process() const override { return false; }
+#endif
 
   void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) override {
     const auto known = known_.find(id);

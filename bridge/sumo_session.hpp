@@ -92,6 +92,9 @@ class SumoSession {
   virtual double time_s() const = 0;
   /// The SUMO process id (libtraci), or this process's (libsumo).
   virtual long sumo_pid() const = 0;
+  /// Whether the simulation lives in this process (libsumo): a fork of the
+  /// process (run_in_fork) then carries an exact copy of it, to step ahead in.
+  virtual bool in_process() const = 0;
 
   // Vehicle control, for injected violations. Each call takes effect in the next
   // step() and throws SumoError naming the vehicle when SUMO rejects it.

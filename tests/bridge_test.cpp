@@ -161,6 +161,42 @@ double largest_sideways_step_m(const std::vector<Sample>& samples) {
   return largest;
 }
 
+// Every agent's centre per step, as text that compares exactly (hexfloat).
+std::string centres(SumoSession& session, int steps) {
+  std::ostringstream out;
+  out << std::hexfloat;
+  for (int i = 0; i < steps; ++i) {
+    const Frame f = session.step();
+    out << f.time_s << '\n';
+    for (const AgentState& a : f.agents) out << a.id << ' ' << a.centre_m.x() << ' ' << a.centre_m.y() << ' ' << a.heading_rad << '\n';
+  }
+  return out.str();
+}
+
+TEST_F(Bridge, AForkOfTheInProcessSimulationStepsTheFutureItWillHaveAndLeavesItWhereItWas) {
+  // What the closed loop's oracle predicts with: run_in_fork on libsumo.
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  ASSERT_TRUE(session->in_process());
+  for (int i = 0; i < 80; ++i) session->step();
+  const double now_s = session->time_s();
+  const std::string foreseen = run_in_fork([&] { return centres(*session, 50); }, "look-ahead");
+  EXPECT_DOUBLE_EQ(session->time_s(), now_s);
+  const std::string happened = centres(*session, 50);
+  EXPECT_GT(std::count(happened.begin(), happened.end(), '\n'), 50 + 50 * 5) << "several agents per step";
+  EXPECT_EQ(foreseen, happened);
+  // The fork's failures reach the caller with their message.
+  try {
+    run_in_fork([]() -> std::string { throw std::runtime_error("no such vehicle 'x'"); }, "look-ahead at t = 8 s");
+    ADD_FAILURE() << "no error";
+  } catch (const ProcessError& e) {
+    EXPECT_STREQ(e.what(), "look-ahead at t = 8 s: no such vehicle 'x'");
+  }
+  EXPECT_THROW(run_in_fork([]() -> std::string { ::raise(SIGKILL); return ""; }, "look-ahead"), ProcessError);
+  // And the simulation goes on.
+  EXPECT_FALSE(session->step().agents.empty());
+}
+
 TEST_F(Bridge, LaneChangesAreContinuous) {
   // Dense two-lane traffic, so that SUMO's drivers change lanes.
   std::string busy = kSmallScenario;

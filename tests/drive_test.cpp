@@ -119,6 +119,48 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
   EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.5) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
 }
 
+TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarderBothTheSameTwice) {
+  // Seed 6 again, to 12 s after the cut (at about 20.5 s). The oracle sees the
+  // cutter pull away in its fork's future, so nothing of the cut conflicts
+  // with its plan; `none` sees it standing in its lane and brakes.
+  std::map<std::string, double> min_accel;
+  for (const char* predictor : {"oracle", "none"}) {
+    for (const char* copy : {"a", "b"}) {
+      const auto out = dir / (std::string(predictor) + copy);
+      const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", predictor, "--seeds", "6", "--duration",
+                                           "33", "-q", "--cache", (dir / "cache").string(), "-o", out.string()},
+                                          {.check = false});
+      ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+    }
+    const auto out = dir / (std::string(predictor) + "a");
+    for (const char* f : {"closed_loop.json", "ego.csv"}) {
+      EXPECT_EQ(read_all(out / f), read_all(dir / (std::string(predictor) + "b") / f)) << predictor << ' ' << f;
+    }
+    const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+    ASSERT_EQ(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
+    const auto& e = j["events"][0];
+    ASSERT_EQ(e["type"], "cut_in");
+    EXPECT_EQ(j["metrics"]["collisions"], 0) << predictor;
+    const double t0 = e["time_s"].get<double>();
+    min_accel[predictor] = 0.0;
+    for (const auto& row : read_csv(out / "ego.csv")) {
+      const double t = std::stod(row.at("time_s"));
+      if (t >= t0 && t < t0 + 10.0) min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
+    }
+    if (std::string(predictor) == "oracle") EXPECT_EQ(e["false_alarm_brakes"], 0) << j["conflict_brakes"].dump();
+  }
+  EXPECT_LT(min_accel["none"], min_accel["oracle"] - 1.0) << "none " << min_accel["none"] << ", oracle " << min_accel["oracle"];
+}
+
+TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "oracle", "--backend", "libtraci", "--duration",
+                                       "20", "-q", "--cache", (dir / "cache").string(), "-o", (dir / "o").string()},
+                                      {.check = false});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.stderr_text.find("'oracle' predictor needs the libsumo backend"), std::string::npos) << r.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "o" / "closed_loop.json"));
+}
+
 TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
   // Seed 3: both happen (a red-light runner at 21 s, a U-turn 59 m ahead at 34 s).
   const auto out = dir / "events";

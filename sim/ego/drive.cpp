@@ -9,7 +9,9 @@
 #include <memory>
 #include <optional>
 #include <sstream>
+#include <cstring>
 
+#include "bridge/process.hpp"
 #include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
@@ -68,7 +70,7 @@ class NearPredictor {
   NearPredictor(const LaneGraph& graph, const DriveOptions& o)
       : generator_(graph, o.static_intents.empty() ? default_static_intents() : load_static_intents(o.static_intents)),
         name_(o.predictor) {
-    if (name_ != "none") predictor_ = make_predictor(name_, generator_, o.intents);
+    if (name_ != "none" && name_ != kOraclePredictor) predictor_ = make_predictor(name_, generator_, o.intents);
   }
 
   std::vector<PredictedAgent> predict(Scene scene) const {
@@ -96,6 +98,9 @@ class NearPredictor {
   std::string name_;
   std::unique_ptr<Predictor> predictor_;
 };
+
+// Where the oracle puts a target once it has left the simulation: out of reach of every plan.
+const Eigen::Vector2d kGoneFromSimulation_m(1.0e7, 1.0e7);
 
 OtherStep other_of(const AgentState& a) {
   return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
@@ -491,7 +496,11 @@ class EgoDriver {
     const EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2_, ego.length_m, ego.width_m};
     const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0));
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
-    const std::vector<PredictedAgent> near = predictor_.predict(scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m));
+    const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
+    const std::vector<PredictedAgent> near =
+        options_.predictor == kOraclePredictor
+            ? foresee(scene, plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_))
+            : predictor_.predict(scene);
     const EgoCommand command = plan_tick(path, k, obstacle, near, p_);
     session_.set_speed(kEgoId, command.speed_mps);
     accel_mps2_ = command.accel_mps2;
@@ -500,6 +509,79 @@ class EgoDriver {
     }
     braking_ = command.braking_for_conflict;
     record(frame, ego, on, lane, command, obstacle);
+  }
+
+  // The oracle: the future SUMO is about to produce with the ego on IDM's
+  // plan (the plan the conflict check tests), as each target's one mode. A
+  // fork of this process steps its copy of the simulation over the horizon,
+  // the scripted violations and stress events going on in it as they would
+  // here; this process's simulation does not move. (SUMO 1.15's loadState
+  // does not restore its random number generators: two loads of one state
+  // part within a step, so a saved state cannot give the future that follows.)
+  std::vector<PredictedAgent> foresee(const Scene& scene, const std::vector<PlannedPose>& plan) {
+    std::vector<PredictedAgent> out;
+    for (const std::size_t t : scene.targets) {
+      const AgentHistory& a = scene.agents[t];
+      out.push_back({a.id, a.length_m, a.width_m, a.heading_rad[kHistorySteps - 1], {t, {Trajectory{}}, std::nullopt}});
+    }
+    if (out.empty()) return out;
+    const std::string bytes = run_in_fork([&] { return simulate_ahead(out, plan); }, "the oracle's look-ahead at t = " +
+                                                                                     std::to_string(scene.time_s) + " s");
+    const std::size_t expected = out.size() * kFutureSteps * 2 * sizeof(double);
+    if (bytes.size() != expected) {
+      throw std::runtime_error("the oracle's look-ahead returned " + std::to_string(bytes.size()) + " bytes, not " +
+                               std::to_string(expected));
+    }
+    std::vector<double> xy(bytes.size() / sizeof(double));
+    std::memcpy(xy.data(), bytes.data(), bytes.size());
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      for (std::size_t k = 0; k < kFutureSteps; ++k) {
+        const std::size_t at = 2 * (i * kFutureSteps + k);
+        out[i].prediction.modes[0].xy[k] = {xy[at], xy[at + 1]};
+      }
+    }
+    return out;
+  }
+
+  // In the forked process: the horizon stepped with the ego on `plan`; every
+  // target's centre per step, far from everything once it has left.
+  std::string simulate_ahead(const std::vector<PredictedAgent>& targets, const std::vector<PlannedPose>& plan) {
+    std::vector<double> xy(targets.size() * kFutureSteps * 2);
+    for (std::size_t i = 0; i < xy.size(); i += 2) {
+      xy[i] = kGoneFromSimulation_m.x();
+      xy[i + 1] = kGoneFromSimulation_m.y();
+    }
+    std::map<std::string, std::size_t> index;
+    for (std::size_t i = 0; i < targets.size(); ++i) index[targets[i].id] = i;
+    bool ego_present = true;
+    for (int k = 0; k < kFutureSteps; ++k) {
+      if (ego_present) session_.set_speed(kEgoId, plan.empty() ? 0.0 : plan[std::min<std::size_t>(k, plan.size() - 1)].speed_mps);
+      const Frame frame = session_.step();
+      if (injector_) injector_->act(frame, session_);
+      ego_present = false;
+      for (const AgentState& a : frame.agents) {
+        if (a.id == kEgoId) {
+          ego_present = true;
+          steer_ahead(frame, a);
+        }
+        if (const auto it = index.find(a.id); it != index.end()) {
+          const std::size_t at = 2 * (it->second * kFutureSteps + static_cast<std::size_t>(k));
+          xy[at] = a.centre_m.x();
+          xy[at + 1] = a.centre_m.y();
+        }
+      }
+    }
+    return {reinterpret_cast<const char*>(xy.data()), xy.size() * sizeof(double)};
+  }
+
+  // The look-ahead's ego keeps to its route and meets the stress events as it would.
+  void steer_ahead(const Frame& frame, const AgentState& ego) {
+    if (ego.lane_id.empty()) return;
+    const auto lane = net_.graph.find_lane(ego.lane_id);
+    if (!lane) return;
+    const Lane& on = net_.graph.lane(*lane);
+    keep_to_route(on, *lane);
+    if (injector_) trigger_events(spec_, frame, ego, on, net_, session_, *injector_, log_);
   }
 
   void record(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane, const EgoCommand& command,
@@ -556,6 +638,9 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
     injector->spare(kEgoId);
   }
   std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
+  if (options.predictor == kOraclePredictor && !session->in_process()) {
+    throw std::runtime_error("the 'oracle' predictor needs the libsumo backend: it steps a fork of the in-process simulation ahead");
+  }
   EgoDriver driver(spec, net, predictor, injector.get(), *session, options);
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);

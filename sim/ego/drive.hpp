@@ -16,8 +16,11 @@
 namespace intentloop {
 
 /// Reference predictors beside make_predictor's: "none" sees the agents where
-/// they are now, standing still (an ego that reacts only to the current state).
-inline constexpr const char* kDrivePredictorNames = "cv, ctra, intent-kinematic, none";
+/// they are now, standing still (an ego that reacts only to the current state);
+/// "oracle" sees, as each agent's one mode, the future SUMO is about to produce
+/// with the ego on IDM's plan (libsumo only: a fork of the process steps ahead).
+inline constexpr const char* kOraclePredictor = "oracle";
+inline constexpr const char* kDrivePredictorNames = "cv, ctra, intent-kinematic, none, oracle";
 
 struct DriveOptions {
   std::string predictor = "intent-kinematic";

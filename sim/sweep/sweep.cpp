@@ -17,6 +17,7 @@
 #include "predictor/intent_generator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/predictor.hpp"
+#include "sim/ego/drive.hpp"
 #include "sim/scenario.hpp"
 #include "predictor/yaml_fields.hpp"
 
@@ -53,10 +54,10 @@ std::string flat(const std::string& key) {
 // A predictor entry's name: a built-in one as it is, a trained model's folder
 // (relative to the sweep file) as its absolute path.
 SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, const std::filesystem::path& base) {
-  if (name == "none" || is_builtin_predictor(name)) return {name, "mixed"};
+  if (name == "none" || name == kOraclePredictor || is_builtin_predictor(name)) return {name, "mixed"};
   const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
   if (!is_model_path(folder.string())) {
-    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, or a trained model's folder: no " +
+    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, or a trained model's folder: no " +
                      (folder / kModelFileName).string() + ")");
   }
   SweepArm arm{folder.string(), "mixed", true};
