@@ -195,6 +195,41 @@ TEST_F(Sweep, ReportSplitsEveryEventMetricByEventType) {
   EXPECT_NE(md.find("| cv | oncoming_uturn |"), std::string::npos) << md;
 }
 
+// A run's closed_loop.json and ego.csv: the ego at `speed_mps` along x from t = 20 s for `driven_s`.
+void write_progress_run(const std::filesystem::path& d, double speed_mps, double driven_s, double comfort) {
+  std::filesystem::create_directories(d);
+  nlohmann::json metrics = {{"no_at_fault_collisions", 1}, {"drivable_area", 1}, {"driving_direction", 1}, {"ttc_within_bound", 1},
+                            {"speed_limit", 1}, {"comfort", comfort}, {"score_without_progress", 1}};
+  test::write_text(d, "closed_loop.json",
+                   nlohmann::json{{"ego", {{"distance_m", speed_mps * driven_s}, {"arrived", true}, {"driven_s", driven_s}}},
+                                  {"metrics", metrics}}.dump());
+  std::string csv = "time_s,x_m,y_m,heading_rad\n";
+  for (int i = 0; i <= static_cast<int>(driven_s * 10.0 + 0.5); ++i) {
+    csv += std::to_string(20.0 + 0.1 * i) + "," + std::to_string(speed_mps * 0.1 * i) + ",5,0\n";
+  }
+  test::write_text(d, "ego.csv", csv);
+}
+
+TEST_F(Sweep, ReportWeighsProgressAgainstTheOracleEgoOfTheSameSeed) {
+  const auto runs = dir / "fixture/runs/s";
+  write_progress_run(runs / "oracle/violations-1/seed-1", 10.0, 10.0, 1.0);  // 100 m in 10 s
+  write_progress_run(runs / "oracle/violations-1/seed-3", 10.0, 10.0, 1.0);
+  write_progress_run(runs / "cv/violations-1/seed-1", 5.0, 20.0, 0.0);  // 50 m of its 100 within the oracle's 10 s
+  write_progress_run(runs / "cv/violations-1/seed-3", 1.0, 10.0, 1.0);  // 10 m: below nuPlan's 0.2, no progress made
+  write_progress_run(runs / "cv/violations-1/seed-4", 5.0, 10.0, 1.0);  // no oracle run with seed 4
+  const std::vector<ReportGroup> groups = collect_report({dir / "fixture"});
+  ASSERT_EQ(groups.size(), 2u);
+  const ReportGroup& cv = groups[0].arm == "cv" ? groups[0] : groups[1];
+  const ReportGroup& oracle = groups[0].arm == "cv" ? groups[1] : groups[0];
+  EXPECT_EQ(cv.metrics.at("progress").n, 2u);
+  EXPECT_NEAR(cv.metrics.at("progress").mean, (0.5 + 0.1) / 2, 1e-9);
+  // Seed 1: (5·TTC + 5·0.5 + 4·speed + 2·comfort 0) / 16; seed 3: the making-progress multiplier is 0.
+  EXPECT_NEAR(cv.metrics.at("score").mean, (5.0 + 2.5 + 4.0) / 16.0 / 2, 1e-9);
+  EXPECT_EQ(cv.metrics.at("score_without_progress").n, 3u);
+  EXPECT_DOUBLE_EQ(oracle.metrics.at("progress").mean, 1.0);
+  EXPECT_DOUBLE_EQ(oracle.metrics.at("score").mean, 1.0);
+}
+
 TEST_F(Sweep, BadSweepKeysNameTheKeyAndTheLine) {
   auto error_of = [&](const std::string& extra) -> std::string {
     try {

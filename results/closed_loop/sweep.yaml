@@ -9,6 +9,7 @@ predictors:
   - intent-kinematic: [static, dynamic, mixed]
   - cv
   - none
+  - oracle
   - ../models/static     # the trained MTR-style models (results/models/), each in its trained mode
   - ../models/dynamic
   - ../models/mixed

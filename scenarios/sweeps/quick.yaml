@@ -1,4 +1,4 @@
-# The README's main job: the three intent modes against the references on
+# The README's main job: the three intent modes against the two references on
 # grid_small with an ego, a few minutes on 2 cores (sim/sweep/SWEEP.md).
 name: quick
 scenarios: [../closed_loop/grid_small_ego.yaml]   # relative to this file
@@ -9,5 +9,6 @@ predictors:
   - intent-kinematic: [static, dynamic, mixed]
   - cv
   - none               # reacts only to the current state
+  - oracle             # sees the future SUMO is about to produce (the progress reference)
 violation_scales: [1.0]   # x the scenario's violation rates
 seeds: 1-3

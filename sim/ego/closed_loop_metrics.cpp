@@ -183,4 +183,15 @@ ClosedLoopScore combine_score(const ClosedLoopScore& parts) {
   return s;
 }
 
+double ego_progress(double ego_m, double reference_m, const ClosedLoopThresholds& t) {
+  if (reference_m < t.min_reference_progress_m) return 1.0;
+  return std::clamp(ego_m / reference_m, 0.0, 1.0);
+}
+
+ClosedLoopScore with_progress(ClosedLoopScore parts, double progress, const ClosedLoopThresholds& t) {
+  parts.progress = progress;
+  parts.making_progress = progress >= t.min_progress_ratio ? 1.0 : 0.0;
+  return combine_score(parts);
+}
+
 }  // namespace intentloop

@@ -121,4 +121,11 @@ struct ClosedLoopScore {
 /// nuPlan's combination: multipliers × (5 TTC + 5 progress + 4 speed + 2 comfort) / 16.
 ClosedLoopScore combine_score(const ClosedLoopScore& parts);
 
+/// nuPlan's ego progress: the ego's distance over the reference's, saturated
+/// at 1; 1 when the reference moved less than min_reference_progress_m.
+double ego_progress(double ego_m, double reference_m, const ClosedLoopThresholds& t = {});
+/// The parts with progress set from `ego_progress` and the making-progress
+/// multiplier from min_progress_ratio, combined.
+ClosedLoopScore with_progress(ClosedLoopScore parts, double progress, const ClosedLoopThresholds& t = {});
+
 }  // namespace intentloop

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <iomanip>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -11,6 +12,8 @@
 #include "bridge/process.hpp"
 #include "predictor/atomic_file.hpp"
 #include "predictor/content_hash.hpp"
+#include "sim/ego/closed_loop_metrics.hpp"
+#include "sim/ego/drive.hpp"
 
 namespace intentloop {
 namespace {
@@ -40,8 +43,9 @@ MetricSummary summarise(const std::vector<double>& values) {
 double value_of(const nlohmann::json& run, const std::string& metric) {
   if (metric == "distance_m") return run["ego"]["distance_m"].get<double>();
   if (metric == "arrived") return run["ego"]["arrived"].get<bool>() ? 1.0 : 0.0;
-  const std::string key = metric == "score" ? "score_without_progress" : metric;
-  const nlohmann::json& v = run["metrics"][key];
+  const nlohmann::json& metrics = run["metrics"];
+  if (!metrics.contains(metric)) return std::nan("");  // score and progress: from the oracle run, if any
+  const nlohmann::json& v = metrics[metric];
   return v.is_number() ? v.get<double>() : std::nan("");
 }
 
@@ -89,7 +93,7 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
 }  // namespace
 
 const std::vector<std::string>& report_metrics() {
-  static const std::vector<std::string> names = {"score", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
+  static const std::vector<std::string> names = {"score", "progress", "score_without_progress", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
                                                  "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
                                                  "distance_m", "arrived", "events", "event_at_fault_collisions",
                                                  "event_min_ttc_s", "event_hard_brakes"};
@@ -121,6 +125,60 @@ std::map<std::string, std::map<std::string, double>> events_by_type(const nlohma
   return out;
 }
 
+// The ego's distance driven within its first `driven_s` seconds, from the
+// run's ego.csv (one row per tick: time_s, x_m, y_m first).
+double distance_within_m(const std::filesystem::path& ego_csv, double driven_s) {
+  std::istringstream in(read_file_bytes(ego_csv));
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("time_s,x_m,y_m,", 0) != 0) {
+    throw std::runtime_error(ego_csv.string() + ": not an ego.csv (its header must start time_s,x_m,y_m)");
+  }
+  double distance_m = 0.0, t0 = 0.0, x0 = 0.0, y0 = 0.0;
+  bool first = true;
+  while (std::getline(in, line)) {
+    double t = 0.0, x = 0.0, y = 0.0;
+    char c1 = 0, c2 = 0;
+    std::istringstream row(line);
+    if (!(row >> t >> c1 >> x >> c2 >> y)) throw std::runtime_error(ego_csv.string() + ": unreadable row '" + line + "'");
+    if (first) {
+      t0 = t;
+      first = false;
+    } else if (t - t0 > driven_s + 1e-6) {
+      break;
+    } else {
+      distance_m += std::hypot(x - x0, y - y0);
+    }
+    x0 = x;
+    y0 = y;
+  }
+  return distance_m;
+}
+
+// nuPlan's progress of a run against the oracle ego of the same scenario,
+// violation scale and seed: its distance within the oracle's driving time
+// over the oracle's distance. Empty without an oracle run.
+std::optional<double> progress_against_oracle(const std::vector<std::string>& key, const std::filesystem::path& file,
+                                              const std::map<std::string, std::pair<std::filesystem::path, nlohmann::json>>& runs) {
+  const auto oracle = runs.find(key[0] + "/" + kOraclePredictor + "/" + key[2] + "/" + key[3]);
+  if (oracle == runs.end()) return std::nullopt;
+  const nlohmann::json& o = oracle->second.second["ego"];
+  const double driven_s = o["driven_s"].get<double>();
+  return ego_progress(distance_within_m(file.parent_path() / "ego.csv", driven_s), o["distance_m"].get<double>());
+}
+
+// The run's score parts as written by `drive`.
+ClosedLoopScore parts_of(const nlohmann::json& run) {
+  const nlohmann::json& m = run["metrics"];
+  ClosedLoopScore p;
+  p.no_at_fault_collisions = m["no_at_fault_collisions"].get<double>();
+  p.drivable_area = m["drivable_area"].get<double>();
+  p.driving_direction = m["driving_direction"].get<double>();
+  p.ttc_within_bound = m["ttc_within_bound"].get<double>();
+  p.speed_limit = m["speed_limit"].get<double>();
+  p.comfort = m["comfort"].get<double>();
+  return p;
+}
+
 }  // namespace
 
 std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>& sweep_dirs) {
@@ -139,10 +197,13 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
     }
   }
   std::map<std::string, ReportGroup> groups;
+  std::map<std::string, std::pair<std::filesystem::path, nlohmann::json>> runs;
+  for (const auto& [key, file] : files) runs[key] = {file, nlohmann::json::parse(read_file_bytes(file))};
   std::map<std::string, std::map<std::string, std::vector<double>>> values;
   // group -> runs' events by type (one entry per run, empty where none happened)
   std::map<std::string, std::vector<std::map<std::string, std::map<std::string, double>>>> run_events;
-  for (const auto& [key, file] : files) {
+  for (const auto& [key, entry] : runs) {
+    const auto& [file, run] = entry;
     std::vector<std::string> parts;
     for (const auto& p : std::filesystem::path(key)) parts.push_back(p.string());
     if (parts.size() != 4) throw std::runtime_error(file.string() + ": not at runs/<scenario>/<arm>/<violations>/<seed>/");
@@ -152,10 +213,13 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
     g.arm = parts[1];
     g.violations = parts[2];
     g.seeds.push_back(parts[3]);
-    const nlohmann::json run = nlohmann::json::parse(read_file_bytes(file));
     for (const std::string& m : report_metrics()) {
       const double v = value_of(run, m);
       if (!std::isnan(v)) values[group_key][m].push_back(v);
+    }
+    if (const auto progress = progress_against_oracle(parts, file, runs)) {
+      values[group_key]["progress"].push_back(*progress);
+      values[group_key]["score"].push_back(with_progress(parts_of(run), *progress).score);
     }
     run_events[group_key].push_back(events_by_type(run));
   }
@@ -189,7 +253,9 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
   std::filesystem::create_directories(out_dir);
   std::ostringstream md;
   md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
-        "closed-loop score without its progress terms (sim/ego/EGO.md).\n";
+        "closed-loop score with `progress`: the distance driven within the oracle ego's driving time over the oracle's, same "
+        "scenario, violation scale and seed (– without an oracle run); `score_without_progress` counts progress as 1 "
+        "(sim/ego/EGO.md).\n";
   nlohmann::json j = nlohmann::json::array();
   std::string section;
   for (const ReportGroup& g : groups) {
