@@ -19,6 +19,7 @@
 #include "bridge/track_store.hpp"
 #include "predictor/static_intents.hpp"
 #include "sim/eval.hpp"
+#include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
 #include "sim/violations/injector.hpp"
 
@@ -137,40 +138,6 @@ Scene scene_of_tick(const std::vector<Sample>& samples, const Frame& frame, cons
   return scene;
 }
 
-// What a finished run keeps per sample until the end.
-struct Scored {
-  std::vector<Sample> samples;
-  std::vector<ObjectPrediction> objects;
-  std::vector<SampleScore> scores;
-};
-
-void score_ready(std::vector<Sample>& ready, std::map<std::pair<std::int64_t, std::string>, TargetPrediction>& pending,
-                 const SumoNet& net, DeviationLabeller& deviations, Scored& out) {
-  deviations.label(net.graph, ready);
-  for (Sample& s : ready) {
-    const std::int64_t tick = std::llround(s.time_s * 10.0);
-    const auto it = pending.find({tick, s.agent_id});
-    if (it == pending.end()) continue;  // cut before the first tick, or the predictor skipped it
-    const TargetPrediction& p = it->second;
-    ObjectPrediction object = object_of(s, p);
-    object.scene = tick;
-    SampleScore score = score_object(object);
-    score.index = out.samples.size();
-    score.agent_id = s.agent_id;
-    score.time_s = s.time_s;
-    score.violation = std::string(to_string(s.violation));
-    score.deviation_m = s.deviation_m;
-    if (p.intents) {
-      score.mode_used = std::string(to_string(p.intents->mode_used));
-      score.fallback = p.intents->mode_used == p.intents->mode_requested ? "none" : std::string(to_string(p.intents->fallback));
-    }
-    pending.erase(it);
-    out.objects.push_back(std::move(object));
-    out.scores.push_back(std::move(score));
-    out.samples.push_back(std::move(s));
-  }
-}
-
 }  // namespace
 
 void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& options, const std::filesystem::path& out_dir) {
@@ -192,9 +159,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
   std::unique_ptr<ViolationInjector> injector;
   if (scenario.violations.any()) injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
   std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
-  std::map<std::pair<std::int64_t, std::string>, TargetPrediction> pending;  // by (tick, agent) until the future is known
-  Scored scored;
-  DeviationLabeller deviations;
+  LiveScorer scorer(net, injector.get());
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("run " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
   for (std::int64_t step = 1; step <= steps; ++step) {
@@ -206,46 +171,30 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
       if (!now.empty()) {
         const std::int64_t tick = std::llround(frame.time_s * 10.0);
         std::vector<TargetPrediction> answers = predictor->predict(scene_of_tick(now, frame, net), static_cast<std::uint64_t>(frame.step));
-        for (TargetPrediction& p : answers) {
-          if (p.intents) p.intents->road_graph = {};  // the points and the mode are what is kept
-          pending.emplace(std::make_pair(tick, now.at(p.agent).agent_id), std::move(p));
-        }
+        for (TargetPrediction& p : answers) scorer.expect(tick, now.at(p.agent).agent_id, std::move(p));
       }
     }
-    std::vector<Sample> ready = store.take_ready();
-    for (Sample& s : ready) {
-      if (!injector) continue;
-      const ViolationLabel label = injector->label(s.agent_id, s.time_s, kFutureSteps * scenario.step_length_s);
-      s.violation = label.type;
-      s.violation_phase = label.phase;
-      s.violation_start_s = label.start_s;
-    }
-    score_ready(ready, pending, net, deviations, scored);
-    progress.update(static_cast<double>(step), std::to_string(scored.samples.size()) + " scored");
+    scorer.take(store.take_ready());
+    progress.update(static_cast<double>(step), std::to_string(scorer.samples().size()) + " scored");
   }
-  progress.finish(std::to_string(scored.samples.size()) + " samples scored");
-  const std::size_t scored_samples = scored.samples.size();
-  // Agents of a tick that were not targets, as unscored obstacles (as eval does).
-  std::vector<const Sample*> samples;
-  for (const Sample& s : scored.samples) samples.push_back(&s);
-  append_scene_context(samples, [&](std::size_t i) { return std::llround(samples[i]->time_s * 10.0); }, scored.objects);
+  progress.finish(std::to_string(scorer.samples().size()) + " samples scored");
   std::filesystem::create_directories(out_dir);
   if (options.dump) {
     DatasetWriter writer(out_dir / "data.h5", {.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s});
     const std::uint16_t run = writer.add_run({scenario.name, compiled.hash, seed, compiled.net_file.string(),
                                               std::filesystem::absolute(scenario.source).string()});
     std::vector<Sample> batch;
-    for (const Sample& s : scored.samples) {
+    for (const Sample& s : scorer.samples()) {
       if (!batch.empty() && batch.back().time_s != s.time_s) writer.write(std::exchange(batch, {}), run);
       batch.push_back(s);
     }
     writer.write(batch, run);
     writer.commit();
-    dump_predictions(out_dir / "predictions.h5", scored.objects);
+    dump_predictions(out_dir / "predictions.h5", scorer.objects_with_context());
   }
-  const EvalHeader header{options.predictor, options.intents, scenario.source.string() + " seed " + std::to_string(seed), scored_samples,
-                          BucketRules::womd2024, kBootstrapResamples};
-  write_eval_outputs(header, scored.objects, scored.scores, out_dir);
+  scorer.write({options.predictor, options.intents, scenario.source.string() + " seed " + std::to_string(seed), 0, BucketRules::womd2024,
+                kBootstrapResamples},
+               out_dir);
 }
 
 }  // namespace intentloop

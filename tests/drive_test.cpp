@@ -84,6 +84,15 @@ TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
   }
   // Its route's edges, in order, and the junctions between them.
   for (const char* edge : {"A0A1", "A1A2", "A2B2"}) EXPECT_TRUE(lanes.contains(edge)) << edge;
+  // The same predictions scored open-loop against what followed: womd/ as eval writes it,
+  // its mAP recomputed with numpy from samples.csv, its summary in closed_loop.json.
+  const auto womd = nlohmann::json::parse(read_all(dir / "a/womd/metrics.json"));
+  EXPECT_GT(womd["samples"].get<int>(), 100);
+  EXPECT_EQ(j["womd"]["min_fde_m"], womd["overall"]["min_fde_m"]);
+  EXPECT_EQ(j["womd"]["map"], womd["overall"]["map"]);
+  const ProcessResult check = run_process(
+      {system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_map.py", (dir / "a/womd").string()}, {.check = false});
+  EXPECT_EQ(check.exit_code, 0) << check.stdout_text << check.stderr_text;
 }
 
 TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHarder) {
@@ -123,7 +132,7 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
   // Seed 6 again, to 12 s after the cut (at about 20.5 s). The oracle sees the
   // cutter pull away in its fork's future, so nothing of the cut conflicts
   // with its plan; `none` sees it standing in its lane and brakes.
-  std::map<std::string, double> min_accel;
+  std::map<std::string, double> min_accel, min_ade;
   for (const char* predictor : {"oracle", "none"}) {
     for (const char* copy : {"a", "b"}) {
       const auto out = dir / (std::string(predictor) + copy);
@@ -148,8 +157,11 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
       if (t >= t0 && t < t0 + 10.0) min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
     }
     if (std::string(predictor) == "oracle") EXPECT_EQ(e["false_alarm_brakes"], 0) << j["conflict_brakes"].dump();
+    min_ade[predictor] = j["womd"]["min_ade_m"].get<double>();
   }
   EXPECT_LT(min_accel["none"], min_accel["oracle"] - 1.0) << "none " << min_accel["none"] << ", oracle " << min_accel["oracle"];
+  // Open loop, the oracle's one mode is what happened, but where the ego left its plan.
+  EXPECT_LT(min_ade["oracle"], 0.2 * min_ade["none"]) << "oracle " << min_ade["oracle"] << " m, none " << min_ade["none"] << " m";
 }
 
 TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {

@@ -15,9 +15,11 @@
 #include "bridge/scoring.hpp"
 #include "bridge/sumo_net.hpp"
 #include "predictor/atomic_file.hpp"
+#include "predictor/content_hash.hpp"
 #include "predictor/static_intents.hpp"
 #include "predictor/vclass.hpp"
 #include "sim/ego/route_path.hpp"
+#include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
 #include "sim/violations/injector.hpp"
 
@@ -443,9 +445,9 @@ nlohmann::json violations_json(ViolationInjector* injector, double end_s) {
 class EgoDriver {
  public:
   EgoDriver(const EgoSpec& spec, const SumoNet& net, const NearPredictor& predictor, ViolationInjector* injector,
-            SumoSession& session, const DriveOptions& options)
+            SumoSession& session, const DriveOptions& options, const TrackStore& store, LiveScorer& scorer)
       : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
-        vclass_(vclass_of_agent(spec.vclass)) {}
+        vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer) {}
 
   // One frame; false once the ego has arrived (left the simulation).
   bool step(const Frame& frame, Progress& progress, double done) {
@@ -501,6 +503,10 @@ class EgoDriver {
         options_.predictor == kOraclePredictor
             ? foresee(scene, plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_))
             : predictor_.predict(scene);
+    // At the sample times, the predictions wait for their futures, to be scored open-loop too.
+    if (store_.is_sample_step(frame.step)) {
+      for (const PredictedAgent& a : near) scorer_.expect(std::llround(frame.time_s * 10.0), a.id, a.prediction);
+    }
     const EgoCommand command = plan_tick(path, k, obstacle, near, p_);
     session_.set_speed(kEgoId, command.speed_mps);
     accel_mps2_ = command.accel_mps2;
@@ -621,6 +627,8 @@ class EgoDriver {
   double accel_mps2_ = 0.0;  // the last command: the jerk bound starts from it
   std::optional<Eigen::Vector2d> last_centre_;
   bool braking_ = false;
+  const TrackStore& store_;
+  LiveScorer& scorer_;
 };
 
 }  // namespace
@@ -641,13 +649,19 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   if (options.predictor == kOraclePredictor && !session->in_process()) {
     throw std::runtime_error("the 'oracle' predictor needs the libsumo backend: it steps a fork of the in-process simulation ahead");
   }
-  EgoDriver driver(spec, net, predictor, injector.get(), *session, options);
+  TrackStore store({.step_length_s = scenario.step_length_s, .sample_every_s = scenario.sample_every_s, .warmup_s = scenario.warmup_s,
+                    .end_s = scenario.duration_s, .seed = seed});
+  LiveScorer scorer(net, injector.get());
+  EgoDriver driver(spec, net, predictor, injector.get(), *session, options, store, scorer);
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
-  for (std::int64_t step = 1; step <= steps; ++step) {
+  int steps_after_arrival = 0;  // the simulation goes on until the last predictions' futures are known
+  for (std::int64_t step = 1; step <= steps && steps_after_arrival < kFutureSteps; ++step) {
     const Frame frame = session->step();
     if (injector) injector->act(frame, *session);
-    if (!driver.step(frame, progress, static_cast<double>(step))) break;
+    store.push(frame);
+    if (driver.log().arrived || !driver.step(frame, progress, static_cast<double>(step))) ++steps_after_arrival;
+    scorer.take(store.take_ready());
   }
   const RunLog& log = driver.log();
   progress.finish(log.arrived ? "ego arrived" : "run ended");
@@ -660,6 +674,15 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   out["violations"] = violations_json(injector.get(), session->time_s());
   const DriveSummary summary = score_run(log, options, spec.planner, out);
   std::filesystem::create_directories(out_dir);
+  out["womd"] = nullptr;
+  if (!scorer.samples().empty()) {
+    scorer.write({options.predictor, options.intents, scenario.source.string() + " seed " + std::to_string(seed), 0, BucketRules::womd2024,
+                  kBootstrapResamples},
+                 out_dir / "womd");
+    const auto metrics = nlohmann::json::parse(read_file_bytes(out_dir / "womd" / "metrics.json"));
+    out["womd"] = nlohmann::json::object();
+    for (const char* k : {"min_ade_m", "min_fde_m", "miss_rate", "map", "overlap_rate", "objects"}) out["womd"][k] = metrics["overall"][k];
+  }
   write_file_atomically(out_dir / "ego.csv", ego_csv(log));
   write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");
   return summary;

@@ -39,10 +39,20 @@ MetricSummary summarise(const std::vector<double>& values) {
   return m;
 }
 
+// The open-loop WOMD metrics of a run's predictions (closed_loop.json's `womd`) have this prefix.
+constexpr const char* kWomdPrefix = "womd_";
+
+bool is_womd(const std::string& metric) { return metric.rfind(kWomdPrefix, 0) == 0; }
+
 // A metric's value in one run's closed_loop.json; NaN where it has none.
 double value_of(const nlohmann::json& run, const std::string& metric) {
   if (metric == "distance_m") return run["ego"]["distance_m"].get<double>();
   if (metric == "arrived") return run["ego"]["arrived"].get<bool>() ? 1.0 : 0.0;
+  if (metric.rfind(kWomdPrefix, 0) == 0) {
+    const nlohmann::json& w = run.contains("womd") ? run["womd"] : nlohmann::json();
+    const std::string name = metric.substr(std::string(kWomdPrefix).size());
+    return w.is_object() && w.contains(name) && w[name].is_number() ? w[name].get<double>() : std::nan("");
+  }
   const nlohmann::json& metrics = run["metrics"];
   if (!metrics.contains(metric)) return std::nan("");  // score and progress: from the oracle run, if any
   const nlohmann::json& v = metrics[metric];
@@ -59,6 +69,8 @@ std::string cell(const MetricSummary& m) {
 
 nlohmann::json summary_json(const MetricSummary& s) { return {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}}; }
 
+std::string section_of(const ReportGroup& g) { return g.scenario + ", " + g.violations; }
+
 // A table's header: "| arm | <second> | <metric> | ... |" and its rule.
 void table_header(std::ostringstream& md, const char* second, const std::vector<std::string>& metrics) {
   md << "| arm | " << second << " |";
@@ -74,7 +86,7 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
   std::string section;
   for (const ReportGroup& g : groups) {
     if (g.by_event.empty()) continue;
-    const std::string here = g.scenario + ", " + g.violations;
+    const std::string here = section_of(g);
     if (here != section) {
       section = here;
       md << "\n## Per stress event: " << here << "\n\nMetrics within each event's window, over the runs in which it "
@@ -96,7 +108,8 @@ const std::vector<std::string>& report_metrics() {
   static const std::vector<std::string> names = {"score", "progress", "score_without_progress", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
                                                  "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
                                                  "distance_m", "arrived", "events", "event_at_fault_collisions",
-                                                 "event_min_ttc_s", "event_hard_brakes"};
+                                                 "event_min_ttc_s", "event_hard_brakes", "womd_min_ade_m", "womd_min_fde_m",
+                                                 "womd_miss_rate", "womd_map"};
   return names;
 }
 
@@ -249,30 +262,45 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
   return out;
 }
 
-std::string write_report(const std::vector<ReportGroup>& groups, const std::filesystem::path& out_dir, bool figures) {
-  std::filesystem::create_directories(out_dir);
-  std::ostringstream md;
-  md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
-        "closed-loop score with `progress`: the distance driven within the oracle ego's driving time over the oracle's, same "
-        "scenario, violation scale and seed (– without an oracle run); `score_without_progress` counts progress as 1 "
-        "(sim/ego/EGO.md).\n";
-  nlohmann::json j = nlohmann::json::array();
-  std::string section;
-  for (const ReportGroup& g : groups) {
-    const std::string here = g.scenario + ", " + g.violations;
-    if (here != section) {
-      section = here;
-      md << "\n## " << here << "\n\n";
-      table_header(md, "seeds", report_metrics());
-    }
-    md << "| " << g.arm << " | " << g.seeds.size() << " |";
-    nlohmann::json metrics;
-    for (const std::string& m : report_metrics()) {
-      const MetricSummary& s = g.metrics.at(m);
-      md << ' ' << cell(s) << " |";
-      metrics[m] = summary_json(s);
-    }
+namespace {
+
+// One table row per arm of the section: its seeds and the metrics' cells.
+void arm_rows(std::ostringstream& md, const std::vector<const ReportGroup*>& arms, const std::vector<std::string>& metrics) {
+  table_header(md, "seeds", metrics);
+  for (const ReportGroup* g : arms) {
+    md << "| " << g->arm << " | " << g->seeds.size() << " |";
+    for (const std::string& m : metrics) md << ' ' << cell(g->metrics.at(m)) << " |";
     md << '\n';
+  }
+}
+
+// Per scenario and violation scale: the closed-loop table, then the open-loop
+// WOMD metrics of the same predictions.
+std::string metric_tables(const std::vector<ReportGroup>& groups) {
+  std::vector<std::string> closed_loop, open_loop;
+  for (const std::string& m : report_metrics()) (is_womd(m) ? open_loop : closed_loop).push_back(m);
+  std::map<std::string, std::vector<const ReportGroup*>> sections;  // groups come sorted by scenario, arm, violations
+  std::vector<std::string> order;
+  for (const ReportGroup& g : groups) {
+    if (!sections.contains(section_of(g))) order.push_back(section_of(g));
+    sections[section_of(g)].push_back(&g);
+  }
+  std::ostringstream md;
+  for (const std::string& here : order) {
+    md << "\n## " << here << "\n\n";
+    arm_rows(md, sections[here], closed_loop);
+    md << "\nThe open-loop WOMD metrics of the same predictions, scored against what followed in the run (`womd/` of each "
+          "run; mean over classes of the mean over 3, 5 and 8 s):\n\n";
+    arm_rows(md, sections[here], open_loop);
+  }
+  return md.str();
+}
+
+nlohmann::json report_json(const std::vector<ReportGroup>& groups) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const ReportGroup& g : groups) {
+    nlohmann::json metrics;
+    for (const std::string& m : report_metrics()) metrics[m] = summary_json(g.metrics.at(m));
     nlohmann::json events = nlohmann::json::object();
     for (const auto& [type, by_metric] : g.by_event) {
       for (const auto& [metric, s] : by_metric) events[type][metric] = summary_json(s);
@@ -280,9 +308,21 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
     j.push_back({{"scenario", g.scenario}, {"arm", g.arm}, {"violations", g.violations}, {"seeds", g.seeds}, {"metrics", metrics},
                  {"events", events}});
   }
-  md << event_tables(groups);
+  return j;
+}
+
+}  // namespace
+
+std::string write_report(const std::vector<ReportGroup>& groups, const std::filesystem::path& out_dir, bool figures) {
+  std::filesystem::create_directories(out_dir);
+  std::ostringstream md;
+  md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
+        "closed-loop score with `progress`: the distance driven within the oracle ego's driving time over the oracle's, same "
+        "scenario, violation scale and seed (– without an oracle run); `score_without_progress` counts progress as 1 "
+        "(sim/ego/EGO.md).\n";
+  md << metric_tables(groups) << event_tables(groups);
   write_file_atomically(out_dir / "report.md", md.str());
-  write_file_atomically(out_dir / "report.json", j.dump(1) + "\n");
+  write_file_atomically(out_dir / "report.json", report_json(groups).dump(1) + "\n");
   if (figures && !groups.empty()) {
     const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "sim/sweep/report_figures.py";
     run_process({system_python(), script.string(), (out_dir / "report.json").string(), out_dir.string()});
