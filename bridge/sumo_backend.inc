@@ -320,6 +320,23 @@ class Session final : public SumoSession {
     }
   }
 
+  void add_person(const std::string& id, const std::string& edge, double pos_m) override {
+    control(id, "add pedestrian", [&] {
+      api::Person::add(id, edge, pos_m);
+      api::Person::appendWaitingStage(id, 1.0e6);  // it goes where it is placed, not along a plan of SUMO's
+    });
+  }
+  void place_person(const std::string& id, const std::string& edge, const Eigen::Vector2d& centre_m, double heading_rad) override {
+    const double angle_deg = std::fmod(90.0 - heading_rad * 180.0 / std::numbers::pi + 720.0, 360.0);
+    control(id, "place pedestrian", [&] { api::Person::moveToXY(id, edge, centre_m.x(), centre_m.y(), angle_deg, 2); });
+  }
+  void remove_person(const std::string& id) override {
+    control(id, "remove pedestrian", [&] {
+      api::Person::unsubscribe(id);
+      api::Person::remove(id);
+    });
+  }
+
  private:
   struct Known {
     AgentClass agent_class;

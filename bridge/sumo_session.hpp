@@ -135,6 +135,14 @@ class SumoSession {
   virtual void change_lane(const std::string& id, int lane_index, double duration_s) = 0;
   /// Reroutes to `edge`; false when SUMO finds no route there.
   virtual bool change_target(const std::string& id, const std::string& edge) = 0;
+
+  // Scripted pedestrians (the jaywalker event): added, placed every step, removed.
+
+  /// Adds a standing pedestrian `id` at `pos_m` along `edge`; it appears in the frames from the next step.
+  virtual void add_person(const std::string& id, const std::string& edge, double pos_m) = 0;
+  /// Puts the pedestrian's centre at `centre_m`, on or off the walkable lanes (moveToXY, keepRoute 2).
+  virtual void place_person(const std::string& id, const std::string& edge, const Eigen::Vector2d& centre_m, double heading_rad) = 0;
+  virtual void remove_person(const std::string& id) = 0;
 };
 
 /// Starts `sumo -c sumocfg`. Throws SumoError with SUMO's message if it fails,

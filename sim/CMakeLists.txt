@@ -15,6 +15,7 @@ add_library(sim
   ego/planner.cpp
   ego/closed_loop_metrics.cpp
   ego/drive.cpp
+  ego/jaywalker.cpp
   ego/route_path.cpp
   sweep/sweep.cpp
   sweep/report.cpp

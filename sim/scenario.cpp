@@ -342,6 +342,23 @@ EgoSpec read_ego(Fields& f, const YAML::Node& node) {
     };
     e.oncoming_uturn = aimed("oncoming_uturn", 25.0, 70.0);
     e.red_light_runner = aimed("red_light_runner", 10.0, 50.0);
+    if (events.has("jaywalker")) {
+      JaywalkerSpec j;
+      if (!events.take("jaywalker").IsNull()) {
+        Fields jw = events.child("jaywalker");
+        j.after_s = jw.positive("after", j.after_s, true);
+        j.distance_m = jw.positive("distance", j.distance_m);
+        j.speed_mps = jw.positive("speed", j.speed_mps);
+        if (j.speed_mps > 3.0) jw.fail(events.take("jaywalker"), "'" + jw.name("speed") + "' must be at most 3 m/s (a pedestrian's)");
+        j.beyond_m = jw.positive("beyond", j.beyond_m, true);
+        j.min_ego_speed_mps = jw.positive("min_ego_speed", j.min_ego_speed_mps, true);
+        j.window_s = jw.positive("window", j.window_s);
+        jw.finish();
+      }
+      e.jaywalker = j;
+    } else {
+      events.take("jaywalker");
+    }
     events.finish();
   } else {
     f.take("events");

@@ -105,8 +105,8 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
                                         {.check = false});
     ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
     const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
-    ASSERT_EQ(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
-    const auto& e = j["events"][0];
+    ASSERT_GE(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
+    const auto& e = j["events"][0];  // the jaywalker comes later (after 40 s)
     EXPECT_EQ(e["type"], "cut_in");
     EXPECT_EQ(e["agent"], "cut_in");
     EXPECT_GE(e["gap_m"].get<double>(), 2.0);
@@ -207,6 +207,49 @@ TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
   EXPECT_EQ(j["metrics"]["events"], j["events"].size());
 }
 
+TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHittingIt) {
+  const auto out = dir / "jaywalker";
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "1", "-q", "--cache",
+                                       (dir / "cache").string(), "-o", out.string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+  nlohmann::json event;
+  for (const auto& e : j["events"]) {
+    if (e["type"] == "jaywalker") event = e;
+  }
+  ASSERT_FALSE(event.is_null()) << j["events"].dump(1);
+  EXPECT_EQ(event["agent"], "jaywalker");
+  EXPECT_GE(event["time_s"].get<double>(), 40.0) << "the scenario's 'after'";
+  EXPECT_EQ(event["at_fault_collisions"], 0);
+  for (const auto& c : j["collisions"]) EXPECT_NE(c["agent"], "jaywalker") << c.dump();
+  // It walks into the ego's path: the ego brakes for it, within the event's window.
+  const double t0 = event["time_s"].get<double>();
+  bool braked_for_it = false;
+  for (const auto& row : read_csv(out / "ego.csv")) {
+    const double t = std::stod(row.at("time_s"));
+    braked_for_it |= t >= t0 && t < t0 + 10.0 && row.at("conflict_agent") == "jaywalker" && row.at("braking_for_conflict") == "1";
+  }
+  EXPECT_TRUE(braked_for_it);
+  // It is a pedestrian to the predictor, and gone once across.
+  std::ifstream samples(out / "womd/samples.csv");
+  std::set<std::string> classes;
+  double last_seen_s = 0.0;
+  for (std::string line; std::getline(samples, line);) {
+    std::stringstream cells(line);
+    std::string index, agent, cls, time;
+    std::getline(cells, index, ',');
+    std::getline(cells, agent, ',');
+    std::getline(cells, cls, ',');
+    std::getline(cells, time, ',');
+    if (agent != "jaywalker") continue;
+    classes.insert(cls);
+    last_seen_s = std::max(last_seen_s, std::stod(time));
+  }
+  EXPECT_EQ(classes, std::set<std::string>{"pedestrian"});
+  EXPECT_LT(last_seen_s, t0 + 15.0) << "a walk of under 15 m at 1.4 m/s";
+}
+
 TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
   auto error_of = [&](const std::string& ego) -> std::string {
     try {
@@ -217,16 +260,20 @@ TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
     }
     return "";
   };
-  // The ego section starts on line 27 of the scenario.
-  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_mim: 0.2\n").find(":30: unknown key 'ego.planner.p_mim'"), std::string::npos)
+  // The ego section starts on line 28 of the scenario.
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_mim: 0.2\n").find(":31: unknown key 'ego.planner.p_mim'"), std::string::npos)
       << error_of("ego:\n  route: [A0A1]\n  planner:\n    p_mim: 0.2\n");
   EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  from: A0A1\n  to: B1C1\n").find("either 'route'"), std::string::npos);
-  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_min: 2\n").find(":30: 'ego.planner.p_min' is a probability"),
+  EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    p_min: 2\n").find(":31: 'ego.planner.p_min' is a probability"),
             std::string::npos);
   EXPECT_NE(error_of("ego:\n  route: [A0A1]\n  planner:\n    max_decel: -1\n").find("'ego.planner.max_decel' must be positive"),
             std::string::npos);
-  EXPECT_NE(error_of("ego:\n  route: [A0A1, nowhere]\n").find(":28: 'ego' names edge 'nowhere'"), std::string::npos)
+  EXPECT_NE(error_of("ego:\n  route: [A0A1, nowhere]\n").find(":29: 'ego' names edge 'nowhere'"), std::string::npos)
       << error_of("ego:\n  route: [A0A1, nowhere]\n");
+  const std::string slow = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {speed: 5}\n";
+  EXPECT_NE(error_of(slow).find(":31: 'ego.events.jaywalker.speed' must be at most 3 m/s"), std::string::npos) << error_of(slow);
+  const std::string typo = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {distanse: 20}\n";
+  EXPECT_NE(error_of(typo).find("unknown key 'ego.events.jaywalker.distanse'"), std::string::npos) << error_of(typo);
   // And the CLI: a non-zero exit with the message, and no output.
   const ProcessResult r = drive(scenario_with("ego:\n  route: [A0A1, nowhere]\n").string(), "cv", dir / "bad");
   EXPECT_NE(r.exit_code, 0);

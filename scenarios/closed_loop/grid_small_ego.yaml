@@ -1,5 +1,6 @@
 # grid_small with an ego our planner drives across the grid: two blocks north,
-# a right turn, one block east; a car started beside it overtakes and cuts in.
+# a right turn, one block east; a car started beside it overtakes and cuts in,
+# and later a pedestrian crosses its lane mid-block.
 name: grid_small_ego
 network:
   generate: grid
@@ -42,3 +43,4 @@ ego:
     cut_in: {min_gap: 2, max_gap: 25}   # m ahead, bumper to bumper: a car beside the ego cuts into its lane
     oncoming_uturn: {min_distance: 25, max_distance: 70}   # m ahead: an oncoming car U-turns across the ego's path
     red_light_runner: {min_distance: 10, max_distance: 50} # m to the ego's green stop line: a crossing car runs its red
+    jaywalker: {distance: 30, after: 40}   # m ahead, s: a pedestrian steps out mid-block and walks across the ego's lane

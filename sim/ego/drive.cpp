@@ -18,6 +18,7 @@
 #include "predictor/content_hash.hpp"
 #include "predictor/static_intents.hpp"
 #include "predictor/vclass.hpp"
+#include "sim/ego/jaywalker.hpp"
 #include "sim/ego/route_path.hpp"
 #include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
@@ -447,11 +448,14 @@ class EgoDriver {
   EgoDriver(const EgoSpec& spec, const SumoNet& net, const NearPredictor& predictor, ViolationInjector* injector,
             SumoSession& session, const DriveOptions& options, const TrackStore& store, LiveScorer& scorer)
       : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
-        vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer) {}
+        vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer) {
+    if (spec.jaywalker) walker_.emplace(*spec.jaywalker);
+  }
 
   // One frame; false once the ego has arrived (left the simulation).
   bool step(const Frame& frame, Progress& progress, double done) {
     histories_.push(frame);
+    if (walker_) walker_->act(frame, session_);
     const auto it = std::find_if(frame.agents.begin(), frame.agents.end(), [](const AgentState& a) { return a.id == kEgoId; });
     if (it == frame.agents.end()) {
       if (log_.departed) {
@@ -494,7 +498,7 @@ class EgoDriver {
   void tick(const Frame& frame, const AgentState& ego, LaneId lane) {
     const Lane& on = net_.graph.lane(lane);
     keep_to_route(on, lane);
-    if (injector_) trigger_events(spec_, frame, ego, on, net_, session_, *injector_, log_);
+    trigger_events(frame, ego, on, lane);
     const EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2_, ego.length_m, ego.width_m};
     const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0));
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
@@ -564,6 +568,7 @@ class EgoDriver {
       if (ego_present) session_.set_speed(kEgoId, plan.empty() ? 0.0 : plan[std::min<std::size_t>(k, plan.size() - 1)].speed_mps);
       const Frame frame = session_.step();
       if (injector_) injector_->act(frame, session_);
+      if (walker_) walker_->act(frame, session_);
       ego_present = false;
       for (const AgentState& a : frame.agents) {
         if (a.id == kEgoId) {
@@ -587,7 +592,15 @@ class EgoDriver {
     if (!lane) return;
     const Lane& on = net_.graph.lane(*lane);
     keep_to_route(on, *lane);
-    if (injector_) trigger_events(spec_, frame, ego, on, net_, session_, *injector_, log_);
+    trigger_events(frame, ego, on, *lane);
+  }
+
+  // The stress events whose moment has come: the violations aimed at the ego, and the jaywalker.
+  void trigger_events(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane) {
+    if (injector_) intentloop::trigger_events(spec_, frame, ego, on, net_, session_, *injector_, log_);
+    if (walker_ && walker_->try_start(net_.graph, lane, ego, frame.time_s, session_)) {
+      log_.events.push_back({"jaywalker", frame.time_s, kJaywalkerId, spec_.jaywalker->distance_m, spec_.jaywalker->window_s});
+    }
   }
 
   void record(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane, const EgoCommand& command,
@@ -629,6 +642,7 @@ class EgoDriver {
   bool braking_ = false;
   const TrackStore& store_;
   LiveScorer& scorer_;
+  std::optional<Jaywalker> walker_;
 };
 
 }  // namespace

@@ -44,6 +44,23 @@ struct AimedEventSpec {
   double window_s = 10.0;      ///< The event's metrics cover this long from its start.
 };
 
+/// The SUMO id of the pedestrian a jaywalker event adds.
+inline constexpr const char* kJaywalkerId = "jaywalker";
+
+/// A stress event aimed at the ego: a pedestrian of its own steps off the kerb
+/// mid-block (at least 10 m from the lane's end, so away from any crossing),
+/// `distance` ahead of the ego along its lane, and walks straight across the
+/// ego's lane at `speed` until it is `beyond` past the lane's far edge; then it
+/// leaves the simulation.
+struct JaywalkerSpec {
+  double after_s = 0.0;            ///< Not before this time (s).
+  double distance_m = 30.0;        ///< Ahead of the ego's centre along its lane, where it steps out.
+  double speed_mps = 1.4;          ///< A walking pace, its kinematic limit.
+  double beyond_m = 3.5;           ///< How far past the ego's lane it walks.
+  double min_ego_speed_mps = 5.0;
+  double window_s = 10.0;          ///< The event's metrics cover this long from its start.
+};
+
 struct EgoSpec {
   std::vector<std::string> route;  ///< Edges to drive, in order; or empty with from / to.
   std::string from, to;            ///< Origin and destination edges (SUMO routes between them).
@@ -55,6 +72,7 @@ struct EgoSpec {
   PlannerParams planner;
   std::optional<CutInSpec> cut_in;  ///< `ego.events.cut_in`.
   std::optional<AimedEventSpec> oncoming_uturn, red_light_runner;  ///< `ego.events.*`.
+  std::optional<JaywalkerSpec> jaywalker;                          ///< `ego.events.jaywalker`.
 };
 
 }  // namespace intentloop
