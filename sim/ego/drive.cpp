@@ -505,7 +505,7 @@ class EgoDriver {
     const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
     const std::vector<PredictedAgent> near =
         options_.predictor == kOraclePredictor
-            ? foresee(scene, plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_))
+            ? foresee(frame, scene, ego, plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_))
             : predictor_.predict(scene);
     // At the sample times, the predictions wait for their futures, to be scored open-loop too.
     if (store_.is_sample_step(frame.step)) {
@@ -528,41 +528,84 @@ class EgoDriver {
   // here; this process's simulation does not move. (SUMO 1.15's loadState
   // does not restore its random number generators: two loads of one state
   // part within a step, so a saved state cannot give the future that follows.)
-  std::vector<PredictedAgent> foresee(const Scene& scene, const std::vector<PlannedPose>& plan) {
+  std::vector<PredictedAgent> foresee(const Frame& frame, const Scene& scene, const AgentState& ego, const std::vector<PlannedPose>& plan) {
     std::vector<PredictedAgent> out;
+    if (scene.targets.empty()) return out;
+    const int shift = reusable_ticks(scene, ego, frame.time_s);
+    if (shift == 0) look_ahead(frame, ego, plan);
     for (const std::size_t t : scene.targets) {
       const AgentHistory& a = scene.agents[t];
       out.push_back({a.id, a.length_m, a.width_m, a.heading_rad[kHistorySteps - 1], {t, {Trajectory{}}, std::nullopt}});
+      out.back().prediction.modes[0].xy = shifted(foreseen_->futures.at(a.id), shift);
     }
-    if (out.empty()) return out;
-    const std::string bytes = run_in_fork([&] { return simulate_ahead(out, plan); }, "the oracle's look-ahead at t = " +
-                                                                                     std::to_string(scene.time_s) + " s");
-    const std::size_t expected = out.size() * kFutureSteps * 2 * sizeof(double);
+    return out;
+  }
+
+  // The ticks since the last look-ahead, if its future still holds: the ego
+  // has kept to that plan (DriveOptions' oracle tolerances) and every target
+  // was foreseen; 0 when a new look-ahead is due.
+  int reusable_ticks(const Scene& scene, const AgentState& ego, double time_s) const {
+    if (!foreseen_) return 0;
+    const auto ticks = static_cast<int>(std::llround((time_s - foreseen_->time_s) / kStepLength_s));
+    if (ticks < 1 || ticks > options_.oracle_max_reuse_ticks || ticks > static_cast<int>(foreseen_->plan.size())) return 0;
+    const PlannedPose& planned = foreseen_->plan[static_cast<std::size_t>(ticks - 1)];
+    if ((ego.centre_m - planned.centre_m).norm() > options_.oracle_reuse_tolerance_m ||
+        std::abs(ego.speed_mps - planned.speed_mps) > options_.oracle_reuse_tolerance_mps) {
+      return 0;
+    }
+    for (const std::size_t t : scene.targets) {
+      if (!foreseen_->futures.contains(scene.agents[t].id)) return 0;
+    }
+    return ticks;
+  }
+
+  // Steps 1 … 80 of a future foreseen `shift` ticks ago, from now; past its
+  // end at its last velocity.
+  static std::array<Eigen::Vector2d, kFutureSteps> shifted(const std::array<Eigen::Vector2d, kFutureSteps>& future, int shift) {
+    std::array<Eigen::Vector2d, kFutureSteps> xy;
+    const Eigen::Vector2d& last = future[kFutureSteps - 1];
+    const Eigen::Vector2d step = last == kGoneFromSimulation_m ? Eigen::Vector2d::Zero() : Eigen::Vector2d(last - future[kFutureSteps - 2]);
+    for (int k = 0; k < kFutureSteps; ++k) {
+      const int from = k + shift;
+      xy[static_cast<std::size_t>(k)] = from < kFutureSteps ? future[static_cast<std::size_t>(from)] : Eigen::Vector2d(last + (from - kFutureSteps + 1) * step);
+    }
+    return xy;
+  }
+
+  // A look-ahead from now: every agent within twice the near radius, so that
+  // those about to come near are foreseen too.
+  void look_ahead(const Frame& frame, const AgentState& ego, const std::vector<PlannedPose>& plan) {
+    std::vector<std::string> ids;
+    for (const AgentState& a : frame.agents) {
+      if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 2.0 * p_.near_radius_m) ids.push_back(a.id);
+    }
+    const std::string bytes = run_in_fork([&] { return simulate_ahead(ids, plan); }, "the oracle's look-ahead at t = " +
+                                                                                     std::to_string(frame.time_s) + " s");
+    const std::size_t expected = ids.size() * kFutureSteps * 2 * sizeof(double);
     if (bytes.size() != expected) {
       throw std::runtime_error("the oracle's look-ahead returned " + std::to_string(bytes.size()) + " bytes, not " +
                                std::to_string(expected));
     }
     std::vector<double> xy(bytes.size() / sizeof(double));
     std::memcpy(xy.data(), bytes.data(), bytes.size());
-    for (std::size_t i = 0; i < out.size(); ++i) {
-      for (std::size_t k = 0; k < kFutureSteps; ++k) {
-        const std::size_t at = 2 * (i * kFutureSteps + k);
-        out[i].prediction.modes[0].xy[k] = {xy[at], xy[at + 1]};
-      }
+    Foreseen f{frame.time_s, plan, {}};
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      auto& future = f.futures[ids[i]];
+      for (std::size_t k = 0; k < kFutureSteps; ++k) future[k] = {xy[2 * (i * kFutureSteps + k)], xy[2 * (i * kFutureSteps + k) + 1]};
     }
-    return out;
+    foreseen_ = std::move(f);
   }
 
   // In the forked process: the horizon stepped with the ego on `plan`; every
   // target's centre per step, far from everything once it has left.
-  std::string simulate_ahead(const std::vector<PredictedAgent>& targets, const std::vector<PlannedPose>& plan) {
+  std::string simulate_ahead(const std::vector<std::string>& targets, const std::vector<PlannedPose>& plan) {
     std::vector<double> xy(targets.size() * kFutureSteps * 2);
     for (std::size_t i = 0; i < xy.size(); i += 2) {
       xy[i] = kGoneFromSimulation_m.x();
       xy[i + 1] = kGoneFromSimulation_m.y();
     }
     std::map<std::string, std::size_t> index;
-    for (std::size_t i = 0; i < targets.size(); ++i) index[targets[i].id] = i;
+    for (std::size_t i = 0; i < targets.size(); ++i) index[targets[i]] = i;
     bool ego_present = true;
     for (int k = 0; k < kFutureSteps; ++k) {
       if (ego_present) session_.set_speed(kEgoId, plan.empty() ? 0.0 : plan[std::min<std::size_t>(k, plan.size() - 1)].speed_mps);
@@ -643,6 +686,13 @@ class EgoDriver {
   const TrackStore& store_;
   LiveScorer& scorer_;
   std::optional<Jaywalker> walker_;
+  // The oracle's last look-ahead: when, on which plan, and every agent's future then.
+  struct Foreseen {
+    double time_s = 0.0;
+    std::vector<PlannedPose> plan;
+    std::map<std::string, std::array<Eigen::Vector2d, kFutureSteps>> futures;
+  };
+  std::optional<Foreseen> foreseen_;
 };
 
 }  // namespace

@@ -30,6 +30,12 @@ struct DriveOptions {
   std::filesystem::path cache_dir = "build/cache";
   bool progress = true;
   ClosedLoopThresholds thresholds;
+  // The oracle looks ahead again once the ego has left the plan of its last
+  // look-ahead by more than these, or after this many ticks; in between, that
+  // future holds (shifted by the ticks since).
+  double oracle_reuse_tolerance_m = 0.25;
+  double oracle_reuse_tolerance_mps = 0.25;
+  int oracle_max_reuse_ticks = 10;
 };
 
 struct DriveSummary {
