@@ -50,5 +50,5 @@ done
 # 4. Closed loop: the intent modes driving an ego on grid_urban and Berlin, 5 seeds each.
 "$IL" sweep "$ROOT/results/closed_loop/sweep.yaml" -o closed_loop -j 2 -q --no-report
 "$IL" report closed_loop -o "$ROOT/results/closed_loop"
-/usr/bin/python3 "$ROOT/tests/tools/check_closed_loop.py" --sweep closed_loop
+/usr/bin/python3 "$ROOT/tests/tools/check_closed_loop.py" --sweep closed_loop --report "$ROOT/results/closed_loop"
 echo done

@@ -35,6 +35,9 @@ std::string read_all(const std::filesystem::path& p) {
   return s.str();
 }
 
+// What a run writes: closed_loop.json, ego.csv, and womd/'s metrics.json, samples.csv and report.md.
+constexpr std::size_t kFilesPerRun = 5;
+
 // Every file under runs/, by its path there, with its bytes.
 std::map<std::string, std::string> run_files(const std::filesystem::path& sweep_dir) {
   std::map<std::string, std::string> out;
@@ -87,7 +90,7 @@ TEST_F(Sweep, AKilledSweepResumesWithoutLosingOrRepeatingARun) {
             std::string::npos)
       << resumed.stdout_text;
   for (const auto& [file, time] : finished) EXPECT_EQ(std::filesystem::last_write_time(file), time) << file << " was run again";
-  EXPECT_EQ(run_files(out).size(), 8u) << "closed_loop.json and ego.csv of four runs";
+  EXPECT_EQ(run_files(out).size(), 4u * kFilesPerRun) << "closed_loop.json, ego.csv and womd/ of four runs";
   EXPECT_TRUE(std::filesystem::exists(out / "report.md"));
 }
 
@@ -96,8 +99,8 @@ TEST_F(Sweep, ShardsMergedEqualTheWholeSweepByteForByte) {
   ASSERT_EQ(sweep({"-o", (dir / "one").string(), "--shard", "1/2", "-q"}).exit_code, 0);
   ASSERT_EQ(sweep({"-o", (dir / "two").string(), "--shard", "2/2", "-q"}).exit_code, 0);
   const auto a = run_files(dir / "one"), b = run_files(dir / "two");
-  EXPECT_EQ(a.size(), 4u);
-  EXPECT_EQ(b.size(), 4u);
+  EXPECT_EQ(a.size(), 2u * kFilesPerRun);
+  EXPECT_EQ(b.size(), 2u * kFilesPerRun);
   std::map<std::string, std::string> merged = a;
   merged.insert(b.begin(), b.end());
   EXPECT_EQ(merged, run_files(dir / "whole"));
@@ -116,7 +119,7 @@ TEST_F(Sweep, RunsAsAJobArrayOnASingleNodeSlurmCluster) {
   const ProcessResult r = sweep({"-o", (dir / "out").string(), "--slurm", "--tasks", "2", "-q"});
   ASSERT_EQ(r.exit_code, 0) << r.stdout_text << r.stderr_text;
   EXPECT_NE(r.stdout_text.find("Slurm job"), std::string::npos);
-  EXPECT_EQ(run_files(dir / "out").size(), 8u);
+  EXPECT_EQ(run_files(dir / "out").size(), 4u * kFilesPerRun);
   const std::string script = read_all(dir / "out/sweep.sbatch");
   EXPECT_NE(script.find("#SBATCH --array=0-1"), std::string::npos) << script;
   EXPECT_NE(script.find("--shard $((SLURM_ARRAY_TASK_ID + 1))/2"), std::string::npos) << script;

@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   };
   const std::vector<Arm> arms = {{"none", "none", "dynamic"},
                                  {"cv", "cv", "dynamic"},
+                                 {"oracle (forked look-aheads)", "oracle", "dynamic"},
                                  {"intent-kinematic", "intent-kinematic", "dynamic"},
                                  {"trained mixed model", source + "/results/models/mixed", "mixed"}};
   for (std::size_t i = 0; i < arms.size(); ++i) {
