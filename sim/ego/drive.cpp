@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -102,8 +103,33 @@ class NearPredictor {
   std::unique_ptr<Predictor> predictor_;
 };
 
-// Where the oracle puts a target once it has left the simulation: out of reach of every plan.
-const Eigen::Vector2d kGoneFromSimulation_m(1.0e7, 1.0e7);
+// The steps of a look-ahead in which an agent was not in the simulation (it
+// left, or SUMO moved it off the map for a while): filled in afterwards.
+constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN();
+
+// A foreseen track with its absent steps filled: between two known steps
+// linearly, after the last known one at its last velocity (an agent leaving
+// the net drives on off it, away from every plan). `now_m` is step 0.
+std::array<Eigen::Vector2d, kFutureSteps> filled_track(const Eigen::Vector2d& now_m, const double* xy) {
+  std::vector<Eigen::Vector2d> known_at(kFutureSteps + 1, Eigen::Vector2d::Constant(kAbsent));
+  known_at[0] = now_m;
+  for (int k = 0; k < kFutureSteps; ++k) known_at[static_cast<std::size_t>(k + 1)] = {xy[2 * k], xy[2 * k + 1]};
+  int previous = 0;
+  for (int k = 1; k <= kFutureSteps; ++k) {
+    if (std::isnan(known_at[static_cast<std::size_t>(k)].x())) continue;
+    for (int m = previous + 1; m < k; ++m) {
+      const double w = static_cast<double>(m - previous) / (k - previous);
+      known_at[static_cast<std::size_t>(m)] = (1.0 - w) * known_at[static_cast<std::size_t>(previous)] + w * known_at[static_cast<std::size_t>(k)];
+    }
+    previous = k;
+  }
+  const Eigen::Vector2d velocity = previous > 0 ? Eigen::Vector2d(known_at[static_cast<std::size_t>(previous)] - known_at[static_cast<std::size_t>(previous - 1)])
+                                                : Eigen::Vector2d::Zero();
+  for (int k = previous + 1; k <= kFutureSteps; ++k) known_at[static_cast<std::size_t>(k)] = known_at[static_cast<std::size_t>(previous)] + (k - previous) * velocity;
+  std::array<Eigen::Vector2d, kFutureSteps> out;
+  std::copy(known_at.begin() + 1, known_at.end(), out.begin());
+  return out;
+}
 
 OtherStep other_of(const AgentState& a) {
   return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
@@ -564,7 +590,7 @@ class EgoDriver {
   static std::array<Eigen::Vector2d, kFutureSteps> shifted(const std::array<Eigen::Vector2d, kFutureSteps>& future, int shift) {
     std::array<Eigen::Vector2d, kFutureSteps> xy;
     const Eigen::Vector2d& last = future[kFutureSteps - 1];
-    const Eigen::Vector2d step = last == kGoneFromSimulation_m ? Eigen::Vector2d::Zero() : Eigen::Vector2d(last - future[kFutureSteps - 2]);
+    const Eigen::Vector2d step = last - future[kFutureSteps - 2];
     for (int k = 0; k < kFutureSteps; ++k) {
       const int from = k + shift;
       xy[static_cast<std::size_t>(k)] = from < kFutureSteps ? future[static_cast<std::size_t>(from)] : Eigen::Vector2d(last + (from - kFutureSteps + 1) * step);
@@ -576,8 +602,11 @@ class EgoDriver {
   // those about to come near are foreseen too.
   void look_ahead(const Frame& frame, const AgentState& ego, const std::vector<PlannedPose>& plan) {
     std::vector<std::string> ids;
+    std::vector<Eigen::Vector2d> now_m;
     for (const AgentState& a : frame.agents) {
-      if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 2.0 * p_.near_radius_m) ids.push_back(a.id);
+      if (a.id == kEgoId || (a.centre_m - ego.centre_m).norm() > 2.0 * p_.near_radius_m) continue;
+      ids.push_back(a.id);
+      now_m.push_back(a.centre_m);
     }
     const std::string bytes = run_in_fork([&] { return simulate_ahead(ids, plan); }, "the oracle's look-ahead at t = " +
                                                                                      std::to_string(frame.time_s) + " s");
@@ -589,20 +618,17 @@ class EgoDriver {
     std::vector<double> xy(bytes.size() / sizeof(double));
     std::memcpy(xy.data(), bytes.data(), bytes.size());
     Foreseen f{frame.time_s, plan, {}};
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      auto& future = f.futures[ids[i]];
-      for (std::size_t k = 0; k < kFutureSteps; ++k) future[k] = {xy[2 * (i * kFutureSteps + k)], xy[2 * (i * kFutureSteps + k) + 1]};
-    }
+    for (std::size_t i = 0; i < ids.size(); ++i) f.futures[ids[i]] = filled_track(now_m[i], xy.data() + 2 * i * kFutureSteps);
     foreseen_ = std::move(f);
   }
 
   // In the forked process: the horizon stepped with the ego on `plan`; every
-  // target's centre per step, far from everything once it has left.
+  // target's centre per step (NaN while it is not in the simulation).
   std::string simulate_ahead(const std::vector<std::string>& targets, const std::vector<PlannedPose>& plan) {
     std::vector<double> xy(targets.size() * kFutureSteps * 2);
     for (std::size_t i = 0; i < xy.size(); i += 2) {
-      xy[i] = kGoneFromSimulation_m.x();
-      xy[i + 1] = kGoneFromSimulation_m.y();
+      xy[i] = kAbsent;
+      xy[i + 1] = kAbsent;
     }
     std::map<std::string, std::size_t> index;
     for (std::size_t i = 0; i < targets.size(); ++i) index[targets[i]] = i;
