@@ -16,6 +16,7 @@ add_library(sim
   ego/closed_loop_metrics.cpp
   ego/drive.cpp
   ego/jaywalker.cpp
+  ego/oracle.cpp
   ego/route_path.cpp
   sweep/sweep.cpp
   sweep/report.cpp

@@ -20,6 +20,7 @@
 #include "predictor/static_intents.hpp"
 #include "predictor/vclass.hpp"
 #include "sim/ego/jaywalker.hpp"
+#include "sim/ego/oracle.hpp"
 #include "sim/ego/route_path.hpp"
 #include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
@@ -106,30 +107,6 @@ class NearPredictor {
 // The steps of a look-ahead in which an agent was not in the simulation (it
 // left, or SUMO moved it off the map for a while): filled in afterwards.
 constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN();
-
-// A foreseen track with its absent steps filled: between two known steps
-// linearly, after the last known one at its last velocity (an agent leaving
-// the net drives on off it, away from every plan). `now_m` is step 0.
-std::array<Eigen::Vector2d, kFutureSteps> filled_track(const Eigen::Vector2d& now_m, const double* xy) {
-  std::vector<Eigen::Vector2d> known_at(kFutureSteps + 1, Eigen::Vector2d::Constant(kAbsent));
-  known_at[0] = now_m;
-  for (int k = 0; k < kFutureSteps; ++k) known_at[static_cast<std::size_t>(k + 1)] = {xy[2 * k], xy[2 * k + 1]};
-  int previous = 0;
-  for (int k = 1; k <= kFutureSteps; ++k) {
-    if (std::isnan(known_at[static_cast<std::size_t>(k)].x())) continue;
-    for (int m = previous + 1; m < k; ++m) {
-      const double w = static_cast<double>(m - previous) / (k - previous);
-      known_at[static_cast<std::size_t>(m)] = (1.0 - w) * known_at[static_cast<std::size_t>(previous)] + w * known_at[static_cast<std::size_t>(k)];
-    }
-    previous = k;
-  }
-  const Eigen::Vector2d velocity = previous > 0 ? Eigen::Vector2d(known_at[static_cast<std::size_t>(previous)] - known_at[static_cast<std::size_t>(previous - 1)])
-                                                : Eigen::Vector2d::Zero();
-  for (int k = previous + 1; k <= kFutureSteps; ++k) known_at[static_cast<std::size_t>(k)] = known_at[static_cast<std::size_t>(previous)] + (k - previous) * velocity;
-  std::array<Eigen::Vector2d, kFutureSteps> out;
-  std::copy(known_at.begin() + 1, known_at.end(), out.begin());
-  return out;
-}
 
 OtherStep other_of(const AgentState& a) {
   return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
@@ -557,45 +534,16 @@ class EgoDriver {
   std::vector<PredictedAgent> foresee(const Frame& frame, const Scene& scene, const AgentState& ego, const std::vector<PlannedPose>& plan) {
     std::vector<PredictedAgent> out;
     if (scene.targets.empty()) return out;
-    const int shift = reusable_ticks(scene, ego, frame.time_s);
-    if (shift == 0) look_ahead(frame, ego, plan);
+    std::vector<std::string> ids;
+    for (const std::size_t t : scene.targets) ids.push_back(scene.agents[t].id);
+    const int ticks = foreseen_.ticks_it_holds(ids, ego.centre_m, ego.speed_mps, frame.time_s, options_.oracle);
+    if (ticks == 0) look_ahead(frame, ego, plan);
     for (const std::size_t t : scene.targets) {
       const AgentHistory& a = scene.agents[t];
       out.push_back({a.id, a.length_m, a.width_m, a.heading_rad[kHistorySteps - 1], {t, {Trajectory{}}, std::nullopt}});
-      out.back().prediction.modes[0].xy = shifted(foreseen_->futures.at(a.id), shift);
+      out.back().prediction.modes[0].xy = foreseen_.future_of(a.id, ticks);
     }
     return out;
-  }
-
-  // The ticks since the last look-ahead, if its future still holds: the ego
-  // has kept to that plan (DriveOptions' oracle tolerances) and every target
-  // was foreseen; 0 when a new look-ahead is due.
-  int reusable_ticks(const Scene& scene, const AgentState& ego, double time_s) const {
-    if (!foreseen_) return 0;
-    const auto ticks = static_cast<int>(std::llround((time_s - foreseen_->time_s) / kStepLength_s));
-    if (ticks < 1 || ticks > options_.oracle_max_reuse_ticks || ticks > static_cast<int>(foreseen_->plan.size())) return 0;
-    const PlannedPose& planned = foreseen_->plan[static_cast<std::size_t>(ticks - 1)];
-    if ((ego.centre_m - planned.centre_m).norm() > options_.oracle_reuse_tolerance_m ||
-        std::abs(ego.speed_mps - planned.speed_mps) > options_.oracle_reuse_tolerance_mps) {
-      return 0;
-    }
-    for (const std::size_t t : scene.targets) {
-      if (!foreseen_->futures.contains(scene.agents[t].id)) return 0;
-    }
-    return ticks;
-  }
-
-  // Steps 1 … 80 of a future foreseen `shift` ticks ago, from now; past its
-  // end at its last velocity.
-  static std::array<Eigen::Vector2d, kFutureSteps> shifted(const std::array<Eigen::Vector2d, kFutureSteps>& future, int shift) {
-    std::array<Eigen::Vector2d, kFutureSteps> xy;
-    const Eigen::Vector2d& last = future[kFutureSteps - 1];
-    const Eigen::Vector2d step = last - future[kFutureSteps - 2];
-    for (int k = 0; k < kFutureSteps; ++k) {
-      const int from = k + shift;
-      xy[static_cast<std::size_t>(k)] = from < kFutureSteps ? future[static_cast<std::size_t>(from)] : Eigen::Vector2d(last + (from - kFutureSteps + 1) * step);
-    }
-    return xy;
   }
 
   // A look-ahead from now: every agent within twice the near radius, so that
@@ -610,16 +558,9 @@ class EgoDriver {
     }
     const std::string bytes = run_in_fork([&] { return simulate_ahead(ids, plan); }, "the oracle's look-ahead at t = " +
                                                                                      std::to_string(frame.time_s) + " s");
-    const std::size_t expected = ids.size() * kFutureSteps * 2 * sizeof(double);
-    if (bytes.size() != expected) {
-      throw std::runtime_error("the oracle's look-ahead returned " + std::to_string(bytes.size()) + " bytes, not " +
-                               std::to_string(expected));
-    }
     std::vector<double> xy(bytes.size() / sizeof(double));
-    std::memcpy(xy.data(), bytes.data(), bytes.size());
-    Foreseen f{frame.time_s, plan, {}};
-    for (std::size_t i = 0; i < ids.size(); ++i) f.futures[ids[i]] = filled_track(now_m[i], xy.data() + 2 * i * kFutureSteps);
-    foreseen_ = std::move(f);
+    std::memcpy(xy.data(), bytes.data(), xy.size() * sizeof(double));
+    foreseen_.keep(frame.time_s, plan, ids, now_m, xy);
   }
 
   // In the forked process: the horizon stepped with the ego on `plan`; every
@@ -712,13 +653,7 @@ class EgoDriver {
   const TrackStore& store_;
   LiveScorer& scorer_;
   std::optional<Jaywalker> walker_;
-  // The oracle's last look-ahead: when, on which plan, and every agent's future then.
-  struct Foreseen {
-    double time_s = 0.0;
-    std::vector<PlannedPose> plan;
-    std::map<std::string, std::array<Eigen::Vector2d, kFutureSteps>> futures;
-  };
-  std::optional<Foreseen> foreseen_;
+  ForeseenFutures foreseen_;  // the oracle's last look-ahead
 };
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include "bridge/sumo_session.hpp"
 #include "predictor/intent_generator.hpp"
 #include "sim/ego/closed_loop_metrics.hpp"
+#include "sim/ego/oracle.hpp"
 #include "sim/scenario.hpp"
 
 namespace intentloop {
@@ -30,12 +31,10 @@ struct DriveOptions {
   std::filesystem::path cache_dir = "build/cache";
   bool progress = true;
   ClosedLoopThresholds thresholds;
-  // The oracle looks ahead again once the ego has left the plan of its last
-  // look-ahead by more than these, or after this many ticks; in between, that
-  // future holds (shifted by the ticks since).
-  double oracle_reuse_tolerance_m = 0.25;
-  double oracle_reuse_tolerance_mps = 0.25;
-  int oracle_max_reuse_ticks = 10;
+  /// The oracle looks ahead again once the ego has left the plan of its last
+  /// look-ahead by more than these, or after so many ticks; in between, that
+  /// future holds (shifted by the ticks since).
+  OracleTolerances oracle;
 };
 
 struct DriveSummary {
