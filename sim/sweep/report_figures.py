@@ -15,9 +15,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def draw_bars(ax, groups, arms, width, cells, summary):
+def arms_with_data(groups, arms, cells, summary):
+    """The arms that have a value in at least one cell."""
+    return [arm for arm in arms
+            if any(g["arm"] == arm and (summary(g, cell) or {}).get("n", 0) > 0 for g in groups for cell in cells)]
+
+
+def draw_bars(ax, groups, arms, colour, cells, summary):
     """Bars per arm over `cells` with 95% CI whiskers; summary(group, cell) is
-    that group's {n, mean, ci95} in the cell, or None."""
+    that group's {n, mean, ci95} in the cell, or None. Each arm keeps its
+    colour (`colour[arm]`) from figure to figure."""
+    width = 0.8 / max(1, len(arms))
     for a, arm in enumerate(arms):
         xs, means, cis = [], [], []
         for c, cell in enumerate(cells):
@@ -27,7 +35,7 @@ def draw_bars(ax, groups, arms, width, cells, summary):
                     xs.append(c + (a - (len(arms) - 1) / 2) * width)
                     means.append(m["mean"])
                     cis.append(m["ci95"])
-        ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm)
+        ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm, color=colour[arm])
     ax.set_xticks(range(len(cells)))
 
 
@@ -42,29 +50,37 @@ def main(report_path, out_dir):
     sections = sorted({(g["scenario"], g["violations"]) for g in groups})
     arms = sorted({g["arm"] for g in groups})
     metrics = list(groups[0]["metrics"].keys())
-    width = 0.8 / max(1, len(arms))
+    colour = {arm: f"C{i % 10}" for i, arm in enumerate(arms)}
     for metric in metrics:
-        fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(sections) * max(1, len(arms)) / 2), 4))
-        draw_bars(ax, groups, arms, width, sections,
-                  lambda g, section: g["metrics"][metric] if (g["scenario"], g["violations"]) == section else None)
+        def summary(g, section):
+            return g["metrics"][metric] if (g["scenario"], g["violations"]) == section else None
+        shown = arms_with_data(groups, arms, sections, summary)
+        if not shown:
+            continue  # no run has it (e.g. progress without an oracle arm)
+        fig, ax = plt.subplots(figsize=(max(6, 1.6 * len(sections) * len(shown) / 2), 4))
+        draw_bars(ax, groups, shown, colour, sections, summary)
         ax.set_xticklabels([f"{s}\n{v}" for s, v in sections])
         ax.set_ylabel(metric)
         ax.set_title(f"{metric}: mean over seeds, 95% CI")
         ax.legend(fontsize=8)
         save(fig, os.path.join(out_dir, f"{metric}.png"))
-    event_figures(groups, arms, width, out_dir)
+    event_figures(groups, arms, colour, out_dir)
 
 
-def event_figures(groups, arms, width, out_dir):
+def event_figures(groups, arms, colour, out_dir):
     """Per event metric: bars per arm, grouped by (scenario, violations, event type)."""
     cells = sorted({(g["scenario"], g["violations"], t) for g in groups for t in g.get("events", {})})
     if not cells:
         return
     metrics = list(next(g["events"][t] for g in groups for t in g.get("events", {})).keys())
     for metric in metrics:
-        fig, ax = plt.subplots(figsize=(max(7.5, 1.6 * len(cells) * max(1, len(arms)) / 2 + 1.5), 4))
-        draw_bars(ax, groups, arms, width, cells,
-                  lambda g, cell: g.get("events", {}).get(cell[2], {}).get(metric) if (g["scenario"], g["violations"]) == cell[:2] else None)
+        def summary(g, cell):
+            return g.get("events", {}).get(cell[2], {}).get(metric) if (g["scenario"], g["violations"]) == cell[:2] else None
+        shown = arms_with_data(groups, arms, cells, summary)
+        if not shown:
+            continue
+        fig, ax = plt.subplots(figsize=(max(7.5, 1.6 * len(cells) * len(shown) / 2 + 1.5), 4))
+        draw_bars(ax, groups, shown, colour, cells, summary)
         ax.set_xticklabels([f"{s}\n{e}" for s, _, e in cells])
         over = "every run" if metric == "count" else "runs with the event"
         ax.set_ylabel(f"{metric}\n(mean over {over})")
