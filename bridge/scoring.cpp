@@ -122,7 +122,7 @@ std::vector<std::vector<std::size_t>> scene_groups(const Dataset& ds, int stride
   std::map<std::pair<std::uint16_t, std::int64_t>, std::size_t> group_of;
   std::vector<std::vector<std::size_t>> groups;
   for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const auto key = std::make_pair(ds.sample_run[i], std::llround(ds.samples[i].time_s * 10.0));
+    const auto key = std::make_pair(ds.sample_run[i], tick_index(ds.samples[i].time_s));
     const auto [it, fresh] = group_of.try_emplace(key, groups.size());
     if (fresh) groups.emplace_back();
     groups[it->second].push_back(i);

@@ -122,7 +122,7 @@ struct RunContext {
 
 // A scene: one run at one sample time (overlap is checked among its objects).
 std::int64_t scene_of(const Dataset& ds, std::size_t sample) {
-  return static_cast<std::int64_t>(ds.sample_run[sample]) * 100000000 + std::llround(ds.samples[sample].time_s * 10.0);
+  return static_cast<std::int64_t>(ds.sample_run[sample]) * 100000000 + tick_index(ds.samples[sample].time_s);
 }
 
 // Every sample, by address, for the shared scene helpers.

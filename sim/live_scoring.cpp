@@ -13,7 +13,7 @@ void LiveScorer::take(std::vector<Sample> all_ready) {
   // Only what a prediction waits for is labelled: the labels cost road-graph expansions.
   std::vector<Sample> ready;
   for (Sample& s : all_ready) {
-    if (pending_.contains({std::llround(s.time_s * 10.0), s.agent_id})) ready.push_back(std::move(s));
+    if (pending_.contains({tick_index(s.time_s), s.agent_id})) ready.push_back(std::move(s));
   }
   if (ready.empty()) return;
   for (Sample& s : ready) {
@@ -25,7 +25,7 @@ void LiveScorer::take(std::vector<Sample> all_ready) {
   }
   deviations_.label(net_.graph, ready);
   for (Sample& s : ready) {
-    const std::int64_t tick = std::llround(s.time_s * 10.0);
+    const std::int64_t tick = tick_index(s.time_s);
     const auto it = pending_.find({tick, s.agent_id});  // there: filtered above
     const TargetPrediction& p = it->second;
     ObjectPrediction object = object_of(s, p);
@@ -51,7 +51,7 @@ std::vector<ObjectPrediction> LiveScorer::objects_with_context() const {
   std::vector<ObjectPrediction> objects = objects_;
   std::vector<const Sample*> samples;
   for (const Sample& s : samples_) samples.push_back(&s);
-  append_scene_context(samples, [&](std::size_t i) { return std::llround(samples[i]->time_s * 10.0); }, objects);
+  append_scene_context(samples, [&](std::size_t i) { return tick_index(samples[i]->time_s); }, objects);
   return objects;
 }
 

@@ -169,7 +169,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
     if (store.is_sample_step(frame.step)) {
       const std::vector<Sample> now = store.samples_at(frame.step);
       if (!now.empty()) {
-        const std::int64_t tick = std::llround(frame.time_s * 10.0);
+        const std::int64_t tick = tick_index(frame.time_s);
         std::vector<TargetPrediction> answers = predictor->predict(scene_of_tick(now, frame, net), static_cast<std::uint64_t>(frame.step));
         for (TargetPrediction& p : answers) scorer.expect(tick, now.at(p.agent).agent_id, std::move(p));
       }

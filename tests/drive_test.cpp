@@ -156,7 +156,9 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
       const double t = std::stod(row.at("time_s"));
       if (t >= t0 && t < t0 + 10.0) min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
     }
-    if (std::string(predictor) == "oracle") EXPECT_EQ(e["false_alarm_brakes"], 0) << j["conflict_brakes"].dump();
+    if (std::string(predictor) == "oracle") {
+      EXPECT_EQ(e["false_alarm_brakes"], 0) << j["conflict_brakes"].dump();
+    }
     min_ade[predictor] = j["womd"]["min_ade_m"].get<double>();
   }
   EXPECT_LT(min_accel["none"], min_accel["oracle"] - 1.0) << "none " << min_accel["none"] << ", oracle " << min_accel["oracle"];

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
-#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -103,10 +102,6 @@ class NearPredictor {
   std::string name_;
   std::unique_ptr<Predictor> predictor_;
 };
-
-// The steps of a look-ahead in which an agent was not in the simulation (it
-// left, or SUMO moved it off the map for a while): filled in afterwards.
-constexpr double kAbsent = std::numeric_limits<double>::quiet_NaN();
 
 OtherStep other_of(const AgentState& a) {
   return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
@@ -322,13 +317,13 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
   const ComfortResult comfort = comfort_of(ego, t);
   // A brake was a false alarm when the agent's simulated future never met the plan it braked on.
   std::map<std::int64_t, std::size_t> tick_of;
-  for (std::size_t i = 0; i < ego.size(); ++i) tick_of[std::llround(ego[i].time_s * 10.0)] = i;
+  for (std::size_t i = 0; i < ego.size(); ++i) tick_of[tick_index(ego[i].time_s)] = i;
   nlohmann::json brakes = nlohmann::json::array();
   std::vector<bool> false_alarm;
   for (const ConflictBrake& b : log.brakes) {
     std::vector<std::optional<OtherStep>> future(kFutureSteps);
     for (int k = 0; k < kFutureSteps; ++k) {
-      const auto it = tick_of.find(std::llround(b.time_s * 10.0) + k + 1);
+      const auto it = tick_of.find(tick_index(b.time_s) + k + 1);
       if (it == tick_of.end()) continue;
       for (const OtherStep& o : log.others[it->second]) {
         if (o.id == b.agent) future[static_cast<std::size_t>(k)] = o;
@@ -512,7 +507,7 @@ class EgoDriver {
             : predictor_.predict(scene);
     // At the sample times, the predictions wait for their futures, to be scored open-loop too.
     if (store_.is_sample_step(frame.step)) {
-      for (const PredictedAgent& a : near) scorer_.expect(std::llround(frame.time_s * 10.0), a.id, a.prediction);
+      for (const PredictedAgent& a : near) scorer_.expect(tick_index(frame.time_s), a.id, a.prediction);
     }
     const EgoCommand command = plan_tick(path, k, obstacle, near, p_);
     session_.set_speed(kEgoId, command.speed_mps);
@@ -564,13 +559,9 @@ class EgoDriver {
   }
 
   // In the forked process: the horizon stepped with the ego on `plan`; every
-  // target's centre per step (NaN while it is not in the simulation).
+  // target's centre per step (kAbsentFromLookAhead while it is not in the simulation).
   std::string simulate_ahead(const std::vector<std::string>& targets, const std::vector<PlannedPose>& plan) {
-    std::vector<double> xy(targets.size() * kFutureSteps * 2);
-    for (std::size_t i = 0; i < xy.size(); i += 2) {
-      xy[i] = kAbsent;
-      xy[i + 1] = kAbsent;
-    }
+    std::vector<double> xy(targets.size() * kFutureSteps * 2, kAbsentFromLookAhead);
     std::map<std::string, std::size_t> index;
     for (std::size_t i = 0; i < targets.size(); ++i) index[targets[i]] = i;
     bool ego_present = true;

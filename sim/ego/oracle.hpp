@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -18,6 +19,10 @@ namespace intentloop {
 
 using FutureTrack = std::array<Eigen::Vector2d, kFutureSteps>;
 
+/// A look-ahead's coordinate for a step in which the agent was not in the
+/// simulation (it left, or SUMO moved it off the map for a while).
+inline constexpr double kAbsentFromLookAhead = std::numeric_limits<double>::quiet_NaN();
+
 /// When a look-ahead's future still holds: the ego within these of the plan
 /// it was made on, at most this many ticks after it.
 struct OracleTolerances {
@@ -26,8 +31,8 @@ struct OracleTolerances {
   int max_ticks = 10;
 };
 
-/// A look-ahead's track of one agent, steps 1 … 80 as (x, y) pairs, NaN where
-/// it was not in the simulation, filled in: between two known steps linearly,
+/// A look-ahead's track of one agent, steps 1 … 80 as (x, y) pairs,
+/// kAbsentFromLookAhead where it was not in the simulation, filled in: between two known steps linearly,
 /// after the last known one at its last velocity (a car leaving the net drives
 /// on off it, away from every plan). `now_m` is step 0.
 FutureTrack filled_track(const Eigen::Vector2d& now_m, const double* xy);
