@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "predictor/model/mtr_net.hpp"
+#include "predictor/model/scene_inputs.hpp"
 
 namespace intentloop::mtr {
 namespace {
@@ -66,6 +67,70 @@ TEST(ModelLoss, AnchorPathsStartAtTheAgentAndReachReachablePoints) {
   EXPECT_NEAR(a[0][0][kFutureSteps - 1][0].item<double>(), 40.0, 1e-3);  // 40 m in 8 s from 5 m/s: reachable
   EXPECT_NEAR(a[0][0][0][0].item<double>(), 0.5, 0.05);                 // 0.1 s at about 5 m/s
   EXPECT_NEAR(a[0][1][kFutureSteps - 1][1].item<double>(), 10.0, 1e-3);
+}
+
+
+// A random scene of `agents` agents, `polylines` polylines and `targets`
+// targets, every index valid, with futures: enough for the net and its loss.
+Batch random_batch(const MtrModelConfig& c, std::int64_t agents, std::int64_t polylines, std::int64_t targets, std::int64_t queries) {
+  const std::int64_t tokens = agents + polylines;
+  Batch b;
+  b.agents = agents;
+  b.polylines = polylines;
+  b.agent_points = torch::randn({agents, kHistorySteps, kAgentFeatures});
+  b.agent_valid = torch::ones({agents, kHistorySteps}, torch::kBool);
+  b.map_points = torch::randn({polylines, c.map_points_per_polyline, kMapFeatures});
+  b.map_valid = torch::ones({polylines, c.map_points_per_polyline}, torch::kBool);
+  b.token_pose = torch::randn({tokens, 3}) * 20.0;
+  b.token_neighbours = torch::randint(tokens, {tokens, c.encoder_neighbours}, torch::kLong);
+  b.target_token = torch::arange(targets, torch::kLong);
+  b.target_context_agents = torch::randint(agents, {targets, c.target_agents}, torch::kLong);
+  b.target_context_polylines = torch::randint(polylines, {targets, c.target_polylines}, torch::kLong) + agents;
+  b.target_speed = torch::rand({targets}) * 10.0;
+  b.intention_points = torch::randn({targets, queries, 2}) * 30.0;
+  b.target_future = torch::randn({targets, kFutureSteps, kFutureFeatures}) * 10.0;
+  b.target_future_valid = torch::ones({targets, kFutureSteps}, torch::kBool);
+  b.agent_future = torch::randn({agents, kFutureSteps, kFutureFeatures}) * 10.0;
+  b.agent_future_valid = torch::ones({agents, kFutureSteps}, torch::kBool);
+  return b;
+}
+
+TEST(ModelLoss, DecodingOnlyThePositiveQueryGivesTheFullDecodesLossAndGradients) {
+  const MtrConfig config = load_mtr_config(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml");
+  torch::manual_seed(3);
+  Net net(config.model);
+  const Batch b = random_batch(config.model, 7, 40, 4, 16);
+  auto loss_and_grads = [&](const torch::Tensor& positive) {
+    net->zero_grad(/*set_to_none=*/true);
+    const Output out = net->forward(b, positive);
+    const LossTerms t = loss(out, b, config.train);
+    t.total.backward();
+    std::vector<torch::Tensor> grads;
+    for (const torch::Tensor& p : net->parameters()) grads.push_back(p.grad().defined() ? p.grad().clone() : torch::zeros_like(p));
+    return std::make_tuple(t.total.item<double>(), grads, out);
+  };
+  const auto [full_loss, full_grads, full_out] = loss_and_grads({});
+  const torch::Tensor positive = positive_queries(b.intention_points, b.target_future, b.target_future_valid);
+  const auto [loss_value, grads, out] = loss_and_grads(positive);
+  EXPECT_NEAR(loss_value, full_loss, 1e-5 * std::abs(full_loss));
+  const torch::Tensor rows = torch::arange(b.target_token.size(0), torch::kLong);
+  for (std::size_t l = 0; l < out.trajectories.size(); ++l) {
+    ASSERT_EQ(out.trajectories[l].size(1), 1);
+    EXPECT_TRUE(torch::allclose(out.trajectories[l].select(1, 0), full_out.trajectories[l].index({rows, positive}), 1e-4, 1e-4)) << l;
+  }
+  ASSERT_EQ(grads.size(), full_grads.size());
+  // Rounding only, against the largest gradient: some are zero but for rounding
+  // (a key's bias cannot change a softmax), so no per-parameter ratio.
+  double largest_difference = 0.0, largest_gradient = 0.0;
+  for (std::size_t i = 0; i < grads.size(); ++i) {
+    largest_difference = std::max(largest_difference, (grads[i] - full_grads[i]).abs().max().item<double>());
+    largest_gradient = std::max(largest_gradient, full_grads[i].abs().max().item<double>());
+  }
+  EXPECT_LT(largest_difference, 1e-3 * largest_gradient);
+  EXPECT_GT(full_grads.front().abs().sum().item<double>(), 0.0);
+  // An output decoded for other positives is refused.
+  const Output wrong = net->forward(b, (positive + 1) % b.intention_points.size(1));
+  EXPECT_THROW(loss(wrong, b, config.train), std::invalid_argument);
 }
 
 }  // namespace

@@ -82,7 +82,9 @@ struct TrainSummary {
   int epochs_done = 0;
   int best_epoch = -1;
   double best_map = -1.0;
-  double target_samples_per_s = 0.0;  ///< Over the epochs run in this call.
+  double target_samples_per_s = 0.0;  ///< Over the epochs run in this call, validation and checkpoints included.
+  /// Each epoch's training steps alone (no validation, no checkpoint), in this call's order.
+  std::vector<double> epoch_target_samples_per_s;
   double first_step_loss = NAN, last_step_loss = NAN;  ///< Of this call's first and last training step.
   bool resumed = false;
 };

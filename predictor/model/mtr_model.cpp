@@ -1,7 +1,5 @@
 // MtrModel: weights with their config and static points, saved as one file;
 // and the Predictor that runs them on a scene.
-#include <malloc.h>
-
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -10,19 +8,12 @@
 
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
+#include "predictor/allocator.hpp"
 #include "predictor/parallel.hpp"
 
 namespace intentloop {
 
-void tune_allocator_for_torch() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    // glibc caps the mmap threshold at 32 MiB on 64-bit; below that, blocks come
-    // from the heap, and a trim threshold this high keeps them there.
-    mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-  });
-}
+void tune_allocator_for_torch() { keep_freed_memory(); }
 
 MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)
     : impl_(std::make_shared<Impl>(config, std::move(statics), trained_mode)) {}

@@ -18,7 +18,7 @@ constexpr int kTrajectoryOutputs = 7;  // mu x, mu y, log sigma x, log sigma y, 
 // MTR's clamps: sigma in [0.2 m, e^5 m], |rho| <= 0.5.
 constexpr double kLogSigmaMin = -1.609, kLogSigmaMax = 5.0, kRhoMax = 0.5;
 // Waypoints (future indices) a query's map collection looks around.
-const std::vector<std::int64_t> kWaypointSteps = {19, 39, 59, 79};
+const std::vector<std::int64_t> kWaypointSteps = {19, 39, 59, 79};  // ends at the last step: the next layer's endpoint
 
 // Linear -> LayerNorm -> ReLU per hidden size, a plain Linear last.
 nn::Sequential mlp(const std::vector<int>& sizes) {
@@ -264,11 +264,42 @@ Tensor nearest_candidates(const Tensor& waypoints, const Tensor& map_xy, const T
         d.emplace_back(best, j);
       }
       const auto n = std::min<std::size_t>(static_cast<std::size_t>(k), d.size());
-      std::partial_sort(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(n), d.end());
+      // The n smallest (distance, index) pairs: a set, so selecting beats sorting.
+      if (n < d.size()) std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(n), d.end());
       for (std::size_t i = 0; i < n; ++i) op[tq * Km + d[i].second] = true;
     }
   });
   return out;
+}
+
+}  // namespace
+
+namespace {
+
+// Each query's path (... x 80 x 7) from its content (... x D): the control
+// points every few steps, interpolated to 10 Hz, plus the anchor path if any.
+Tensor query_trajectories(DecoderLayerImpl& layer, const Tensor& interpolation, const MtrModelConfig& c, const Tensor& content,
+                          const Tensor& anchor) {
+  const std::int64_t T = content.size(0), Q = content.size(1);
+  const Tensor controls = layer.trajectory->forward(content).view({T, Q, -1, kTrajectoryOutputs});
+  // At t = 0 the offset is zero; the other channels hold their first value.
+  const Tensor start = torch::cat({torch::zeros({T, Q, 1, 2}), controls.narrow(2, 0, 1).narrow(-1, 2, kTrajectoryOutputs - 2)}, -1);
+  const Tensor all = torch::cat({start, controls}, 2).transpose(2, 3);  // T x Q x 7 x (controls + 1), one matrix product below
+  const Tensor raw = torch::matmul(all.reshape({-1, all.size(3)}), interpolation.t())
+                         .view({T, Q, kTrajectoryOutputs, kFutureSteps}).transpose(2, 3);
+  Tensor mu = raw.narrow(-1, 0, 2) * c.position_scale_m;
+  if (anchor.defined()) mu = mu + anchor;
+  return torch::cat({mu, raw.narrow(-1, 2, 3), raw.narrow(-1, 5, 2) * c.speed_scale_mps}, -1);
+}
+
+// The same paths' positions (... x S x 2, m) at the S steps whose rows of the
+// interpolation matrix `rows` holds, `anchor` at those steps.
+Tensor query_positions(DecoderLayerImpl& layer, const Tensor& rows, double position_scale_m, const Tensor& content, const Tensor& anchor) {
+  const std::int64_t T = content.size(0), Q = content.size(1);
+  const Tensor controls = layer.trajectory->forward(content).view({T, Q, -1, kTrajectoryOutputs}).narrow(-1, 0, 2);
+  const Tensor all = torch::cat({torch::zeros({T, Q, 1, 2}), controls}, 2).transpose(2, 3);  // T x Q x 2 x (controls + 1)
+  const Tensor mu = torch::matmul(all.reshape({-1, all.size(3)}), rows.t()).view({T, Q, 2, rows.size(0)}).transpose(2, 3) * position_scale_m;
+  return anchor.defined() ? mu + anchor : mu;
 }
 
 }  // namespace
@@ -301,7 +332,7 @@ Encoding NetImpl::encode(const Batch& b) {
   return e;
 }
 
-Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, std::int64_t T) {
+Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, std::int64_t T, const Tensor& positive) {
   const MtrModelConfig& c = config_;
   Parts& p = *parts_;
   const std::int64_t Q = b.intention_points.size(1), D = c.d_model;
@@ -328,10 +359,12 @@ Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, st
   const Tensor& points = points_in;
   const Tensor query_pos = p.intention_query->forward(sine_embed(points, static_cast<int>(D)));
   const Tensor waypoint_steps = torch::tensor(kWaypointSteps, torch::kLong);
-  Tensor anchor, waypoints;
+  const Tensor waypoint_rows = p.interpolation.index_select(0, waypoint_steps);
+  Tensor anchor, anchor_waypoints, waypoints;
   if (c.anchored_output) {
     anchor = anchor_paths(points, speed);
-    waypoints = anchor.index_select(2, waypoint_steps);
+    anchor_waypoints = anchor.index_select(2, waypoint_steps);
+    waypoints = anchor_waypoints;
   } else {
     waypoints = points.unsqueeze(2) * torch::tensor({0.25f, 0.5f, 0.75f, 1.0f}).view({1, 1, 4, 1});
   }
@@ -351,24 +384,28 @@ Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, st
     content = layer->ln2->forward(content + layer->fuse->forward(torch::cat({center, a, m}, -1)));
     content = layer->ln3->forward(content + layer->ffn->forward(content));
     out.scores.push_back(layer->score->forward(content).squeeze(-1));
-    const Tensor controls = layer->trajectory->forward(content).view({T, Q, -1, kTrajectoryOutputs});
-    // At t = 0 the offset is zero; the other channels hold their first value.
-    const Tensor start = torch::cat({torch::zeros({T, Q, 1, 2}), controls.narrow(2, 0, 1).narrow(-1, 2, kTrajectoryOutputs - 2)}, -1);
-    const Tensor all = torch::cat({start, controls}, 2).transpose(2, 3);  // T x Q x 7 x (controls + 1), one matrix product below
-    const Tensor raw = torch::matmul(all.reshape({-1, all.size(3)}), p.interpolation.t())
-                           .view({T, Q, kTrajectoryOutputs, kFutureSteps}).transpose(2, 3);
-    Tensor mu = raw.narrow(-1, 0, 2) * scale;
-    if (c.anchored_output) mu = mu + anchor;
-    out.trajectories.push_back(torch::cat({mu, raw.narrow(-1, 2, 3), raw.narrow(-1, 5, 2) * c.speed_scale_mps}, -1));
-    dynamic_center = mu.select(2, kFutureSteps - 1).detach();
-    waypoints = mu.index_select(2, waypoint_steps).detach();
+    if (positive.defined()) {
+      // Training: the loss reads only the positive query's path, so only that
+      // one is built, with gradients; the rest need only their waypoints, to
+      // steer the next layer, and no graph.
+      const Tensor rows = torch::arange(T, torch::kLong);
+      out.trajectories.push_back(query_trajectories(*layer, p.interpolation, c, content.index({rows, positive}).unsqueeze(1),
+                                                    anchor.defined() ? anchor.index({rows, positive}).unsqueeze(1) : anchor));
+      torch::NoGradGuard no_grad;
+      waypoints = query_positions(*layer, waypoint_rows, scale, content, anchor_waypoints);
+    } else {
+      out.trajectories.push_back(query_trajectories(*layer, p.interpolation, c, content, anchor));
+      waypoints = out.trajectories.back().narrow(-1, 0, 2).index_select(2, waypoint_steps).detach();
+    }
+    dynamic_center = waypoints.select(2, -1);  // the endpoint: kWaypointSteps ends at the last step
   }
+  out.positive = positive;
   return out;
 }
 
-Output NetImpl::forward(const Batch& b) {
+Output NetImpl::forward(const Batch& b, const Tensor& positive) {
   const Encoding e = encode(b);
-  Output out = decode(e, b, 0, b.target_token.size(0));
+  Output out = decode(e, b, 0, b.target_token.size(0), positive);
   out.dense = e.dense;
   return out;
 }
@@ -413,10 +450,13 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w, doubl
   const Tensor positive = positive_queries(b.intention_points, b.target_future, b.target_future_valid);
   const Tensor valid = b.target_future_valid.to(torch::kFloat);
   const Tensor rows = torch::arange(T, torch::kLong);
+  if (out.positive.defined() && !torch::equal(out.positive, positive)) {
+    throw std::invalid_argument("mtr::loss: the output was decoded for other positive queries than the batch's");
+  }
   LossTerms terms;
   terms.reg = terms.vel = terms.cls = torch::zeros({});
   for (std::size_t l = 0; l < out.trajectories.size(); ++l) {
-    const Tensor traj = out.trajectories[l].index({rows, positive});  // T x 80 x 7
+    const Tensor traj = out.positive.defined() ? out.trajectories[l].select(1, 0) : out.trajectories[l].index({rows, positive});  // T x 80 x 7
     terms.reg = terms.reg + (gaussian_nll(traj, b.target_future.narrow(-1, 0, 2)) * valid).sum(1).mean();
     terms.vel = terms.vel + ((traj.narrow(-1, 5, 2) - b.target_future.narrow(-1, 2, 2)).abs().sum(-1) * valid).sum(1).mean();
     terms.cls = terms.cls + torch::nn::functional::cross_entropy(out.scores[l], positive);
@@ -430,15 +470,15 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w, doubl
     terms.vel = target_share * terms.vel;
     terms.cls = target_share * terms.cls;
   }
-  if (out.dense.defined()) {
-    const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
-    const Tensor dense_err = ((out.dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);
-    terms.dense = dense_err.sum() / b.agent_future_valid.any(1).sum().clamp_min(1).to(torch::kFloat);
-  } else {
-    terms.dense = torch::zeros({});
-  }
+  terms.dense = out.dense.defined() ? dense_loss(out.dense, b) : torch::zeros({});
   terms.total = w.weight_reg * terms.reg + w.weight_vel * terms.vel + w.weight_cls * terms.cls + w.weight_dense * terms.dense;
   return terms;
+}
+
+Tensor dense_loss(const Tensor& dense, const Batch& b) {
+  const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
+  const Tensor dense_err = ((dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);
+  return dense_err.sum() / b.agent_future_valid.any(1).sum().clamp_min(1).to(torch::kFloat);
 }
 
 Batch target_slice(const Batch& b, std::int64_t begin, std::int64_t count) {

@@ -26,6 +26,9 @@ struct Output {
   /// Per layer: targets x queries x 80 x 7: mu x, mu y (m, target frame), log sigma x,
   /// log sigma y, rho (raw), vx, vy (m/s).
   std::vector<torch::Tensor> trajectories;
+  /// When defined (training): each target's positive query, and `trajectories`
+  /// hold only its path, targets x 1 x 80 x 7 (see NetImpl::decode).
+  torch::Tensor positive;
   torch::Tensor dense;  ///< agents x 80 x 4: x, y, vx, vy in each agent's own frame.
 };
 
@@ -52,10 +55,16 @@ class Net : public torch::nn::ModuleHolder<NetImpl> {
 class NetImpl : public torch::nn::Module {
  public:
   explicit NetImpl(const MtrModelConfig& config);
-  Output forward(const Batch& batch);
+  /// `positive`: as decode's.
+  Output forward(const Batch& batch, const torch::Tensor& positive = {});
   Encoding encode(const Batch& batch);
   /// Targets [begin, begin + count) decoded against `encoding` (no dense output).
-  Output decode(const Encoding& encoding, const Batch& batch, std::int64_t begin, std::int64_t count);
+  /// With `positive` (the count targets' positive queries, for training), each
+  /// layer's trajectories are only the positive query's path: the only one the
+  /// loss reads, and the only one that carries gradients. The others still steer
+  /// the next layer; the values are those of the full decode.
+  Output decode(const Encoding& encoding, const Batch& batch, std::int64_t begin, std::int64_t count,
+                const torch::Tensor& positive = {});
   const MtrModelConfig& config() const { return config_; }
 
  private:
@@ -70,6 +79,10 @@ class NetImpl : public torch::nn::Module {
 /// when `out` has no dense output). `target_share` scales the target terms: a
 /// slice of a step's targets (target_slice) weighs its share of them.
 LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weights, double target_share = 1.0);
+
+/// The dense future loss: L1 over x, y, vx, vy and valid steps, summed per
+/// agent and averaged over agents with any valid step.
+torch::Tensor dense_loss(const torch::Tensor& dense, const Batch& batch);
 
 /// The batch with only targets [begin, begin + count): what decode(..., begin,
 /// count) answers, for its loss. The scene's tensors are shared, not copied.

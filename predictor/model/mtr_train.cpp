@@ -181,6 +181,7 @@ struct EpochStats {
   double loss = 0, reg = 0, vel = 0, cls = 0, dense = 0;
   std::size_t steps = 0, targets = 0;
   double inputs_s = 0, forward_s = 0, backward_s = 0;  // where a step's time goes
+  double seconds = 0;                                  // the epoch's steps
   void add(const mtr::LossTerms& t, std::size_t n) {
     loss += t.total.item<double>();
     reg += t.reg.item<double>();
@@ -234,6 +235,7 @@ class Trainer {
     while (progress_.epoch < cfg_.train.epochs) {
       const EpochStats stats = epoch(progress_.epoch);
       targets += stats.targets;
+      summary.epoch_target_samples_per_s.push_back(static_cast<double>(stats.targets) / std::max(stats.seconds, 1e-9));
       finish_epoch(stats);
       summary.epochs_done = progress_.epoch;
       const double minutes = std::chrono::duration<double>(Clock::now() - start).count() / 60.0;
@@ -269,6 +271,7 @@ class Trainer {
       const std::size_t n = step(order[i], rng, stats);
       (void)n;
       const auto now = Clock::now();
+      stats.seconds = std::chrono::duration<double>(now - start).count();
       if (o_.progress && (now - last_report > std::chrono::seconds(20) || i + 1 == order.size())) {
         last_report = now;
         const double s = std::chrono::duration<double>(now - start).count();
@@ -301,7 +304,8 @@ class Trainer {
     if (replica_) {
       terms = replicated_forward_backward(batch);
     } else {
-      terms = mtr::loss(impl_.net->forward(batch), batch, cfg_.train);
+      const torch::Tensor positive = mtr::positive_queries(batch.intention_points, batch.target_future, batch.target_future_valid);
+      terms = mtr::loss(impl_.net->forward(batch, positive), batch, cfg_.train);
       optimizer_.zero_grad();
       terms.total.backward();
     }
@@ -334,10 +338,12 @@ class Trainer {
       mtr::Net& net = r == 0 ? impl_.net : replica_;
       const std::int64_t begin = r == 0 ? 0 : half, count = r == 0 ? half : T - half;
       const mtr::Encoding e = net->encode(batch);
-      mtr::Output out = net->decode(e, batch, begin, count);
+      const mtr::Batch slice = mtr::target_slice(batch, begin, count);
+      const torch::Tensor positive = mtr::positive_queries(slice.intention_points, slice.target_future, slice.target_future_valid);
+      mtr::Output out = net->decode(e, batch, begin, count, positive);
       if (r == 0) out.dense = e.dense;  // the dense loss once
       const double share = static_cast<double>(count) / static_cast<double>(T);
-      mtr::LossTerms t = mtr::loss(out, mtr::target_slice(batch, begin, count), cfg_.train, share);
+      mtr::LossTerms t = mtr::loss(out, slice, cfg_.train, share);
       t.total.backward();
       parts[static_cast<std::size_t>(r)] = t;
     };

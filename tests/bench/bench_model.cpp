@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <vector>
 
 #include "predictor/model/mtr.hpp"
 #include "sim/record.hpp"
@@ -114,8 +115,10 @@ int main(int argc, char** argv) {
     const double points_ms = std::chrono::duration<double, std::milli>(Clock::now() - t).count();
     std::printf("%-26s %8zu %12.1f %12.1f %14.1f\n", label.c_str(), scene.targets.size(), s_ms, d_ms, points_ms);
   }
-  // Training throughput: one epoch over 40 scenes, validation off; with the
-  // thread count, one network on torch's threads against two replicas.
+  // Training throughput over 40 scenes, validation off; with the thread count,
+  // one network on torch's threads against two replicas. Three epochs: the
+  // first warms the allocator arenas and the helper thread up, so the rate is
+  // the later epochs' steps (what a 45-minute run sees).
   struct TrainCase {
     int threads, replicas;
   };
@@ -123,7 +126,7 @@ int main(int argc, char** argv) {
   if (threads > 1) train_cases.insert(train_cases.end(), {{threads, 1}, {threads, 2}});
   for (const auto [t, replicas] : train_cases) {
     MtrConfig c = config;
-    c.train.epochs = 1;
+    c.train.epochs = 3;
     std::vector<TrainingScene> part(scenes.begin(), scenes.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(40, scenes.size())));
     TrainOptions o;
     o.config = c;
@@ -133,8 +136,11 @@ int main(int argc, char** argv) {
     o.replicas = replicas;
     o.progress = false;
     const TrainSummary s = train_mtr(part, MtrModel(c, nets.statics(), IntentMode::static_points), o);
-    std::printf("training, %d thread%s, %d replica%s: %.0f target-samples/s (%d targets per step)\n", t, t == 1 ? "" : "s", replicas,
-                replicas == 1 ? "" : "s", s.target_samples_per_s, c.train.targets_per_step);
+    const auto& rates = s.epoch_target_samples_per_s;
+    double steady = 0.0;
+    for (std::size_t e = 1; e < rates.size(); ++e) steady += rates[e] / static_cast<double>(rates.size() - 1);
+    std::printf("training, %d thread%s, %d replica%s: %.0f target-samples/s after the first epoch (first %.0f; %d targets per step)\n", t,
+                t == 1 ? "" : "s", replicas, replicas == 1 ? "" : "s", steady, rates.front(), c.train.targets_per_step);
   }
   std::filesystem::remove_all(tmp);
   return 0;
