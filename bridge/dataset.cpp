@@ -75,7 +75,7 @@ struct DatasetWriter::Impl {
   std::filesystem::path destination, temp;
   DatasetMeta meta;
   Handle file, samples, neighbours, str;
-  Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, history, history_valid, future, future_valid, agent_row,
+  Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, agent_row,
       neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
   Column a_agent_id, a_class, a_run, a_time_s, a_history, a_history_valid, a_future, a_future_valid, neighbour_rows;
   std::vector<DatasetRun> runs;
@@ -111,10 +111,6 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.time_s = Column(s, "time_s", H5T_NATIVE_DOUBLE, {}, true);
   m.run = Column(s, "run", H5T_NATIVE_UINT16, {}, true);
   m.lane_id = Column(s, "lane_id", m.str.get(), {}, false);
-  m.history = Column(s, "history", H5T_NATIVE_FLOAT, {h, k}, true);
-  m.history_valid = Column(s, "history_valid", H5T_NATIVE_UINT8, {h}, true);
-  m.future = Column(s, "future", H5T_NATIVE_FLOAT, {f, k}, true);
-  m.future_valid = Column(s, "future_valid", H5T_NATIVE_UINT8, {f}, true);
   m.agent_row = Column(s, "agent_row", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_begin = Column(s, "neighbour_begin", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_count = Column(s, "neighbour_count", H5T_NATIVE_UINT32, {}, true);
@@ -204,10 +200,9 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
     return it->second;
   };
   std::vector<std::string> ids, lanes, vclasses;
-  std::vector<std::uint8_t> classes, hist_valid, fut_valid;
+  std::vector<std::uint8_t> classes;
   std::vector<double> times;
   std::vector<std::uint16_t> runs(batch.size(), run);
-  std::vector<StateRow> hist, fut;
   std::vector<std::uint64_t> rows, begins, refs;
   std::vector<std::uint32_t> counts;
   std::vector<std::uint8_t> violations, phases;
@@ -222,10 +217,6 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
     lanes.push_back(s.lane_id);
     classes.push_back(static_cast<std::uint8_t>(s.agent_class));
     times.push_back(s.time_s);
-    hist.insert(hist.end(), s.track.history.begin(), s.track.history.end());
-    hist_valid.insert(hist_valid.end(), s.track.history_valid.begin(), s.track.history_valid.end());
-    fut.insert(fut.end(), s.future.begin(), s.future.end());
-    fut_valid.insert(fut_valid.end(), s.future_valid.begin(), s.future_valid.end());
     rows.push_back(row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.track, s.future, s.future_valid));
     vclasses.push_back(s.vclass);
     begins.push_back(m.refs_written + refs.size());
@@ -243,10 +234,6 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   m.time_s.append(times.data(), n);
   m.run.append(runs.data(), n);
   m.lane_id.append(lane_ptrs.data(), n);
-  m.history.append(hist.data(), n);
-  m.history_valid.append(hist_valid.data(), n);
-  m.future.append(fut.data(), n);
-  m.future_valid.append(fut_valid.data(), n);
   m.agent_row.append(rows.data(), n);
   m.neighbour_begin.append(begins.data(), n);
   m.neighbour_count.append(counts.data(), n);
@@ -375,8 +362,7 @@ void DatasetWriter::commit() {
 
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
-  for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.history, &m.history_valid, &m.future,
-                    &m.future_valid, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
+  for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
                     &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
                     &m.a_history, &m.a_history_valid, &m.a_future, &m.a_future_valid, &m.neighbour_rows}) {
     *column = Column();
@@ -612,10 +598,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   ds.sample_run = r.numbers<std::uint16_t>("samples/run", H5T_NATIVE_UINT16, 1, n);
   const auto lanes = r.strings("samples/lane_id", n);
   const auto vclasses = r.strings("samples/vclass", n);
-  const auto hist = r.numbers<StateRow>("samples/history", H5T_NATIVE_FLOAT, kHistorySteps, n);
-  const auto hist_valid = r.numbers<std::uint8_t>("samples/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n);
-  const auto fut = r.numbers<StateRow>("samples/future", H5T_NATIVE_FLOAT, kFutureSteps, n);
-  const auto fut_valid = r.numbers<std::uint8_t>("samples/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
+  const auto agent_rows = r.numbers<std::uint64_t>("samples/agent_row", H5T_NATIVE_UINT64, 1, n);
   const auto begins = r.numbers<std::uint64_t>("samples/neighbour_begin", H5T_NATIVE_UINT64, 1, n);
   const auto counts = r.numbers<std::uint32_t>("samples/neighbour_count", H5T_NATIVE_UINT32, 1, n);
   const auto violations = r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, n);
@@ -625,12 +608,13 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   r.violations(ds.violations, ds.violation_run);
   r.events(ds.events, ds.event_run);
   ds.signals = r.signals(ds.runs.size());
-  std::vector<NeighbourTrack> agents;  // /agents rows, their states shared by every sample that names them
+  // /agents rows, their states shared by every sample that names them; a
+  // sample's own states are its target's row.
+  const std::vector<NeighbourTrack> agents = r.agents();
+  const auto agent_times = r.numbers<double>("agents/time_s", H5T_NATIVE_DOUBLE, 1, agents.size());
+  const auto agent_runs = r.numbers<std::uint16_t>("agents/run", H5T_NATIVE_UINT16, 1, agents.size());
   std::vector<std::uint64_t> refs;
-  if (with_neighbours) {
-    agents = r.agents();
-    refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
-  }
+  if (with_neighbours) refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
   ds.samples.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     Sample& s = ds.samples[i];
@@ -654,10 +638,14 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     s.violation_phase = static_cast<ViolationPhase>(phases[i]);
     s.violation_start_s = violation_starts[i];
     s.deviation_m = deviations[i];
-    std::copy_n(hist.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history.begin());
-    std::copy_n(hist_valid.begin() + static_cast<std::ptrdiff_t>(i * kHistorySteps), kHistorySteps, s.track.history_valid.begin());
-    std::copy_n(fut.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future.begin());
-    std::copy_n(fut_valid.begin() + static_cast<std::ptrdiff_t>(i * kFutureSteps), kFutureSteps, s.future_valid.begin());
+    const std::uint64_t row = agent_rows[i];
+    if (row >= agents.size() || agents[row].id != s.agent_id || agent_times[row] != s.time_s || agent_runs[row] != ds.sample_run[i]) {
+      throw std::runtime_error(r.path() + ": samples/agent_row[" + std::to_string(i) + "] is not the row of " + s.agent_id + " at t = " +
+                               std::to_string(s.time_s) + " s in /agents");
+    }
+    s.track = agents[row].track();
+    s.future = agents[row].future().states;
+    s.future_valid = agents[row].future().valid;
     if (!with_neighbours) continue;
     if (begins[i] + counts[i] > refs.size()) {
       throw std::runtime_error(r.path() + ": sample " + std::to_string(i) + "'s neighbours run past /neighbour_rows");

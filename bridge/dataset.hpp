@@ -18,8 +18,10 @@ namespace intentloop {
 /// /violations.
 /// 4 labels samples by the violating behaviour itself (/violation_phases,
 /// samples/violation_phase) and stores the signal states (/signal_links,
-/// /signal_times, /signal_states). Only this version is read.
-inline constexpr int kDatasetSchemaVersion = 4;
+/// /signal_times, /signal_states).
+/// 5 stores a sample's states only in its target's /agents row
+/// (samples/agent_row), not twice. Only this version is read.
+inline constexpr int kDatasetSchemaVersion = 5;
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {

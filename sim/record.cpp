@@ -6,6 +6,7 @@
 
 #include "bridge/dataset.hpp"
 #include "bridge/process.hpp"
+#include "predictor/allocator.hpp"
 #include "predictor/atomic_file.hpp"
 #include "bridge/scoring.hpp"
 #include "sim/violations/injector.hpp"
@@ -144,6 +145,7 @@ class SignalRecorder {
 }  // namespace
 
 RecordStats record_dataset(const Scenario& scenario, const RecordOptions& options, const std::filesystem::path& output) {
+  keep_freed_memory();  // each step's sample batch would otherwise be mapped and faulted in afresh
   const std::vector<std::uint64_t> seeds = options.seeds.empty() ? std::vector<std::uint64_t>{scenario.seed} : options.seeds;
   if (seeds.size() > 1 && scenario.violations.any() && options.session.backend == SumoBackend::libsumo) {
     throw std::invalid_argument(scenario.source.string() +

@@ -198,12 +198,13 @@ warmup: 1
   // Python users read it with h5py (Debian's python3-h5py).
   const ProcessResult py = run_process({system_python(), "-c",
                                         "import h5py,sys; f=h5py.File(sys.argv[1],'r'); "
-                                        "print(f['samples/future'].shape[1], f['samples/history'].shape[2], f.attrs['schema_version'], "
-                                        "f['samples/violation'].shape[0] == f['samples/time_s'].shape[0], len(f['violations/type']))",
+                                        "print(f['agents/future'].shape[1], f['agents/history'].shape[2], f.attrs['schema_version'], "
+                                        "f['samples/violation'].shape[0] == f['samples/time_s'].shape[0], len(f['violations/type']), "
+                                        "'future' in f['samples'], int(f['samples/agent_row'][:].max()) < f['agents/future'].shape[0])",
                                         out.string()},
                                        {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "80 9 4 True 0\n");
+  EXPECT_EQ(py.stdout_text, "80 9 5 True 0 False True\n");  // a sample's states live in its /agents row only
   EXPECT_TRUE(j.contains("events_by_type"));
   // No violations section: every sample is labelled "none", and every type is listed.
   int by_violation = 0;
@@ -230,11 +231,11 @@ warmup: 1
   // A file of an older schema is refused by name and version, not misread.
   const auto old = dir / "old.h5";
   std::filesystem::copy_file(out, old);
-  ASSERT_EQ(run_process({system_python(), "-c", "import h5py,sys; h5py.File(sys.argv[1],'r+').attrs['schema_version']=3", old.string()},
+  ASSERT_EQ(run_process({system_python(), "-c", "import h5py,sys; h5py.File(sys.argv[1],'r+').attrs['schema_version']=4", old.string()},
                         {.check = false}).exit_code, 0);
   const ProcessResult stale = cli({"dataset", "info", old.string()});
   EXPECT_NE(stale.exit_code, 0);
-  EXPECT_NE(stale.stderr_text.find("old.h5: dataset schema version 3"), std::string::npos) << stale.stderr_text;
+  EXPECT_NE(stale.stderr_text.find("old.h5: dataset schema version 4"), std::string::npos) << stale.stderr_text;
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {

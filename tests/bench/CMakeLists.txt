@@ -8,7 +8,8 @@ target_link_libraries(bench_intents PRIVATE bridge nlohmann_json::nlohmann_json 
 target_compile_definitions(bench_intents PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(bench_record bench_record.cpp)
-target_link_libraries(bench_record PRIVATE sim intentloop_warnings)
+target_link_libraries(bench_record PRIVATE sim SUMO::libsumocpp intentloop_warnings)
+target_include_directories(bench_record PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(bench_record PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(bench_metrics bench_metrics.cpp)
@@ -16,9 +17,10 @@ target_link_libraries(bench_metrics PRIVATE bridge intentloop_warnings)
 
 add_executable(bench_subscriptions bench_subscriptions.cpp)
 target_link_libraries(bench_subscriptions PRIVATE sim SUMO::libsumocpp intentloop_warnings)
+target_include_directories(bench_subscriptions PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(bench_subscriptions PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # SUMO's headers are not warning-clean under our flags.
-set_source_files_properties(bench_subscriptions.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
+set_source_files_properties(bench_subscriptions.cpp bench_record.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 
 add_executable(bench_dds bench_dds.cpp)
 target_link_libraries(bench_dds PRIVATE bridge intentloop_warnings)

@@ -5,7 +5,7 @@
 //
 //   build/tests/bench/bench_subscriptions [--scenario FILE] [--cache DIR]
 
-#include <libsumo/libsumo.h>
+#include "tests/bench/subscription_floor.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -13,34 +13,6 @@
 #include <string>
 
 #include "sim/scenario.hpp"
-
-namespace {
-
-double step_all(const std::string& sumocfg, double end_s, bool subscribe, std::size_t& agent_steps) {
-  const std::vector<int> vars = {libsumo::VAR_POSITION, libsumo::VAR_ANGLE, libsumo::VAR_SPEED, libsumo::VAR_LANE_ID};
-  const auto start = std::chrono::steady_clock::now();
-  libsumo::Simulation::start({"sumo", "-c", sumocfg, "--no-step-log"});
-  if (subscribe) {
-    libsumo::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS});
-  }
-  agent_steps = 0;
-  while (libsumo::Simulation::getMinExpectedNumber() > 0 && libsumo::Simulation::getTime() < end_s) {
-    libsumo::Simulation::step();
-    if (!subscribe) continue;
-    const auto sim = libsumo::Simulation::getSubscriptionResults();
-    for (const auto& id : static_cast<const libsumo::TraCIStringList&>(*sim.at(libsumo::VAR_DEPARTED_VEHICLES_IDS)).value) {
-      libsumo::Vehicle::subscribe(id, vars);
-    }
-    for (const auto& id : static_cast<const libsumo::TraCIStringList&>(*sim.at(libsumo::VAR_DEPARTED_PERSONS_IDS)).value) {
-      libsumo::Person::subscribe(id, vars);
-    }
-    agent_steps += libsumo::Vehicle::getAllSubscriptionResults().size() + libsumo::Person::getAllSubscriptionResults().size();
-  }
-  libsumo::Simulation::close();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   std::string scenario_file = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_urban.yaml";
@@ -54,8 +26,8 @@ int main(int argc, char** argv) {
   std::size_t steps = 0;
   double alone_s = 1e9, subscribed_s = 1e9;
   for (int round = 0; round < 2; ++round) {  // alternated, best of two: the VM is noisy
-    alone_s = std::min(alone_s, step_all(compiled.sumocfg.string(), scenario.duration_s, false, steps));
-    subscribed_s = std::min(subscribed_s, step_all(compiled.sumocfg.string(), scenario.duration_s, true, steps));
+    alone_s = std::min(alone_s, intentloop::bench::step_all(compiled.sumocfg.string(), scenario.duration_s, false, steps));
+    subscribed_s = std::min(subscribed_s, intentloop::bench::step_all(compiled.sumocfg.string(), scenario.duration_s, true, steps));
   }
   std::printf("scenario: %s, %.0f simulated s, %zu agent-steps read\n", scenario.name.c_str(), scenario.duration_s, steps);
   std::printf("libsumo stepping alone            : %6.2f s\n", alone_s);

@@ -13,11 +13,13 @@ import numpy as np
 from sklearn.cluster import KMeans
 
 fit = json.load(open(sys.argv[-1]))
-parts = [h5py.File(p, "r")["samples"] for p in sys.argv[1:-1]]
-hist = np.concatenate([s["history"][:] for s in parts])
-fut = np.concatenate([s["future"][:] for s in parts])
-ok = np.concatenate([s["future_valid"][:] for s in parts])
-cls = np.concatenate([s["class"][:] for s in parts])
+files = [h5py.File(p, "r") for p in sys.argv[1:-1]]
+# A sample's states are its target's /agents row (bridge/DATASET.md).
+rows = [f["samples/agent_row"][:] for f in files]
+hist = np.concatenate([f["agents/history"][:][r] for f, r in zip(files, rows)])
+fut = np.concatenate([f["agents/future"][:][r] for f, r in zip(files, rows)])
+ok = np.concatenate([f["agents/future_valid"][:][r] for f, r in zip(files, rows)])
+cls = np.concatenate([f["samples/class"][:] for f in files])
 keep = ok[:, -1] == 1
 now, end = hist[keep, -1], fut[keep, -1]
 c, sn = np.cos(now[:, 2]), np.sin(now[:, 2])

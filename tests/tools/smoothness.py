@@ -33,7 +33,9 @@ def main():
     keep = cls == 0
     if a.exclude_violations and "violation" in s:
         keep &= s["violation"][:] == 0
-    hist, fut, fv = s["history"][:][keep], s["future"][:][keep], s["future_valid"][:][keep].astype(bool)
+    rows = s["agent_row"][:][keep]  # a sample's states are its /agents row (bridge/DATASET.md)
+    agents = f["agents"]
+    hist, fut, fv = agents["history"][:][rows], agents["future"][:][rows], agents["future_valid"][:][rows].astype(bool)
     states = np.concatenate([hist, fut], axis=1)           # (N, 91, 9)
     valid = np.concatenate([np.ones(hist.shape[:2], bool), fv], axis=1)
     dt = float(f.attrs["step_length_s"])
