@@ -236,6 +236,19 @@ warmup: 1
   const ProcessResult stale = cli({"dataset", "info", old.string()});
   EXPECT_NE(stale.exit_code, 0);
   EXPECT_NE(stale.stderr_text.find("old.h5: dataset schema version 4"), std::string::npos) << stale.stderr_text;
+
+  // A sample whose agent_row names another agent's row is refused by field, not read as that agent's states.
+  const auto crossed = dir / "crossed.h5";
+  std::filesystem::copy_file(out, crossed);
+  ASSERT_EQ(run_process({system_python(), "-c",
+                         "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); r=f['samples/agent_row']; "
+                         "i=int((f['agents/agent_id'][:] != f['agents/agent_id'][r[0]]).argmax()); r[0]=i",
+                         crossed.string()},
+                        {.check = false}).exit_code, 0);
+  const ProcessResult misjoined = cli({"intents", "fit-static", crossed.string(), "-k", "8", "-o", (dir / "crossed.json").string()});
+  EXPECT_NE(misjoined.exit_code, 0);
+  EXPECT_NE(misjoined.stderr_text.find("samples/agent_row[0] is not the row of"), std::string::npos) << misjoined.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "crossed.json"));
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
