@@ -362,7 +362,8 @@ void DatasetWriter::commit() {
 
   // Close everything, then move the finished file into place.
   const auto temp = m.temp, destination = m.destination;
-  for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.agent_row, &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
+  for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.agent_row,
+                    &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
                     &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
                     &m.a_history, &m.a_history_valid, &m.a_future, &m.a_future_valid, &m.neighbour_rows}) {
     *column = Column();

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bridge/scoring.hpp"
+#include "predictor/allocator.hpp"
 #include "predictor/atomic_file.hpp"
 
 namespace intentloop {
@@ -117,7 +118,7 @@ ValidationResult Validator::operator()(const MtrModel& model) const {
 }
 
 TrainSummary run_train(const TrainCommand& cmd) {
-  tune_allocator_for_torch();
+  keep_freed_memory();
   const MtrConfig config = load_mtr_config(cmd.config);
   DatasetNets nets(cmd.static_intents.empty() ? default_static_intents() : load_static_intents(cmd.static_intents));
   std::vector<TrainingScene> scenes;

@@ -92,8 +92,5 @@ struct TrainSummary {
 /// Trains (or resumes from out_dir's checkpoint), keeping the best model by mAP.
 TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options);
 
-/// Sets glibc malloc to keep freed memory (see shared/reference/libtorch-cpu-costs.md):
-/// torch's tensors otherwise fault pages back in every step. Idempotent.
-void tune_allocator_for_torch();
 
 }  // namespace intentloop

@@ -13,13 +13,11 @@
 
 namespace intentloop {
 
-void tune_allocator_for_torch() { keep_freed_memory(); }
-
 MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)
     : impl_(std::make_shared<Impl>(config, std::move(statics), trained_mode)) {}
 
 MtrModel::Impl::Impl(const MtrConfig& c, StaticIntents s, IntentMode m) : config(c), statics(std::move(s)), mode(m) {
-  tune_allocator_for_torch();
+  keep_freed_memory();
   torch::manual_seed(c.train.seed);
   net = mtr::Net(c.model);
 }

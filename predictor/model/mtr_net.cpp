@@ -272,9 +272,14 @@ Tensor nearest_candidates(const Tensor& waypoints, const Tensor& map_xy, const T
   return out;
 }
 
-}  // namespace
-
-namespace {
+// Control points (targets x queries x C x K, every few steps) after the t = 0
+// row `start` (targets x queries x 1 x K), interpolated at the steps whose rows
+// of the interpolation matrix `rows` holds: targets x queries x S x K.
+Tensor interpolate_controls(const Tensor& start, const Tensor& controls, const Tensor& rows) {
+  const std::int64_t T = controls.size(0), Q = controls.size(1), K = controls.size(3);
+  const Tensor all = torch::cat({start, controls}, 2).transpose(2, 3);  // T x Q x K x (C + 1), one matrix product below
+  return torch::matmul(all.reshape({-1, all.size(3)}), rows.t()).view({T, Q, K, rows.size(0)}).transpose(2, 3);
+}
 
 // Each query's path (... x 80 x 7) from its content (... x D): the control
 // points every few steps, interpolated to 10 Hz, plus the anchor path if any.
@@ -284,9 +289,7 @@ Tensor query_trajectories(DecoderLayerImpl& layer, const Tensor& interpolation, 
   const Tensor controls = layer.trajectory->forward(content).view({T, Q, -1, kTrajectoryOutputs});
   // At t = 0 the offset is zero; the other channels hold their first value.
   const Tensor start = torch::cat({torch::zeros({T, Q, 1, 2}), controls.narrow(2, 0, 1).narrow(-1, 2, kTrajectoryOutputs - 2)}, -1);
-  const Tensor all = torch::cat({start, controls}, 2).transpose(2, 3);  // T x Q x 7 x (controls + 1), one matrix product below
-  const Tensor raw = torch::matmul(all.reshape({-1, all.size(3)}), interpolation.t())
-                         .view({T, Q, kTrajectoryOutputs, kFutureSteps}).transpose(2, 3);
+  const Tensor raw = interpolate_controls(start, controls, interpolation);
   Tensor mu = raw.narrow(-1, 0, 2) * c.position_scale_m;
   if (anchor.defined()) mu = mu + anchor;
   return torch::cat({mu, raw.narrow(-1, 2, 3), raw.narrow(-1, 5, 2) * c.speed_scale_mps}, -1);
@@ -297,8 +300,7 @@ Tensor query_trajectories(DecoderLayerImpl& layer, const Tensor& interpolation, 
 Tensor query_positions(DecoderLayerImpl& layer, const Tensor& rows, double position_scale_m, const Tensor& content, const Tensor& anchor) {
   const std::int64_t T = content.size(0), Q = content.size(1);
   const Tensor controls = layer.trajectory->forward(content).view({T, Q, -1, kTrajectoryOutputs}).narrow(-1, 0, 2);
-  const Tensor all = torch::cat({torch::zeros({T, Q, 1, 2}), controls}, 2).transpose(2, 3);  // T x Q x 2 x (controls + 1)
-  const Tensor mu = torch::matmul(all.reshape({-1, all.size(3)}), rows.t()).view({T, Q, 2, rows.size(0)}).transpose(2, 3) * position_scale_m;
+  const Tensor mu = interpolate_controls(torch::zeros({T, Q, 1, 2}), controls, rows) * position_scale_m;
   return anchor.defined() ? mu + anchor : mu;
 }
 

@@ -13,6 +13,7 @@
 #include <thread>
 #include <utility>
 
+#include "predictor/allocator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
 
@@ -274,9 +275,8 @@ class Trainer {
       stats.seconds = std::chrono::duration<double>(now - start).count();
       if (o_.progress && (now - last_report > std::chrono::seconds(20) || i + 1 == order.size())) {
         last_report = now;
-        const double s = std::chrono::duration<double>(now - start).count();
-        const double rate = static_cast<double>(stats.targets) / std::max(s, 1e-9);
-        const double eta = s / static_cast<double>(i + 1) * static_cast<double>(order.size() - i - 1);
+        const double rate = static_cast<double>(stats.targets) / std::max(stats.seconds, 1e-9);
+        const double eta = stats.seconds / static_cast<double>(i + 1) * static_cast<double>(order.size() - i - 1);
         std::fprintf(stderr, "epoch %d/%d  step %zu/%zu  %s  %.0f targets/s (%s; %.0f tokens/step)  lr %.2g  epoch ETA %.0f s\n", e + 1,
                      cfg_.train.epochs, i + 1, order.size(), stats.line().c_str(), rate, stats.timing().c_str(),
                      tokens_ / static_cast<double>(std::max<std::size_t>(stats.steps, 1)), lr, eta);
@@ -422,7 +422,7 @@ class Trainer {
 }  // namespace
 
 TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
-  tune_allocator_for_torch();
+  keep_freed_memory();
   if (scenes.empty()) throw std::invalid_argument("train: no training scenes");
   std::filesystem::create_directories(options.out_dir);
   return Trainer(scenes, initial, options).run();
