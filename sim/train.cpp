@@ -119,6 +119,7 @@ ValidationResult Validator::operator()(const MtrModel& model) const {
 
 TrainSummary run_train(const TrainCommand& cmd) {
   keep_freed_memory();
+  share_one_malloc_arena();  // first, before loading starts any thread
   const MtrConfig config = load_mtr_config(cmd.config);
   DatasetNets nets(cmd.static_intents.empty() ? default_static_intents() : load_static_intents(cmd.static_intents));
   std::vector<TrainingScene> scenes;

@@ -423,6 +423,7 @@ class Trainer {
 
 TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
   keep_freed_memory();
+  share_one_malloc_arena();  // in effect only if no thread has allocated yet: callers that start threads call it first
   if (scenes.empty()) throw std::invalid_argument("train: no training scenes");
   std::filesystem::create_directories(options.out_dir);
   return Trainer(scenes, initial, options).run();

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <vector>
 
+#include "predictor/allocator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "sim/record.hpp"
 #include "sim/scenario.hpp"
@@ -74,6 +75,7 @@ Scene nearest_targets(const Scene& scene, std::size_t n) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  share_one_malloc_arena();  // as `intentloop train` does, before any thread starts
   std::string dataset, model_dir;
   int threads = 2;
   for (int i = 1; i + 1 < argc; i += 2) {
