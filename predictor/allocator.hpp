@@ -24,13 +24,12 @@ inline void keep_freed_memory() {
 /// For two threads that both allocate much and free it all every step (the
 /// two training replicas): one malloc arena, shared. glibc gives a new thread
 /// an arena of its own, and unmaps any of that arena's 64 MiB heaps as soon as
-/// it is wholly free, whatever M_TRIM_THRESHOLD says; so the second replica
-/// faulted its whole working set in afresh every step (390-695 thousand page
-/// faults in a 20 s training run, against 130 thousand with one arena, and
-/// 182-218 target-samples/s against 248-254). Not for record: there SUMO and
-/// the writer thread contend for the one arena's lock (2.7x the floor against
-/// 1.8-2.1x). glibc reads the limit when the process's second thread first
-/// allocates, so this must come before any thread starts. Idempotent.
+/// it is wholly free, whatever M_TRIM_THRESHOLD says, so the second replica
+/// faulted its working set in afresh every step (predictor/MODEL.md has the
+/// measurements). Not for record: there SUMO and the writer thread would
+/// contend for the one arena's lock. glibc reads the limit when the process's
+/// second thread first allocates, so this must come before any thread starts.
+/// Idempotent.
 inline void share_one_malloc_arena() {
   static std::once_flag once;
   std::call_once(once, [] { mallopt(M_ARENA_MAX, 1); });

@@ -92,5 +92,4 @@ struct TrainSummary {
 /// Trains (or resumes from out_dir's checkpoint), keeping the best model by mAP.
 TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options);
 
-
 }  // namespace intentloop
