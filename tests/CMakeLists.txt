@@ -22,6 +22,7 @@ add_executable(intentloop_tests
   cli_test.cpp
   intents_test.cpp
   kmeans_test.cpp
+  parallel_test.cpp
   dds_test.cpp
   run_test.cpp
   ego_test.cpp

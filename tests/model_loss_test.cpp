@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <tuple>
 
 #include "predictor/model/mtr_net.hpp"
 #include "predictor/model/scene_inputs.hpp"
@@ -131,6 +133,36 @@ TEST(ModelLoss, DecodingOnlyThePositiveQueryGivesTheFullDecodesLossAndGradients)
   // An output decoded for other positives is refused.
   const Output wrong = net->forward(b, (positive + 1) % b.intention_points.size(1));
   EXPECT_THROW(loss(wrong, b, config.train), std::invalid_argument);
+}
+
+// The encoder's stages over two halves of the rows, joined after each stage as
+// the two training replicas join them, give encode()'s encoding and dense loss.
+TEST(ModelLoss, EncoderStagesOverTwoRowHalvesGiveTheWholeEncoding) {
+  const MtrConfig config = load_mtr_config(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml");
+  torch::manual_seed(4);
+  Net net(config.model);
+  torch::NoGradGuard no_grad;
+  const Batch b = random_batch(config.model, 7, 41, 4, 16);
+  const Encoding whole = net->encode(b);
+  const std::int64_t N = b.agents + b.polylines;
+  const std::array<Rows, 2> agents = {Rows{0, 4}, Rows{4, 3}}, polylines = {Rows{0, 21}, Rows{21, 20}}, tokens = {Rows{0, 24}, Rows{24, N - 24}};
+  std::array<torch::Tensor, 2> agent_tokens, map_tokens, poses, rows, features, dense;
+  for (int r = 0; r < 2; ++r) {
+    std::tie(agent_tokens[r], map_tokens[r]) = net->embed_tokens(b, agents[r], polylines[r]);
+    poses[r] = net->neighbour_poses(b, tokens[r]);
+  }
+  torch::Tensor x = torch::cat({agent_tokens[0], agent_tokens[1], map_tokens[0], map_tokens[1]}, 0);
+  for (int l = 0; l < config.model.encoder_layers; ++l) {
+    for (int r = 0; r < 2; ++r) rows[r] = net->encoder_layer(l, x, b, poses[r], tokens[r]);
+    x = torch::cat({rows[0], rows[1]}, 0);
+  }
+  for (int r = 0; r < 2; ++r) std::tie(features[r], dense[r]) = net->dense_future(x, b, agents[r]);
+  EXPECT_TRUE(torch::allclose(x, whole.tokens, 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(torch::cat({features[0], features[1]}, 0), whole.agents, 1e-5, 1e-5));
+  EXPECT_TRUE(torch::allclose(torch::cat({dense[0], dense[1]}, 0), whole.dense, 1e-5, 1e-5));
+  const double summed = (dense_loss(dense[0], b, agents[0]) + dense_loss(dense[1], b, agents[1])).item<double>();
+  EXPECT_NEAR(summed, dense_loss(whole.dense, b).item<double>(), 1e-5 * std::abs(summed));
+  EXPECT_GT(summed, 0.0);
 }
 
 }  // namespace

@@ -70,7 +70,7 @@ struct TrainOptions {
   IntentMode intents = IntentMode::static_points;
   std::filesystem::path out_dir;  ///< model.pt (best), last.pt, checkpoint, train_log.jsonl
   int threads = 2;
-  /// Network replicas that split each step's targets (predictor/MODEL.md,
+  /// Network replicas that split each step's rows and targets (predictor/MODEL.md,
   /// Training): 0 picks two with two or more threads, else one.
   int replicas = 0;
   double max_minutes = 0.0;  ///< Stop after the epoch that passes this (0: run all epochs).

@@ -139,11 +139,13 @@ struct EncoderLayerImpl : nn::Module {
     ln1 = register_module("ln1", nn::LayerNorm(nn::LayerNormOptions({d})));
     ln2 = register_module("ln2", nn::LayerNorm(nn::LayerNormOptions({d})));
   }
-  Tensor forward(const Tensor& x, const Tensor& neighbours, const Tensor& mask, const Tensor& relative) {
+  // The rows `query` of all tokens `x`, with their neighbours (indices into x)
+  // and the embedding of the neighbours' poses.
+  Tensor forward(const Tensor& x, const Tensor& query, const Tensor& neighbours, const Tensor& mask, const Tensor& relative) {
     const Tensor keys = gather_rows(attn->k->forward(x), neighbours) + relative;
     const Tensor values = gather_rows(attn->v->forward(x), neighbours) + relative;
-    const Tensor a = attn->attend(x.unsqueeze(1), keys, values, mask).squeeze(1);
-    const Tensor h = ln1->forward(x + a);
+    const Tensor a = attn->attend(query.unsqueeze(1), keys, values, mask).squeeze(1);
+    const Tensor h = ln1->forward(query + a);
     return ln2->forward(h + ffn->forward(h));
   }
 };
@@ -306,32 +308,61 @@ Tensor query_positions(DecoderLayerImpl& layer, const Tensor& rows, double posit
 
 }  // namespace
 
+namespace {
+
+// All rows are the tensor itself, not a view: the one-replica graph, and so
+// its gradients' rounding, stays what it was before the stages were split.
+Tensor rows_of(const Tensor& t, Rows r) { return r.begin == 0 && r.count == t.size(0) ? t : t.narrow(0, r.begin, r.count); }
+
+}  // namespace
+
 Encoding NetImpl::encode(const Batch& b) {
+  // Scene encoding, once for all targets: every token in its own frame.
+  const Rows agents{0, b.agents}, tokens{0, b.agents + b.polylines};
+  const auto [agent_tokens, map_tokens] = embed_tokens(b, agents, {0, b.polylines});
+  Tensor x = map_tokens.defined() ? torch::cat({agent_tokens, map_tokens}, 0) : agent_tokens;
+  const Tensor poses = neighbour_poses(b, tokens);
+  for (int l = 0; l < config_.encoder_layers; ++l) x = encoder_layer(l, x, b, poses, tokens);
+  Encoding e;
+  e.tokens = x;
+  std::tie(e.agents, e.dense) = dense_future(x, b, agents);
+  return e;
+}
+
+std::pair<Tensor, Tensor> NetImpl::embed_tokens(const Batch& b, Rows agents, Rows polylines) {
+  Parts& p = *parts_;
+  std::pair<Tensor, Tensor> out;
+  if (agents.count > 0) out.first = p.agent_net->forward(rows_of(b.agent_points, agents), rows_of(b.agent_valid, agents));
+  if (polylines.count > 0) out.second = p.map_net->forward(rows_of(b.map_points, polylines), rows_of(b.map_valid, polylines));
+  return out;
+}
+
+Tensor NetImpl::neighbour_poses(const Batch& b, Rows tokens) {
+  const Tensor relative = relative_to(rows_of(b.token_pose, tokens), b.token_pose, rows_of(b.token_neighbours, tokens));
+  return parts_->encoder_relative->forward(scaled_pose(relative, config_.position_scale_m));
+}
+
+Tensor NetImpl::encoder_layer(int layer, const Tensor& tokens, const Batch& b, const Tensor& poses, Rows rows) {
+  const Tensor neighbours = rows_of(b.token_neighbours, rows);
+  return parts_->encoder[static_cast<std::size_t>(layer)]->forward(tokens, rows_of(tokens, rows), neighbours, neighbours.ge(0), poses);
+}
+
+std::pair<Tensor, Tensor> NetImpl::dense_future(const Tensor& tokens, const Batch& b, Rows agents) {
+  // Constant velocity plus a learned offset, fed back into the agents' features.
   const MtrModelConfig& c = config_;
   Parts& p = *parts_;
-  const std::int64_t A = b.agents;
+  const std::int64_t A = agents.count;
   const double scale = c.position_scale_m;
-  Encoding e;
-  // Scene encoding, once for all targets: every token in its own frame.
-  Tensor& x = e.tokens;
-  x = p.agent_net->forward(b.agent_points, b.agent_valid);
-  if (b.polylines > 0) x = torch::cat({x, p.map_net->forward(b.map_points, b.map_valid)}, 0);
-  const Tensor neighbour_mask = b.token_neighbours.ge(0);
-  const Tensor relative = p.encoder_relative->forward(scaled_pose(relative_to(b.token_pose, b.token_pose, b.token_neighbours), scale));
-  for (EncoderLayer& layer : p.encoder) x = layer->forward(x, b.token_neighbours, neighbour_mask, relative);
-  e.agents = x.narrow(0, 0, A);
-
-  // Dense future of every agent (constant velocity plus a learned offset), fed back into its features.
-  const Tensor v0 = b.agent_points.select(1, kHistorySteps - 1).narrow(-1, 4, 2) * c.speed_scale_mps;
-  const Tensor t = torch::arange(1, kFutureSteps + 1, x.options()) * kStepLength_s;
-  const Tensor dense_raw = p.dense_head->forward(e.agents).view({A, kFutureSteps, kFutureFeatures});
-  e.dense = torch::cat({v0.unsqueeze(1) * t.view({1, -1, 1}) + dense_raw.narrow(-1, 0, 2) * scale,
-                          v0.unsqueeze(1) + dense_raw.narrow(-1, 2, 2) * c.speed_scale_mps},
-                         -1);
-  const Tensor dense_in = torch::cat({e.dense.narrow(-1, 0, 2) / scale, e.dense.narrow(-1, 2, 2) / c.speed_scale_mps}, -1);
-  e.agents = p.dense_fuse->forward(torch::cat({e.agents, p.dense_future->forward(dense_in.view({A, -1}))}, -1));
-
-  return e;
+  const Tensor features = rows_of(tokens, agents);  // agents are the first tokens
+  const Tensor v0 = rows_of(b.agent_points, agents).select(1, kHistorySteps - 1).narrow(-1, 4, 2) * c.speed_scale_mps;
+  const Tensor t = torch::arange(1, kFutureSteps + 1, tokens.options()) * kStepLength_s;
+  const Tensor dense_raw = p.dense_head->forward(features).view({A, kFutureSteps, kFutureFeatures});
+  Tensor dense = torch::cat({v0.unsqueeze(1) * t.view({1, -1, 1}) + dense_raw.narrow(-1, 0, 2) * scale,
+                             v0.unsqueeze(1) + dense_raw.narrow(-1, 2, 2) * c.speed_scale_mps},
+                            -1);
+  const Tensor dense_in = torch::cat({dense.narrow(-1, 0, 2) / scale, dense.narrow(-1, 2, 2) / c.speed_scale_mps}, -1);
+  Tensor fused = p.dense_fuse->forward(torch::cat({features, p.dense_future->forward(dense_in.view({A, -1}))}, -1));
+  return {std::move(fused), std::move(dense)};
 }
 
 Output NetImpl::decode(const Encoding& e, const Batch& b, std::int64_t begin, std::int64_t T, const Tensor& positive) {
@@ -477,9 +508,11 @@ LossTerms loss(const Output& out, const Batch& b, const MtrTrainConfig& w, doubl
   return terms;
 }
 
-Tensor dense_loss(const Tensor& dense, const Batch& b) {
-  const Tensor dense_valid = b.agent_future_valid.to(torch::kFloat);
-  const Tensor dense_err = ((dense - b.agent_future).abs().sum(-1) * dense_valid).sum(1);
+Tensor dense_loss(const Tensor& dense, const Batch& b) { return dense_loss(dense, b, {0, dense.size(0)}); }
+
+Tensor dense_loss(const Tensor& dense, const Batch& b, Rows agents) {
+  const Tensor valid = rows_of(b.agent_future_valid, agents);
+  const Tensor dense_err = ((dense - rows_of(b.agent_future, agents)).abs().sum(-1) * valid.to(torch::kFloat)).sum(1);
   return dense_err.sum() / b.agent_future_valid.any(1).sum().clamp_min(1).to(torch::kFloat);
 }
 

@@ -43,6 +43,11 @@ struct LossTerms {
   torch::Tensor total, reg, vel, cls, dense;
 };
 
+/// A block of rows (agents, polylines or tokens): [begin, begin + count).
+struct Rows {
+  std::int64_t begin = 0, count = 0;
+};
+
 class NetImpl;
 
 /// The whole model. Build under torch::manual_seed for reproducible weights.
@@ -65,6 +70,21 @@ class NetImpl : public torch::nn::Module {
   /// the next layer; the values are those of the full decode.
   Output decode(const Encoding& encoding, const Batch& batch, std::int64_t begin, std::int64_t count,
                 const torch::Tensor& positive = {});
+
+  // encode() in stages over blocks of rows, so that two replicas can share one
+  // encoding, each computing half of every stage's rows (training, MODEL.md).
+  // encode() is these stages with all rows.
+
+  /// Token embeddings of the agents and polylines in the blocks (undefined for an empty block).
+  std::pair<torch::Tensor, torch::Tensor> embed_tokens(const Batch& batch, Rows agents, Rows polylines);
+  /// The embedding of each token's neighbours' poses in its frame, for the token rows: rows x K x D.
+  torch::Tensor neighbour_poses(const Batch& batch, Rows tokens);
+  /// Encoder layer `layer` for the token rows, reading every token of `tokens` (N x D): rows x D.
+  /// `poses`: neighbour_poses of the same rows.
+  torch::Tensor encoder_layer(int layer, const torch::Tensor& tokens, const Batch& batch, const torch::Tensor& poses, Rows rows);
+  /// The agent rows' dense future from the encoded tokens, and their features with it fed back:
+  /// (agents x D, as Encoding::agents; agents x 80 x 4, as Encoding::dense).
+  std::pair<torch::Tensor, torch::Tensor> dense_future(const torch::Tensor& tokens, const Batch& batch, Rows agents);
   const MtrModelConfig& config() const { return config_; }
 
  private:
@@ -83,6 +103,9 @@ LossTerms loss(const Output& out, const Batch& batch, const MtrTrainConfig& weig
 /// The dense future loss: L1 over x, y, vx, vy and valid steps, summed per
 /// agent and averaged over agents with any valid step.
 torch::Tensor dense_loss(const torch::Tensor& dense, const Batch& batch);
+/// Its share from the agent rows `agents` (`dense`: theirs only): the shares of
+/// blocks that cover the agents sum to dense_loss.
+torch::Tensor dense_loss(const torch::Tensor& dense, const Batch& batch, Rows agents);
 
 /// The batch with only targets [begin, begin + count): what decode(..., begin,
 /// count) answers, for its loss. The scene's tensors are shared, not copied.

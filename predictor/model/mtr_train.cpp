@@ -16,6 +16,7 @@
 #include "predictor/allocator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
+#include "predictor/parallel.hpp"
 
 namespace intentloop {
 
@@ -174,6 +175,18 @@ class HelperThread {
   std::thread thread_;
 };
 
+// A leaf of its own for one replica, on data both share: its gradient is that
+// replica's part only, to be summed with the other's in a fixed order.
+torch::Tensor own_leaf(const torch::Tensor& shared) { return shared.detach().requires_grad_(true); }
+
+torch::Tensor grad_or_zeros(const torch::Tensor& leaf) { return leaf.grad().defined() ? leaf.grad() : torch::zeros_like(leaf); }
+
+// Replica r's half of n rows: the first gets the odd one.
+mtr::Rows half_of(std::int64_t n, int r) {
+  const std::int64_t first = (n + 1) / 2;
+  return r == 0 ? mtr::Rows{0, first} : mtr::Rows{first, n - first};
+}
+
 }  // namespace
 
 namespace {
@@ -269,8 +282,7 @@ class Trainer {
     const auto start = Clock::now();
     auto last_report = start;
     for (std::size_t i = 0; i < order.size(); ++i) {
-      const std::size_t n = step(order[i], rng, stats);
-      (void)n;
+      step(order, i, rng, stats);
       const auto now = Clock::now();
       stats.seconds = std::chrono::duration<double>(now - start).count();
       if (o_.progress && (now - last_report > std::chrono::seconds(20) || i + 1 == order.size())) {
@@ -285,23 +297,54 @@ class Trainer {
     return stats;
   }
 
-  std::size_t step(std::size_t scene_index, std::mt19937_64& rng, EpochStats& stats) {
+  // A step's inputs: the scene's batch for the target slots drawn for it.
+  struct StepBatch {
+    mtr::Batch batch;
+    std::size_t targets = 0;
+    double tokens = 0;
+  };
+
+  StepBatch step_batch(std::size_t scene_index, const std::vector<std::size_t>& slots) {
     const TrainingScene& ts = scenes_[scene_index];
-    if (ts.scene.targets.empty()) return 0;
-    const std::vector<std::size_t> slots = target_cluster(ts.scene, static_cast<std::size_t>(cfg_.train.targets_per_step), rng);
     std::vector<std::size_t> targets;
     std::vector<const Eigen::Matrix2Xd*> points;
     for (std::size_t slot : slots) {
       targets.push_back(ts.scene.targets[slot]);
       points.push_back(&points_.get(scene_index, slot));
     }
-    const auto t0 = Clock::now();
     const SceneInputs inputs =
         build_scene_inputs(maps_.at(&ts.generator->graph()), ts.scene, targets, points, cfg_.model, /*crop=*/true, &ts.futures);
-    const mtr::Batch batch = mtr::to_batch(inputs);
+    return {mtr::to_batch(inputs), targets.size(), static_cast<double>(inputs.tokens())};
+  }
+
+  std::vector<std::size_t> draw_targets(std::size_t scene_index, std::mt19937_64& rng) const {
+    return target_cluster(scenes_[scene_index].scene, static_cast<std::size_t>(cfg_.train.targets_per_step), rng);
+  }
+
+  // With two replicas the helper thread builds the next step's batch while this
+  // one clips and applies the gradients (its targets are drawn here, in order).
+  void build_ahead(const std::vector<std::size_t>& order, std::size_t next, std::mt19937_64& rng) {
+    if (!replica_ || next >= order.size() || scenes_[order[next]].scene.targets.empty()) return;
+    ahead_scene_ = order[next];
+    helper_->start([this, scene = order[next], slots = draw_targets(order[next], rng)] { ahead_ = step_batch(scene, slots); });
+  }
+
+  void step(const std::vector<std::size_t>& order, std::size_t i, std::mt19937_64& rng, EpochStats& stats) {
+    const std::size_t scene_index = order[i];
+    if (scenes_[scene_index].scene.targets.empty()) return;
+    const auto t0 = Clock::now();
+    StepBatch in;
+    if (ahead_scene_ == scene_index) {
+      helper_->wait();
+      in = std::exchange(ahead_, {});
+      ahead_scene_ = kNone;
+    } else {
+      in = step_batch(scene_index, draw_targets(scene_index, rng));
+    }
+    const mtr::Batch& batch = in.batch;
     const auto t1 = Clock::now();
     mtr::LossTerms terms;
-    if (replica_) {
+    if (replica_ && batch.agents >= 2 && batch.target_token.size(0) >= 2) {
       terms = replicated_forward_backward(batch);
     } else {
       const torch::Tensor positive = mtr::positive_queries(batch.intention_points, batch.target_future, batch.target_future_valid);
@@ -310,56 +353,150 @@ class Trainer {
       terms.total.backward();
     }
     const auto t2 = Clock::now();
+    build_ahead(order, i + 1, rng);
     torch::nn::utils::clip_grad_norm_(impl_.net->parameters(), cfg_.train.grad_clip_norm);
     optimizer_.step();
     stats.inputs_s += std::chrono::duration<double>(t1 - t0).count();
     stats.forward_s += std::chrono::duration<double>(t2 - t1).count();
     stats.backward_s += std::chrono::duration<double>(Clock::now() - t2).count();
-    tokens_ += static_cast<double>(inputs.tokens());
-    stats.add(terms, targets.size());
+    tokens_ += in.tokens;
+    stats.add(terms, in.targets);
     last_loss_ = terms.total.item<double>();
     if (std::isnan(first_loss_)) first_loss_ = last_loss_;
-    return targets.size();
   }
 
-  // Two replicas split the step's targets: each encodes the scene (about a
-  // fifth of a step's work) and decodes its half, forward and backward, on its
-  // own core. The gradients are summed in a fixed order, so this is the
-  // one-replica step up to rounding, and the same every time.
+  // What the two replicas of a step hand each other at their meetings. Each
+  // slot is written once per step, by its own replica, before a meeting.
+  struct SharedEncoding {
+    std::array<torch::Tensor, 2> agent_tokens, map_tokens, agents;  // each replica's rows, detached
+    std::vector<std::array<torch::Tensor, 2>> layer_rows;           // per encoder layer
+    std::vector<std::array<torch::Tensor, 2>> tokens;               // per layer input and the output: each replica's own leaf
+    std::array<torch::Tensor, 2> agents_leaf;
+    explicit SharedEncoding(int layers) : layer_rows(static_cast<std::size_t>(layers)), tokens(static_cast<std::size_t>(layers) + 1) {}
+  };
+
+  static torch::Tensor joined(const std::array<torch::Tensor, 2>& rows) { return torch::cat({rows[0], rows[1]}, 0); }
+  static torch::Tensor summed_grad(const std::array<torch::Tensor, 2>& leaves) { return grad_or_zeros(leaves[0]) + grad_or_zeros(leaves[1]); }
+
+  // Two replicas share the step, one per thread (predictor/MODEL.md). Each
+  // computes half of the rows of every encoder stage and meets the other to
+  // join them into one encoding; each decodes half of the targets; backward,
+  // they meet at every stage again to sum their gradients of its output. The
+  // sums run in a fixed order, so this is the one-replica step up to rounding,
+  // and the same every time.
   mtr::LossTerms replicated_forward_backward(const mtr::Batch& batch) {
     {
       torch::NoGradGuard no_grad;
       const auto from = impl_.net->parameters(), to = replica_->parameters();
       for (std::size_t i = 0; i < from.size(); ++i) to[i].copy_(from[i]);
     }
-    const std::int64_t T = batch.target_token.size(0), half = (T + 1) / 2;
-    std::array<mtr::LossTerms, 2> parts;
-    auto part = [&](int r) {
-      mtr::Net& net = r == 0 ? impl_.net : replica_;
-      const std::int64_t begin = r == 0 ? 0 : half, count = r == 0 ? half : T - half;
-      const mtr::Encoding e = net->encode(batch);
-      const mtr::Batch slice = mtr::target_slice(batch, begin, count);
-      const torch::Tensor positive = mtr::positive_queries(slice.intention_points, slice.target_future, slice.target_future_valid);
-      mtr::Output out = net->decode(e, batch, begin, count, positive);
-      if (r == 0) out.dense = e.dense;  // the dense loss once
-      const double share = static_cast<double>(count) / static_cast<double>(T);
-      mtr::LossTerms t = mtr::loss(out, slice, cfg_.train, share);
-      t.total.backward();
-      parts[static_cast<std::size_t>(r)] = t;
-    };
     optimizer_.zero_grad();
     replica_->zero_grad(/*set_to_none=*/true);
-    const bool second = T - half > 0;
-    if (second) helper_->start([&] { part(1); });
-    std::exception_ptr failure;
+    SharedEncoding shared(cfg_.model.encoder_layers);
+    std::array<mtr::LossTerms, 2> parts;
+    std::array<std::exception_ptr, 2> failures;
+    auto half = [&](int r) {
+      try {
+        parts[static_cast<std::size_t>(r)] = shared_encoding_half(r, batch, shared);
+      } catch (...) {
+        rendezvous_.break_off();
+        throw;
+      }
+    };
+    rendezvous_.reset();
+    helper_->start([&] { half(1); });
     try {
-      part(0);
+      half(0);
     } catch (...) {
-      failure = std::current_exception();
+      failures[0] = std::current_exception();
     }
-    if (second) helper_->wait();
-    if (failure) std::rethrow_exception(failure);
-    if (!second) return parts[0];
+    try {
+      helper_->wait();
+    } catch (...) {
+      failures[1] = std::current_exception();
+    }
+    if (const std::exception_ptr f = reported_failure(failures)) std::rethrow_exception(f);
+    add_replica_gradients();
+    mtr::LossTerms sum;
+    sum.reg = parts[0].reg + parts[1].reg;
+    sum.vel = parts[0].vel + parts[1].vel;
+    sum.cls = parts[0].cls + parts[1].cls;
+    sum.dense = parts[0].dense + parts[1].dense;
+    sum.total = parts[0].total + parts[1].total;
+    return sum;
+  }
+
+  // Replica r's half of a shared step; the returned terms are detached.
+  mtr::LossTerms shared_encoding_half(int r, const mtr::Batch& b, SharedEncoding& x) {
+    mtr::NetImpl& net = r == 0 ? *impl_.net : *replica_;
+    const std::size_t me = static_cast<std::size_t>(r);
+    const int layers = cfg_.model.encoder_layers;
+    const mtr::Rows agents = half_of(b.agents, r), polylines = half_of(b.polylines, r), tokens = half_of(b.agents + b.polylines, r);
+    // Forward, stage by stage.
+    const auto [agent_tokens, map_tokens] = net.embed_tokens(b, agents, polylines);
+    x.agent_tokens[me] = agent_tokens.detach();
+    if (map_tokens.defined()) x.map_tokens[me] = map_tokens.detach();
+    const torch::Tensor poses = net.neighbour_poses(b, tokens), poses_leaf = own_leaf(poses);
+    rendezvous_.meet();
+    std::vector<torch::Tensor> pieces = {x.agent_tokens[0], x.agent_tokens[1]};
+    for (const torch::Tensor& m : x.map_tokens) {
+      if (m.defined()) pieces.push_back(m);
+    }
+    x.tokens[0][me] = own_leaf(torch::cat(pieces, 0));
+    std::vector<torch::Tensor> layer_out;
+    for (int l = 0; l < layers; ++l) {
+      const std::size_t k = static_cast<std::size_t>(l);
+      layer_out.push_back(net.encoder_layer(l, x.tokens[k][me], b, poses_leaf, tokens));
+      x.layer_rows[k][me] = layer_out.back().detach();
+      rendezvous_.meet();
+      x.tokens[k + 1][me] = own_leaf(joined(x.layer_rows[k]));
+    }
+    const auto [agent_features, dense] = net.dense_future(x.tokens.back()[me], b, agents);
+    x.agents[me] = agent_features.detach();
+    rendezvous_.meet();
+    x.agents_leaf[me] = own_leaf(joined(x.agents));
+    mtr::LossTerms t = decode_half(net, r, b, {x.tokens.back()[me], x.agents_leaf[me], {}});
+    t.dense = mtr::dense_loss(dense, b, agents);
+    const torch::Tensor dense_term = cfg_.train.weight_dense * t.dense;
+
+    // Backward, stage by stage in reverse.
+    t.total.backward();
+    rendezvous_.meet();
+    torch::autograd::backward({agent_features, dense_term}, {summed_grad(x.agents_leaf).narrow(0, agents.begin, agents.count),
+                                                             torch::ones_like(dense_term)});
+    for (int l = layers - 1; l >= 0; --l) {
+      rendezvous_.meet();
+      const torch::Tensor g = summed_grad(x.tokens[static_cast<std::size_t>(l) + 1]);
+      torch::autograd::backward({layer_out[static_cast<std::size_t>(l)]}, {g.narrow(0, tokens.begin, tokens.count)});
+    }
+    rendezvous_.meet();
+    const torch::Tensor g = summed_grad(x.tokens[0]);
+    std::vector<torch::Tensor> ends = {agent_tokens}, grads = {g.narrow(0, agents.begin, agents.count)};
+    if (map_tokens.defined()) {
+      ends.push_back(map_tokens);
+      grads.push_back(g.narrow(0, b.agents + polylines.begin, polylines.count));
+    }
+    if (layers > 0) {
+      ends.push_back(poses);
+      grads.push_back(grad_or_zeros(poses_leaf));
+    }
+    torch::autograd::backward(ends, grads);
+    t.total = t.total.detach() + dense_term.detach();
+    return t;
+  }
+
+  // Replica r's half of the step's targets against the shared encoding: the
+  // target terms of the loss, each weighted by its share of the targets.
+  mtr::LossTerms decode_half(mtr::NetImpl& net, int r, const mtr::Batch& b, const mtr::Encoding& e) {
+    const std::int64_t T = b.target_token.size(0);
+    const mtr::Rows targets = half_of(T, r);
+    const mtr::Batch slice = mtr::target_slice(b, targets.begin, targets.count);
+    const torch::Tensor positive = mtr::positive_queries(slice.intention_points, slice.target_future, slice.target_future_valid);
+    const mtr::Output out = net.decode(e, b, targets.begin, targets.count, positive);
+    return mtr::loss(out, slice, cfg_.train, static_cast<double>(targets.count) / static_cast<double>(T));
+  }
+
+  void add_replica_gradients() {
     const auto primary = impl_.net->parameters(), copy = replica_->parameters();
     for (std::size_t i = 0; i < primary.size(); ++i) {
       const torch::Tensor& g = copy[i].grad();
@@ -367,12 +504,23 @@ class Trainer {
       if (primary[i].grad().defined()) primary[i].mutable_grad().add_(g);
       else primary[i].mutable_grad() = g.clone();
     }
-    mtr::LossTerms sum = parts[0];
-    sum.reg = parts[0].reg + parts[1].reg;
-    sum.vel = parts[0].vel + parts[1].vel;
-    sum.cls = parts[0].cls + parts[1].cls;
-    sum.total = parts[0].total.detach() + parts[1].total.detach();
-    return sum;
+  }
+
+  // The failure to report: a thread's own rather than the other's broken meeting.
+  static std::exception_ptr reported_failure(const std::array<std::exception_ptr, 2>& failures) {
+    auto broken_off = [](const std::exception_ptr& f) {
+      try {
+        std::rethrow_exception(f);
+      } catch (const Rendezvous::Broken&) {
+        return true;
+      } catch (...) {
+        return false;
+      }
+    };
+    for (const std::exception_ptr& f : failures) {
+      if (f && !broken_off(f)) return f;
+    }
+    return failures[0] ? failures[0] : failures[1];
   }
 
   void finish_epoch(const EpochStats& stats) {
@@ -415,8 +563,12 @@ class Trainer {
   Progress progress_;
   double tokens_ = 0;
   double first_loss_ = NAN, last_loss_ = NAN;
-  mtr::Net replica_{nullptr};  // with two or more threads: decodes the second half of each step's targets
-  std::unique_ptr<HelperThread> helper_;
+  mtr::Net replica_{nullptr};  // with two or more threads: the second half of each step's rows and targets
+  static constexpr std::size_t kNone = static_cast<std::size_t>(-1);
+  std::size_t ahead_scene_ = kNone;  // the scene whose batch the helper is building
+  StepBatch ahead_;
+  std::unique_ptr<HelperThread> helper_;  // after what its tasks use: destroyed (joined) first
+  Rendezvous rendezvous_;
 };
 
 }  // namespace
