@@ -23,7 +23,10 @@ void register_train_command(CLI::App& app) {
   cmd->add_option("--val-stride", a->validation_stride, "Score every n-th validation scene")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--static", a->static_file, kStaticOptionHelp);
   cmd->add_option("-o,--output", a->output, "Output folder: model.pt (best), last.pt, checkpoint.pt, train_log.jsonl")->required();
-  cmd->add_option("--threads", a->threads, "Threads: with two or more, two network replicas split each step's encoder rows and targets (predictor/MODEL.md)")->capture_default_str()->check(CLI::Range(1, 64));
+  cmd->add_option("--threads", a->threads,
+                  "Threads: with two or more, two network replicas split each step's encoder rows and targets (predictor/MODEL.md)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   cmd->add_option("--minutes", a->minutes, "Stop after the epoch that passes this many minutes (default: run every epoch)");
   cmd->add_flag("-q,--quiet", a->quiet, "No per-step progress");
   cmd->callback([a] {
