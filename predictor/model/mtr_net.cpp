@@ -308,13 +308,9 @@ Tensor query_positions(DecoderLayerImpl& layer, const Tensor& rows, double posit
 
 }  // namespace
 
-namespace {
-
 // All rows are the tensor itself, not a view: the one-replica graph, and so
 // its gradients' rounding, stays what it was before the stages were split.
 Tensor rows_of(const Tensor& t, Rows r) { return r.begin == 0 && r.count == t.size(0) ? t : t.narrow(0, r.begin, r.count); }
-
-}  // namespace
 
 Encoding NetImpl::encode(const Batch& b) {
   // Scene encoding, once for all targets: every token in its own frame.

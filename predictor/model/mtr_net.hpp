@@ -47,6 +47,8 @@ struct LossTerms {
 struct Rows {
   std::int64_t begin = 0, count = 0;
 };
+/// Rows `r` of `t` (along its first dimension); all of them are `t` itself.
+torch::Tensor rows_of(const torch::Tensor& t, Rows r);
 
 class NetImpl;
 

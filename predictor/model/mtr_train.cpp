@@ -462,19 +462,19 @@ class Trainer {
     // Backward, stage by stage in reverse.
     t.total.backward();
     rendezvous_.meet();
-    torch::autograd::backward({agent_features, dense_term}, {summed_grad(x.agents_leaf).narrow(0, agents.begin, agents.count),
+    torch::autograd::backward({agent_features, dense_term}, {mtr::rows_of(summed_grad(x.agents_leaf), agents),
                                                              torch::ones_like(dense_term)});
     for (int l = layers - 1; l >= 0; --l) {
       rendezvous_.meet();
       const torch::Tensor g = summed_grad(x.tokens[static_cast<std::size_t>(l) + 1]);
-      torch::autograd::backward({layer_out[static_cast<std::size_t>(l)]}, {g.narrow(0, tokens.begin, tokens.count)});
+      torch::autograd::backward({layer_out[static_cast<std::size_t>(l)]}, {mtr::rows_of(g, tokens)});
     }
     rendezvous_.meet();
     const torch::Tensor g = summed_grad(x.tokens[0]);
-    std::vector<torch::Tensor> ends = {agent_tokens}, grads = {g.narrow(0, agents.begin, agents.count)};
+    std::vector<torch::Tensor> ends = {agent_tokens}, grads = {mtr::rows_of(g, agents)};
     if (map_tokens.defined()) {
       ends.push_back(map_tokens);
-      grads.push_back(g.narrow(0, b.agents + polylines.begin, polylines.count));
+      grads.push_back(mtr::rows_of(g, {b.agents + polylines.begin, polylines.count}));  // polylines follow the agents
     }
     if (layers > 0) {
       ends.push_back(poses);
