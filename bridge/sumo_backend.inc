@@ -277,6 +277,14 @@ class Session final : public SumoSession {
     control(id, "read the acceleration of vehicle", [&] { v = api::Vehicle::getAccel(id); });
     return v;
   }
+  void set_max_speed(const std::string& id, double speed_mps) override {
+    control(id, "set the top speed of vehicle", [&] { api::Vehicle::setMaxSpeed(id, speed_mps); });
+  }
+  double max_speed(const std::string& id) override {
+    double v = 0.0;
+    control(id, "read the top speed of vehicle", [&] { v = api::Vehicle::getMaxSpeed(id); });
+    return v;
+  }
   void set_speed(const std::string& id, double speed_mps) override {
     control(id, "set the speed of vehicle", [&] { api::Vehicle::setSpeed(id, speed_mps); });
   }

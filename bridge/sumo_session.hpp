@@ -121,6 +121,10 @@ class SumoSession {
   virtual double speed_factor(const std::string& id) = 0;
   virtual void set_max_accel(const std::string& id, double accel_mps2) = 0;
   virtual double max_accel(const std::string& id) = 0;
+  /// The vehicle's own top speed (its type's, TraCI setMaxSpeed): a cap on any
+  /// speed SUMO's driver picks, without touching the lanes' limits.
+  virtual void set_max_speed(const std::string& id, double speed_mps) = 0;
+  virtual double max_speed(const std::string& id) = 0;
   virtual std::vector<NextSignal> next_signals(const std::string& id) = 0;
   /// The vehicle ahead on the route within `lookahead_m`, if any.
   virtual std::optional<Leader> leader(const std::string& id, double lookahead_m) = 0;

@@ -11,6 +11,7 @@
 #include "bridge/scoring.hpp"
 #include "sim/violations/injector.hpp"
 #include "bridge/sumo_net.hpp"
+#include "sim/corner_speed.hpp"
 #include "sim/safety_checks.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/progress.hpp"
@@ -200,6 +201,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
     const double horizon_s = kFutureSteps * scenario.step_length_s;
     std::vector<DatasetEvent> events;
     SignalRecorder signals(*net, store);
+    CornerSpeedGovernor corners(net->graph, {.max_lateral_accel_mps2 = scenario.corner_lateral_accel_mps2});
     std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
     using Clock = std::chrono::steady_clock;
     auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
@@ -207,6 +209,7 @@ RecordStats record_dataset(const Scenario& scenario, const RecordOptions& option
       const auto t0 = Clock::now();
       const Frame frame = session->step();
       if (injector) injector->act(frame, *session);
+      corners.act(frame, *session, injector.get());
       signals.observe(frame);
       const auto t1 = Clock::now();
       try {

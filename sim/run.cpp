@@ -18,6 +18,7 @@
 #include "bridge/sumo_net.hpp"
 #include "bridge/track_store.hpp"
 #include "predictor/static_intents.hpp"
+#include "sim/corner_speed.hpp"
 #include "sim/eval.hpp"
 #include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
@@ -160,11 +161,13 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
   if (scenario.violations.any()) injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);
   std::unique_ptr<SumoSession> session = open_session(compiled.sumocfg, options.session);
   LiveScorer scorer(net, injector.get());
+  CornerSpeedGovernor corners(net.graph, {.max_lateral_accel_mps2 = scenario.corner_lateral_accel_mps2});
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("run " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
   for (std::int64_t step = 1; step <= steps; ++step) {
     const Frame frame = session->step();
     if (injector) injector->act(frame, *session);
+    corners.act(frame, *session, injector.get());
     store.push(frame);
     if (store.is_sample_step(frame.step)) {
       const std::vector<Sample> now = store.samples_at(frame.step);

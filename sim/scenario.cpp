@@ -469,6 +469,7 @@ Scenario load_scenario(const std::filesystem::path& path) {
   }
   s.seed = top.get<std::uint64_t>("seed", s.seed);
   s.lane_change_duration_s = top.positive("lane_change_duration", s.lane_change_duration_s, true);
+  s.corner_lateral_accel_mps2 = top.positive("corner_lateral_accel", s.corner_lateral_accel_mps2, true);
   s.sample_every_s = top.positive("sample_every", s.sample_every_s);
   if (s.warmup_s >= s.duration_s) top.fail(root["warmup"], "'warmup' must be shorter than 'duration'");
   const double steps_per_sample = s.sample_every_s / s.step_length_s;

@@ -59,6 +59,9 @@ struct Scenario {
   /// SUMO's lanechange.duration: a lane change moves sideways over this time
   /// instead of a whole lane within one step. 0 keeps SUMO's instantaneous changes.
   double lane_change_duration_s = 3.0;
+  /// The lateral acceleration SUMO's drivers keep to through the corners of
+  /// their lanes' polylines (sim/corner_speed.hpp). 0 lets SUMO take them at full speed.
+  double corner_lateral_accel_mps2 = 4.0;
   std::uint64_t seed = 1;
   double sample_every_s = 1.0;  ///< Spacing of sample times.
   ViolationsSpec violations;    ///< Injected rule violations; none by default.

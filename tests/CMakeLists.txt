@@ -19,6 +19,7 @@ add_executable(intentloop_tests
   sumo_net_real_test.cpp
   bridge_test.cpp
   bumper_test.cpp
+  corner_speed_test.cpp
   cli_test.cpp
   intents_test.cpp
   kmeans_test.cpp

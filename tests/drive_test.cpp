@@ -43,6 +43,21 @@ std::vector<std::map<std::string, std::string>> read_csv(const std::filesystem::
   return rows;
 }
 
+// The ego's hardest commanded braking within 10 s of t0 while it brakes for
+// `agent`: following it (IDM's leader) or yielding to its predicted conflict.
+// Other braking in that window (a red light) does not count.
+double hardest_braking_for(const std::filesystem::path& ego_csv, const std::string& agent, double t0_s) {
+  double hardest = 0.0;
+  for (const auto& row : read_csv(ego_csv)) {
+    const double t = std::stod(row.at("time_s"));
+    if (t < t0_s || t >= t0_s + 10.0) continue;
+    if (row.at("idm_obstacle") == "leader " + agent || row.at("conflict_agent") == agent) {
+      hardest = std::min(hardest, std::stod(row.at("accel_cmd_mps2")));
+    }
+  }
+  return hardest;
+}
+
 class Drive : public ::testing::Test {
  protected:
   test::ScratchDir dir{"drive"};
@@ -96,7 +111,8 @@ TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
 }
 
 TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHarder) {
-  // Seed 6: the cutter overtakes and cuts in 2 m ahead, for both egos (on seeds 2-5 it never gets the gap).
+  // Seed 6: the cutter overtakes and cuts in 2 m ahead, for both egos (on seeds 2, 4 and 5 it never gets
+  // the gap), at about 30 s, some 30 m before a red light that both egos stop for.
   std::map<std::string, double> min_accel;
   for (const char* predictor : {"cv", "none"}) {
     const auto out = dir / predictor;
@@ -115,21 +131,19 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
     // Once it is in the lane the ego follows it (IDM's leader).
     const double t0 = e["time_s"].get<double>();
     bool follows = false;
-    min_accel[predictor] = 0.0;
     for (const auto& row : read_csv(out / "ego.csv")) {
       const double t = std::stod(row.at("time_s"));
-      if (t < t0 || t >= t0 + 10.0) continue;
-      follows |= row.at("idm_obstacle") == "leader cut_in";
-      min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
+      if (t >= t0 && t < t0 + 10.0) follows |= row.at("idm_obstacle") == "leader cut_in";
     }
     EXPECT_TRUE(follows) << predictor;
+    min_accel[predictor] = hardest_braking_for(out / "ego.csv", "cut_in", t0);
   }
   // The ego that sees only the current state brakes harder for the cut than the one that predicts it.
   EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.5) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
 }
 
 TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarderBothTheSameTwice) {
-  // Seed 6 again, to 12 s after the cut (at about 20.5 s). The oracle sees the
+  // Seed 6 again, to 12 s after the cut (at about 30.5 s). The oracle sees the
   // cutter pull away in its fork's future, so nothing of the cut conflicts
   // with its plan; `none` sees it standing in its lane and brakes.
   std::map<std::string, double> min_accel, min_ade;
@@ -137,7 +151,7 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
     for (const char* copy : {"a", "b"}) {
       const auto out = dir / (std::string(predictor) + copy);
       const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", predictor, "--seeds", "6", "--duration",
-                                           "33", "-q", "--cache", (dir / "cache").string(), "-o", out.string()},
+                                           "43", "-q", "--cache", (dir / "cache").string(), "-o", out.string()},
                                           {.check = false});
       ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
     }
@@ -150,12 +164,7 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
     const auto& e = j["events"][0];
     ASSERT_EQ(e["type"], "cut_in");
     EXPECT_EQ(j["metrics"]["collisions"], 0) << predictor;
-    const double t0 = e["time_s"].get<double>();
-    min_accel[predictor] = 0.0;
-    for (const auto& row : read_csv(out / "ego.csv")) {
-      const double t = std::stod(row.at("time_s"));
-      if (t >= t0 && t < t0 + 10.0) min_accel[predictor] = std::min(min_accel[predictor], std::stod(row.at("accel_cmd_mps2")));
-    }
+    min_accel[predictor] = hardest_braking_for(out / "ego.csv", "cut_in", e["time_s"].get<double>());
     if (std::string(predictor) == "oracle") {
       EXPECT_EQ(e["false_alarm_brakes"], 0) << j["conflict_brakes"].dump();
     }

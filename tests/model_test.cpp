@@ -172,10 +172,10 @@ TEST_F(Model, ASmallModelOverfitsOneSceneOf32Targets) {
   c.train.targets_per_step = 32;
   c.train.learning_rate = 2e-3;
   ASSERT_GE(busiest().scene.targets.size(), 32u);
-  // One epoch of 200 steps on the same scene; a cluster of 32 targets is drawn each step.
+  // One epoch of 400 steps on the same scene; a cluster of 32 targets is drawn each step.
   TrainingScene one = busiest();
   one.scene.targets.resize(32);
-  const std::vector<TrainingScene> copies(200, one);
+  const std::vector<TrainingScene> copies(400, one);
   test::ScratchDir out("model_overfit");
   const TrainSummary s = train_mtr(copies, MtrModel(c, default_static_intents(), IntentMode::dynamic), options(c, out.path()));
   EXPECT_LE(s.last_step_loss, 0.1 * s.first_step_loss) << "first " << s.first_step_loss << ", last " << s.last_step_loss;

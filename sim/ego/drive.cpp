@@ -18,6 +18,7 @@
 #include "predictor/content_hash.hpp"
 #include "predictor/static_intents.hpp"
 #include "predictor/vclass.hpp"
+#include "sim/corner_speed.hpp"
 #include "sim/ego/jaywalker.hpp"
 #include "sim/ego/oracle.hpp"
 #include "sim/ego/route_path.hpp"
@@ -444,11 +445,16 @@ nlohmann::json violations_json(ViolationInjector* injector, double end_s) {
 class EgoDriver {
  public:
   EgoDriver(const EgoSpec& spec, const SumoNet& net, const NearPredictor& predictor, ViolationInjector* injector,
-            SumoSession& session, const DriveOptions& options, const TrackStore& store, LiveScorer& scorer)
+            SumoSession& session, const DriveOptions& options, const TrackStore& store, LiveScorer& scorer,
+            const CornerSpeedOptions& corners)
       : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
-        vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer) {
+        vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer),
+        corners_(net.graph, corners) {
     if (spec.jaywalker) walker_.emplace(*spec.jaywalker);
   }
+
+  /// SUMO's drivers slow for corners (sim/corner_speed.hpp); the ego is our planner's.
+  void govern_corners(const Frame& frame) { corners_.act(frame, session_, injector_, kEgoId); }
 
   // One frame; false once the ego has arrived (left the simulation).
   bool step(const Frame& frame, Progress& progress, double done) {
@@ -569,6 +575,7 @@ class EgoDriver {
       if (ego_present) session_.set_speed(kEgoId, plan.empty() ? 0.0 : plan[std::min<std::size_t>(k, plan.size() - 1)].speed_mps);
       const Frame frame = session_.step();
       if (injector_) injector_->act(frame, session_);
+      govern_corners(frame);
       if (walker_) walker_->act(frame, session_);
       ego_present = false;
       for (const AgentState& a : frame.agents) {
@@ -645,6 +652,7 @@ class EgoDriver {
   LiveScorer& scorer_;
   std::optional<Jaywalker> walker_;
   ForeseenFutures foreseen_;  // the oracle's last look-ahead
+  CornerSpeedGovernor corners_;
 };
 
 }  // namespace
@@ -668,13 +676,15 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   TrackStore store({.step_length_s = scenario.step_length_s, .sample_every_s = scenario.sample_every_s, .warmup_s = scenario.warmup_s,
                     .end_s = scenario.duration_s, .seed = seed});
   LiveScorer scorer(net, injector.get());
-  EgoDriver driver(spec, net, predictor, injector.get(), *session, options, store, scorer);
+  EgoDriver driver(spec, net, predictor, injector.get(), *session, options, store, scorer,
+                   {.max_lateral_accel_mps2 = scenario.corner_lateral_accel_mps2});
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
   int steps_after_arrival = 0;  // the simulation goes on until the last predictions' futures are known
   for (std::int64_t step = 1; step <= steps && steps_after_arrival < kFutureSteps; ++step) {
     const Frame frame = session->step();
     if (injector) injector->act(frame, *session);
+    driver.govern_corners(frame);
     store.push(frame);
     if (driver.log().arrived || !driver.step(frame, progress, static_cast<double>(step))) ++steps_after_arrival;
     scorer.take(store.take_ready());

@@ -225,4 +225,9 @@ ViolationLabel ViolationInjector::label(const std::string& agent, double time_s,
 
 std::size_t ViolationInjector::red_light_misses() const { return impl_->book.red_light_misses; }
 
+bool ViolationInjector::scripts(const std::string& agent) const {
+  const auto it = impl_->active.find(agent);
+  return it != impl_->active.end() && it->second->scripted();
+}
+
 }  // namespace intentloop

@@ -60,6 +60,8 @@ class ViolationInjector {
   /// The earliest violation phase of `agent` that overlaps the window
   /// (time_s, time_s + horizon_s].
   ViolationLabel label(const std::string& agent, double time_s, double horizon_s) const;
+  /// Whether a scripted violation drives `agent` now (its position is ours, not SUMO's driver's).
+  bool scripts(const std::string& agent) const;
   /// Red-light runs whose vehicle did not enter the junction on red after all.
   std::size_t red_light_misses() const;
 

@@ -108,6 +108,8 @@ class Running {
   virtual ~Running() = default;
   /// One step with the vehicle's state in `frame`; false when the violation is over.
   virtual bool advance(const AgentState& agent, const Frame& frame, SumoSession& session, RecordBook& book) = 0;
+  /// Whether it places the vehicle itself (SUMO's driver is out of the loop).
+  virtual bool scripted() const { return false; }
   std::size_t record() const { return record_; }
 
  private:
@@ -123,6 +125,7 @@ class ScriptedRun : public Running {
   /// `time_s`'s state: it must be the next frame's).
   void start(const std::string& id, ViolationPhase phase, double time_s, SumoSession& session, RecordBook& book);
   bool advance(const AgentState& agent, const Frame& frame, SumoSession& session, RecordBook& book) final;
+  bool scripted() const final { return true; }
 
  protected:
   /// Called each step once the path is driven; false when the violation is over.

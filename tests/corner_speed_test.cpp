@@ -1,0 +1,155 @@
+// Corner speeds (sim/corner_speed.hpp): the curvature found in a lane's
+// polyline, and SUMO's driver slowed by it on a real road whose second edge
+// has a sharp kink just after the junction.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "bridge/sumo_net.hpp"
+#include "bridge/sumo_session.hpp"
+#include "predictor/math_util.hpp"
+#include "sim/corner_speed.hpp"
+#include "sim/scenario.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+TEST(CornerSpeed, AKinkTurnsWithinOneBodyLengthAndASampledArcKeepsItsRadius) {
+  const CornerSpeedOptions options;
+  // A right angle: the whole turn within one body length.
+  const auto kink = slow_corners({{0, 0}, {50, 0}, {50, 50}}, 30.0, options);
+  ASSERT_EQ(kink.size(), 1u);
+  EXPECT_DOUBLE_EQ(kink[0].arc_length_m, 50.0);
+  EXPECT_NEAR(kink[0].radius_m, options.body_length_m / (kPi / 2), 1e-9);
+  EXPECT_NEAR(kink[0].speed_mps, std::sqrt(options.max_lateral_accel_mps2 * kink[0].radius_m), 1e-9);
+
+  // A quarter circle of 30 m sampled every degree (0.52 m): every corner a body
+  // length from the end sees the arc's own radius, less by at most one
+  // vertex's share of the body length (the window counts whole vertices).
+  std::vector<Eigen::Vector2d> arc;
+  for (int deg = 0; deg <= 90; ++deg) arc.emplace_back(30.0 * std::sin(deg * kPi / 180), 30.0 - 30.0 * std::cos(deg * kPi / 180));
+  const double arc_speed_mps = std::sqrt(options.max_lateral_accel_mps2 * 30.0);
+  const auto on_arc = slow_corners(arc, 2.0 * arc_speed_mps, options);
+  ASSERT_GE(on_arc.size(), 85u);  // of 89 vertices: the last ones turn less than 2 degrees before the end
+  for (const Corner& c : on_arc) {
+    if (c.arc_length_m > 30.0 * kPi / 2 - options.body_length_m) break;
+    const double spacing_m = 30.0 * kPi / 180;
+    EXPECT_GE(c.radius_m, 30.0 * options.body_length_m / (options.body_length_m + spacing_m)) << "at " << c.arc_length_m << " m";
+    EXPECT_LE(c.radius_m, 30.0 + 1e-6) << "at " << c.arc_length_m << " m";
+  }
+  // Not slow when the top speed is below the arc's.
+  EXPECT_TRUE(slow_corners(arc, 0.9 * arc_speed_mps, options).empty());
+  // A straight line and a bend below the minimum angle have no corner.
+  EXPECT_TRUE(slow_corners({{0, 0}, {10, 0}, {20, 0}}, 30.0, options).empty());
+  EXPECT_TRUE(slow_corners({{0, 0}, {10, 0}, {20, 0.3}}, 30.0, options).empty());
+  EXPECT_EQ(slow_corners({{0, 0}, {10, 0}, {20, 0.3}}, 30.0, {.min_angle_deg = 1.0}).size(), 1u);
+}
+
+struct Drive {
+  double max_sideways_m = 0.0;         ///< Centre step sideways of the heading at its start.
+  double max_speed_at_kink_mps = 0.0;  ///< While the front is within 2 m of the kink.
+  double speed_after_mps = 0.0;        ///< 150 m past the kink.
+  std::size_t commands = 0;
+  std::size_t lanes_with_corners = 0;
+  std::size_t lanes_with_corners_when_off = 0;  ///< corner_lateral_accel: 0
+};
+
+// A car along ab (straight, 200 m) then bc, which turns 60 degrees left 15 m
+// after the junction: too close to brake for on bc alone.
+Drive drive_through_kink(bool governed) {
+  test::ScratchDir dir(governed ? "corner-speed-governed" : "corner-speed-free");
+  const Eigen::Vector2d kink(215.0, 0.0), end = kink + 300.0 * Eigen::Vector2d(std::cos(kPi / 3), std::sin(kPi / 3));
+  test::write_text(dir.path(), "n.nod.xml",
+                   "<nodes><node id=\"a\" x=\"0\" y=\"0\"/><node id=\"b\" x=\"200\" y=\"0\"/><node id=\"c\" x=\"" +
+                       std::to_string(end.x()) + "\" y=\"" + std::to_string(end.y()) + "\"/></nodes>");
+  test::write_text(dir.path(), "e.edg.xml",
+                   "<edges><edge id=\"ab\" from=\"a\" to=\"b\" numLanes=\"1\" speed=\"13.89\"/>"
+                   "<edge id=\"bc\" from=\"b\" to=\"c\" numLanes=\"1\" speed=\"13.89\" shape=\"200,0 215,0 " +
+                       std::to_string(end.x()) + "," + std::to_string(end.y()) + "\"/></edges>");
+  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
+  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  <vType id="exact" sigma="0" speedFactor="1" speedDev="0"/>
+  <vehicle id="car" type="exact" depart="0" departSpeed="max"><route edges="ab bc"/></vehicle>
+</routes>)");
+  test::write_text(dir.path(), "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: 60\nwarmup: 0\n");
+  const CompiledScenario c = build_scenario(load_scenario(dir / "s.yaml"), 1, dir / "cache");
+  const SumoNet net = load_sumo_net(c.net_file);
+  CornerSpeedGovernor governor(net.graph);
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  Drive out;
+  out.lanes_with_corners_when_off = CornerSpeedGovernor(net.graph, {.max_lateral_accel_mps2 = 0.0}).lanes_with_corners();
+  std::optional<AgentState> last;
+  for (int i = 0; i < 600; ++i) {
+    const Frame f = session->step();
+    if (f.agents.empty()) {
+      if (last) break;  // arrived
+      continue;
+    }
+    const AgentState& a = f.agents.front();
+    if (governed) governor.act(f, *session);
+    if (last) {
+      const Eigen::Vector2d step = a.centre_m - last->centre_m;
+      const Eigen::Vector2d left(-std::sin(last->heading_rad), std::cos(last->heading_rad));
+      out.max_sideways_m = std::max(out.max_sideways_m, std::abs(left.dot(step)));
+    }
+    const Eigen::Vector2d front = a.centre_m + 0.5 * a.length_m * Eigen::Vector2d(std::cos(a.heading_rad), std::sin(a.heading_rad));
+    if ((front - kink).norm() < 2.0) out.max_speed_at_kink_mps = std::max(out.max_speed_at_kink_mps, a.speed_mps);
+    if ((front - kink).norm() < 150.0 + 1.0 && (front - kink).norm() > 150.0 - 1.0 && front.y() > 1.0) out.speed_after_mps = a.speed_mps;
+    last = a;
+  }
+  out.commands = governor.commands();
+  out.lanes_with_corners = governor.lanes_with_corners();
+  return out;
+}
+
+TEST(CornerSpeed, SumoTakesAKinkAtFullSpeedUnlessGovernedThenBrakesBeforeTheJunctionAndResumes) {
+  const Drive free = drive_through_kink(false);
+  // The defect: at the limit, the kink moves the car more than a metre sideways in a step.
+  EXPECT_GT(free.max_speed_at_kink_mps, 13.0);
+  EXPECT_GT(free.max_sideways_m, 1.0);
+
+  const Drive governed = drive_through_kink(true);
+  const CornerSpeedOptions options;
+  const double kink_speed_mps = std::sqrt(options.max_lateral_accel_mps2 * options.body_length_m / (kPi / 3));
+  EXPECT_EQ(governed.lanes_with_corners, 1u);
+  EXPECT_EQ(governed.lanes_with_corners_when_off, 0u);
+  EXPECT_GT(governed.commands, 0u);
+  // Within 2 m of the kink: at most the speed it brakes from there to the kink's.
+  EXPECT_LE(governed.max_speed_at_kink_mps, std::sqrt(kink_speed_mps * kink_speed_mps + 2.0 * options.braking_mps2 * 2.0) + 0.2);
+  EXPECT_GT(governed.max_speed_at_kink_mps, 0.5 * kink_speed_mps);
+  EXPECT_LT(governed.max_sideways_m, 1.0);
+  // Its own top speed is back once the kink is behind it.
+  EXPECT_GT(governed.speed_after_mps, 13.0);
+}
+
+TEST(CornerSpeed, AStraightRoadCostsNoCommand) {
+  test::ScratchDir dir("corner-speed-straight");
+  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="400" y="0"/></nodes>)");
+  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="2" speed="13.89"/></edges>)");
+  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
+  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  <vehicle id="car" depart="0"><route edges="ab"/></vehicle>
+</routes>)");
+  test::write_text(dir.path(), "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: 40\nwarmup: 0\n");
+  const CompiledScenario c = build_scenario(load_scenario(dir / "s.yaml"), 1, dir / "cache");
+  const SumoNet net = load_sumo_net(c.net_file);
+  CornerSpeedGovernor governor(net.graph);
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  int seen = 0;
+  for (int i = 0; i < 300; ++i) {
+    const Frame f = session->step();
+    seen += static_cast<int>(f.agents.size());
+    governor.act(f, *session);
+  }
+  EXPECT_GT(seen, 100);
+  EXPECT_EQ(governor.lanes_with_corners(), 0u);
+  EXPECT_EQ(governor.commands(), 0u);
+}
+
+}  // namespace
+}  // namespace intentloop
