@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "predictor/time_base.hpp"
@@ -16,7 +17,8 @@ constexpr double kNoLimit = std::numeric_limits<double>::infinity();
 constexpr std::size_t kMaxLanesAhead = 12;  // internal lanes included; the look-ahead ends long before on any real net
 
 bool is_vehicle_lane(const Lane& lane) {
-  return (lane.function == LaneFunction::normal || lane.function == LaneFunction::internal) && lane.permitted.contains(AgentClass::vehicle);
+  const bool driven = lane.function == LaneFunction::normal || lane.function == LaneFunction::internal;
+  return driven && lane.permitted.contains(AgentClass::vehicle);
 }
 
 double shape_length_m(const LaneGraph& graph, LaneId lane) { return graph.node(graph.lane(lane).last_node()).arc_length_m; }
@@ -42,7 +44,9 @@ std::vector<Corner> slow_corners(const std::vector<Eigen::Vector2d>& shape, doub
   for (std::size_t i = 0; i < turn_rad.size(); ++i) {
     if (turn_rad[i] == 0.0) continue;
     double turn_within_body_rad = 0.0;
-    for (std::size_t j = i; j < turn_rad.size() && along_m[j] - along_m[i] < options.body_length_m; ++j) turn_within_body_rad += turn_rad[j];
+    for (std::size_t j = i; j < turn_rad.size() && along_m[j] - along_m[i] < options.body_length_m; ++j) {
+      turn_within_body_rad += turn_rad[j];
+    }
     if (turn_within_body_rad < min_turn_rad) continue;
     const double radius_m = options.body_length_m / turn_within_body_rad;
     const double speed_mps = std::sqrt(options.max_lateral_accel_mps2 * radius_m);
@@ -55,23 +59,28 @@ CornerSpeedGovernor::CornerSpeedGovernor(const LaneGraph& graph, CornerSpeedOpti
     : graph_(graph), options_(options), corners_(graph.lanes().size()), corner_near_(graph.lanes().size(), 0) {
   for (LaneId id = 0; id < graph.lanes().size(); ++id) {
     const Lane& lane = graph.lane(id);
-    if (options_.max_lateral_accel_mps2 > 0.0 && is_vehicle_lane(lane)) corners_[id] = slow_corners(lane.shape, options_.max_speed_factor * lane.speed_limit_mps, options_);
+    if (options_.max_lateral_accel_mps2 <= 0.0 || !is_vehicle_lane(lane)) continue;
+    corners_[id] = slow_corners(lane.shape, options_.max_speed_factor * lane.speed_limit_mps, options_);
   }
   // Mark every lane from whose end a slow corner lies within the look-ahead,
-  // walking backwards from each corner.
+  // walking backwards from each corner by the shortest distance.
   for (LaneId id = 0; id < graph.lanes().size(); ++id) {
     if (corners_[id].empty()) continue;
     corner_near_[id] = 1;
-    std::vector<std::pair<LaneId, double>> stack = {{id, corners_[id].front().arc_length_m}};  // lane, corner's distance from its start
-    std::unordered_set<LaneId> reached = {id};
-    while (!stack.empty()) {
-      const auto [lane, to_corner_m] = stack.back();
-      stack.pop_back();
-      if (to_corner_m > options_.lookahead_m) continue;
+    std::unordered_map<LaneId, double> to_corner_m = {{id, corners_[id].front().arc_length_m}};  // from a lane's start
+    std::vector<LaneId> open = {id};
+    while (!open.empty()) {
+      const LaneId lane = open.back();
+      open.pop_back();
+      const double from_start_m = to_corner_m.at(lane);
+      if (from_start_m > options_.lookahead_m) continue;
       for (LaneId before : graph.lane(lane).predecessors) {
-        if (!reached.insert(before).second) continue;
-        corner_near_[before] = 1;
-        stack.push_back({before, to_corner_m + shape_length_m(graph, before)});
+        corner_near_[before] = 1;  // its end is from_start_m before the corner
+        const double before_start_m = from_start_m + shape_length_m(graph, before);
+        const auto known = to_corner_m.find(before);
+        if (known != to_corner_m.end() && known->second <= before_start_m) continue;
+        to_corner_m[before] = before_start_m;
+        open.push_back(before);
       }
     }
   }
