@@ -287,13 +287,17 @@ TEST_F(Bridge, CompiledNetsTurnSmoothlyAcrossJunctions) {
 
 }
 
-TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACar) {
+TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACarAndNoVehicleJumpsSideways) {
   // On a generated net and on Berlin's: no vehicle faster than 2 m/s turns more
-  // than 10 degrees in a step or beyond 8 m/s2 (yaw rate x speed), and on the
-  // generated one none moves sideways by more than 1 m (tests/tools/smoothness.py).
+  // than 10 degrees in a step or beyond 8 m/s2 (yaw rate x speed), and none
+  // moves sideways by more than 1 m in a step (tests/tools/smoothness.py).
+  // Berlin again with SUMO's drivers left to take lane corners at full speed
+  // (corner_lateral_accel: 0, sim/corner_speed.hpp): then some do.
   const std::string berlin = "name: berlin_short\nnetwork: {file: " + (sumo_home() / "tools/game/DRT/osm.net.xml").string() +
-                             "}\ndemand:\n  vehicle: {period: 1.0, min_distance: 300}\nduration: 70\nwarmup: 10\n";
-  for (const auto& [name, text] : {std::pair<std::string, std::string>{"generated", kSmallScenario}, {"berlin", berlin}}) {
+                             "}\ndemand:\n  vehicle: {period: 1.0, min_distance: 300}\nduration: 300\nwarmup: 10\n";
+  const std::vector<std::pair<std::string, std::string>> runs = {
+      {"generated", kSmallScenario}, {"berlin", berlin}, {"berlin_full_speed_corners", berlin + "corner_lateral_accel: 0\n"}};
+  for (const auto& [name, text] : runs) {
     RecordOptions options;
     options.cache_dir = cache();
     options.progress = false;
@@ -304,9 +308,8 @@ TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACar) {
     EXPECT_GT(j["vehicle_samples"].get<int>(), 30) << name;
     EXPECT_EQ(j["heading_jump_steps"].get<int>(), 0) << name << r.stdout_text;
     EXPECT_EQ(j["lateral_accel_steps"].get<int>(), 0) << name << r.stdout_text;
-    if (name == "generated") {
-      EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
-    }
+    if (name == "berlin_full_speed_corners") EXPECT_GT(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
+    else EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << name << r.stdout_text;
   }
 }
 
