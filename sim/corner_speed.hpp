@@ -60,7 +60,6 @@ class CornerSpeedGovernor {
 
   /// Lanes with at least one slow corner.
   std::size_t lanes_with_corners() const;
-  const std::vector<Corner>& corners(LaneId lane) const { return corners_.at(lane); }
   /// Top-speed commands sent so far (caps and give-backs).
   std::size_t commands() const { return commands_; }
 

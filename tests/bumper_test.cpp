@@ -17,15 +17,14 @@ namespace {
 
 TEST(Bumper, CentreIsHalfALengthBehindTheFrontAlongTheLane) {
   test::ScratchDir dir("bumper");
-  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="400" y="0"/></nodes>)");
-  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/></edges>)");
-  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
-  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  const auto scenario = test::plain_road_scenario(dir.path(), R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="400" y="0"/></nodes>)",
+                                                  R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/></edges>)",
+                                                  R"(<routes>
   <vType id="long" length="12.0" width="2.5" sigma="0"/>
   <vehicle id="truck" type="long" depart="0"><route edges="ab"/></vehicle>
-</routes>)");
-  test::write_text(dir.path(), "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: 20\nwarmup: 0\n");
-  const CompiledScenario c = build_scenario(load_scenario(dir / "s.yaml"), 1, dir / "cache");
+</routes>)",
+                                                  20);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
   int checked = 0;
   for (int i = 0; i < 100; ++i) {

@@ -64,20 +64,19 @@ struct Drive {
 Drive drive_through_kink(bool governed) {
   test::ScratchDir dir(governed ? "corner-speed-governed" : "corner-speed-free");
   const Eigen::Vector2d kink(215.0, 0.0), end = kink + 300.0 * Eigen::Vector2d(std::cos(kPi / 3), std::sin(kPi / 3));
-  test::write_text(dir.path(), "n.nod.xml",
-                   "<nodes><node id=\"a\" x=\"0\" y=\"0\"/><node id=\"b\" x=\"200\" y=\"0\"/><node id=\"c\" x=\"" +
-                       std::to_string(end.x()) + "\" y=\"" + std::to_string(end.y()) + "\"/></nodes>");
-  test::write_text(dir.path(), "e.edg.xml",
-                   "<edges><edge id=\"ab\" from=\"a\" to=\"b\" numLanes=\"1\" speed=\"13.89\"/>"
-                   "<edge id=\"bc\" from=\"b\" to=\"c\" numLanes=\"1\" speed=\"13.89\" shape=\"200,0 215,0 " +
-                       std::to_string(end.x()) + "," + std::to_string(end.y()) + "\"/></edges>");
-  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
-  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  const std::string end_xy = std::to_string(end.x()) + "," + std::to_string(end.y());
+  const auto scenario = test::plain_road_scenario(
+      dir.path(),
+      "<nodes><node id=\"a\" x=\"0\" y=\"0\"/><node id=\"b\" x=\"200\" y=\"0\"/><node id=\"c\" x=\"" + std::to_string(end.x()) +
+          "\" y=\"" + std::to_string(end.y()) + "\"/></nodes>",
+      "<edges><edge id=\"ab\" from=\"a\" to=\"b\" numLanes=\"1\" speed=\"13.89\"/>"
+      "<edge id=\"bc\" from=\"b\" to=\"c\" numLanes=\"1\" speed=\"13.89\" shape=\"200,0 215,0 " + end_xy + "\"/></edges>",
+      R"(<routes>
   <vType id="exact" sigma="0" speedFactor="1" speedDev="0"/>
   <vehicle id="car" type="exact" depart="0" departSpeed="max"><route edges="ab bc"/></vehicle>
-</routes>)");
-  test::write_text(dir.path(), "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: 60\nwarmup: 0\n");
-  const CompiledScenario c = build_scenario(load_scenario(dir / "s.yaml"), 1, dir / "cache");
+</routes>)",
+      60);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   CornerSpeedGovernor governor(net.graph);
   auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
@@ -129,14 +128,13 @@ TEST(CornerSpeed, SumoTakesAKinkAtFullSpeedUnlessGovernedThenBrakesBeforeTheJunc
 
 TEST(CornerSpeed, AStraightRoadCostsNoCommand) {
   test::ScratchDir dir("corner-speed-straight");
-  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="400" y="0"/></nodes>)");
-  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="2" speed="13.89"/></edges>)");
-  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
-  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  const auto scenario = test::plain_road_scenario(dir.path(), R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="400" y="0"/></nodes>)",
+                                                  R"(<edges><edge id="ab" from="a" to="b" numLanes="2" speed="13.89"/></edges>)",
+                                                  R"(<routes>
   <vehicle id="car" depart="0"><route edges="ab"/></vehicle>
-</routes>)");
-  test::write_text(dir.path(), "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: 40\nwarmup: 0\n");
-  const CompiledScenario c = build_scenario(load_scenario(dir / "s.yaml"), 1, dir / "cache");
+</routes>)",
+                                                  40);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   CornerSpeedGovernor governor(net.graph);
   auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});

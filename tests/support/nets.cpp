@@ -53,6 +53,15 @@ std::filesystem::path write_text(const std::filesystem::path& dir, const std::st
   return path;
 }
 
+std::filesystem::path plain_road_scenario(const std::filesystem::path& dir, const std::string& nodes_xml,
+                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s) {
+  const auto nodes = write_text(dir, "n.nod.xml", nodes_xml), edges = write_text(dir, "e.edg.xml", edges_xml);
+  netconvert(dir, "road", {"--node-files", nodes.string(), "--edge-files", edges.string()});
+  write_text(dir, "car.rou.xml", routes_xml);
+  return write_text(dir, "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: " +
+                                       std::to_string(duration_s) + "\nwarmup: 0\n");
+}
+
 std::filesystem::path shipped_net(const std::string& relative) { return sumo_home() / relative; }
 
 }  // namespace intentloop::test

@@ -37,6 +37,12 @@ nlohmann::json net_facts(const std::filesystem::path& net);
 /// Writes `text` to dir/name and returns the path.
 std::filesystem::path write_text(const std::filesystem::path& dir, const std::string& name, const std::string& text);
 
+/// A scenario on a plain-XML road: writes the nodes, edges and routes files
+/// into `dir`, converts them to road.net.xml and writes s.yaml (vehicles from
+/// the routes file, no warm-up, `duration_s` long); returns the scenario path.
+std::filesystem::path plain_road_scenario(const std::filesystem::path& dir, const std::string& nodes_xml,
+                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s);
+
 /// SUMO_HOME-relative path of a net shipped with SUMO.
 std::filesystem::path shipped_net(const std::string& relative);
 
