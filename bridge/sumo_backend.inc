@@ -454,7 +454,8 @@ class Session final : public SumoSession {
       throw SumoError(std::string("SUMO refused to ") + what + " '" + id + "' at t = " + std::to_string(time_s_) +
                       " s: " + e.what());
     } catch (const std::exception& e) {
-      die("SUMO (pid " + std::to_string(pid_) + ") failed to " + what + " '" + id + "'", e.what());
+      die("SUMO (pid " + std::to_string(pid_) + ") failed to " + what + " '" + id + "' at t = " + std::to_string(time_s_) + " s",
+          e.what());
     }
   }
 

@@ -568,7 +568,8 @@ TEST_F(Bridge, SumoKilledMidRunIsAClearErrorAndLeavesNoFile) {
   killer.join();
   ASSERT_TRUE(killed);
   EXPECT_NE(message.find("killed by signal 9"), std::string::npos) << message;
-  EXPECT_NE(message.find("failed at t ="), std::string::npos) << message;
+  // Killed during a step or during a command on one vehicle (the corner governor's top speeds): either names the time.
+  EXPECT_NE(message.find(" at t = "), std::string::npos) << message;
   EXPECT_FALSE(std::filesystem::exists(dir / "killed.h5"));
   EXPECT_FALSE(leftovers(dir.path()));
 }
