@@ -167,7 +167,8 @@ class Session final : public SumoSession {
 #endif
     open_ = true;
     try {
-      api::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS});
+      api::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS,
+                                                  libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS});
       for (const std::string& tl : api::TrafficLight::getIDList()) {
         api::TrafficLight::subscribe(tl, std::vector<int>{libsumo::TL_RED_YELLOW_GREEN_STATE});
       }
@@ -191,8 +192,11 @@ class Session final : public SumoSession {
       const auto vehicles = api::Vehicle::getAllSubscriptionResults();
       const auto persons = api::Person::getAllSubscriptionResults();
       frame.agents.reserve(vehicles.size() + persons.size());
+      const std::vector<std::string> teleported = id_list(sim, libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS);
       for (const auto& [id, r] : vehicles) {
-        if (on_map(r)) frame.agents.push_back(state_of(id, r, false));
+        if (!on_map(r)) continue;
+        frame.agents.push_back(state_of(id, r, false));
+        frame.agents.back().teleported = std::find(teleported.begin(), teleported.end(), id) != teleported.end();
       }
       for (const auto& [id, r] : persons) {
         if (on_map(r)) frame.agents.push_back(state_of(id, r, true));
@@ -356,10 +360,14 @@ class Session final : public SumoSession {
     Eigen::Vector2d front_m = Eigen::Vector2d::Zero();
   };
 
-  void subscribe_new(const TraCIResults& sim, int var, bool persons) {
+  // An id list among the simulation's subscription results; empty when absent.
+  static std::vector<std::string> id_list(const TraCIResults& sim, int var) {
     const auto it = sim.find(var);
-    if (it == sim.end()) return;
-    for (const std::string& id : static_cast<const TraCIStringList&>(*it->second).value) {
+    return it == sim.end() ? std::vector<std::string>{} : static_cast<const TraCIStringList&>(*it->second).value;
+  }
+
+  void subscribe_new(const TraCIResults& sim, int var, bool persons) {
+    for (const std::string& id : id_list(sim, var)) {
       Known k{};
       if (persons) {
         api::Person::subscribe(id, kAgentVars);

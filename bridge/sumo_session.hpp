@@ -43,6 +43,7 @@ struct AgentState {
   double width_m = 0.0;
   std::string lane_id;      ///< "" off the lanes.
   std::string vclass;       ///< SUMO's vehicle class (passenger, bus, bicycle, ...); "pedestrian" for persons.
+  bool teleported = false;  ///< SUMO put it here by a teleport in this step (its way out of a jam): its track breaks.
 };
 
 /// The state of a traffic light: its id and SUMO's link state string

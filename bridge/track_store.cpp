@@ -47,10 +47,11 @@ const TrackStore::Entry* TrackStore::at(const AgentTrack& t, std::int64_t step) 
   return it != t.entries.end() && it->step == step ? &*it : nullptr;
 }
 
-Track TrackStore::history_of(const AgentTrack& t, std::int64_t step) {
+Track TrackStore::history_of(const AgentTrack& t, const Entry& now) {
   Track track;
   for (int i = 0; i < kHistorySteps; ++i) {
-    if (const Entry* e = at(t, step - (kHistorySteps - 1) + i)) {
+    const Entry* e = at(t, now.step - (kHistorySteps - 1) + i);
+    if (e != nullptr && e->segment == now.segment) {
       track.history[static_cast<std::size_t>(i)] = e->row;
       track.history_valid[static_cast<std::size_t>(i)] = 1;
     }
@@ -58,10 +59,11 @@ Track TrackStore::history_of(const AgentTrack& t, std::int64_t step) {
   return track;
 }
 
-Future TrackStore::future_of(const AgentTrack& t, std::int64_t step) {
+Future TrackStore::future_of(const AgentTrack& t, const Entry& now) {
   Future f;
   for (int i = 0; i < kFutureSteps; ++i) {
-    if (const Entry* e = at(t, step + 1 + i)) {
+    const Entry* e = at(t, now.step + 1 + i);
+    if (e != nullptr && e->segment == now.segment) {
       f.states[static_cast<std::size_t>(i)] = e->row;
       f.valid[static_cast<std::size_t>(i)] = 1;
     }
@@ -80,7 +82,8 @@ void TrackStore::push(const Frame& frame) {
     AgentTrack& t = tracks_[a.id];
     t.agent_class = a.agent_class;
     if (t.vclass != a.vclass) t.vclass = a.vclass;  // compared first: assigning every step would copy
-    t.entries.push_back({frame.step, row_of(a), a.lane_id});
+    if (a.teleported && !t.entries.empty()) ++t.segment;
+    t.entries.push_back({frame.step, row_of(a), a.lane_id, t.segment});
   }
   // Keep just what a sample still needs: its history and its whole future.
   const std::int64_t horizon = kHistorySteps + kFutureSteps + 1;
@@ -121,8 +124,8 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     const Entry* now = at(t, step);
     if (now == nullptr) continue;
     auto states = std::make_shared<NeighbourTrack::States>();
-    states->track = history_of(t, step);
-    states->future = future_of(t, step);
+    states->track = history_of(t, *now);
+    states->future = future_of(t, *now);
     const auto& valid = states->track.history_valid;
     const bool full = std::find(valid.begin(), valid.end(), 0) == valid.end();
     present.push_back({&id, &t, now, std::move(states), full});

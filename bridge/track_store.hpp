@@ -107,16 +107,19 @@ class TrackStore {
     std::int64_t step;
     StateRow row;
     std::string lane_id;
+    std::uint32_t segment;  ///< Teleports so far: a history or future spans one segment only.
   };
   struct AgentTrack {
     AgentClass agent_class = AgentClass::vehicle;
     std::string vclass;
     std::deque<Entry> entries;  // consecutive steps are not guaranteed: SUMO may teleport agents away and back
+    std::uint32_t segment = 0;
   };
 
   static const Entry* at(const AgentTrack& t, std::int64_t step);
-  static Track history_of(const AgentTrack& t, std::int64_t step);
-  static Future future_of(const AgentTrack& t, std::int64_t step);
+  // The states of `now`'s segment around it: a teleport ends a future and starts a history.
+  static Track history_of(const AgentTrack& t, const Entry& now);
+  static Future future_of(const AgentTrack& t, const Entry& now);
 
   TrackStoreParams params_;
   std::int64_t every_steps_ = 10;

@@ -308,6 +308,7 @@ TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACarAndNoVehicleJumpsSideways) {
     EXPECT_GT(j["vehicle_samples"].get<int>(), 30) << name;
     EXPECT_EQ(j["heading_jump_steps"].get<int>(), 0) << name << r.stdout_text;
     EXPECT_EQ(j["lateral_accel_steps"].get<int>(), 0) << name << r.stdout_text;
+    EXPECT_EQ(j["position_jump_samples"].get<int>(), 0) << name << r.stdout_text;
     if (name == "berlin_full_speed_corners") EXPECT_GT(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
     else EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << name << r.stdout_text;
   }
@@ -443,6 +444,69 @@ TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {
   // While valid, the car moves at 10 m/s along +x.
   EXPECT_NEAR(late->future[9].x_m - late->track.history.back().x_m, 10.0, 0.05);
   EXPECT_NEAR(late->track.history.back().heading_rad, 0.0, 1e-6);
+}
+
+TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
+  // A car waits behind one stopped for good on a one-lane road; after SUMO's
+  // time-to-teleport (300 s) SUMO moves it past. That jump must be in no
+  // sample: the futures before it end there, the histories after it start there.
+  test::write_text(dir.path(), "n.nod.xml",
+                   R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0"/><node id="c" x="600" y="0"/></nodes>)");
+  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/>
+  <edge id="bc" from="b" to="c" numLanes="1" speed="13.89"/></edges>)");
+  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
+  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  <vType id="car" length="5.0" maxSpeed="10" sigma="0"/>
+  <vehicle id="blocker" type="car" depart="0"><route edges="ab bc"/><stop lane="ab_0" endPos="250" duration="1000"/></vehicle>
+  <vehicle id="waiter" type="car" depart="5"><route edges="ab bc"/></vehicle>
+</routes>)");
+  const std::string scenario = "name: jam\nnetwork: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\n"
+                               "duration: 345\nwarmup: 0\n";
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file(scenario)), 1, cache());
+  for (const SumoBackend backend : {SumoBackend::libsumo, SumoBackend::libtraci}) {
+    auto session = open_session(c.sumocfg, {.backend = backend});
+    TrackStore store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .end_s = c.duration_s});
+    std::vector<Sample> waiter;
+    double teleport_s = -1, before_x_m = 0, after_x_m = 0;
+    const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
+    for (int i = 0; i < steps; ++i) {
+      const Frame frame = session->step();
+      for (const AgentState& a : frame.agents) {
+        if (a.id != "waiter") continue;
+        if (a.teleported) teleport_s = frame.time_s, after_x_m = a.centre_m.x();
+        else if (teleport_s < 0) before_x_m = a.centre_m.x();
+      }
+      store.push(frame);
+      for (Sample& s : store.take_ready()) {
+        if (s.agent_id == "waiter") waiter.push_back(std::move(s));
+      }
+    }
+    ASSERT_GT(teleport_s, 300.0) << "SUMO did not teleport the waiting car";
+    EXPECT_GT(after_x_m - before_x_m, 20.0) << "the teleport is a jump";
+    int ended = 0, restarted = 0;
+    for (const Sample& s : waiter) {
+      // Consecutive valid states are one 0.1 s step of a car at most 13.89 m/s apart.
+      float last_x = s.track.history.back().x_m;
+      for (int i = 0; i < kFutureSteps; ++i) {
+        if (!s.future_valid[static_cast<std::size_t>(i)]) continue;
+        EXPECT_LT(std::abs(s.future[static_cast<std::size_t>(i)].x_m - last_x), 1.5) << s.time_s << " step " << i;
+        last_x = s.future[static_cast<std::size_t>(i)].x_m;
+      }
+      for (int i = 1; i < kHistorySteps; ++i) {
+        EXPECT_LT(std::abs(s.track.history[static_cast<std::size_t>(i)].x_m - s.track.history[static_cast<std::size_t>(i - 1)].x_m), 1.5);
+      }
+      if (s.time_s < teleport_s && s.time_s + 8.0 > teleport_s) {
+        ++ended;
+        EXPECT_EQ(s.future_valid.back(), 0) << "the future of t = " << s.time_s << " s ends at the teleport";
+      }
+      if (s.time_s > teleport_s) {
+        ++restarted;
+        EXPECT_GE(s.track.history.front().x_m, after_x_m - 1e-3);
+      }
+    }
+    EXPECT_GE(ended, 7);
+    EXPECT_GE(restarted, 1) << "a history starts anew after the teleport";
+  }
 }
 
 TEST_F(Bridge, UnknownKeysAndBadValuesNameTheKeyAndLine) {

@@ -1,8 +1,9 @@
 #pragma once
 // The floor under `record`'s speed: libsumo stepping a scenario while
 // subscribing every vehicle's and person's position, angle, speed and lane
-// (what intentloop samples) and reading all results each step, or stepping
-// alone. Nothing of intentloop's own work is in it. Shared by
+// (what intentloop samples), and the departures and teleport ends, and
+// reading all results each step, or stepping alone. Nothing of intentloop's
+// own work is in it. Shared by
 // bench_subscriptions and bench_record, so that record's ratio to the floor
 // comes from one run.
 
@@ -22,7 +23,8 @@ inline double step_all(const std::string& sumocfg, double end_s, bool subscribe,
   const auto start = std::chrono::steady_clock::now();
   libsumo::Simulation::start({"sumo", "-c", sumocfg, "--no-step-log"});
   if (subscribe) {
-    libsumo::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS});
+    libsumo::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS,
+                                                    libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS});
   }
   agent_steps = 0;
   while (libsumo::Simulation::getMinExpectedNumber() > 0 && libsumo::Simulation::getTime() < end_s) {

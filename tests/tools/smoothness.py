@@ -9,7 +9,9 @@ For every sample's target, over its history and its valid future, counts the
     --max-heading-step-deg or exceeds --max-lateral-accel-mps2 (yaw rate x speed),
 and, from the positions alone (whatever the headings say), the steps whose
 path is bent beyond --max-lateral-accel-mps2: v x a / |v| from central
-differences over +-0.2 s ("path_lateral_accel_steps", reported, not failed on).
+differences over +-0.2 s ("path_lateral_accel_steps", reported, not failed on),
+and the steps between two valid states faster than --max-step-speed-mps in
+any direction (a SUMO jam teleport left in a track).
 Prints JSON; with --fail, exits 1 when any limit is exceeded.
 """
 import argparse, json, sys
@@ -24,6 +26,7 @@ def main():
     ap.add_argument("--max-heading-step-deg", type=float, default=10.0)
     ap.add_argument("--max-lateral-accel-mps2", type=float, default=8.0)
     ap.add_argument("--min-speed-mps", type=float, default=2.0)
+    ap.add_argument("--max-step-speed-mps", type=float, default=60.0)
     ap.add_argument("--exclude-violations", action="store_true", help="skip samples with a violation label")
     ap.add_argument("--fail", action="store_true")
     a = ap.parse_args()
@@ -52,6 +55,7 @@ def main():
     head_bad = pair & moving & (dh > np.radians(a.max_heading_step_deg))
     lat_bad = pair & moving & (lat > a.max_lateral_accel_mps2)
     corner = head_bad | lat_bad
+    jump_bad = pair & (speed > a.max_step_speed_mps)
     # Path curvature from positions: central differences over 2 steps each side.
     k = 2
     ok = valid[:, 2 * k:] & valid[:, k:-k] & valid[:, :-2 * k]
@@ -72,11 +76,13 @@ def main():
         "lateral_accel_steps": int(lat_bad.sum()),
         "largest_heading_step_deg": float(np.degrees(dh[pair & moving].max())) if (pair & moving).any() else 0.0,
         "median_heading_jump_deg": float(np.degrees(np.median(dh[head_bad]))) if head_bad.any() else 0.0,
+        "position_jump_samples": int(jump_bad.any(axis=1).sum()),
+        "largest_step_m": float((speed[pair] * dt).max()) if pair.any() else 0.0,
         "path_lateral_accel_samples": int(path_bad.any(axis=1).sum()),
         "path_lateral_accel_steps": int(path_bad.sum()),
     }
     print(json.dumps(out, indent=1))
-    if a.fail and (out["sideways_jump_steps"] or out["heading_jump_steps"] or out["lateral_accel_steps"]):
+    if a.fail and (out["sideways_jump_steps"] or out["heading_jump_steps"] or out["lateral_accel_steps"] or out["position_jump_samples"]):
         sys.exit(1)
 
 
