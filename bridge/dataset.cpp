@@ -21,6 +21,21 @@ namespace {
 using namespace hdf5;
 
 constexpr const char* kFormat = "intentloop-dataset";
+
+// SUMO's tools open a net with a comment naming the date and the output path;
+// embedded and hashed without it, a recording does not depend on when or where
+// its net was compiled.
+std::string without_generator_comment(std::string net) {
+  const std::size_t open = net.find("<!-- generated on ");
+  const std::size_t first_element = net.find("<net");
+  if (open == std::string::npos || open > first_element) return net;
+  std::size_t close = net.find("-->", open);
+  if (close == std::string::npos) return net;
+  close += 3;
+  while (close < net.size() && (net[close] == '\n' || net[close] == '\r')) ++close;
+  net.erase(open, close - open);
+  return net;
+}
 }  // namespace
 
 namespace {
@@ -146,6 +161,7 @@ std::uint16_t DatasetWriter::add_run(const DatasetRun& run) {
 std::uint16_t DatasetWriter::add_run(const DatasetRun& run, std::string bytes) {
   if (impl_->runs.size() >= 65535) throw std::runtime_error("a dataset holds at most 65535 runs");
   DatasetRun r = run;
+  bytes = without_generator_comment(std::move(bytes));
   r.net_hash = content_hash(bytes);
   impl_->nets.try_emplace(r.net_hash, std::move(bytes));
   impl_->runs.push_back(std::move(r));

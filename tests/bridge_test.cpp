@@ -336,6 +336,23 @@ TEST_F(Bridge, SameSeedSameBytesOtherSeedOtherBytes) {
   EXPECT_GT(summary.samples_by_class[2], 0u);
 }
 
+TEST_F(Bridge, SameBytesFromANetCompiledAnotherTime) {
+  // netgenerate writes the date into the net; the dataset must not carry it.
+  RecordOptions options;
+  options.cache_dir = cache();
+  options.progress = false;
+  const Scenario s = load_scenario(scenario_file());
+  record_dataset(s, options, dir / "first.h5");
+  std::filesystem::remove_all(cache());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // the date has whole seconds
+  record_dataset(s, options, dir / "second.h5");
+  auto bytes = [](const std::filesystem::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  EXPECT_TRUE(bytes(dir / "first.h5") == bytes(dir / "second.h5"));  // not EXPECT_EQ: it would print megabytes
+}
+
 TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
   const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
   const auto samples = run_samples(c, SumoBackend::libsumo);
