@@ -467,19 +467,17 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
   // A car waits behind one stopped for good on a one-lane road; after SUMO's
   // time-to-teleport (300 s) SUMO moves it past. That jump must be in no
   // sample: the futures before it end there, the histories after it start there.
-  test::write_text(dir.path(), "n.nod.xml",
-                   R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0"/><node id="c" x="600" y="0"/></nodes>)");
-  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/>
-  <edge id="bc" from="b" to="c" numLanes="1" speed="13.89"/></edges>)");
-  test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files", (dir / "e.edg.xml").string()});
-  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  const auto scenario = test::plain_road_scenario(
+      dir.path(), R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="300" y="0"/><node id="c" x="600" y="0"/></nodes>)",
+      R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/>
+  <edge id="bc" from="b" to="c" numLanes="1" speed="13.89"/></edges>)",
+      R"(<routes>
   <vType id="car" length="5.0" maxSpeed="10" sigma="0"/>
   <vehicle id="blocker" type="car" depart="0"><route edges="ab bc"/><stop lane="ab_0" endPos="250" duration="1000"/></vehicle>
   <vehicle id="waiter" type="car" depart="5"><route edges="ab bc"/></vehicle>
-</routes>)");
-  const std::string scenario = "name: jam\nnetwork: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\n"
-                               "duration: 345\nwarmup: 0\n";
-  const CompiledScenario c = build_scenario(load_scenario(scenario_file(scenario)), 1, cache());
+</routes>)",
+      345);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, cache());
   for (const SumoBackend backend : {SumoBackend::libsumo, SumoBackend::libtraci}) {
     auto session = open_session(c.sumocfg, {.backend = backend});
     TrackStore store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .end_s = c.duration_s});
