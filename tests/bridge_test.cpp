@@ -324,12 +324,8 @@ TEST_F(Bridge, SameSeedSameBytesOtherSeedOtherBytes) {
   record_dataset(s, options, dir / "b.h5");
   options.seeds = {5, 4};
   record_dataset(s, options, dir / "c.h5");
-  auto bytes = [](const std::filesystem::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  EXPECT_EQ(bytes(dir / "a.h5"), bytes(dir / "b.h5"));
-  EXPECT_NE(bytes(dir / "a.h5"), bytes(dir / "c.h5"));
+  EXPECT_EQ(test::read_bytes(dir / "a.h5"), test::read_bytes(dir / "b.h5"));
+  EXPECT_NE(test::read_bytes(dir / "a.h5"), test::read_bytes(dir / "c.h5"));
   const DatasetSummary summary = summarize_dataset(dir / "a.h5");
   EXPECT_EQ(summary.seeds, (std::vector<std::uint64_t>{3, 4}));
   EXPECT_GT(summary.samples_by_class[0], 0u);
@@ -346,11 +342,7 @@ TEST_F(Bridge, SameBytesFromANetCompiledAnotherTime) {
   std::filesystem::remove_all(cache());
   std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // the date has whole seconds
   record_dataset(s, options, dir / "second.h5");
-  auto bytes = [](const std::filesystem::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  EXPECT_TRUE(bytes(dir / "first.h5") == bytes(dir / "second.h5"));  // not EXPECT_EQ: it would print megabytes
+  EXPECT_TRUE(test::read_bytes(dir / "first.h5") == test::read_bytes(dir / "second.h5"));  // not EXPECT_EQ: it would print megabytes
 }
 
 TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
@@ -433,17 +425,14 @@ TEST_F(Bridge, SignalStatesAtEverySampleTime) {
 
 TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {
   // One car on a 150 m road: it leaves the simulation mid-way through later samples' futures.
-  test::write_text(dir.path(), "n.nod.xml", R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="150" y="0"/></nodes>)");
-  test::write_text(dir.path(), "e.edg.xml", R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/></edges>)");
-  const auto net = test::netconvert(dir.path(), "road", {"--node-files", (dir / "n.nod.xml").string(), "--edge-files",
-                                                         (dir / "e.edg.xml").string()});
-  test::write_text(dir.path(), "car.rou.xml", R"(<routes>
+  const auto scenario = test::plain_road_scenario(
+      dir.path(), R"(<nodes><node id="a" x="0" y="0"/><node id="b" x="150" y="0"/></nodes>)",
+      R"(<edges><edge id="ab" from="a" to="b" numLanes="1" speed="13.89"/></edges>)", R"(<routes>
   <vType id="car" length="5.0" maxSpeed="10" accel="10" decel="10" sigma="0"/>
   <vehicle id="car0" type="car" depart="0" departSpeed="10"><route edges="ab"/></vehicle>
-</routes>)");
-  const std::string scenario = "name: arrive\nnetwork: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\n"
-                               "duration: 30\nwarmup: 0\nstep_length: 0.1\nsample_every: 1.0\n";
-  const CompiledScenario c = build_scenario(load_scenario(scenario_file(scenario)), 1, cache());
+</routes>)",
+      30);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, cache());
   const auto samples = run_samples(c, SumoBackend::libsumo);
   ASSERT_GE(samples.size(), 5u);
   // About 15 s on the road at 10 m/s: the sample at t = 8 s sees the car leave after ~6-7 s.

@@ -276,11 +276,7 @@ TEST_F(Cli, RecordSeedsInParallelProcessesGivesTheSerialFile) {
                                   "--cache", cache, "-q"});
   ASSERT_EQ(many.exit_code, 0) << many.stderr_text;
   EXPECT_NE(many.stdout_text.find("from 3 seeds in 2 processes"), std::string::npos) << many.stdout_text;
-  auto bytes = [](const std::filesystem::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  const std::string a = bytes(serial), b = bytes(parallel);
+  const std::string a = test::read_bytes(serial), b = test::read_bytes(parallel);
   EXPECT_GT(a.size(), 100000u);
   EXPECT_TRUE(a == b) << "the merged file differs from the serial recording";
   const auto j = nlohmann::json::parse(cli({"dataset", "info", parallel.string(), "--json"}).stdout_text);
@@ -288,7 +284,7 @@ TEST_F(Cli, RecordSeedsInParallelProcessesGivesTheSerialFile) {
   // libsumo with several seeds runs them as child processes even without -j.
   const auto sequential = dir / "sequential.h5";
   ASSERT_EQ(cli({"record", scenario, "--seeds", "1-3", "--duration", "40", "-o", sequential.string(), "--cache", cache, "-q"}).exit_code, 0);
-  EXPECT_TRUE(bytes(sequential) == a);
+  EXPECT_TRUE(test::read_bytes(sequential) == a);
   for (const auto& entry : std::filesystem::directory_iterator(dir.path())) {
     EXPECT_EQ(entry.path().string().find(".tmp."), std::string::npos) << entry.path();
   }

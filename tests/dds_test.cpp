@@ -271,8 +271,7 @@ TEST_F(Dds, APredictorNodeInAnotherProcessAnswersScenesAndSurvivesBadOnes) {
   // It stops cleanly on SIGTERM, within a second.
   node.signal(SIGTERM);
   EXPECT_EQ(node.wait(1.0), 0);
-  std::ifstream in(log);
-  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  const std::string text = test::read_bytes(log);
   EXPECT_NE(text.find("rejected a scene: Scene of run 'run-7' step 2: x_m[14] is not finite"), std::string::npos) << text;
   EXPECT_NE(text.find("map of run 'run-7'"), std::string::npos) << text;
 }
@@ -293,8 +292,7 @@ TEST_F(Dds, EverySocketIsOnLoopback) {
     ASSERT_FALSE(sockets.empty());
     for (const test::SocketAddress& s : sockets) EXPECT_TRUE(s.loopback() || s.wildcard()) << s.text;
   }
-  std::ifstream in(trace);
-  const std::string log((std::istreambuf_iterator<char>(in)), {});
+  const std::string log = test::read_bytes(trace);
   EXPECT_NE(log.find("selected interfaces: lo"), std::string::npos) << log.substr(0, 2000);
   EXPECT_NE(log.find("Domain/General/AllowMulticast/#text: false"), std::string::npos);
   EXPECT_NE(log.find("udp/127.0.0.1:"), std::string::npos) << "the peer";

@@ -238,8 +238,7 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
     std::size_t lines = 0;
     for (std::string line; std::getline(csv, line);) ++lines;
     EXPECT_EQ(lines, metrics["samples"].get<std::size_t>() + 1);
-    std::ifstream md(out / "report.md");
-    const std::string report((std::istreambuf_iterator<char>(md)), {});
+    const std::string report = test::read_bytes(out / "report.md");
     for (const char* section : {"## Overall", "## Per class", "## Per class and horizon", "## Per violation type"}) {
       EXPECT_NE(report.find(section), std::string::npos) << section;
     }
@@ -271,16 +270,14 @@ TEST_F(Eval, AllBaselinesAndIntentModesAndANumpyCrossCheck) {
   const ProcessResult older = cli({"eval", data.string(), "-o", mtr.string(), "--predictor", "cv", "--buckets", "mtr", "--no-plots", "-q"});
   ASSERT_EQ(older.exit_code, 0) << older.stderr_text;
   EXPECT_EQ(nlohmann::json::parse(std::ifstream(mtr / "metrics.json"))["buckets"], "mtr");
-  std::ifstream mtr_md(mtr / "report.md");
-  EXPECT_NE(std::string((std::istreambuf_iterator<char>(mtr_md)), {}).find("classifier MTR used"), std::string::npos);
+  EXPECT_NE(test::read_bytes(mtr / "report.md").find("classifier MTR used"), std::string::npos);
   EXPECT_NE(cli({"eval", data.string(), "-o", (dir / "bad").string(), "--buckets", "2019"}).exit_code, 0);
   std::vector<std::string> args = {"report"};
   args.insert(args.end(), dirs.begin(), dirs.end());
   args.insert(args.end(), {"-o", (dir / "compare.md").string()});
   const ProcessResult r = cli(args);
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  std::ifstream md(dir / "compare.md");
-  const std::string text((std::istreambuf_iterator<char>(md)), {});
+  const std::string text = test::read_bytes(dir / "compare.md");
   EXPECT_NE(text.find("intent-kinematic / dynamic"), std::string::npos);
   EXPECT_NE(text.find("vehicle 8s"), std::string::npos);
 }

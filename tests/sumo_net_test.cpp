@@ -212,11 +212,7 @@ TEST_F(GeneratedNets, BadInputIsRejectedWithFileAndElement) {
   expect_map_error(dir / "missing.net.xml", {"does not exist"});
 
   const auto grid = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "2"});
-  std::string text;
-  {
-    std::ifstream in(grid);
-    text.assign(std::istreambuf_iterator<char>(in), {});
-  }
+  const std::string text = test::read_bytes(grid);
   expect_map_error(test::write_text(dir.path(), "truncated.net.xml", text.substr(0, text.size() / 2)),
                    {"malformed XML"});
   expect_map_error(test::write_text(dir.path(), "routes.rou.xml", R"(<routes><vehicle id="v" depart="0"/></routes>)"),

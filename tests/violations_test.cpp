@@ -426,8 +426,7 @@ TEST_F(Violations, SameSeedSameBytes) {
   std::size_t injected = 0;
   for (const auto& [type, n] : a.violations_by_type) injected += n;
   EXPECT_GE(injected, 2u);
-  std::ifstream fa(dir / "a.h5", std::ios::binary), fb(dir / "b.h5", std::ios::binary);
-  const std::string bytes_a((std::istreambuf_iterator<char>(fa)), {}), bytes_b((std::istreambuf_iterator<char>(fb)), {});
+  const std::string bytes_a = test::read_bytes(dir / "a.h5"), bytes_b = test::read_bytes(dir / "b.h5");
   ASSERT_FALSE(bytes_a.empty());
   EXPECT_TRUE(bytes_a == bytes_b) << "the two recordings differ";
 }

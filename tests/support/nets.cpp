@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <fstream>
+#include <iterator>
+#include <stdexcept>
 #include <random>
 
 #include "bridge/process.hpp"
@@ -51,6 +53,12 @@ std::filesystem::path write_text(const std::filesystem::path& dir, const std::st
   const auto path = dir / name;
   std::ofstream(path) << text;
   return path;
+}
+
+std::string read_bytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path.string());  // two missing files must not compare equal
+  return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
 std::filesystem::path plain_road_scenario(const std::filesystem::path& dir, const std::string& nodes_xml,

@@ -37,6 +37,9 @@ nlohmann::json net_facts(const std::filesystem::path& net);
 /// Writes `text` to dir/name and returns the path.
 std::filesystem::path write_text(const std::filesystem::path& dir, const std::string& name, const std::string& text);
 
+/// The whole file at `path`, byte for byte; throws naming the path when it cannot be read.
+std::string read_bytes(const std::filesystem::path& path);
+
 /// A scenario on a plain-XML road: writes the nodes, edges and routes files
 /// into `dir`, converts them to road.net.xml and writes s.yaml (vehicles from
 /// the routes file, no warm-up, `duration_s` long); returns the scenario path.
