@@ -192,7 +192,7 @@ class Session final : public SumoSession {
       const auto vehicles = api::Vehicle::getAllSubscriptionResults();
       const auto persons = api::Person::getAllSubscriptionResults();
       frame.agents.reserve(vehicles.size() + persons.size());
-      const std::vector<std::string> teleported = id_list(sim, libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS);
+      const std::vector<std::string>& teleported = id_list(sim, libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS);
       for (const auto& [id, r] : vehicles) {
         if (!on_map(r)) continue;
         frame.agents.push_back(state_of(id, r, false));
@@ -360,10 +360,12 @@ class Session final : public SumoSession {
     Eigen::Vector2d front_m = Eigen::Vector2d::Zero();
   };
 
-  // An id list among the simulation's subscription results; empty when absent.
-  static std::vector<std::string> id_list(const TraCIResults& sim, int var) {
+  // An id list among the simulation's subscription results, by reference (read
+  // every step); empty when absent.
+  static const std::vector<std::string>& id_list(const TraCIResults& sim, int var) {
+    static const std::vector<std::string> none;
     const auto it = sim.find(var);
-    return it == sim.end() ? std::vector<std::string>{} : static_cast<const TraCIStringList&>(*it->second).value;
+    return it == sim.end() ? none : static_cast<const TraCIStringList&>(*it->second).value;
   }
 
   void subscribe_new(const TraCIResults& sim, int var, bool persons) {
