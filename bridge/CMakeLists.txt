@@ -13,6 +13,7 @@ add_library(bridge
   process.cpp
   scoring.cpp
   sumo_net.cpp
+  state_tracks.cpp
   sumo_session.cpp
   track_store.cpp
   violation_label.cpp

@@ -3,6 +3,7 @@
 #include <hdf5.h>
 
 #include "bridge/hdf5_util.hpp"
+#include "bridge/state_tracks.hpp"
 
 #include <algorithm>
 #include <limits>
@@ -92,7 +93,22 @@ struct DatasetWriter::Impl {
   Handle file, samples, neighbours, str;
   Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, agent_row,
       neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
-  Column a_agent_id, a_class, a_run, a_time_s, a_history, a_history_valid, a_future, a_future_valid, neighbour_rows;
+  Column a_agent_id, a_class, a_run, a_time_s, a_step, a_track, neighbour_rows, states, state_valid;
+  // /tracks, one entry per track started; filled in when the track is closed.
+  struct TrackRow {
+    std::uint16_t run = 0;
+    std::string agent_id;
+    std::int64_t first_step = 0;
+    std::uint64_t state_begin = 0;
+    std::uint32_t state_count = 0;
+  };
+  std::vector<TrackRow> tracks;
+  StateTrackBuilder builder;
+  int open_run = -1;  // the run whose tracks the builder holds
+  std::uint64_t states_written = 0;
+
+  void write_tracks(std::vector<StateTrack> closed);
+  void write_track_table(hid_t root, hid_t gcpl);
   std::vector<DatasetRun> runs;
   std::vector<DatasetEvent> events;
   std::vector<std::uint16_t> event_runs;
@@ -119,7 +135,7 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
                         "create /agents");
   m.str = string_type();
   const hid_t s = m.samples.get(), n = m.neighbours.get();
-  const hsize_t h = kHistorySteps, f = kFutureSteps, k = kStateFields;
+  const hsize_t k = kStateFields;
   m.agent_id = Column(s, "agent_id", m.str.get(), {}, false);
   m.agent_class = Column(s, "class", H5T_NATIVE_UINT8, {}, true);
   m.vclass = Column(s, "vclass", m.str.get(), {}, false);
@@ -138,11 +154,11 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.a_vclass = Column(n, "vclass", m.str.get(), {}, false);
   m.a_run = Column(n, "run", H5T_NATIVE_UINT16, {}, true);
   m.a_time_s = Column(n, "time_s", H5T_NATIVE_DOUBLE, {}, true);
-  m.a_history = Column(n, "history", H5T_NATIVE_FLOAT, {h, k}, true);
-  m.a_history_valid = Column(n, "history_valid", H5T_NATIVE_UINT8, {h}, true);
-  m.a_future = Column(n, "future", H5T_NATIVE_FLOAT, {f, k}, true);
-  m.a_future_valid = Column(n, "future_valid", H5T_NATIVE_UINT8, {f}, true);
+  m.a_step = Column(n, "step", H5T_NATIVE_INT64, {}, true);
+  m.a_track = Column(n, "track", H5T_NATIVE_UINT64, {}, true);
   m.neighbour_rows = Column(m.file.get(), "neighbour_rows", H5T_NATIVE_UINT64, {}, true);
+  m.states = Column(m.file.get(), "states", H5T_NATIVE_FLOAT, {k}, true, kStateChunkRows);
+  m.state_valid = Column(m.file.get(), "state_valid", H5T_NATIVE_UINT8, {}, true, kStateChunkRows);
 }
 
 DatasetWriter::~DatasetWriter() {
@@ -193,25 +209,30 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   Impl& m = *impl_;
   const auto n = static_cast<hsize_t>(batch.size());
   if (n == 0) return;
+  if (m.open_run != run) {
+    m.write_tracks(m.builder.close_all());
+    m.open_run = run;
+  }
   // Agents are stored once per (run, time) in /agents; a sample names its
-  // neighbours by row there, so their states are not repeated per sample.
+  // neighbours by row there, so their states are not repeated per sample. A
+  // row's states are a window of its agent's track in /states.
   std::map<std::pair<double, std::string>, std::uint64_t> agent_row;
   std::vector<std::string> a_ids, a_vclasses;
-  std::vector<std::uint8_t> a_classes, a_valid, a_fut_valid;
+  std::vector<std::uint8_t> a_classes;
   std::vector<double> a_times;
-  std::vector<StateRow> a_hist, a_fut;
+  std::vector<std::int64_t> a_steps;
+  std::vector<std::uint64_t> a_tracks;
   auto row_of = [&](double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Track& track,
                     const std::array<StateRow, kFutureSteps>& future, const std::array<std::uint8_t, kFutureSteps>& future_valid) {
     auto [it, fresh] = agent_row.try_emplace({time_s, id}, m.agents_written + a_ids.size());
     if (fresh) {
+      const std::int64_t step = std::llround(time_s / m.meta.step_length_s);
       a_ids.push_back(id);
       a_classes.push_back(static_cast<std::uint8_t>(c));
       a_vclasses.push_back(vclass);
       a_times.push_back(time_s);
-      a_hist.insert(a_hist.end(), track.history.begin(), track.history.end());
-      a_valid.insert(a_valid.end(), track.history_valid.begin(), track.history_valid.end());
-      a_fut.insert(a_fut.end(), future.begin(), future.end());
-      a_fut_valid.insert(a_fut_valid.end(), future_valid.begin(), future_valid.end());
+      a_steps.push_back(step);
+      a_tracks.push_back(m.builder.add(id, step, window_of(track, future, future_valid)));
     }
     return it->second;
   };
@@ -264,14 +285,53 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   const std::vector<std::uint16_t> a_runs(a_ids.size(), run);
   m.a_run.append(a_runs.data(), na);
   m.a_time_s.append(a_times.data(), na);
-  m.a_history.append(a_hist.data(), na);
-  m.a_history_valid.append(a_valid.data(), na);
-  m.a_future.append(a_fut.data(), na);
-  m.a_future_valid.append(a_fut_valid.data(), na);
+  m.a_step.append(a_steps.data(), na);
+  m.a_track.append(a_tracks.data(), na);
   m.neighbour_rows.append(refs.data(), static_cast<hsize_t>(refs.size()));
   m.written += batch.size();
   m.agents_written += a_ids.size();
   m.refs_written += refs.size();
+  m.write_tracks(m.builder.close_before(std::llround(batch.back().time_s / m.meta.step_length_s)));
+}
+
+// Appends closed tracks' states to /states and fills in their /tracks rows.
+void DatasetWriter::Impl::write_tracks(std::vector<StateTrack> closed) {
+  std::vector<StateRow> rows;
+  std::vector<std::uint8_t> flags;
+  tracks.resize(builder.started());
+  for (StateTrack& t : closed) {
+    tracks[t.index] = {static_cast<std::uint16_t>(open_run), std::move(t.agent_id), t.first_step, states_written + rows.size(),
+                       static_cast<std::uint32_t>(t.states.size())};
+    rows.insert(rows.end(), t.states.begin(), t.states.end());
+    flags.insert(flags.end(), t.valid.begin(), t.valid.end());
+  }
+  states.append(rows.data(), static_cast<hsize_t>(rows.size()));
+  state_valid.append(flags.data(), static_cast<hsize_t>(flags.size()));
+  states_written += rows.size();
+}
+
+// /tracks: every track's run, agent, first step and slice of /states.
+void DatasetWriter::Impl::write_track_table(hid_t root, hid_t gcpl) {
+  Handle group(H5Gcreate2(root, "tracks", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose, "create /tracks");
+  std::vector<std::uint16_t> track_runs;
+  std::vector<std::string> ids;
+  std::vector<std::int64_t> firsts;
+  std::vector<std::uint64_t> begins;
+  std::vector<std::uint32_t> counts;
+  for (const TrackRow& t : tracks) {
+    track_runs.push_back(t.run);
+    ids.push_back(t.agent_id);
+    firsts.push_back(t.first_step);
+    begins.push_back(t.state_begin);
+    counts.push_back(t.state_count);
+  }
+  const auto n = static_cast<hsize_t>(tracks.size());
+  const auto id_ptrs = c_strings(ids);
+  Column(group.get(), "run", H5T_NATIVE_UINT16, {}, true).append(track_runs.data(), n);
+  Column(group.get(), "agent_id", str.get(), {}, false).append(id_ptrs.data(), n);
+  Column(group.get(), "first_step", H5T_NATIVE_INT64, {}, true).append(firsts.data(), n);
+  Column(group.get(), "state_begin", H5T_NATIVE_UINT64, {}, true).append(begins.data(), n);
+  Column(group.get(), "state_count", H5T_NATIVE_UINT32, {}, true).append(counts.data(), n);
 }
 
 void DatasetWriter::commit() {
@@ -292,6 +352,8 @@ void DatasetWriter::commit() {
   write_string_attribute(root, "classes", "0=vehicle,1=cyclist,2=pedestrian");
 
   const Handle gcpl = group_props();
+  m.write_tracks(m.builder.close_all());
+  m.write_track_table(root, gcpl.get());
   Handle runs(H5Gcreate2(root, "runs", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /runs");
   std::vector<std::string> names, hashes, nets, files, net_hashes;
   std::vector<std::uint64_t> seeds;
@@ -381,7 +443,7 @@ void DatasetWriter::commit() {
   for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.agent_row,
                     &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
                     &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
-                    &m.a_history, &m.a_history_valid, &m.a_future, &m.a_future_valid, &m.neighbour_rows}) {
+                    &m.a_step, &m.a_track, &m.neighbour_rows, &m.states, &m.state_valid}) {
     *column = Column();
   }
   m.samples.reset();
@@ -567,26 +629,38 @@ class Reader {
     return out;
   }
 
-  // Every /agents row, with its states.
+  // Every /agents row, with its states: a window of its track in /states.
   std::vector<NeighbourTrack> agents() {
     const auto ids = strings("agents/agent_id");
     const std::size_t n = ids.size();
     const auto classes = numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n);
     const auto vclasses = strings("agents/vclass", n);
-    const auto hist = numbers<StateRow>("agents/history", H5T_NATIVE_FLOAT, kHistorySteps, n);
-    const auto hist_valid = numbers<std::uint8_t>("agents/history_valid", H5T_NATIVE_UINT8, kHistorySteps, n);
-    const auto fut = numbers<StateRow>("agents/future", H5T_NATIVE_FLOAT, kFutureSteps, n);
-    const auto fut_valid = numbers<std::uint8_t>("agents/future_valid", H5T_NATIVE_UINT8, kFutureSteps, n);
+    const auto steps = numbers<std::int64_t>("agents/step", H5T_NATIVE_INT64, 1, n);
+    const auto tracks = numbers<std::uint64_t>("agents/track", H5T_NATIVE_UINT64, 1, n);
+    const auto track_ids = strings("tracks/agent_id");
+    const auto firsts = numbers<std::int64_t>("tracks/first_step", H5T_NATIVE_INT64, 1, track_ids.size());
+    const auto begins = numbers<std::uint64_t>("tracks/state_begin", H5T_NATIVE_UINT64, 1, track_ids.size());
+    const auto counts = numbers<std::uint32_t>("tracks/state_count", H5T_NATIVE_UINT32, 1, track_ids.size());
+    const auto states = numbers<StateRow>("states", H5T_NATIVE_FLOAT, 1);  // one StateRow (9 floats) per row
+    const auto valid = numbers<std::uint8_t>("state_valid", H5T_NATIVE_UINT8, 1, states.size());
+    for (std::size_t k = 0; k < track_ids.size(); ++k) {
+      if (begins[k] + counts[k] > states.size()) {
+        throw std::runtime_error(path_ + ": tracks row " + std::to_string(k) + " runs past /states");
+      }
+    }
     std::vector<NeighbourTrack> out(n);
     for (std::size_t j = 0; j < n; ++j) {
       if (classes[j] > 2) throw std::runtime_error(path_ + ": agents/class[" + std::to_string(j) + "] is not 0, 1 or 2");
-      auto states = std::make_shared<NeighbourTrack::States>();
-      const auto h = static_cast<std::ptrdiff_t>(j * kHistorySteps), f = static_cast<std::ptrdiff_t>(j * kFutureSteps);
-      std::copy_n(hist.begin() + h, kHistorySteps, states->track.history.begin());
-      std::copy_n(hist_valid.begin() + h, kHistorySteps, states->track.history_valid.begin());
-      std::copy_n(fut.begin() + f, kFutureSteps, states->future.states.begin());
-      std::copy_n(fut_valid.begin() + f, kFutureSteps, states->future.valid.begin());
-      out[j] = {ids[j], static_cast<AgentClass>(classes[j]), vclasses[j], std::move(states)};
+      const std::uint64_t k = tracks[j];
+      const std::int64_t at = k < track_ids.size() ? steps[j] - firsts[k] : -1;
+      if (k >= track_ids.size() || track_ids[k] != ids[j] || at < 0 || at >= counts[k] || valid[begins[k] + static_cast<std::uint64_t>(at)] == 0) {
+        throw std::runtime_error(path_ + ": agents/track[" + std::to_string(j) + "] is not a track of " + ids[j] +
+                                 " with a state at step " + std::to_string(steps[j]));
+      }
+      const StateWindow w = read_window(&states[begins[k]], &valid[begins[k]], firsts[k], counts[k], steps[j]);
+      auto s = std::make_shared<NeighbourTrack::States>();
+      split_window(w, s->track, s->future.states, s->future.valid);
+      out[j] = {ids[j], static_cast<AgentClass>(classes[j]), vclasses[j], std::move(s)};
     }
     return out;
   }

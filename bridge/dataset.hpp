@@ -20,8 +20,11 @@ namespace intentloop {
 /// samples/violation_phase) and stores the signal states (/signal_links,
 /// /signal_times, /signal_states).
 /// 5 stores a sample's states only in its target's /agents row
-/// (samples/agent_row), not twice. Only this version is read.
-inline constexpr int kDatasetSchemaVersion = 5;
+/// (samples/agent_row), not twice.
+/// 6 stores each agent's states once, in /states along its /tracks; an
+/// /agents row is a step of a track (bridge/state_tracks.hpp). Only this
+/// version is read.
+inline constexpr int kDatasetSchemaVersion = 6;
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {

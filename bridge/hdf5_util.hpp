@@ -14,6 +14,8 @@
 namespace intentloop::hdf5 {
 
 inline constexpr hsize_t kChunkRows = 256;
+/// For the long per-step tables (/states): fewer, larger chunks to deflate.
+inline constexpr hsize_t kStateChunkRows = 4096;
 
 // An hid_t closed by the given function when it goes out of scope.
 class Handle {
@@ -63,9 +65,10 @@ inline Handle group_props() {
 class Column {
  public:
   Column() = default;
-  Column(hid_t parent, const std::string& name, hid_t type, std::vector<hsize_t> row, bool compress)
+  Column(hid_t parent, const std::string& name, hid_t type, std::vector<hsize_t> row, bool compress,
+         hsize_t chunk_rows = kChunkRows)
       : name_(name), type_(type), row_(std::move(row)) {
-    std::vector<hsize_t> dims = {0}, max = {H5S_UNLIMITED}, chunk = {kChunkRows};
+    std::vector<hsize_t> dims = {0}, max = {H5S_UNLIMITED}, chunk = {chunk_rows};
     for (hsize_t d : row_) {
       dims.push_back(d);
       max.push_back(d);

@@ -23,6 +23,7 @@
 #include "bridge/sumo_net.hpp"
 #include "bridge/process.hpp"
 #include "predictor/math_util.hpp"
+#include "bridge/state_tracks.hpp"
 #include "bridge/sumo_session.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/record.hpp"
@@ -510,6 +511,62 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
     }
     EXPECT_GE(ended, 7);
     EXPECT_GE(restarted, 1) << "a history starts anew after the teleport";
+    // Through a dataset (schema 6: a state is stored once per track), the cut
+    // survives: the waiter's windows read back as they were, in two tracks.
+    const auto file = dir / "teleport.h5";
+    {
+      DatasetWriter w(file, {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s});
+      const auto run = w.add_run({"teleport", c.hash, 1, c.net_file.string(), scenario.string()});
+      for (std::size_t i = 0; i < waiter.size(); ++i) w.write({waiter[i]}, run);
+      w.commit();
+    }
+    const Dataset ds = read_dataset(file);
+    ASSERT_EQ(ds.samples.size(), waiter.size());
+    for (std::size_t i = 0; i < waiter.size(); ++i) expect_same(waiter[i], ds.samples[i]);
+    const ProcessResult tracks = run_process({system_python(), "-c", "import h5py,sys; print(list(h5py.File(sys.argv[1],'r')['tracks/agent_id'][:]).count(b'waiter'))",
+                                              file.string()});
+    EXPECT_EQ(tracks.stdout_text, "2\n");
+  }
+}
+
+TEST(StateTracks, EveryWindowReadsBackAndEachStateIsStoredOnce) {
+  // One agent over steps 0-200: absent at 95-105 (a gap: one track goes on
+  // across it), teleported at 150 (windows before it end there, after it start
+  // there: two tracks). A row every 10 steps where it is present.
+  auto present = [](std::int64_t x) { return x >= 0 && x <= 200 && (x < 95 || x > 105); };
+  auto segment = [](std::int64_t x) { return x >= 150 ? 1 : 0; };
+  auto state = [&](std::int64_t x) { return StateRow{static_cast<float>(x), static_cast<float>(segment(x)), 0, 0, 0, 0, 0, 4.5f, 1.8f}; };
+  StateTrackBuilder builder;
+  std::vector<std::pair<std::int64_t, StateWindow>> rows;
+  std::vector<std::uint64_t> row_tracks;
+  std::vector<StateTrack> closed;
+  for (std::int64_t t = 10; t <= 200; t += 10) {
+    if (!present(t)) continue;
+    StateWindow w;
+    for (int i = 0; i < kWindowSteps; ++i) {
+      const std::int64_t x = t - (kHistorySteps - 1) + i;
+      if (!present(x) || segment(x) != segment(t)) continue;
+      w.valid[static_cast<std::size_t>(i)] = 1;
+      w.states[static_cast<std::size_t>(i)] = state(x);
+    }
+    rows.emplace_back(t, w);
+    row_tracks.push_back(builder.add("a", t, w));
+    for (StateTrack& done : builder.close_before(t)) closed.push_back(std::move(done));
+  }
+  for (StateTrack& done : builder.close_all()) closed.push_back(std::move(done));
+  ASSERT_EQ(closed.size(), 2u) << "the gap keeps one track, the teleport starts another";
+  std::size_t stored = 0;
+  for (const StateTrack& track : closed) {
+    for (std::uint8_t v : track.valid) stored += v;
+    EXPECT_EQ(track.valid.back(), 1) << "no trailing invalid states";
+  }
+  EXPECT_EQ(stored, 201u - 11u) << "every present step once";
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const auto& track = *std::find_if(closed.begin(), closed.end(), [&](const StateTrack& c) { return c.index == row_tracks[r]; });
+    const StateWindow back = read_window(track.states.data(), track.valid.data(), track.first_step,
+                                         static_cast<std::uint32_t>(track.states.size()), rows[r].first);
+    EXPECT_EQ(back.valid, rows[r].second.valid) << "row at step " << rows[r].first;
+    EXPECT_EQ(std::memcmp(back.states.data(), rows[r].second.states.data(), sizeof(back.states)), 0) << "row at step " << rows[r].first;
   }
 }
 

@@ -195,16 +195,23 @@ warmup: 1
   EXPECT_GT(j["samples_by_class"]["vehicle"].get<int>(), 0);
   EXPECT_EQ(j["seeds"], nlohmann::json::parse("[1, 2]"));
   EXPECT_EQ(j["scenario_hashes"].size(), 1u);
-  // Python users read it with h5py (Debian's python3-h5py).
-  const ProcessResult py = run_process({system_python(), "-c",
-                                        "import h5py,sys; f=h5py.File(sys.argv[1],'r'); "
-                                        "print(f['agents/future'].shape[1], f['agents/history'].shape[2], f.attrs['schema_version'], "
-                                        "f['samples/violation'].shape[0] == f['samples/time_s'].shape[0], len(f['violations/type']), "
-                                        "'future' in f['samples'], int(f['samples/agent_row'][:].max()) < f['agents/future'].shape[0])",
-                                        out.string()},
-                                       {.check = false});
+  // Python users read it with h5py (Debian's python3-h5py) and numpy
+  // (tests/tools/dataset_windows.py). Each agent state is stored once: the
+  // valid states in /states are as many as the distinct (run, agent, step)
+  // that the rows' windows cover.
+  const ProcessResult py = run_process(
+      {system_python(), "-c",
+       "import sys; sys.path.insert(0, sys.argv[2]); import h5py, numpy as np; from dataset_windows import windows; "
+       "f=h5py.File(sys.argv[1],'r'); n=f['agents/step'].shape[0]; w, v = windows(f, np.arange(n)); "
+       "run, ids, steps = f['agents/run'][:], f['agents/agent_id'][:], f['agents/step'][:]; "
+       "covered = {(int(run[i]), ids[i], int(steps[i]) + int(d) - 10) for i, d in zip(*np.nonzero(v))}; "
+       "print(w.shape[1], f['states'].shape[1], f.attrs['schema_version'], "
+       "f['samples/violation'].shape[0] == f['samples/time_s'].shape[0], len(f['violations/type']), "
+       "'future' in f['agents'], len(covered) == int(f['state_valid'][:].sum()), bool(v[:, 10].all()))",
+       out.string(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools"},
+      {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "80 9 5 True 0 False True\n");  // a sample's states live in its /agents row only
+  EXPECT_EQ(py.stdout_text, "91 9 6 True 0 False True True\n");
   EXPECT_TRUE(j.contains("events_by_type"));
   // No violations section: every sample is labelled "none", and every type is listed.
   int by_violation = 0;
@@ -249,6 +256,19 @@ warmup: 1
   EXPECT_NE(misjoined.exit_code, 0);
   EXPECT_NE(misjoined.stderr_text.find("samples/agent_row[0] is not the row of"), std::string::npos) << misjoined.stderr_text;
   EXPECT_FALSE(std::filesystem::exists(dir / "crossed.json"));
+
+  // An /agents row whose track is another agent's is refused by field too.
+  const auto retracked = dir / "retracked.h5";
+  std::filesystem::copy_file(out, retracked);
+  ASSERT_EQ(run_process({system_python(), "-c",
+                         "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); t=f['agents/track']; "
+                         "i=int((f['tracks/agent_id'][:] != f['agents/agent_id'][0]).argmax()); t[0]=i",
+                         retracked.string()},
+                        {.check = false}).exit_code, 0);
+  const ProcessResult wrong_track = cli({"intents", "fit-static", retracked.string(), "-k", "8", "-o", (dir / "retracked.json").string()});
+  EXPECT_NE(wrong_track.exit_code, 0);
+  EXPECT_NE(wrong_track.stderr_text.find("agents/track[0] is not a track of"), std::string::npos) << wrong_track.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "retracked.json"));
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {

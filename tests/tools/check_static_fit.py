@@ -11,14 +11,15 @@ import json, sys
 import h5py
 import numpy as np
 from sklearn.cluster import KMeans
+from dataset_windows import sample_windows
 
 fit = json.load(open(sys.argv[-1]))
 files = [h5py.File(p, "r") for p in sys.argv[1:-1]]
-# A sample's states are its target's /agents row (bridge/DATASET.md).
-rows = [f["samples/agent_row"][:] for f in files]
-hist = np.concatenate([f["agents/history"][:][r] for f, r in zip(files, rows)])
-fut = np.concatenate([f["agents/future"][:][r] for f, r in zip(files, rows)])
-ok = np.concatenate([f["agents/future_valid"][:][r] for f, r in zip(files, rows)])
+# A sample's states are its target's /agents row's window (bridge/DATASET.md).
+windows = [sample_windows(f) for f in files]
+hist = np.concatenate([w[:, :11] for w, _ in windows])
+fut = np.concatenate([w[:, 11:] for w, _ in windows])
+ok = np.concatenate([v[:, 11:] for _, v in windows]).astype(np.uint8)
 cls = np.concatenate([f["samples/class"][:] for f in files])
 keep = ok[:, -1] == 1
 now, end = hist[keep, -1], fut[keep, -1]

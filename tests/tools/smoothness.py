@@ -17,6 +17,7 @@ Prints JSON; with --fail, exits 1 when any limit is exceeded.
 import argparse, json, sys
 import h5py
 import numpy as np
+from dataset_windows import sample_windows
 
 
 def main():
@@ -36,11 +37,8 @@ def main():
     keep = cls == 0
     if a.exclude_violations and "violation" in s:
         keep &= s["violation"][:] == 0
-    rows = s["agent_row"][:][keep]  # a sample's states are its /agents row (bridge/DATASET.md)
-    agents = f["agents"]
-    hist, fut, fv = agents["history"][:][rows], agents["future"][:][rows], agents["future_valid"][:][rows].astype(bool)
-    states = np.concatenate([hist, fut], axis=1)           # (N, 91, 9)
-    valid = np.concatenate([np.ones(hist.shape[:2], bool), fv], axis=1)
+    # A sample's states are its /agents row's window (bridge/DATASET.md).
+    states, valid = sample_windows(f, keep)               # (N, 91, 9), (N, 91)
     dt = float(f.attrs["step_length_s"])
     pair = valid[:, 1:] & valid[:, :-1]
     x, y, h = states[..., 0], states[..., 1], states[..., 2]
