@@ -44,7 +44,7 @@ bool StateTrackBuilder::extends(const StateTrack& t, std::int64_t window_start, 
 std::uint64_t StateTrackBuilder::add(const std::string& agent_id, std::int64_t step, const StateWindow& w) {
   const std::int64_t window_start = step - (kHistorySteps - 1);
   auto it = open_.find(agent_id);
-  if (it != open_.end() && !extends(it->second, window_start, w)) {
+  if (it != open_.end() && (it->second.states.size() >= kMaxTrackSteps || !extends(it->second, window_start, w))) {
     finish(std::move(it->second));
     open_.erase(it);
     it = open_.end();

@@ -42,6 +42,11 @@ struct StateTrack {
   std::uint64_t index = 0;           ///< Row in /tracks (the order tracks were started).
 };
 
+/// A track that has grown this long is ended at its next row, which starts a
+/// new one (repeating the 81 steps they share): so a long-lived agent's states
+/// are written as the recording goes rather than all at its end.
+inline constexpr std::size_t kMaxTrackSteps = 600;
+
 /// Folds rows' windows into tracks, for one run at a time, rows in step order.
 class StateTrackBuilder {
  public:

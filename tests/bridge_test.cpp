@@ -512,7 +512,8 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
     EXPECT_GE(ended, 7);
     EXPECT_GE(restarted, 1) << "a history starts anew after the teleport";
     // Through a dataset (schema 6: a state is stored once per track), the cut
-    // survives: the waiter's windows read back as they were, in two tracks.
+    // survives: the waiter's windows read back as they were, and its tracks
+    // end before the jump or begin after it; none spans it.
     const auto file = dir / "teleport.h5";
     {
       DatasetWriter w(file, {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s});
@@ -523,9 +524,13 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
     const Dataset ds = read_dataset(file);
     ASSERT_EQ(ds.samples.size(), waiter.size());
     for (std::size_t i = 0; i < waiter.size(); ++i) expect_same(waiter[i], ds.samples[i]);
-    const ProcessResult tracks = run_process({system_python(), "-c", "import h5py,sys; print(list(h5py.File(sys.argv[1],'r')['tracks/agent_id'][:]).count(b'waiter'))",
-                                              file.string()});
-    EXPECT_EQ(tracks.stdout_text, "2\n");
+    const ProcessResult tracks = run_process(
+        {system_python(), "-c",
+         "import h5py,sys; f=h5py.File(sys.argv[1],'r'); t=int(sys.argv[2]); w=f['tracks/agent_id'][:]==b'waiter'; "
+         "first=f['tracks/first_step'][:][w]; end=first+f['tracks/state_count'][:][w]; "
+         "print(int(((first < t) & (end > t)).sum()), int((first >= t).any()), int((end <= t).any()))",
+         file.string(), std::to_string(std::lround(teleport_s / c.step_length_s))});
+    EXPECT_EQ(tracks.stdout_text, "0 1 1\n") << "tracks spanning the teleport; any after it; any before it";
   }
 }
 
@@ -567,6 +572,37 @@ TEST(StateTracks, EveryWindowReadsBackAndEachStateIsStoredOnce) {
                                          static_cast<std::uint32_t>(track.states.size()), rows[r].first);
     EXPECT_EQ(back.valid, rows[r].second.valid) << "row at step " << rows[r].first;
     EXPECT_EQ(std::memcmp(back.states.data(), rows[r].second.states.data(), sizeof(back.states)), 0) << "row at step " << rows[r].first;
+  }
+}
+
+TEST(StateTracks, ALongLivedAgentIsWrittenAsItGoesAndStillReadsBack) {
+  // Present for 300 s: its track is ended every kMaxTrackSteps, so it is not
+  // all held until the end, and each row's window still reads back whole.
+  StateTrackBuilder builder;
+  std::vector<StateTrack> closed;
+  std::vector<std::pair<std::int64_t, std::uint64_t>> rows;
+  std::size_t closed_before_the_end = 0;
+  for (std::int64_t t = 10; t + kFutureSteps <= 3000; t += 10) {
+    StateWindow w;
+    for (int i = 0; i < kWindowSteps; ++i) {
+      w.valid[static_cast<std::size_t>(i)] = 1;
+      w.states[static_cast<std::size_t>(i)].x_m = static_cast<float>(t - (kHistorySteps - 1) + i);
+    }
+    rows.emplace_back(t, builder.add("a", t, w));
+    for (StateTrack& done : builder.close_before(t)) closed.push_back(std::move(done));
+    closed_before_the_end = closed.size();
+  }
+  for (StateTrack& done : builder.close_all()) closed.push_back(std::move(done));
+  EXPECT_GE(closed_before_the_end, 3u);
+  for (const StateTrack& track : closed) EXPECT_LE(track.states.size(), kMaxTrackSteps + kWindowSteps);
+  for (const auto& [t, index] : rows) {
+    const auto& track = *std::find_if(closed.begin(), closed.end(), [&](const StateTrack& c) { return c.index == index; });
+    const StateWindow back = read_window(track.states.data(), track.valid.data(), track.first_step,
+                                         static_cast<std::uint32_t>(track.states.size()), t);
+    for (int i = 0; i < kWindowSteps; ++i) {
+      ASSERT_EQ(back.valid[static_cast<std::size_t>(i)], 1) << "row at " << t << " step " << i;
+      ASSERT_EQ(back.states[static_cast<std::size_t>(i)].x_m, static_cast<float>(t - (kHistorySteps - 1) + i));
+    }
   }
 }
 

@@ -196,9 +196,9 @@ warmup: 1
   EXPECT_EQ(j["seeds"], nlohmann::json::parse("[1, 2]"));
   EXPECT_EQ(j["scenario_hashes"].size(), 1u);
   // Python users read it with h5py (Debian's python3-h5py) and numpy
-  // (tests/tools/dataset_windows.py). Each agent state is stored once: the
-  // valid states in /states are as many as the distinct (run, agent, step)
-  // that the rows' windows cover.
+  // (tests/tools/dataset_windows.py). Each agent state is stored once (the
+  // recording is shorter than a track's 60 s): the valid states in /states are
+  // as many as the distinct (run, agent, step) that the rows' windows cover.
   const ProcessResult py = run_process(
       {system_python(), "-c",
        "import sys; sys.path.insert(0, sys.argv[2]); import h5py, numpy as np; from dataset_windows import windows; "
