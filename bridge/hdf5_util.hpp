@@ -79,6 +79,9 @@ class Column {
     check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "chunk " + name);
     check(H5Pset_obj_track_times(dcpl.get(), false), "turn off times of " + name);
     if (compress) {
+      // Every row is written before it is read: no zeroing of each new chunk
+      // first. (Compressed columns are numbers; HDF5 needs a fill for strings.)
+      check(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), "turn off the fill of " + name);
       check(H5Pset_shuffle(dcpl.get()), "shuffle " + name);
       check(H5Pset_deflate(dcpl.get(), 1), "compress " + name);  // level 1: most of the gain, a fraction of the time
     }

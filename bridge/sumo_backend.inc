@@ -198,10 +198,13 @@ class Session final : public SumoSession {
         frame.agents.push_back(state_of(id, r, false));
         frame.agents.back().teleported = std::find(teleported.begin(), teleported.end(), id) != teleported.end();
       }
+      const auto vehicles_end = static_cast<std::ptrdiff_t>(frame.agents.size());
       for (const auto& [id, r] : persons) {
         if (on_map(r)) frame.agents.push_back(state_of(id, r, true));
       }
-      std::sort(frame.agents.begin(), frame.agents.end(), [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
+      // Both come sorted by id (std::map): merged, not sorted afresh.
+      std::inplace_merge(frame.agents.begin(), frame.agents.begin() + vehicles_end, frame.agents.end(),
+                         [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
       for (const auto& [id, r] : api::TrafficLight::getAllSubscriptionResults()) {
         frame.signals.push_back({id, as_string(r, libsumo::TL_RED_YELLOW_GREEN_STATE)});
       }

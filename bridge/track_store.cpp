@@ -47,27 +47,36 @@ const TrackStore::Entry* TrackStore::at(const AgentTrack& t, std::int64_t step) 
   return it != t.entries.end() && it->step == step ? &*it : nullptr;
 }
 
+namespace {
+
+// Visits the entries of `entries` at steps `first`, `first + 1`, … `first +
+// count - 1` in `segment`, with their offset from `first`, in one walk (steps
+// only grow along the entries, and are consecutive but for gaps).
+template <class Entries, class Visit>
+void visit_steps(const Entries& entries, std::int64_t first, int count, std::uint32_t segment, Visit&& visit) {
+  auto it = std::lower_bound(entries.begin(), entries.end(), first, [](const auto& e, std::int64_t s) { return e.step < s; });
+  for (; it != entries.end() && it->step < first + count; ++it) {
+    if (it->segment == segment) visit(static_cast<std::size_t>(it->step - first), it->row);
+  }
+}
+
+}  // namespace
+
 Track TrackStore::history_of(const AgentTrack& t, const Entry& now) {
   Track track;
-  for (int i = 0; i < kHistorySteps; ++i) {
-    const Entry* e = at(t, now.step - (kHistorySteps - 1) + i);
-    if (e != nullptr && e->segment == now.segment) {
-      track.history[static_cast<std::size_t>(i)] = e->row;
-      track.history_valid[static_cast<std::size_t>(i)] = 1;
-    }
-  }
+  visit_steps(t.entries, now.step - (kHistorySteps - 1), kHistorySteps, now.segment, [&](std::size_t i, const StateRow& row) {
+    track.history[i] = row;
+    track.history_valid[i] = 1;
+  });
   return track;
 }
 
 Future TrackStore::future_of(const AgentTrack& t, const Entry& now) {
   Future f;
-  for (int i = 0; i < kFutureSteps; ++i) {
-    const Entry* e = at(t, now.step + 1 + i);
-    if (e != nullptr && e->segment == now.segment) {
-      f.states[static_cast<std::size_t>(i)] = e->row;
-      f.valid[static_cast<std::size_t>(i)] = 1;
-    }
-  }
+  visit_steps(t.entries, now.step + 1, kFutureSteps, now.segment, [&](std::size_t i, const StateRow& row) {
+    f.states[i] = row;
+    f.valid[i] = 1;
+  });
   return f;
 }
 
@@ -77,9 +86,13 @@ void TrackStore::push(const Frame& frame) {
                                 std::to_string(last_step_));
   }
   last_step_ = frame.step;
+  // Agents come sorted by id, as the tracks are: one walk finds them all.
+  auto walk = tracks_.begin();
   for (const AgentState& a : frame.agents) {
     check_finite(a, frame.time_s);
-    AgentTrack& t = tracks_[a.id];
+    while (walk != tracks_.end() && walk->first < a.id) ++walk;
+    if (walk == tracks_.end() || walk->first != a.id) walk = tracks_.try_emplace(walk, a.id);
+    AgentTrack& t = walk->second;
     t.agent_class = a.agent_class;
     if (t.vclass != a.vclass) t.vclass = a.vclass;  // compared first: assigning every step would copy
     if (a.teleported && !t.entries.empty()) ++t.segment;
@@ -97,7 +110,8 @@ void TrackStore::push(const Frame& frame) {
   const std::int64_t sample_step = frame.step - kFutureSteps;
   if (is_sample_step(sample_step)) {
     std::vector<Sample> now = samples_at(sample_step);
-    ready_.insert(ready_.end(), std::make_move_iterator(now.begin()), std::make_move_iterator(now.end()));
+    if (ready_.empty()) ready_ = std::move(now);  // a Sample is kilobytes: not moved one by one
+    else ready_.insert(ready_.end(), std::make_move_iterator(now.begin()), std::make_move_iterator(now.end()));
   }
 }
 
@@ -131,10 +145,11 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     present.push_back({&id, &t, now, std::move(states), full});
   }
   std::vector<Sample> out;
+  out.reserve(static_cast<std::size_t>(std::count_if(present.begin(), present.end(), [](const Present& p) { return p.full; })));
   const double radius_sq = params_.neighbour_radius_m * params_.neighbour_radius_m;
   for (const Present& p : present) {
     if (!p.full) continue;
-    Sample s;
+    Sample& s = out.emplace_back();
     s.agent_id = *p.id;
     s.agent_class = p.track->agent_class;
     s.vclass = p.track->vclass;
@@ -150,7 +165,6 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
       if (dx * dx + dy * dy > radius_sq) continue;
       s.neighbours.push_back({*o.id, o.track->agent_class, o.track->vclass, o.states});
     }
-    out.push_back(std::move(s));
   }
   return out;
 }

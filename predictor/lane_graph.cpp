@@ -3,6 +3,7 @@
 #include <nanoflann.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <mutex>
 #include <numbers>
@@ -98,6 +99,11 @@ struct LaneGraph::SpatialIndex {
   };
   ClassTree classes[3];
   std::unordered_map<std::string, LaneId> lane_by_id;
+  // Where a lane change from a node lands, per node and side (left, right):
+  // each entry computed on first use. Threads may compute one twice, with the
+  // same result.
+  std::once_flag lane_changes_allocated;
+  std::unique_ptr<std::atomic<NodeId>[]> lane_change_node;
 
   const ClassTree& tree_for(AgentClass c, const std::vector<Lane>& lanes, const std::vector<LaneNode>& nodes) {
     ClassTree& t = classes[static_cast<int>(c)];
@@ -266,6 +272,22 @@ NodeId LaneGraph::node_at(LaneId lane_id, double arc_length_m) const {
   const double step = total / static_cast<double>(lane.node_count - 1);
   const double clamped = std::clamp(arc_length_m, 0.0, total);
   return lane.first_node + static_cast<NodeId>(std::lround(clamped / step));
+}
+
+NodeId LaneGraph::lane_change_node(NodeId from, LaneSide side) const {
+  std::call_once(index_->lane_changes_allocated, [&] {
+    index_->lane_change_node = std::make_unique<std::atomic<NodeId>[]>(2 * nodes_.size());
+    for (std::size_t i = 0; i < 2 * nodes_.size(); ++i) index_->lane_change_node[i].store(kNoId, std::memory_order_relaxed);
+  });
+  std::atomic<NodeId>& cached = index_->lane_change_node[2 * std::size_t{from} + (side == LaneSide::left ? 0 : 1)];
+  NodeId to = cached.load(std::memory_order_relaxed);
+  if (to != kNoId) return to;
+  const Lane& lane = lanes_[nodes_.at(from).lane];
+  const LaneId target = side == LaneSide::left ? lane.left.lane : lane.right.lane;
+  if (target == kNoId) return kNoId;
+  to = nearest_node_on_lane(target, nodes_[from].position);
+  cached.store(to, std::memory_order_relaxed);
+  return to;
 }
 
 NodeId LaneGraph::nearest_node_on_lane(LaneId lane_id, const Eigen::Vector2d& point) const {

@@ -67,6 +67,8 @@ struct LaneGraphOptions {
 };
 
 /// A neighbouring lane on the same edge, and which classes may change onto it.
+enum class LaneSide : std::uint8_t { left, right };
+
 struct LaneChange {
   LaneId lane = kNoId;  ///< kNoId when there is no neighbour on that side.
   VClassSet vclasses;   ///< vClasses for which the markings allow the change and both lanes admit the class.
@@ -146,6 +148,11 @@ class LaneGraph {
   /// The node of `lane` nearest to `point`, searched near the arc length that the
   /// point projects to. Used for lane changes between parallel lanes.
   NodeId nearest_node_on_lane(LaneId lane, const Eigen::Vector2d& point) const;
+
+  /// The node a lane change from `from` to its lane's `side` neighbour lands on:
+  /// nearest_node_on_lane of that lane at `from`, remembered (road-graph
+  /// expansions ask for the same ones again and again). kNoId without a lane there.
+  NodeId lane_change_node(NodeId from, LaneSide side) const;
 
   /// Up to k nodes of lanes permitting `agent_class`, nearest first.
   std::vector<NodeHit> nearest_nodes(const Eigen::Vector2d& point, std::size_t k, AgentClass agent_class) const;

@@ -176,9 +176,10 @@ RoadGraph expand_road_graph(const LaneGraph& graph, const std::vector<NodeId>& s
       for (LaneId next : lane.successors) relax(node, time_s, speed, graph.lane(next).first_node);
     }
     if (params.lane_changes) {
-      for (const LaneChange* change : {&lane.left, &lane.right}) {
-        if (change->lane == kNoId || !change->vclasses.contains(params.vclass)) continue;
-        relax(node, time_s, speed, graph.nearest_node_on_lane(change->lane, n.position));
+      for (const LaneSide side : {LaneSide::left, LaneSide::right}) {
+        const LaneChange& change = side == LaneSide::left ? lane.left : lane.right;
+        if (change.lane == kNoId || !change.vclasses.contains(params.vclass)) continue;
+        relax(node, time_s, speed, graph.lane_change_node(node, side));
       }
     }
   }

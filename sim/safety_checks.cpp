@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
 
 #include "bridge/motion_metrics.hpp"
 
@@ -17,27 +16,36 @@ std::vector<SafetyEvent> check_safety(const Frame& frame, const LaneGraph& graph
   // that touch have centres at most that far apart, so in neighbouring cells.
   double kCell = 5.0;
   for (const AgentState& a : agents) kCell = std::max(kCell, std::hypot(a.length_m, a.width_m));
-  auto key = [](long cx, long cy) { return (static_cast<std::int64_t>(cx) << 32) ^ static_cast<std::uint32_t>(cy); };
-  std::unordered_map<std::int64_t, std::vector<std::size_t>> cells;
-  cells.reserve(agents.size());
+  // Ordered by column, then row: a column's three neighbouring cells are one key range.
+  auto key = [](long cx, long cy) {
+    return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(cx) ^ 0x80000000u) << 32) |
+           (static_cast<std::uint32_t>(cy) ^ 0x80000000u);
+  };
+  auto cell_of = [&](const AgentState& a) {
+    return std::pair{std::lround(std::floor(a.centre_m.x() / kCell)), std::lround(std::floor(a.centre_m.y() / kCell))};
+  };
+  // (cell, agent) sorted by cell: a cell's agents are one range. Reused: this
+  // runs every step.
+  thread_local std::vector<std::pair<std::uint64_t, std::size_t>> cells;
+  cells.clear();
   for (std::size_t i = 0; i < agents.size(); ++i) {
-    cells[key(std::lround(std::floor(agents[i].centre_m.x() / kCell)), std::lround(std::floor(agents[i].centre_m.y() / kCell)))]
-        .push_back(i);
+    const auto [cx, cy] = cell_of(agents[i]);
+    cells.emplace_back(key(cx, cy), i);
   }
+  std::sort(cells.begin(), cells.end());
   for (std::size_t i = 0; i < agents.size(); ++i) {
     const AgentState& a = agents[i];
-    const long cx = std::lround(std::floor(a.centre_m.x() / kCell)), cy = std::lround(std::floor(a.centre_m.y() / kCell));
+    const auto [cx, cy] = cell_of(a);
     for (long dx = -1; dx <= 1; ++dx) {
-      for (long dy = -1; dy <= 1; ++dy) {
-        const auto it = cells.find(key(cx + dx, cy + dy));
-        if (it == cells.end()) continue;
-        for (std::size_t j : it->second) {
-          if (j <= i) continue;  // each pair once (agents are sorted by id, so agent < other)
-          const AgentState& b = agents[j];
-          if (!params.pedestrian_pairs && a.agent_class == AgentClass::pedestrian && b.agent_class == AgentClass::pedestrian) continue;
-          if (boxes_overlap(a.centre_m, a.heading_rad, a.length_m, a.width_m, b.centre_m, b.heading_rad, b.length_m, b.width_m)) {
-            events.push_back({frame.time_s, SafetyEventType::collision, a.id, b.id});
-          }
+      const std::uint64_t last = key(cx + dx, cy + 1);
+      auto it = std::lower_bound(cells.begin(), cells.end(), std::pair{key(cx + dx, cy - 1), std::size_t{0}});
+      for (; it != cells.end() && it->first <= last; ++it) {
+        const std::size_t j = it->second;
+        if (j <= i) continue;  // each pair once (agents are sorted by id, so agent < other)
+        const AgentState& b = agents[j];
+        if (!params.pedestrian_pairs && a.agent_class == AgentClass::pedestrian && b.agent_class == AgentClass::pedestrian) continue;
+        if (boxes_overlap(a.centre_m, a.heading_rad, a.length_m, a.width_m, b.centre_m, b.heading_rad, b.length_m, b.width_m)) {
+          events.push_back({frame.time_s, SafetyEventType::collision, a.id, b.id});
         }
       }
     }

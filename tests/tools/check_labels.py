@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent check of a dataset's violation labels (schema 5): recomputes
+"""Independent check of a dataset's violation labels (schema 5 and later): recomputes
 every sample's label from /violations and /violation_phases (the earliest
 phase [start_s, end_s) of its target with a step in (t, t + 8 s]) and compares it with
 samples/violation and samples/violation_phase. Also prints, for comparison,
