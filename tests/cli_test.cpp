@@ -244,31 +244,28 @@ warmup: 1
   EXPECT_NE(stale.exit_code, 0);
   EXPECT_NE(stale.stderr_text.find("old.h5: dataset schema version 4"), std::string::npos) << stale.stderr_text;
 
-  // A sample whose agent_row names another agent's row is refused by field, not read as that agent's states.
-  const auto crossed = dir / "crossed.h5";
-  std::filesystem::copy_file(out, crossed);
-  ASSERT_EQ(run_process({system_python(), "-c",
-                         "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); r=f['samples/agent_row']; "
-                         "i=int((f['agents/agent_id'][:] != f['agents/agent_id'][r[0]]).argmax()); r[0]=i",
-                         crossed.string()},
-                        {.check = false}).exit_code, 0);
-  const ProcessResult misjoined = cli({"intents", "fit-static", crossed.string(), "-k", "8", "-o", (dir / "crossed.json").string()});
-  EXPECT_NE(misjoined.exit_code, 0);
-  EXPECT_NE(misjoined.stderr_text.find("samples/agent_row[0] is not the row of"), std::string::npos) << misjoined.stderr_text;
-  EXPECT_FALSE(std::filesystem::exists(dir / "crossed.json"));
-
-  // An /agents row whose track is another agent's is refused by field too.
-  const auto retracked = dir / "retracked.h5";
-  std::filesystem::copy_file(out, retracked);
-  ASSERT_EQ(run_process({system_python(), "-c",
-                         "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); t=f['agents/track']; "
-                         "i=int((f['tracks/agent_id'][:] != f['agents/agent_id'][0]).argmax()); t[0]=i",
-                         retracked.string()},
-                        {.check = false}).exit_code, 0);
-  const ProcessResult wrong_track = cli({"intents", "fit-static", retracked.string(), "-k", "8", "-o", (dir / "retracked.json").string()});
-  EXPECT_NE(wrong_track.exit_code, 0);
-  EXPECT_NE(wrong_track.stderr_text.find("agents/track[0] is not a track of"), std::string::npos) << wrong_track.stderr_text;
-  EXPECT_FALSE(std::filesystem::exists(dir / "retracked.json"));
+  // A copy edited by `python_edit` (h5py, the file as f) is refused by field,
+  // with a message containing `expected`, and no output.
+  auto expect_refused = [&](const std::string& name, const std::string& python_edit, const std::string& expected) {
+    const auto edited = dir / (name + ".h5");
+    std::filesystem::copy_file(out, edited);
+    ASSERT_EQ(run_process({system_python(), "-c", "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); " + python_edit, edited.string()},
+                          {.check = false}).exit_code, 0);
+    const ProcessResult r = cli({"intents", "fit-static", edited.string(), "-k", "8", "-o", (dir / (name + ".json")).string()});
+    EXPECT_NE(r.exit_code, 0) << name;
+    EXPECT_NE(r.stderr_text.find(expected), std::string::npos) << r.stderr_text;
+    EXPECT_FALSE(std::filesystem::exists(dir / (name + ".json"))) << name;
+  };
+  // A sample whose agent_row names another agent's row, not read as that agent's states.
+  expect_refused("crossed",
+                 "r=f['samples/agent_row']; i=int((f['agents/agent_id'][:] != f['agents/agent_id'][r[0]]).argmax()); r[0]=i",
+                 "samples/agent_row[0] is not the row of");
+  // An /agents row whose track is another agent's.
+  expect_refused("retracked",
+                 "t=f['agents/track']; i=int((f['tracks/agent_id'][:] != f['agents/agent_id'][0]).argmax()); t[0]=i",
+                 "agents/track[0] is not a track of");
+  // A track whose states would run past /states.
+  expect_refused("overrun", "b=f['tracks/state_begin']; b[0]=f['states'].shape[0]", "tracks row 0 runs past /states");
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
