@@ -4,8 +4,10 @@
 // subscription_floor.hpp), in the same run: wall-time ratios with sampling and
 // HDF5 writing included, for libsumo and libtraci, in plain traffic (the
 // scenario's violations switched off). libsumo's record and the floor are
-// alternated, best of two each: the VM is noisy. When the scenario injects
-// violations, a last libsumo run with them gives their extra cost.
+// alternated, best of two each: the VM is noisy. The floor once more beside a
+// busy thread shows what a second busy core costs the simulation here (on this
+// VM, much). When the scenario injects violations, a last libsumo run with
+// them gives their extra cost.
 //
 //   build/tests/bench/bench_record [--scenario FILE] [--cache DIR]
 
@@ -60,6 +62,7 @@ int main(int argc, char** argv) {
     stats[0] = record_dataset(scenario, options, out);
     wall[0] = std::min(wall[0], seconds_since(t));
   }
+  const double busy_floor_s = bench::step_all_beside_a_busy_core(compiled.sumocfg.string(), scenario.duration_s, agent_steps);
   options.session.backend = SumoBackend::libtraci;
   t = std::chrono::steady_clock::now();
   stats[1] = record_dataset(scenario, options, out);
@@ -77,6 +80,8 @@ int main(int argc, char** argv) {
   std::printf("scenario: %s, %.0f simulated s, %zu samples\n", scenario.name.c_str(), scenario.duration_s, stats[0].samples);
   std::printf("bare sumo -c                : %7.2f s\n", bare_s);
   std::printf("subscription floor          : %7.2f s  (libsumo stepping and reading what record samples)\n", floor_s);
+  std::printf("floor beside a busy core    : %7.2f s  %.2fx the floor (record's writer thread keeps the other core busy)\n",
+              busy_floor_s, busy_floor_s / floor_s);
   for (int b = 0; b < 2; ++b) {
     std::printf("record (%-8s)           : %7.2f s  ratio %.2fx  (SUMO + TraCI %.2f s, samples %.2f s, waiting for HDF5 %.2f s)\n",
                 b == 0 ? "libsumo" : "libtraci", wall[b], wall[b] / bare_s, stats[b].simulate_s, stats[b].samples_s,
