@@ -6,6 +6,7 @@
 #include "bridge/state_tracks.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <map>
 #include <optional>
@@ -630,9 +631,10 @@ class Reader {
   }
 
   // Every /agents row, with its states: a window of its track in /states.
-  std::vector<NeighbourTrack> agents() {
-    const auto ids = strings("agents/agent_id");
-    const std::size_t n = ids.size();
+  // `times_s` is agents/time_s, which each row's step must match.
+  std::vector<NeighbourTrack> agents(const std::vector<double>& times_s, double step_length_s) {
+    const std::size_t n = times_s.size();
+    const auto ids = strings("agents/agent_id", n);
     const auto classes = numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n);
     const auto vclasses = strings("agents/vclass", n);
     const auto steps = numbers<std::int64_t>("agents/step", H5T_NATIVE_INT64, 1, n);
@@ -651,6 +653,10 @@ class Reader {
     std::vector<NeighbourTrack> out(n);
     for (std::size_t j = 0; j < n; ++j) {
       if (classes[j] > 2) throw std::runtime_error(path_ + ": agents/class[" + std::to_string(j) + "] is not 0, 1 or 2");
+      if (steps[j] != std::llround(times_s[j] / step_length_s)) {
+        throw std::runtime_error(path_ + ": agents/step[" + std::to_string(j) + "] is " + std::to_string(steps[j]) +
+                                 ", not the step of agents/time_s (" + std::to_string(times_s[j]) + " s)");
+      }
       const std::uint64_t k = tracks[j];
       const std::int64_t at = k < track_ids.size() ? steps[j] - firsts[k] : -1;
       if (k >= track_ids.size() || track_ids[k] != ids[j] || at < 0 || at >= counts[k] || valid[begins[k] + static_cast<std::uint64_t>(at)] == 0) {
@@ -701,8 +707,8 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   ds.signals = r.signals(ds.runs.size());
   // /agents rows, their states shared by every sample that names them; a
   // sample's own states are its target's row.
-  const std::vector<NeighbourTrack> agents = r.agents();
-  const auto agent_times = r.numbers<double>("agents/time_s", H5T_NATIVE_DOUBLE, 1, agents.size());
+  const auto agent_times = r.numbers<double>("agents/time_s", H5T_NATIVE_DOUBLE, 1);
+  const std::vector<NeighbourTrack> agents = r.agents(agent_times, ds.meta.step_length_s);
   const auto agent_runs = r.numbers<std::uint16_t>("agents/run", H5T_NATIVE_UINT16, 1, agents.size());
   std::vector<std::uint64_t> refs;
   if (with_neighbours) refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);

@@ -264,6 +264,8 @@ warmup: 1
   expect_refused("retracked",
                  "t=f['agents/track']; i=int((f['tracks/agent_id'][:] != f['agents/agent_id'][0]).argmax()); t[0]=i",
                  "agents/track[0] is not a track of");
+  // A row whose step is not its time's (the two must agree: the step finds its states).
+  expect_refused("restepped", "s=f['agents/step']; s[0]=s[0]+1", "agents/step[0] is");
   // A track whose states would run past /states.
   expect_refused("overrun", "b=f['tracks/state_begin']; b[0]=f['states'].shape[0]", "tracks row 0 runs past /states");
 }
