@@ -279,13 +279,14 @@ NodeId LaneGraph::lane_change_node(NodeId from, LaneSide side) const {
     index_->lane_change_node = std::make_unique<std::atomic<NodeId>[]>(2 * nodes_.size());
     for (std::size_t i = 0; i < 2 * nodes_.size(); ++i) index_->lane_change_node[i].store(kNoId, std::memory_order_relaxed);
   });
+  const LaneNode& start = nodes_.at(from);  // checked before it indexes the cache
   std::atomic<NodeId>& cached = index_->lane_change_node[2 * std::size_t{from} + (side == LaneSide::left ? 0 : 1)];
   NodeId to = cached.load(std::memory_order_relaxed);
   if (to != kNoId) return to;
-  const Lane& lane = lanes_[nodes_.at(from).lane];
+  const Lane& lane = lanes_[start.lane];
   const LaneId target = side == LaneSide::left ? lane.left.lane : lane.right.lane;
   if (target == kNoId) return kNoId;
-  to = nearest_node_on_lane(target, nodes_[from].position);
+  to = nearest_node_on_lane(target, start.position);
   cached.store(to, std::memory_order_relaxed);
   return to;
 }

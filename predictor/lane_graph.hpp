@@ -66,9 +66,10 @@ struct LaneGraphOptions {
   double max_node_spacing_m = 1.0;  ///< Centrelines are resampled so consecutive nodes are at most this far apart.
 };
 
-/// A neighbouring lane on the same edge, and which classes may change onto it.
+/// Which neighbour of a lane: to its left or to its right.
 enum class LaneSide : std::uint8_t { left, right };
 
+/// A neighbouring lane on the same edge, and which classes may change onto it.
 struct LaneChange {
   LaneId lane = kNoId;  ///< kNoId when there is no neighbour on that side.
   VClassSet vclasses;   ///< vClasses for which the markings allow the change and both lanes admit the class.
