@@ -27,11 +27,19 @@ void check_finite(const AgentState& a, double time_s) {
 
 }  // namespace
 
-TrackStore::TrackStore(TrackStoreParams params) : params_(params) {
-  if (!(params_.step_length_s > 0.0)) throw std::invalid_argument("TrackStore: step length must be positive");
-  every_steps_ = std::max<std::int64_t>(1, std::llround(params_.sample_every_s / params_.step_length_s));
-  warmup_steps_ = std::llround(params_.warmup_s / params_.step_length_s);
+SampleSchedule::SampleSchedule(const TrackStoreParams& params)
+    : step_length_s_(params.step_length_s), end_s_(params.end_s) {
+  if (!(step_length_s_ > 0.0)) throw std::invalid_argument("TrackStore: step length must be positive");
+  every_steps_ = std::max<std::int64_t>(1, std::llround(params.sample_every_s / step_length_s_));
+  warmup_steps_ = std::llround(params.warmup_s / step_length_s_);
 }
+
+bool SampleSchedule::is_sample_step(std::int64_t step) const {
+  return step >= warmup_steps_ && (step - warmup_steps_) % every_steps_ == 0 &&
+         static_cast<double>(step + kFutureSteps) * step_length_s_ <= end_s_ + 1e-9;
+}
+
+TrackStore::TrackStore(TrackStoreParams params) : params_(params), schedule_(params) {}
 
 const TrackStore::Entry* TrackStore::at(const AgentTrack& t, std::int64_t step) {
   // Entries are almost always consecutive steps: try the direct index first.
@@ -107,17 +115,11 @@ void TrackStore::push(const Frame& frame) {
     else ++it;
   }
 
-  const std::int64_t sample_step = frame.step - kFutureSteps;
-  if (is_sample_step(sample_step)) {
-    std::vector<Sample> now = samples_at(sample_step);
+  if (schedule_.completes_samples(frame.step)) {
+    std::vector<Sample> now = samples_at(frame.step - kFutureSteps);
     if (ready_.empty()) ready_ = std::move(now);  // a Sample is kilobytes: not moved one by one
     else ready_.insert(ready_.end(), std::make_move_iterator(now.begin()), std::make_move_iterator(now.end()));
   }
-}
-
-bool TrackStore::is_sample_step(std::int64_t step) const {
-  return step >= warmup_steps_ && (step - warmup_steps_) % every_steps_ == 0 &&
-         static_cast<double>(step + kFutureSteps) * params_.step_length_s <= params_.end_s + 1e-9;
 }
 
 std::vector<Sample> TrackStore::take_ready() { return std::exchange(ready_, {}); }
@@ -153,7 +155,7 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     s.agent_id = *p.id;
     s.agent_class = p.track->agent_class;
     s.vclass = p.track->vclass;
-    s.time_s = static_cast<double>(step) * params_.step_length_s;
+    s.time_s = schedule_.time_s(step);
     s.seed = params_.seed;
     s.lane_id = p.now->lane_id;
     s.track = p.states->track;

@@ -81,6 +81,26 @@ struct TrackStoreParams {
   std::uint64_t seed = 0;
 };
 
+/// When samples are cut (steps since the start): from the warm-up on, every
+/// sample_every_s, while the 8 s future fits before end_s. A sample at `step`
+/// is complete with the frame of step + kFutureSteps.
+class SampleSchedule {
+ public:
+  /// Throws std::invalid_argument for a step length that is not positive.
+  explicit SampleSchedule(const TrackStoreParams& params);
+  bool is_sample_step(std::int64_t step) const;
+  /// Whether the frame of `step` completes the samples at step - kFutureSteps.
+  bool completes_samples(std::int64_t step) const { return is_sample_step(step - kFutureSteps); }
+  /// The time of `step`, as samples carry it.
+  double time_s(std::int64_t step) const { return static_cast<double>(step) * step_length_s_; }
+
+ private:
+  double step_length_s_;
+  double end_s_;
+  std::int64_t every_steps_;
+  std::int64_t warmup_steps_;
+};
+
 /// Consumes frames in step order and emits each sample as soon as its future
 /// window has been simulated. Samples at one time come out sorted by agent id,
 /// so the output is deterministic.
@@ -92,9 +112,8 @@ class TrackStore {
   /// state, and for frames out of step order.
   void push(const Frame& frame);
 
-  /// Whether samples are cut at `step` (steps since the start): from the
-  /// warm-up on, every sample_every_s, while the 8 s future fits before end_s.
-  bool is_sample_step(std::int64_t step) const;
+  /// Whether samples are cut at `step` (SampleSchedule).
+  bool is_sample_step(std::int64_t step) const { return schedule_.is_sample_step(step); }
 
   /// Samples completed since the last call.
   std::vector<Sample> take_ready();
@@ -122,8 +141,7 @@ class TrackStore {
   static Future future_of(const AgentTrack& t, const Entry& now);
 
   TrackStoreParams params_;
-  std::int64_t every_steps_ = 10;
-  std::int64_t warmup_steps_ = 0;
+  SampleSchedule schedule_;
   std::int64_t last_step_ = -1;
   std::map<std::string, AgentTrack> tracks_;
   std::vector<Sample> ready_;

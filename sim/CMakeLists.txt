@@ -7,6 +7,7 @@ add_library(sim
   map_view.cpp
   progress.cpp
   record.cpp
+  run_sampler.cpp
   corner_speed.cpp
   live_scoring.cpp
   run.cpp

@@ -29,9 +29,10 @@ struct RecordStats {
   std::map<std::string, std::size_t> violations_by_type;   ///< Injected violations.
   std::map<std::string, std::size_t> samples_by_violation; ///< Sample labels, "none" included.
   std::size_t red_light_misses = 0;  ///< Red-light runs that met a light that was no longer red.
-  double simulate_s = 0.0;  ///< Wall time in SUMO steps and TraCI reads.
-  double samples_s = 0.0;   ///< Wall time cutting samples (track store) and the safety checks.
-  double write_s = 0.0;     ///< Wall time the simulation waited for HDF5 writing (which runs on its own thread).
+  double simulate_s = 0.0;  ///< Wall time in SUMO steps, TraCI reads and commands (violations, corner speeds).
+  /// Wall time cutting, labelling, checking and writing samples (RunSampler), on its own thread.
+  double samples_s = 0.0;
+  double write_s = 0.0;  ///< Wall time the simulation waited for that thread.
 };
 
 /// Records every agent with a full history every `sample_every` seconds after

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <chrono>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <set>
 #include <thread>
@@ -27,6 +28,7 @@
 #include "bridge/sumo_session.hpp"
 #include "bridge/track_store.hpp"
 #include "sim/record.hpp"
+#include "sim/run_sampler.hpp"
 #include "sim/scenario.hpp"
 #include "tests/support/nets.hpp"
 
@@ -80,6 +82,20 @@ std::vector<Sample> run_samples(const CompiledScenario& c, SumoBackend backend) 
     for (Sample& s : store.take_ready()) all.push_back(std::move(s));
   }
   return all;
+}
+
+// The frames of a whole run, to feed to more than one consumer.
+std::vector<Frame> run_frames(const CompiledScenario& c) {
+  auto session = open_session(c.sumocfg, {});
+  std::vector<Frame> frames;
+  const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
+  for (int i = 0; i < steps; ++i) frames.push_back(session->step());
+  return frames;
+}
+
+TrackStoreParams store_params(const CompiledScenario& c) {
+  return {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s, .end_s = c.duration_s,
+          .seed = c.seed};
 }
 
 // Field by field: Track has padding bytes that memcmp would compare.
@@ -392,6 +408,98 @@ TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
   }
   EXPECT_GT(compared, 100u);
   EXPECT_GT(young_with_future, 0u);
+}
+
+TEST_F(Bridge, TheSamplerThreadWritesWhatTheTrackStoreCutsWithTheLabelsOfTheirStep) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  const SumoNet net = load_sumo_net(c.net_file);
+  const std::vector<Frame> frames = run_frames(c);
+  TrackStore store(store_params(c));
+  std::vector<Sample> serial;
+  for (const Frame& f : frames) {
+    store.push(f);
+    for (Sample& s : store.take_ready()) serial.push_back(std::move(s));
+  }
+  ASSERT_GT(serial.size(), 50u);
+  const std::string labelled = serial.front().agent_id;  // said to speed at every sample time
+  const auto out = dir / "sampled.h5";
+  {
+    DatasetWriter writer(out, {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s});
+    const std::uint16_t run = writer.add_run({c.name, c.hash, c.seed, c.net_file.string(), scenario_file().string()});
+    DeviationLabeller deviations;
+    RunSampler sampler(net, writer, deviations, store_params(c), run, "tiny seed 7");
+    std::size_t completing = 0;
+    for (const Frame& f : frames) {
+      std::vector<AgentViolationLabel> labels;
+      if (sampler.completes_samples(f.step)) {
+        ++completing;
+        labels.push_back({labelled, {ViolationType::speeding, ViolationPhase::over_limit, sampler.sample_time_s(f.step)}});
+      }
+      sampler.push(f, std::move(labels));
+    }
+    const RunSamples done = sampler.finish();
+    EXPECT_EQ(done.samples, serial.size());
+    EXPECT_EQ(done.signals.times_s.size(), completing);
+    EXPECT_EQ(done.samples_by_violation.at("speeding") + done.samples_by_violation.at("none"), serial.size());
+    writer.add_events(done.events, run);
+    writer.add_signals(done.signals, run);
+    writer.commit();
+  }
+  const Dataset ds = read_dataset(out);
+  ASSERT_EQ(ds.samples.size(), serial.size());
+  std::size_t speeding = 0, with_deviation = 0;
+  for (std::size_t i = 0; i < serial.size(); ++i) {
+    const Sample& s = ds.samples[i];
+    expect_same(s, serial[i]);
+    if (s.agent_id == labelled) {
+      ++speeding;
+      EXPECT_EQ(s.violation, ViolationType::speeding) << s.time_s;
+      EXPECT_EQ(s.violation_phase, ViolationPhase::over_limit) << s.time_s;
+      EXPECT_EQ(s.violation_start_s, s.time_s);  // the label of the step that completed this sample, not of another
+    } else {
+      EXPECT_EQ(s.violation, ViolationType::none) << s.agent_id;
+    }
+    with_deviation += std::isfinite(s.deviation_m);
+  }
+  EXPECT_GT(speeding, 1u);
+  EXPECT_GT(with_deviation, 10u);  // labelled on the sampler's thread too
+}
+
+TEST_F(Bridge, ABadFrameFailsTheSamplerNamingTheRunAndTheAgentAndLeavesNoFile) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  const SumoNet net = load_sumo_net(c.net_file);
+  std::vector<Frame> frames = run_frames(c);
+  const std::size_t bad_index = frames.size() * 3 / 4;
+  TrackStore store(store_params(c));
+  std::size_t before = 0;  // the samples of the frames before the bad one
+  for (std::size_t i = 0; i < bad_index; ++i) {
+    store.push(frames[i]);
+    before += store.take_ready().size();
+  }
+  ASSERT_GT(before, 0u);
+  Frame& bad = frames[bad_index];
+  ASSERT_FALSE(bad.agents.empty());
+  bad.agents.front().heading_rad = std::numeric_limits<double>::quiet_NaN();
+  const std::string agent = bad.agents.front().id;
+  const auto out = dir / "bad.h5";
+  std::string error;
+  {
+    DatasetWriter writer(out, {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s});
+    const std::uint16_t run = writer.add_run({c.name, c.hash, c.seed, c.net_file.string(), scenario_file().string()});
+    DeviationLabeller deviations;
+    RunSampler sampler(net, writer, deviations, store_params(c), run, "tiny.yaml seed 7");
+    try {
+      for (const Frame& f : frames) sampler.push(f);
+      sampler.finish();
+    } catch (const std::runtime_error& e) {
+      error = e.what();
+    }
+    EXPECT_EQ(sampler.samples(), before);  // what came before was cut, and nothing after
+  }
+  EXPECT_NE(error.find("tiny.yaml seed 7: agent '" + agent + "'"), std::string::npos) << error;
+  EXPECT_NE(error.find("non-finite heading"), std::string::npos) << error;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_FALSE(leftovers(dir.path()));
 }
 
 TEST_F(Bridge, SignalStatesAtEverySampleTime) {

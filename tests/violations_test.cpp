@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iterator>
@@ -20,6 +21,7 @@
 #include "sim/record.hpp"
 #include "sim/scenario.hpp"
 #include "sim/violations/injector.hpp"
+#include "sim/violations/kind.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -458,6 +460,45 @@ TEST_F(Violations, OnTheBerlinNetEveryTypeInjectsWithinItsLimits) {
     EXPECT_FALSE(connected(*r.net, edge_of(track.front().state.lane_id), edge_of(track.back().state.lane_id))) << v->detail;
   }
   EXPECT_EQ(r.red_light_misses, 0u);
+}
+
+TEST(RecordBook, LabelsListEveryLabelledAgentSortedAsLabelGivesIt) {
+  // What record hands the sampler's thread at a step: every agent's label at once.
+  violations::RecordBook book;
+  const std::size_t b = book.add("veh_b", ViolationType::speeding, 10.0, "");
+  book.open_phase(b, ViolationPhase::over_limit, 12.0);
+  book.close_phase(b, 14.0);
+  const std::size_t a = book.add("veh_a", ViolationType::offroad, 20.0, "");
+  book.open_phase(a, ViolationPhase::leave_road, 20.0);  // still open
+  book.add("veh_c", ViolationType::red_light, 5.0, "");  // no behaviour yet: labels nothing
+  const std::vector<std::string> agents = {"veh_a", "veh_b", "veh_c", "veh_d"};
+  for (const double t : {0.0, 3.0, 4.0, 11.0, 13.0, 13.95, 15.0, 30.0}) {
+    const std::vector<AgentViolationLabel> all = book.labels(t, 8.0, 0.1);
+    EXPECT_TRUE(std::is_sorted(all.begin(), all.end(), [](const auto& x, const auto& y) { return x.agent < y.agent; })) << t;
+    std::size_t labelled = 0;
+    for (const std::string& agent : agents) {
+      const ViolationLabel one = book.label(agent, t, 8.0, 0.1);
+      const auto it = std::find_if(all.begin(), all.end(), [&](const AgentViolationLabel& l) { return l.agent == agent; });
+      if (one.type == ViolationType::none) {
+        EXPECT_EQ(it, all.end()) << agent << " at " << t;
+        continue;
+      }
+      ++labelled;
+      ASSERT_NE(it, all.end()) << agent << " at " << t;
+      EXPECT_EQ(it->label.type, one.type);
+      EXPECT_EQ(it->label.phase, one.phase);
+      EXPECT_EQ(it->label.start_s, one.start_s);
+    }
+    EXPECT_EQ(all.size(), labelled) << t;
+  }
+  // The windows (t, t + 8]: at 4 s only the speeding, at 13 s both, at 30 s the open off-road drive.
+  ASSERT_EQ(book.labels(4.0, 8.0, 0.1).size(), 1u);
+  EXPECT_EQ(book.labels(4.0, 8.0, 0.1)[0].agent, "veh_b");
+  ASSERT_EQ(book.labels(13.0, 8.0, 0.1).size(), 2u);
+  EXPECT_EQ(book.labels(13.0, 8.0, 0.1)[0].agent, "veh_a");
+  EXPECT_TRUE(book.labels(3.0, 8.0, 0.1).empty());
+  ASSERT_EQ(book.labels(30.0, 8.0, 0.1).size(), 1u);
+  EXPECT_EQ(book.labels(30.0, 8.0, 0.1)[0].label.phase, ViolationPhase::leave_road);
 }
 
 TEST(ViolationSpecs, BadValuesNameTheKeyAndLine) {

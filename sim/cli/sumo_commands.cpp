@@ -117,7 +117,8 @@ void register_sumo_commands(CLI::App& app) {
     if (stats.violations_by_type.contains("red_light")) {
       std::printf("red-light runs that did not enter the junction on red: %zu\n", stats.red_light_misses);
     }
-    std::printf("time: SUMO + TraCI %.1f s, samples %.1f s, waiting for HDF5 %.1f s\n", stats.simulate_s, stats.samples_s, stats.write_s);
+    std::printf("time: SUMO + TraCI %.1f s; samples and HDF5 %.1f s, on their own thread; waiting for them %.1f s\n",
+                stats.simulate_s, stats.samples_s, stats.write_s);
   });
 
   CLI::App* dataset = app.add_subcommand("dataset", "Inspect recorded datasets");

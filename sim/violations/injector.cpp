@@ -223,6 +223,10 @@ ViolationLabel ViolationInjector::label(const std::string& agent, double time_s,
   return impl_->book.label(agent, time_s, horizon_s, impl_->road.step_s());
 }
 
+std::vector<AgentViolationLabel> ViolationInjector::labels(double time_s, double horizon_s) const {
+  return impl_->book.labels(time_s, horizon_s, impl_->road.step_s());
+}
+
 std::size_t ViolationInjector::red_light_misses() const { return impl_->book.red_light_misses; }
 
 bool ViolationInjector::scripts(const std::string& agent) const {

@@ -35,6 +35,12 @@ struct ViolationLabel {
   double start_s = std::numeric_limits<double>::quiet_NaN();  ///< When the phase began.
 };
 
+/// One agent's label (ViolationInjector::labels).
+struct AgentViolationLabel {
+  std::string agent;
+  ViolationLabel label;
+};
+
 class ViolationInjector {
  public:
   ViolationInjector(const ViolationsSpec& spec, const SumoNet& net, std::uint64_t seed, double step_length_s);
@@ -60,6 +66,10 @@ class ViolationInjector {
   /// The earliest violation phase of `agent` that overlaps the window
   /// (time_s, time_s + horizon_s].
   ViolationLabel label(const std::string& agent, double time_s, double horizon_s) const;
+  /// label() of every agent labelled in that window, sorted by agent; the
+  /// others are unlabelled. The book changes as violations go on, so the
+  /// samples at time_s are labelled from this at the step that completes them.
+  std::vector<AgentViolationLabel> labels(double time_s, double horizon_s) const;
   /// Whether a scripted violation drives `agent` now (its position is ours, not SUMO's driver's).
   bool scripts(const std::string& agent) const;
   /// Red-light runs whose vehicle did not enter the junction on red after all.

@@ -93,6 +93,8 @@ class RecordBook {
   const std::vector<ViolationRecord>& records() const { return records_; }
   /// The earliest phase of `agent` with a step in (time_s, time_s + horizon_s].
   ViolationLabel label(const std::string& agent, double time_s, double horizon_s, double step_s) const;
+  /// label() of every agent whose label is not none, sorted by agent.
+  std::vector<AgentViolationLabel> labels(double time_s, double horizon_s, double step_s) const;
 
   std::size_t red_light_misses = 0;  ///< Red-light runs that did not enter on red.
 

@@ -164,6 +164,16 @@ ViolationLabel RecordBook::label(const std::string& agent, double time_s, double
   return best;
 }
 
+std::vector<AgentViolationLabel> RecordBook::labels(double time_s, double horizon_s, double step_s) const {
+  std::vector<AgentViolationLabel> out;
+  for (const auto& [agent, records] : records_of_) {
+    const ViolationLabel l = label(agent, time_s, horizon_s, step_s);
+    if (l.type != ViolationType::none) out.push_back({agent, l});
+  }
+  std::sort(out.begin(), out.end(), [](const AgentViolationLabel& a, const AgentViolationLabel& b) { return a.agent < b.agent; });
+  return out;
+}
+
 void ScriptedRun::start(const std::string& id, ViolationPhase phase, double time_s, SumoSession& session, RecordBook& book) {
   session.set_lane_change_mode(id, 0);
   book.open_phase(record(), phase, time_s);
