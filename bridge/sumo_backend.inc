@@ -43,6 +43,7 @@ AgentClass class_of_vclass(const std::string& vclass) {
   return AgentClass::vehicle;
 }
 
+#ifndef USE_LIBSUMO  // subscription results: libtraci's only
 double as_double(const TraCIResults& r, int var) {
   const auto it = r.find(var);
   if (it == r.end()) return std::nan("");
@@ -54,6 +55,7 @@ std::string as_string(const TraCIResults& r, int var) {
   if (it == r.end()) return {};
   return static_cast<const TraCIString&>(*it->second).value;
 }
+#endif
 
 std::string read_text(const std::filesystem::path& path) {
   std::ifstream in(path);
@@ -69,10 +71,13 @@ double heading_from_sumo_angle(double angle_deg) {
   return std::remainder((90.0 - angle_deg) * std::numbers::pi / 180.0, 2.0 * std::numbers::pi);
 }
 
+#ifndef USE_LIBSUMO
 // As few variables as the samples need: every subscribed value costs an
-// allocation per agent per step. Acceleration is the speed change over the step,
-// which is what SUMO reports as the last step's acceleration.
+// allocation per agent per step. Acceleration is the speed change over the
+// step, which is what SUMO reports as the last step's acceleration. Over
+// libtraci only: in process, the getters are cheaper (Session::read_agents).
 const std::vector<int> kAgentVars = {libsumo::VAR_POSITION, libsumo::VAR_ANGLE, libsumo::VAR_SPEED, libsumo::VAR_LANE_ID};
+#endif
 
 #ifdef USE_LIBSUMO
 std::atomic<bool> g_libsumo_open{false};
@@ -168,10 +173,12 @@ class Session final : public SumoSession {
     open_ = true;
     try {
       api::Simulation::subscribe(std::vector<int>{libsumo::VAR_DEPARTED_VEHICLES_IDS, libsumo::VAR_DEPARTED_PERSONS_IDS,
-                                                  libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS});
-      for (const std::string& tl : api::TrafficLight::getIDList()) {
-        api::TrafficLight::subscribe(tl, std::vector<int>{libsumo::TL_RED_YELLOW_GREEN_STATE});
-      }
+                                                  libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS, libsumo::VAR_ARRIVED_VEHICLES_IDS,
+                                                  libsumo::VAR_ARRIVED_PERSONS_IDS});
+      traffic_lights_ = sorted(api::TrafficLight::getIDList());
+#ifndef USE_LIBSUMO
+      for (const std::string& tl : traffic_lights_) api::TrafficLight::subscribe(tl, std::vector<int>{libsumo::TL_RED_YELLOW_GREEN_STATE});
+#endif
     } catch (const std::exception& e) {
       die("SUMO failed after start", e.what());
     }
@@ -187,28 +194,15 @@ class Session final : public SumoSession {
       frame.time_s = api::Simulation::getTime();
       time_s_ = frame.time_s;
       const TraCIResults sim = api::Simulation::getSubscriptionResults();
-      subscribe_new(sim, libsumo::VAR_DEPARTED_VEHICLES_IDS, false);
-      subscribe_new(sim, libsumo::VAR_DEPARTED_PERSONS_IDS, true);
-      const auto vehicles = api::Vehicle::getAllSubscriptionResults();
-      const auto persons = api::Person::getAllSubscriptionResults();
-      frame.agents.reserve(vehicles.size() + persons.size());
-      const std::vector<std::string>& teleported = id_list(sim, libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS);
-      for (const auto& [id, r] : vehicles) {
-        if (!on_map(r)) continue;
-        frame.agents.push_back(state_of(id, r, false));
-        frame.agents.back().teleported = std::find(teleported.begin(), teleported.end(), id) != teleported.end();
+      note_departed(sim, libsumo::VAR_DEPARTED_VEHICLES_IDS, false);
+      note_departed(sim, libsumo::VAR_DEPARTED_PERSONS_IDS, true);
+      read_agents(frame, id_list(sim, libsumo::VAR_TELEPORT_ENDING_VEHICLES_IDS));
+      read_signals(frame);
+      // Forgotten when SUMO is done with them, not when they are out of sight:
+      // a teleporting vehicle is in no list, and comes back.
+      for (const int arrived : {libsumo::VAR_ARRIVED_VEHICLES_IDS, libsumo::VAR_ARRIVED_PERSONS_IDS}) {
+        for (const std::string& id : id_list(sim, arrived)) known_.erase(id);
       }
-      const auto vehicles_end = static_cast<std::ptrdiff_t>(frame.agents.size());
-      for (const auto& [id, r] : persons) {
-        if (on_map(r)) frame.agents.push_back(state_of(id, r, true));
-      }
-      // Both come sorted by id (std::map): merged, not sorted afresh.
-      std::inplace_merge(frame.agents.begin(), frame.agents.begin() + vehicles_end, frame.agents.end(),
-                         [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
-      for (const auto& [id, r] : api::TrafficLight::getAllSubscriptionResults()) {
-        frame.signals.push_back({id, as_string(r, libsumo::TL_RED_YELLOW_GREEN_STATE)});
-      }
-      forget_departed(vehicles, persons);
     } catch (const SumoError&) {
       throw;
     } catch (const std::exception& e) {
@@ -371,59 +365,125 @@ class Session final : public SumoSession {
     return it == sim.end() ? none : static_cast<const TraCIStringList&>(*it->second).value;
   }
 
-  void subscribe_new(const TraCIResults& sim, int var, bool persons) {
+  // Facts of newly departed agents that do not change; over libtraci, their
+  // variables are subscribed too.
+  void note_departed(const TraCIResults& sim, int var, bool persons) {
     for (const std::string& id : id_list(sim, var)) {
       Known k{};
       if (persons) {
-        api::Person::subscribe(id, kAgentVars);
         k = {AgentClass::pedestrian, api::Person::getLength(id), api::Person::getWidth(id), "pedestrian"};
       } else {
-        api::Vehicle::subscribe(id, kAgentVars);
         const std::string vclass = api::Vehicle::getVehicleClass(id);
         k = {class_of_vclass(vclass), api::Vehicle::getLength(id), api::Vehicle::getWidth(id), vclass};
       }
       known_[id] = k;
+#ifndef USE_LIBSUMO
+      if (persons) api::Person::subscribe(id, kAgentVars);
+      else api::Vehicle::subscribe(id, kAgentVars);
+#endif
     }
   }
 
+  // An agent's variables as TraCI reports them.
+  struct Reported {
+    Eigen::Vector2d front_m;  // a vehicle's front-bumper centre; a person's centre
+    double angle_deg = 0.0;   // navigational
+    double speed_mps = 0.0;
+    std::string lane_id;
+  };
+
   // SUMO keeps a vehicle that was moved off the lanes and then left alone for a
   // while, reporting its position as INVALID_DOUBLE_VALUE: it is not in the scene.
-  static bool on_map(const TraCIResults& r) {
-    const auto pos = r.find(libsumo::VAR_POSITION);
-    if (pos == r.end()) return false;
-    const auto& p = static_cast<const TraCIPosition&>(*pos->second);
+  static bool on_map(const TraCIPosition& p) {
     return p.x != libsumo::INVALID_DOUBLE_VALUE && p.y != libsumo::INVALID_DOUBLE_VALUE;
   }
 
-  AgentState state_of(const std::string& id, const TraCIResults& r, bool person) {
+  // Every agent in the scene, sorted by id.
+  void read_agents(Frame& frame, const std::vector<std::string>& teleported) {
+    frame.agents.reserve(known_.size());
+    add_agents<api::Vehicle>(frame, false);
+    for (const std::string& id : teleported) {
+      const auto it = std::lower_bound(frame.agents.begin(), frame.agents.end(), id,
+                                       [](const AgentState& a, const std::string& b) { return a.id < b; });
+      if (it != frame.agents.end() && it->id == id) it->teleported = true;
+    }
+    const auto vehicles_end = static_cast<std::ptrdiff_t>(frame.agents.size());
+    add_agents<api::Person>(frame, true);
+    // Both come sorted by id: merged, not sorted afresh.
+    std::inplace_merge(frame.agents.begin(), frame.agents.begin() + vehicles_end, frame.agents.end(),
+                       [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
+  }
+
+  // The agents of one domain (api::Vehicle or api::Person) that are on the
+  // map, appended in id order.
+  template <class Domain>
+  void add_agents(Frame& frame, bool person) {
+#ifdef USE_LIBSUMO
+    // In process a getter is a function call, while a subscription is that
+    // call plus a wrapped, allocated copy of every value, made again each
+    // step: about a third of the simulation's time on grid_urban.
+    for (const std::string& id : sorted(Domain::getIDList())) {
+      const TraCIPosition p = Domain::getPosition(id);
+      if (on_map(p)) add_agent(frame, id, {{p.x, p.y}, Domain::getAngle(id), Domain::getSpeed(id), Domain::getLaneID(id)}, person);
+    }
+#else
+    // Over TCP one subscription read per step beats four calls per agent.
+    for (const auto& [id, r] : Domain::getAllSubscriptionResults()) {
+      const auto pos = r.find(libsumo::VAR_POSITION);
+      if (pos == r.end()) continue;
+      const auto& p = static_cast<const TraCIPosition&>(*pos->second);
+      if (!on_map(p)) continue;
+      add_agent(frame, id,
+                {{p.x, p.y}, as_double(r, libsumo::VAR_ANGLE), as_double(r, libsumo::VAR_SPEED), as_string(r, libsumo::VAR_LANE_ID)},
+                person);
+    }
+#endif
+  }
+
+  // Every traffic light's state, sorted by id; read like the agents.
+  void read_signals(Frame& frame) {
+    frame.signals.reserve(traffic_lights_.size());
+#ifdef USE_LIBSUMO
+    for (const std::string& tl : traffic_lights_) frame.signals.push_back({tl, api::TrafficLight::getRedYellowGreenState(tl)});
+#else
+    for (const auto& [id, r] : api::TrafficLight::getAllSubscriptionResults()) {
+      frame.signals.push_back({id, as_string(r, libsumo::TL_RED_YELLOW_GREEN_STATE)});
+    }
+#endif
+  }
+
+  // Appends the agent's state, from what TraCI reported this step.
+  void add_agent(Frame& frame, const std::string& id, Reported r, bool person) {
     Known& k = known_.at(id);
-    AgentState s;
+    AgentState& s = frame.agents.emplace_back();
     s.id = id;
     s.agent_class = k.agent_class;
     s.length_m = k.length_m;
     s.width_m = k.width_m;
     s.vclass = k.vclass;
-    const auto pos = r.find(libsumo::VAR_POSITION);
-    const auto& p = static_cast<const TraCIPosition&>(*pos->second);
-    const Eigen::Vector2d front(p.x, p.y);
-    const double sumo_heading = heading_from_sumo_angle(as_double(r, libsumo::VAR_ANGLE));
-    s.speed_mps = as_double(r, libsumo::VAR_SPEED);
+    const double sumo_heading = heading_from_sumo_angle(r.angle_deg);
+    s.speed_mps = r.speed_mps;
     bool placed_by_us = false;
     if (const auto placed = placed_speed_.find(id); placed != placed_speed_.end()) {
       s.speed_mps = placed->second;
       placed_speed_.erase(placed);
       placed_by_us = true;
     }
-    s.heading_rad = reported_heading(k, sumo_heading, front, s.speed_mps, person || placed_by_us);
+    s.heading_rad = reported_heading(k, sumo_heading, r.front_m, s.speed_mps, person || placed_by_us);
     const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
     // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
-    s.centre_m = front - (person ? 0.0 : 0.5 * k.length_m) * forward;
+    s.centre_m = r.front_m - (person ? 0.0 : 0.5 * k.length_m) * forward;
     s.velocity_mps = s.speed_mps * forward;
     s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
-    s.lane_id = as_string(r, libsumo::VAR_LANE_ID);
+    s.lane_id = std::move(r.lane_id);
     k.last_speed_mps = s.speed_mps;
     k.seen = true;
-    return s;
+  }
+
+  template <class Ids>
+  static Ids sorted(Ids ids) {
+    if (!std::is_sorted(ids.begin(), ids.end())) std::sort(ids.begin(), ids.end());
+    return ids;
   }
 
   // SUMO's angle, followed at a car's yaw rate (bridge/heading.hpp). Taken as
@@ -445,16 +505,6 @@ class Session final : public SumoSession {
   double step_length() {
     if (step_length_s_ <= 0.0) step_length_s_ = api::Simulation::getDeltaT();
     return step_length_s_;
-  }
-
-  // Drops cached facts of agents that have left, so ids are not kept forever.
-  template <class Map>
-  void forget_departed(const Map& vehicles, const Map& persons) {
-    if (known_.size() < 2 * (vehicles.size() + persons.size()) + 64) return;
-    for (auto it = known_.begin(); it != known_.end();) {
-      if (!vehicles.contains(it->first) && !persons.contains(it->first)) it = known_.erase(it);
-      else ++it;
-    }
   }
 
   // A TraCI command on one vehicle: SUMO rejecting it names the vehicle; a lost
@@ -562,6 +612,7 @@ class Session final : public SumoSession {
   std::int64_t steps_ = 0;
   double time_s_ = 0.0;
   double step_length_s_ = 0.0;
+  std::vector<std::string> traffic_lights_;  // sorted
   std::unordered_map<std::string, Known> known_;
   std::unordered_map<std::string, double> placed_speed_;  // vehicles placed for the coming step
 };

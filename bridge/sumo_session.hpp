@@ -1,8 +1,9 @@
 #pragma once
-// A running SUMO simulation, sampled every step through TraCI subscriptions.
+// A running SUMO simulation, sampled every step through TraCI.
 // Two backends behind one interface: libsumo (SUMO embedded in this process,
-// the default; one simulation per process) and libtraci (SUMO as a child
-// process over TCP on a free loopback port).
+// the default; one simulation per process; read by its getters) and libtraci
+// (SUMO as a child process over TCP on a free loopback port; read by
+// subscriptions, one round trip a step).
 
 #include <Eigen/Core>
 
