@@ -16,6 +16,8 @@ namespace intentloop::hdf5 {
 inline constexpr hsize_t kChunkRows = 256;
 /// For the long per-step tables (/states): fewer, larger chunks to deflate.
 inline constexpr hsize_t kStateChunkRows = 4096;
+/// Type conversion (strings) in strips of this many bytes.
+inline constexpr std::size_t kConversionBufferBytes = 64 * 1024;
 
 // An hid_t closed by the given function when it goes out of scope.
 class Handle {
@@ -87,6 +89,11 @@ class Column {
     }
     dataset_ = Handle(H5Dcreate2(parent, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose,
                       "create dataset " + name);
+    // HDF5 zeroes its type-conversion buffer (1 MiB by default) on every
+    // write that converts, as each string column's does; our batches need a
+    // small one.
+    transfer_ = Handle(H5Pcreate(H5P_DATASET_XFER), H5Pclose, "create transfer properties");
+    check(H5Pset_buffer(transfer_.get(), kConversionBufferBytes, nullptr, nullptr), "size the conversion buffer of " + name);
   }
 
   void append(const void* data, hsize_t rows) {
@@ -102,7 +109,7 @@ class Column {
     check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
           "select rows of " + name_);
     Handle mem_space(H5Screate_simple(static_cast<int>(count.size()), count.data(), nullptr), H5Sclose, "create a memory space");
-    check(H5Dwrite(dataset_.get(), type_, mem_space.get(), file_space.get(), H5P_DEFAULT, data), "write " + name_);
+    check(H5Dwrite(dataset_.get(), type_, mem_space.get(), file_space.get(), transfer_.get(), data), "write " + name_);
     rows_ += rows;
   }
 
@@ -112,6 +119,7 @@ class Column {
   std::vector<hsize_t> row_;
   hsize_t rows_ = 0;
   Handle dataset_;
+  Handle transfer_;
 };
 
 // A fixed-size byte blob in 1 MiB chunks, deflated (level 6: written once, read rarely).
