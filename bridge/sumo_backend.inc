@@ -19,6 +19,7 @@
 #include <map>
 #include <numbers>
 #include <sstream>
+#include <type_traits>
 #include <unordered_map>
 
 #include "bridge/heading.hpp"
@@ -401,14 +402,14 @@ class Session final : public SumoSession {
   // Every agent in the scene, sorted by id.
   void read_agents(Frame& frame, const std::vector<std::string>& teleported) {
     frame.agents.reserve(known_.size());
-    add_agents<api::Vehicle>(frame, false);
+    add_agents<api::Vehicle>(frame);
     for (const std::string& id : teleported) {
       const auto it = std::lower_bound(frame.agents.begin(), frame.agents.end(), id,
                                        [](const AgentState& a, const std::string& b) { return a.id < b; });
       if (it != frame.agents.end() && it->id == id) it->teleported = true;
     }
     const auto vehicles_end = static_cast<std::ptrdiff_t>(frame.agents.size());
-    add_agents<api::Person>(frame, true);
+    add_agents<api::Person>(frame);
     // Both come sorted by id: merged, not sorted afresh.
     std::inplace_merge(frame.agents.begin(), frame.agents.begin() + vehicles_end, frame.agents.end(),
                        [](const AgentState& a, const AgentState& b) { return a.id < b.id; });
@@ -417,7 +418,8 @@ class Session final : public SumoSession {
   // The agents of one domain (api::Vehicle or api::Person) that are on the
   // map, appended in id order.
   template <class Domain>
-  void add_agents(Frame& frame, bool person) {
+  void add_agents(Frame& frame) {
+    constexpr bool person = std::is_same_v<Domain, api::Person>;
 #ifdef USE_LIBSUMO
     // In process a getter is a function call, while a subscription is that
     // call plus a wrapped, allocated copy of every value, made again each

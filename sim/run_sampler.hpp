@@ -80,7 +80,7 @@ class RunSampler {
   DeviationLabeller& deviations_;
   const std::uint16_t run_;
   const std::string context_;
-  const SampleSchedule schedule_;
+  const SampleSchedule schedule_;  // the store's, apart: the simulation thread reads it, store_ is this thread's
   TrackStore store_;
   RunSamples out_;
 

@@ -17,6 +17,7 @@
 #include <limits>
 #include <map>
 #include <set>
+#include <span>
 #include <thread>
 
 #include "bridge/dataset.hpp"
@@ -71,32 +72,32 @@ class Bridge : public ::testing::Test {
   }
 };
 
-std::vector<Sample> run_samples(const CompiledScenario& c, SumoBackend backend) {
-  auto session = open_session(c.sumocfg, {.backend = backend});
-  TrackStore store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s,
-                    .end_s = c.duration_s, .seed = c.seed});
-  std::vector<Sample> all;
-  const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
-  for (int i = 0; i < steps; ++i) {
-    store.push(session->step());
-    for (Sample& s : store.take_ready()) all.push_back(std::move(s));
-  }
-  return all;
+TrackStoreParams store_params(const CompiledScenario& c) {
+  return {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s, .end_s = c.duration_s,
+          .seed = c.seed};
 }
 
 // The frames of a whole run, to feed to more than one consumer.
-std::vector<Frame> run_frames(const CompiledScenario& c) {
-  auto session = open_session(c.sumocfg, {});
+std::vector<Frame> run_frames(const CompiledScenario& c, SumoBackend backend = SumoBackend::libsumo) {
+  auto session = open_session(c.sumocfg, {.backend = backend});
   std::vector<Frame> frames;
   const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
   for (int i = 0; i < steps; ++i) frames.push_back(session->step());
   return frames;
 }
 
-TrackStoreParams store_params(const CompiledScenario& c) {
-  return {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s, .end_s = c.duration_s,
-          .seed = c.seed};
+// What a track store cuts from `frames`, in order.
+std::vector<Sample> cut_samples(const CompiledScenario& c, std::span<const Frame> frames) {
+  TrackStore store(store_params(c));
+  std::vector<Sample> all;
+  for (const Frame& f : frames) {
+    store.push(f);
+    for (Sample& s : store.take_ready()) all.push_back(std::move(s));
+  }
+  return all;
 }
+
+std::vector<Sample> run_samples(const CompiledScenario& c, SumoBackend backend) { return cut_samples(c, run_frames(c, backend)); }
 
 // Field by field: Track has padding bytes that memcmp would compare.
 bool same_track(const Track& a, const Track& b) {
@@ -414,12 +415,7 @@ TEST_F(Bridge, TheSamplerThreadWritesWhatTheTrackStoreCutsWithTheLabelsOfTheirSt
   const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
   const SumoNet net = load_sumo_net(c.net_file);
   const std::vector<Frame> frames = run_frames(c);
-  TrackStore store(store_params(c));
-  std::vector<Sample> serial;
-  for (const Frame& f : frames) {
-    store.push(f);
-    for (Sample& s : store.take_ready()) serial.push_back(std::move(s));
-  }
+  const std::vector<Sample> serial = cut_samples(c, frames);
   ASSERT_GT(serial.size(), 50u);
   const std::string labelled = serial.front().agent_id;  // said to speed at every sample time
   const auto out = dir / "sampled.h5";
@@ -470,12 +466,7 @@ TEST_F(Bridge, ABadFrameFailsTheSamplerNamingTheRunAndTheAgentAndLeavesNoFile) {
   const SumoNet net = load_sumo_net(c.net_file);
   std::vector<Frame> frames = run_frames(c);
   const std::size_t bad_index = frames.size() * 3 / 4;
-  TrackStore store(store_params(c));
-  std::size_t before = 0;  // the samples of the frames before the bad one
-  for (std::size_t i = 0; i < bad_index; ++i) {
-    store.push(frames[i]);
-    before += store.take_ready().size();
-  }
+  const std::size_t before = cut_samples(c, std::span(frames).first(bad_index)).size();  // of the frames before the bad one
   ASSERT_GT(before, 0u);
   Frame& bad = frames[bad_index];
   ASSERT_FALSE(bad.agents.empty());

@@ -99,6 +99,9 @@ class RecordBook {
   std::size_t red_light_misses = 0;  ///< Red-light runs that did not enter on red.
 
  private:
+  // label() over one agent's records.
+  ViolationLabel label_of(const std::vector<std::size_t>& records, double time_s, double horizon_s, double step_s) const;
+
   std::vector<ViolationRecord> records_;
   std::unordered_map<std::string, std::vector<std::size_t>> records_of_;
 };

@@ -150,9 +150,12 @@ void RecordBook::end(std::size_t record, double t) {
 
 ViolationLabel RecordBook::label(const std::string& agent, double time_s, double horizon_s, double step_s) const {
   const auto it = records_of_.find(agent);
-  if (it == records_of_.end()) return {};
+  return it == records_of_.end() ? ViolationLabel{} : label_of(it->second, time_s, horizon_s, step_s);
+}
+
+ViolationLabel RecordBook::label_of(const std::vector<std::size_t>& records, double time_s, double horizon_s, double step_s) const {
   ViolationLabel best;
-  for (std::size_t i : it->second) {
+  for (std::size_t i : records) {
     const ViolationRecord& r = records_[i];
     for (const PhaseSpan& p : r.phases) {
       // Phases span [start_s, end_s): end_s is the first step after the behaviour,
@@ -167,7 +170,7 @@ ViolationLabel RecordBook::label(const std::string& agent, double time_s, double
 std::vector<AgentViolationLabel> RecordBook::labels(double time_s, double horizon_s, double step_s) const {
   std::vector<AgentViolationLabel> out;
   for (const auto& [agent, records] : records_of_) {
-    const ViolationLabel l = label(agent, time_s, horizon_s, step_s);
+    const ViolationLabel l = label_of(records, time_s, horizon_s, step_s);
     if (l.type != ViolationType::none) out.push_back({agent, l});
   }
   std::sort(out.begin(), out.end(), [](const AgentViolationLabel& a, const AgentViolationLabel& b) { return a.agent < b.agent; });

@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
   std::printf("bare sumo -c                : %7.2f s\n", bare_s);
   std::printf("subscription floor          : %7.2f s  (libsumo stepping and reading what record samples)\n", floor_s);
   std::printf("getter floor                : %7.2f s  (the same reads by libsumo's getters, as record does them)\n", getter_floor_s);
-  std::printf("floor beside a busy core    : %7.2f s  %.2fx the floor (record's writer thread keeps the other core busy)\n",
+  std::printf("floor beside a busy core    : %7.2f s  %.2fx the floor (record's sampler thread keeps the other core busy)\n",
               busy_floor_s, busy_floor_s / floor_s);
   for (int b = 0; b < 2; ++b) {
     std::printf("record (%-8s)           : %7.2f s  ratio %.2fx  (SUMO + TraCI %.2f s, samples and HDF5 %.2f s on their own thread, waiting for them %.2f s)\n",

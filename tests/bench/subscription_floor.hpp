@@ -89,7 +89,7 @@ inline double step_all_reading_by_getters(const std::string& sumocfg, double end
 }
 
 /// step_all while another thread keeps the second core busy with
-/// deflate-like work (passes over a 4 MiB buffer), as record's writer thread
+/// deflate-like work (passes over a 4 MiB buffer), as record's sampler thread
 /// does: what that costs the simulation on this machine.
 inline double step_all_beside_a_busy_core(const std::string& sumocfg, double end_s, std::size_t& agent_steps) {
   std::atomic<bool> done{false};
