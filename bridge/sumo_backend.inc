@@ -22,6 +22,7 @@
 #include <type_traits>
 #include <unordered_map>
 
+#include "bridge/body_follower.hpp"
 #include "bridge/heading.hpp"
 #include "bridge/process.hpp"
 #include "bridge/sumo_session.hpp"
@@ -66,6 +67,15 @@ std::string read_text(const std::filesystem::path& path) {
   while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
   return text;
 }
+
+// From this speed on a vehicle's body is only pulled by its front, never slid
+// sideways with it (bridge/body_follower.hpp): walking pace, below the
+// 2 m/s from which the smoothness checks count a step as moving.
+constexpr double kFullPullSpeed_mps = 1.5;
+// Below this, and with a front that moves no faster, a vehicle stands, and its
+// body turns to SUMO's angle at up to the largest heading step.
+constexpr double kStandingSpeed_mps = 0.1;
+const HeadingLimits kStandingLimits{.min_turn_radius_m = 0.0};
 
 // SUMO's navigational degrees (0 = north, clockwise) -> radians, math convention.
 double heading_from_sumo_angle(double angle_deg) {
@@ -356,6 +366,7 @@ class Session final : public SumoSession {
     bool seen = false;
     double heading_rad = 0.0;  // as reported last step (bridge/heading.hpp)
     Eigen::Vector2d front_m = Eigen::Vector2d::Zero();
+    BodyFollower body;  // a vehicle's centre, pulled by its front (bridge/body_follower.hpp)
   };
 
   // An id list among the simulation's subscription results, by reference (read
@@ -471,11 +482,8 @@ class Session final : public SumoSession {
       placed_speed_.erase(placed);
       placed_by_us = true;
     }
-    s.heading_rad = reported_heading(k, sumo_heading, r.front_m, s.speed_mps, person || placed_by_us);
-    const Eigen::Vector2d forward(std::cos(s.heading_rad), std::sin(s.heading_rad));
-    // TraCI reports a vehicle's front-bumper centre; a person's position is its centre.
-    s.centre_m = r.front_m - (person ? 0.0 : 0.5 * k.length_m) * forward;
-    s.velocity_mps = s.speed_mps * forward;
+    place_body(k, s, sumo_heading, r.front_m, person, placed_by_us);
+    s.velocity_mps = s.speed_mps * Eigen::Vector2d(std::cos(s.heading_rad), std::sin(s.heading_rad));
     s.accel_mps2 = k.seen ? (s.speed_mps - k.last_speed_mps) / step_length() : 0.0;
     s.lane_id = std::move(r.lane_id);
     k.last_speed_mps = s.speed_mps;
@@ -488,20 +496,40 @@ class Session final : public SumoSession {
     return ids;
   }
 
-  // SUMO's angle, followed at a car's yaw rate (bridge/heading.hpp). Taken as
-  // it is for persons, for vehicles we placed (their heading is the script's),
-  // on the first step and after a jump in position (a SUMO teleport).
-  double reported_heading(Known& k, double sumo_heading, const Eigen::Vector2d& front, double speed_mps, bool as_is) {
+  // The centre of a vehicle SUMO drives is pulled along by its front, and
+  // slid sideways with it when slow (bridge/body_follower.hpp); its heading,
+  // towards the front, is followed at a car's yaw rate (bridge/heading.hpp).
+  // Standing, it turns to SUMO's angle.
+  // A person is where SUMO says, at SUMO's angle. A vehicle we placed has the
+  // script's pose (TraCI reports a front bumper: the centre is half a length
+  // behind it), and so has one on its first step or after a jump in position
+  // (a SUMO teleport).
+  void place_body(Known& k, AgentState& s, double sumo_heading, const Eigen::Vector2d& front, bool person, bool placed_by_us) {
     const double dt = step_length();
     const double front_speed = k.seen ? (front - k.front_m).norm() / dt : 0.0;
-    const bool teleported = front_speed > std::max(2.0 * speed_mps, speed_mps + 20.0);
-    double h = sumo_heading;
-    if (!as_is && k.seen && !teleported) {
-      h = follow_heading_rad(k.heading_rad, sumo_heading, std::max({front_speed, speed_mps, k.last_speed_mps}), k.length_m, dt);
-    }
-    k.heading_rad = h;
+    const bool teleported = front_speed > std::max(2.0 * s.speed_mps, s.speed_mps + 20.0);
     k.front_m = front;
-    return h;
+    if (person) {
+      s.heading_rad = sumo_heading;
+      s.centre_m = front;
+      return;
+    }
+    if (placed_by_us || !k.seen || teleported) {
+      s.heading_rad = sumo_heading;
+      k.body.reset(front, s.heading_rad, k.length_m);
+    } else if (s.speed_mps < kStandingSpeed_mps && front_speed < kStandingSpeed_mps) {
+      // Standing still: the body turns about its front to SUMO's angle, the
+      // footprint SUMO gives it (a lane change ended across the lane leaves it
+      // at an angle, and SUMO lets a follower drive up beside the old lane).
+      s.heading_rad = follow_heading_rad(k.heading_rad, sumo_heading, 0.0, k.length_m, dt, 0.0, kStandingLimits);
+      k.body.reset(front, s.heading_rad, k.length_m);
+    } else {
+      k.body.pull(front, k.length_m, std::clamp(1.0 - s.speed_mps / kFullPullSpeed_mps, 0.0, 1.0));
+      const double speed = std::max({front_speed, s.speed_mps, k.last_speed_mps});
+      s.heading_rad = follow_heading_rad(k.heading_rad, k.body.heading_rad(front), speed, k.length_m, dt, s.speed_mps);
+    }
+    s.centre_m = k.body.centre_m();
+    k.heading_rad = s.heading_rad;
   }
 
   double step_length() {

@@ -14,6 +14,7 @@ add_library(sim
   safety_checks.cpp
   scenario.cpp
   maneuver.cpp
+  net_fillet.cpp
   ego/planner.cpp
   ego/closed_loop_metrics.cpp
   ego/drive.cpp
@@ -32,7 +33,7 @@ add_library(sim
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(Threads REQUIRED)
-target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::CAIRO yaml-cpp intentloop_warnings)
+target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::CAIRO yaml-cpp pugixml::pugixml intentloop_warnings)
 
 add_executable(intentloop
   cli/main.cpp

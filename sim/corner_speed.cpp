@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -35,10 +36,11 @@ std::vector<Corner> slow_corners(const std::vector<Eigen::Vector2d>& shape, doub
     along_m.push_back(length_m);
     turn_rad.push_back(std::acos(std::clamp(in.dot(out) / (in.norm() * out.norm()), -1.0, 1.0)));
   }
-  // SUMO moves the front along the polyline itself and points the vehicle
-  // along its body's chord, so the vehicle turns by every vertex's angle
-  // within one body length: that turn over the body length is the curvature
-  // it drives (a finely sampled arc gives its own radius, a lone kink a tight one).
+  // SUMO moves the front along the polyline itself, and the reported centre
+  // trails it by half a body length (bridge/body_follower.hpp), so the centre
+  // turns by every vertex's angle within that distance: that turn over it is
+  // the curvature it drives (a finely sampled arc gives its own radius, a
+  // lone kink a tight one).
   std::vector<Corner> corners;
   const double min_turn_rad = options.min_angle_deg * std::numbers::pi / 180.0;
   for (std::size_t i = 0; i < turn_rad.size(); ++i) {
@@ -57,31 +59,57 @@ std::vector<Corner> slow_corners(const std::vector<Eigen::Vector2d>& shape, doub
 
 CornerSpeedGovernor::CornerSpeedGovernor(const LaneGraph& graph, CornerSpeedOptions options)
     : graph_(graph), options_(options), corners_(graph.lanes().size()), corner_near_(graph.lanes().size(), 0) {
+  if (options_.max_lateral_accel_mps2 <= 0.0) return;
   for (LaneId id = 0; id < graph.lanes().size(); ++id) {
     const Lane& lane = graph.lane(id);
-    if (options_.max_lateral_accel_mps2 <= 0.0 || !is_vehicle_lane(lane)) continue;
+    if (!is_vehicle_lane(lane)) continue;
     corners_[id] = slow_corners(lane.shape, options_.max_speed_factor * lane.speed_limit_mps, options_);
-  }
-  // Mark every lane from whose end a slow corner lies within the look-ahead,
-  // walking backwards from each corner by the shortest distance.
-  for (LaneId id = 0; id < graph.lanes().size(); ++id) {
-    if (corners_[id].empty()) continue;
-    corner_near_[id] = 1;
-    std::unordered_map<LaneId, double> to_corner_m = {{id, corners_[id].front().arc_length_m}};  // from a lane's start
-    std::vector<LaneId> open = {id};
-    while (!open.empty()) {
-      const LaneId lane = open.back();
-      open.pop_back();
-      const double from_start_m = to_corner_m.at(lane);
-      if (from_start_m > options_.lookahead_m) continue;
-      for (LaneId before : graph.lane(lane).predecessors) {
-        corner_near_[before] = 1;  // its end is from_start_m before the corner
-        const double before_start_m = from_start_m + shape_length_m(graph, before);
-        const auto known = to_corner_m.find(before);
-        if (known != to_corner_m.end() && known->second <= before_start_m) continue;
-        to_corner_m[before] = before_start_m;
-        open.push_back(before);
+    if (!corners_[id].empty()) mark_lanes_before(id, corners_[id].front().arc_length_m);
+    for (LaneId next : lane.successors) {
+      if (!is_vehicle_lane(graph.lane(next))) continue;
+      if (const auto joint = slow_joint(id, next)) {
+        joints_[joint_key(id, next)] = *joint;
+        mark_lanes_before(id, joint->arc_length_m);
       }
+    }
+  }
+}
+
+std::optional<Corner> CornerSpeedGovernor::slow_joint(LaneId from, LaneId to) const {
+  // Where one lane's polyline meets the next one's (a broken OpenStreetMap
+  // junction turns by 136 degrees there in Berlin): the joint and the first
+  // body length of the next lane, as slow_corners takes a vertex.
+  const auto& a = graph_.lane(from).shape;
+  const auto& b = graph_.lane(to).shape;
+  if (a.size() < 2 || b.size() < 2) return std::nullopt;
+  std::vector<Eigen::Vector2d> across = {a[a.size() - 2], a.back()};
+  across.insert(across.end(), b.begin() + ((b.front() - a.back()).norm() < 1e-6 ? 1 : 0), b.end());
+  const double top_speed_mps = options_.max_speed_factor * std::max(graph_.lane(from).speed_limit_mps, graph_.lane(to).speed_limit_mps);
+  const auto corners = slow_corners(across, top_speed_mps, options_);
+  if (corners.empty() || corners.front().arc_length_m > (a.back() - a[a.size() - 2]).norm() + 1e-9) return std::nullopt;
+  Corner joint = corners.front();
+  joint.arc_length_m = shape_length_m(graph_, from);
+  return joint;
+}
+
+void CornerSpeedGovernor::mark_lanes_before(LaneId lane_with_corner, double corner_arc_m) {
+  // Every lane from whose end the corner lies within the look-ahead, walking
+  // backwards by the shortest distance.
+  corner_near_[lane_with_corner] = 1;
+  std::unordered_map<LaneId, double> to_corner_m = {{lane_with_corner, corner_arc_m}};  // from a lane's start
+  std::vector<LaneId> open = {lane_with_corner};
+  while (!open.empty()) {
+    const LaneId lane = open.back();
+    open.pop_back();
+    const double from_start_m = to_corner_m.at(lane);
+    if (from_start_m > options_.lookahead_m) continue;
+    for (LaneId before : graph_.lane(lane).predecessors) {
+      corner_near_[before] = 1;  // its end is from_start_m before the corner
+      const double before_start_m = from_start_m + shape_length_m(graph_, before);
+      const auto known = to_corner_m.find(before);
+      if (known != to_corner_m.end() && known->second <= before_start_m) continue;
+      to_corner_m[before] = before_start_m;
+      open.push_back(before);
     }
   }
 }
@@ -132,12 +160,15 @@ double CornerSpeedGovernor::allowed_speed_mps(const AgentState& a, LaneId lane, 
   double allowed_mps = kNoLimit;
   for (std::size_t k = 0; k <= g.ahead.size() && start_m <= options_.lookahead_m; ++k) {
     const LaneId at = k == 0 ? lane : g.ahead[k - 1];
-    for (const Corner& c : corners_[at]) {
+    auto brake_for = [&](const Corner& c) {
       const double ahead_m = start_m + c.arc_length_m;
-      if (ahead_m < -a.length_m) continue;  // the whole vehicle is past it
-      if (ahead_m > options_.lookahead_m) break;
+      if (ahead_m < -a.length_m || ahead_m > options_.lookahead_m) return;  // the whole vehicle is past it, or too far
       const double speed_mps = std::sqrt(c.speed_mps * c.speed_mps + 2.0 * options_.braking_mps2 * std::max(0.0, ahead_m));
       allowed_mps = std::min(allowed_mps, speed_mps);
+    };
+    for (const Corner& c : corners_[at]) brake_for(c);
+    if (k < g.ahead.size()) {
+      if (const auto joint = joints_.find(joint_key(at, g.ahead[k])); joint != joints_.end()) brake_for(joint->second);
     }
     start_m += shape_length_m(graph_, at);
   }

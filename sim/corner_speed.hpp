@@ -14,6 +14,8 @@
 // behind it. Vehicles away from corners cost no TraCI call.
 
 #include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -29,8 +31,8 @@ struct CornerSpeedOptions {
   double max_lateral_accel_mps2 = 4.0;  ///< Through a corner (netconvert's turn-speed limit on our nets); 0 governs nothing.
   double braking_mps2 = 2.0;            ///< Towards a corner: comfortable, well below SUMO's 4.5 m/s2.
   double lookahead_m = 100.0;           ///< Corners this far ahead along the route count (braking from 20 m/s to 0 at 2 m/s2).
-  double min_angle_deg = 2.0;           ///< Less turn within a body length is no corner.
-  double body_length_m = 5.0;           ///< The chord SUMO's heading spans: a passenger car's length.
+  double min_angle_deg = 2.0;           ///< Less turn within `body_length_m` is no corner.
+  double body_length_m = 2.5;           ///< Over which a turn is spread: the reported centre trails the front by half a car (bridge/body_follower.hpp).
   double max_speed_factor = 2.0;        ///< SUMO's largest speed factor: corners slower than this times the limit count.
 };
 
@@ -86,12 +88,18 @@ class CornerSpeedGovernor {
   /// The edge after `edge` on the vehicle's route; nullptr at its end or off it.
   const std::string* next_route_edge(const std::string& edge, const std::string& id, Governed& g, SumoSession& session) const;
   void set_cap(const std::string& id, Governed& g, double cap_mps, SumoSession& session);
+  /// The corner where `from`'s polyline meets `to`'s, if it is slow.
+  std::optional<Corner> slow_joint(LaneId from, LaneId to) const;
+  /// Marks the lanes from whose end a corner on `lane_with_corner` lies within the look-ahead.
+  void mark_lanes_before(LaneId lane_with_corner, double corner_arc_m);
+  static std::uint64_t joint_key(LaneId from, LaneId to) { return (std::uint64_t{from} << 32) | to; }
   void forget_departed(const Frame& frame);
 
   const LaneGraph& graph_;
   CornerSpeedOptions options_;
   std::vector<std::vector<Corner>> corners_;  ///< Per lane.
-  std::vector<char> corner_near_;             ///< Per lane: a slow corner on it or within the look-ahead after it.
+  std::unordered_map<std::uint64_t, Corner> joints_;  ///< Slow joints between a lane and a successor, by joint_key.
+  std::vector<char> corner_near_;             ///< Per lane: a slow corner or joint on it or within the look-ahead after it.
   std::unordered_map<std::string, Governed> governed_;
   std::size_t commands_ = 0;
 };

@@ -17,6 +17,7 @@
 #include "predictor/content_hash.hpp"
 #include "predictor/time_base.hpp"
 #include "predictor/yaml_fields.hpp"
+#include "sim/net_fillet.hpp"
 
 namespace intentloop {
 
@@ -81,7 +82,7 @@ std::string network_key(const NetworkSpec& n) {
     << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
     << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
     << ";file=" << n.file.string() << ";esw=" << n.enrich_sidewalks << ";ecr=" << n.enrich_crossings
-    << ";eop=" << n.enrich_opposites;
+    << ";eop=" << n.enrich_opposites << ";fillet=" << n.fillet_corners;
   return k.str();
 }
 
@@ -134,8 +135,14 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     net = out;
   }
   if (n.generate.empty() || n.enrich_sidewalks || n.enrich_crossings || n.enrich_opposites) {
-    const std::filesystem::path in = n.generate.empty() ? n.file : std::filesystem::path(out.string() + ".plain.net.xml");
+    std::filesystem::path in = n.generate.empty() ? n.file : std::filesystem::path(out.string() + ".plain.net.xml");
     if (!n.generate.empty()) std::filesystem::rename(out, in);
+    if (n.fillet_corners) {
+      const std::filesystem::path rounded(out.string() + ".rounded.net.xml");
+      fillet_net_edges(in, rounded);
+      if (!n.generate.empty()) std::filesystem::remove(in);
+      in = rounded;
+    }
     std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
     if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
     if (n.enrich_crossings) argv.push_back("--crossings.guess");
@@ -143,7 +150,7 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     argv.insert(argv.end(), kJunctionGeometryArgs.begin(), kJunctionGeometryArgs.end());
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
-    if (!n.generate.empty()) std::filesystem::remove(in);
+    if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
   }
 }
 
@@ -503,6 +510,7 @@ Scenario load_scenario(const std::filesystem::path& path) {
   n.turn_lanes = net.count("turn_lanes", n.turn_lanes, 0);
   n.turnarounds = net.get<bool>("turnarounds", n.turnarounds);
   n.speed_mps = net.positive("speed", n.speed_mps);
+  n.fillet_corners = net.get<bool>("fillet_corners", n.fillet_corners);
   if (net.has("enrich")) {
     Fields e = net.child("enrich");
     n.enrich_sidewalks = e.get<bool>("sidewalks", false);

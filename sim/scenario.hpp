@@ -39,6 +39,9 @@ struct NetworkSpec {
   bool enrich_sidewalks = false;
   bool enrich_crossings = false;
   bool enrich_opposites = false;
+  // Edge geometry's polyline vertices rounded into arcs before netconvert
+  // builds the lanes (sim/net_fillet.hpp).
+  bool fillet_corners = true;
 };
 
 struct ClassDemand {

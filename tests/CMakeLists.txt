@@ -20,6 +20,7 @@ add_executable(intentloop_tests
   bridge_test.cpp
   bumper_test.cpp
   corner_speed_test.cpp
+  body_shape_test.cpp
   cli_test.cpp
   intents_test.cpp
   kmeans_test.cpp
@@ -32,7 +33,7 @@ add_executable(intentloop_tests
   model_test.cpp
   model_loss_test.cpp
 )
-target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp GTest::gtest_main intentloop_warnings)
+target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp pugixml::pugixml GTest::gtest_main intentloop_warnings)
 # model_loss_test.cpp checks the loss on tensors: the one test that includes torch.
 target_link_libraries(intentloop_tests PRIVATE torch)
 set_source_files_properties(model_loss_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-old-style-cast")

@@ -229,27 +229,31 @@ TEST_F(Bridge, LaneChangesAreContinuous) {
   EXPECT_LE(largest_sideways_step_m(continuous), 1.0);
 }
 
-TEST(Heading, FollowsSumoAtACarsYawRate) {
+TEST(Heading, FollowsTheBodyAtACarsYawRate) {
   // A 30 degree jump at 10 m/s is spread over steps no larger than the bound;
   // a slow turn is followed exactly.
   const double jump = 30.0 * std::numbers::pi / 180.0, dt = 0.1, length = 5.0;
-  const double step = max_heading_step_rad(10.0, length, dt);
+  const double step = max_heading_step_rad(10.0, length, dt, 10.0);
   EXPECT_GT(step, 0.02);
   // Centre lateral acceleration (v + L/2 w) w stays within the bound at that step.
   EXPECT_LE((10.0 + 0.5 * length * step / dt) * step / dt, HeadingLimits{}.max_lateral_accel_mps2 + 1e-9);
-  EXPECT_LE(max_heading_step_rad(0.0, length, dt), HeadingLimits{}.max_step_rad);
+  // A standing car does not turn, whatever its front does; a slow one turns
+  // no tighter than its turning circle.
+  EXPECT_EQ(max_heading_step_rad(0.5, length, dt, 0.0), 0.0);
+  EXPECT_NEAR(max_heading_step_rad(1.0, length, dt, 1.0), dt * 1.0 / HeadingLimits{}.min_turn_radius_m, 1e-12);
+  EXPECT_LE(max_heading_step_rad(30.0, length, dt, 30.0), HeadingLimits{}.max_step_rad);
   double h = 0.0;
   int steps = 0;
   while (std::abs(h - jump) > 1e-12 && steps < 100) {
-    const double next = follow_heading_rad(h, jump, 10.0, length, dt);
+    const double next = follow_heading_rad(h, jump, 10.0, length, dt, 10.0);
     EXPECT_LE(std::abs(next - h), step + 1e-12);
     h = next;
     ++steps;
   }
   EXPECT_EQ(steps, static_cast<int>(std::ceil(jump / step)));
-  EXPECT_DOUBLE_EQ(follow_heading_rad(0.1, 0.1 + 0.5 * step, 10.0, length, dt), 0.1 + 0.5 * step);
+  EXPECT_DOUBLE_EQ(follow_heading_rad(0.1, 0.1 + 0.5 * step, 10.0, length, dt, 10.0), 0.1 + 0.5 * step);
   // Across the +-pi seam, the short way round (through pi, not back through 0).
-  EXPECT_NEAR(angle_difference_rad(follow_heading_rad(3.1, -3.1, 10.0, length, dt), 3.1), step, 1e-12);
+  EXPECT_NEAR(angle_difference_rad(follow_heading_rad(3.1, -3.1, 10.0, length, dt, 10.0), 3.1), step, 1e-12);
 }
 
 // The largest turn between consecutive segments of vehicle lane shapes, within
@@ -305,16 +309,21 @@ TEST_F(Bridge, CompiledNetsTurnSmoothlyAcrossJunctions) {
 
 }
 
-TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACarAndNoVehicleJumpsSideways) {
+TEST_F(Bridge, RecordedPathsBendNoMoreThanACarsAndNoVehicleJumpsSideways) {
   // On a generated net and on Berlin's: no vehicle faster than 2 m/s turns more
-  // than 10 degrees in a step or beyond 8 m/s2 (yaw rate x speed), and none
-  // moves sideways by more than 1 m in a step (tests/tools/smoothness.py).
-  // Berlin again with SUMO's drivers left to take lane corners at full speed
-  // (corner_lateral_accel: 0, sim/corner_speed.hpp): then some do.
+  // than 10 degrees in a step or beyond 8 m/s2 (yaw rate x speed), none moves
+  // sideways by more than 1 m in a step, and, from positions alone, no path
+  // bends beyond 10 m/s2 (tests/tools/smoothness.py; issue 32: Berlin's
+  // polyline kinks and SUMO's junction angles took 1.7 % of its vehicle
+  // samples there). Berlin again with its corners as OpenStreetMap draws them
+  // and SUMO's drivers left to take them at full speed (fillet_corners: false,
+  // corner_lateral_accel: 0): then some do.
   const std::string berlin = "name: berlin_short\nnetwork: {file: " + (sumo_home() / "tools/game/DRT/osm.net.xml").string() +
                              "}\ndemand:\n  vehicle: {period: 1.0, min_distance: 300}\nduration: 300\nwarmup: 10\n";
+  std::string sharp = berlin;
+  sharp.replace(sharp.find("}\ndemand"), 1, ", fillet_corners: false}");
   const std::vector<std::pair<std::string, std::string>> runs = {
-      {"generated", kSmallScenario}, {"berlin", berlin}, {"berlin_full_speed_corners", berlin + "corner_lateral_accel: 0\n"}};
+      {"generated", kSmallScenario}, {"berlin", berlin}, {"berlin_sharp_corners", sharp + "corner_lateral_accel: 0\n"}};
   for (const auto& [name, text] : runs) {
     RecordOptions options;
     options.cache_dir = cache();
@@ -327,8 +336,13 @@ TEST_F(Bridge, RecordedHeadingsTurnNoFasterThanACarAndNoVehicleJumpsSideways) {
     EXPECT_EQ(j["heading_jump_steps"].get<int>(), 0) << name << r.stdout_text;
     EXPECT_EQ(j["lateral_accel_steps"].get<int>(), 0) << name << r.stdout_text;
     EXPECT_EQ(j["position_jump_samples"].get<int>(), 0) << name << r.stdout_text;
-    if (name == "berlin_full_speed_corners") EXPECT_GT(j["sideways_jump_steps"].get<int>(), 0) << r.stdout_text;
-    else EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << name << r.stdout_text;
+    if (name == "berlin_sharp_corners") {
+      EXPECT_GT(j["sideways_jump_steps"].get<int>() + j["path_lateral_accel_over_10_samples"].get<int>(), 0) << r.stdout_text;
+    } else {
+      EXPECT_EQ(j["sideways_jump_steps"].get<int>(), 0) << name << r.stdout_text;
+      EXPECT_EQ(j["path_lateral_accel_over_10_samples"].get<int>(), 0) << name << r.stdout_text;
+      EXPECT_LE(j["path_lateral_accel_p999_mps2"].get<double>(), 8.0) << name << r.stdout_text;
+    }
   }
 }
 

@@ -52,6 +52,7 @@ TEST(CornerSpeed, AKinkTurnsWithinOneBodyLengthAndASampledArcKeepsItsRadius) {
 
 struct Drive {
   double max_sideways_m = 0.0;         ///< Centre step sideways of the heading at its start.
+  double max_lateral_accel_mps2 = 0.0; ///< Of the centre's path, by central differences over +-0.2 s, above 2 m/s.
   double max_speed_at_kink_mps = 0.0;  ///< While the front is within 2 m of the kink.
   double speed_after_mps = 0.0;        ///< 150 m past the kink.
   std::size_t commands = 0;
@@ -60,7 +61,8 @@ struct Drive {
 };
 
 // A car along ab (straight, 200 m) then bc, which turns 60 degrees left 15 m
-// after the junction: too close to brake for on bc alone.
+// after the junction: too close to brake for on bc alone. The kink is kept as
+// drawn (fillet_corners: false), as OpenStreetMap nets had them.
 Drive drive_through_kink(bool governed) {
   test::ScratchDir dir(governed ? "corner-speed-governed" : "corner-speed-free");
   const Eigen::Vector2d kink(215.0, 0.0), end = kink + 300.0 * Eigen::Vector2d(std::cos(kPi / 3), std::sin(kPi / 3));
@@ -75,7 +77,7 @@ Drive drive_through_kink(bool governed) {
   <vType id="exact" sigma="0" speedFactor="1" speedDev="0"/>
   <vehicle id="car" type="exact" depart="0" departSpeed="max"><route edges="ab bc"/></vehicle>
 </routes>)",
-      60);
+      60, ", fillet_corners: false");
   const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   CornerSpeedGovernor governor(net.graph);
@@ -83,6 +85,7 @@ Drive drive_through_kink(bool governed) {
   Drive out;
   out.lanes_with_corners_when_off = CornerSpeedGovernor(net.graph, {.max_lateral_accel_mps2 = 0.0}).lanes_with_corners();
   std::optional<AgentState> last;
+  std::vector<Eigen::Vector2d> centres;
   for (int i = 0; i < 600; ++i) {
     const Frame f = session->step();
     if (f.agents.empty()) {
@@ -96,6 +99,12 @@ Drive drive_through_kink(bool governed) {
       const Eigen::Vector2d left(-std::sin(last->heading_rad), std::cos(last->heading_rad));
       out.max_sideways_m = std::max(out.max_sideways_m, std::abs(left.dot(step)));
     }
+    centres.push_back(a.centre_m);
+    if (centres.size() >= 5) {
+      const auto n = centres.size();
+      const Eigen::Vector2d v = (centres[n - 1] - centres[n - 5]) / 0.4, acc = (centres[n - 1] - 2 * centres[n - 3] + centres[n - 5]) / 0.04;
+      if (v.norm() > 2.0) out.max_lateral_accel_mps2 = std::max(out.max_lateral_accel_mps2, std::abs(v.x() * acc.y() - v.y() * acc.x()) / v.norm());
+    }
     const Eigen::Vector2d front = a.centre_m + 0.5 * a.length_m * Eigen::Vector2d(std::cos(a.heading_rad), std::sin(a.heading_rad));
     if ((front - kink).norm() < 2.0) out.max_speed_at_kink_mps = std::max(out.max_speed_at_kink_mps, a.speed_mps);
     if ((front - kink).norm() < 150.0 + 1.0 && (front - kink).norm() > 150.0 - 1.0 && front.y() > 1.0) out.speed_after_mps = a.speed_mps;
@@ -108,9 +117,10 @@ Drive drive_through_kink(bool governed) {
 
 TEST(CornerSpeed, SumoTakesAKinkAtFullSpeedUnlessGovernedThenBrakesBeforeTheJunctionAndResumes) {
   const Drive free = drive_through_kink(false);
-  // The defect: at the limit, the kink moves the car more than a metre sideways in a step.
+  // The defect: at the limit, the kink bends the car's path far beyond a car's
+  // grip (the reported body rounds it over half a length, bridge/body_follower.hpp).
   EXPECT_GT(free.max_speed_at_kink_mps, 13.0);
-  EXPECT_GT(free.max_sideways_m, 1.0);
+  EXPECT_GT(free.max_lateral_accel_mps2, 20.0);
 
   const Drive governed = drive_through_kink(true);
   const CornerSpeedOptions options;
@@ -118,10 +128,12 @@ TEST(CornerSpeed, SumoTakesAKinkAtFullSpeedUnlessGovernedThenBrakesBeforeTheJunc
   EXPECT_EQ(governed.lanes_with_corners, 1u);
   EXPECT_EQ(governed.lanes_with_corners_when_off, 0u);
   EXPECT_GT(governed.commands, 0u);
-  // Within 2 m of the kink: at most the speed it brakes from there to the kink's.
-  EXPECT_LE(governed.max_speed_at_kink_mps, std::sqrt(kink_speed_mps * kink_speed_mps + 2.0 * options.braking_mps2 * 2.0) + 0.2);
+  // Within 2 m of the kink: at most the speed it brakes from there to the kink's
+  // (the front is found from the reported pose, a few centimetres off SUMO's).
+  EXPECT_LE(governed.max_speed_at_kink_mps, std::sqrt(kink_speed_mps * kink_speed_mps + 2.0 * options.braking_mps2 * 2.0) + 0.3);
   EXPECT_GT(governed.max_speed_at_kink_mps, 0.5 * kink_speed_mps);
   EXPECT_LT(governed.max_sideways_m, 1.0);
+  EXPECT_LT(governed.max_lateral_accel_mps2, 8.0);
   // Its own top speed is back once the kink is behind it.
   EXPECT_GT(governed.speed_after_mps, 13.0);
 }

@@ -62,11 +62,12 @@ std::string read_bytes(const std::filesystem::path& path) {
 }
 
 std::filesystem::path plain_road_scenario(const std::filesystem::path& dir, const std::string& nodes_xml,
-                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s) {
+                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s,
+                                          const std::string& network_keys) {
   const auto nodes = write_text(dir, "n.nod.xml", nodes_xml), edges = write_text(dir, "e.edg.xml", edges_xml);
   netconvert(dir, "road", {"--node-files", nodes.string(), "--edge-files", edges.string()});
   write_text(dir, "car.rou.xml", routes_xml);
-  return write_text(dir, "s.yaml", "network: {file: road.net.xml}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: " +
+  return write_text(dir, "s.yaml", "network: {file: road.net.xml" + network_keys + "}\ndemand:\n  vehicle: {routes: [car.rou.xml]}\nduration: " +
                                        std::to_string(duration_s) + "\nwarmup: 0\n");
 }
 

@@ -43,8 +43,10 @@ std::string read_bytes(const std::filesystem::path& path);
 /// A scenario on a plain-XML road: writes the nodes, edges and routes files
 /// into `dir`, converts them to road.net.xml and writes s.yaml (vehicles from
 /// the routes file, no warm-up, `duration_s` long); returns the scenario path.
+/// `network_keys` go into the scenario's `network:` map (", fillet_corners: false").
 std::filesystem::path plain_road_scenario(const std::filesystem::path& dir, const std::string& nodes_xml,
-                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s);
+                                          const std::string& edges_xml, const std::string& routes_xml, int duration_s,
+                                          const std::string& network_keys = "");
 
 /// SUMO_HOME-relative path of a net shipped with SUMO.
 std::filesystem::path shipped_net(const std::string& relative);
