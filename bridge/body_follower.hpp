@@ -22,7 +22,8 @@
 // old lane, turned across it, and overlap that follower. So the sideways part
 // of the front's motion carries the whole body along with it in proportion as
 // the vehicle is slow (`slide`: 1 standing, 0 from walking pace on); only at
-// speed is it pulled.
+// speed is it pulled. A vehicle that stands still keeps its centre (hold) and
+// turns on the spot to SUMO's angle, the footprint SUMO counts.
 
 #include <cmath>
 
@@ -53,6 +54,9 @@ class BodyFollower {
     const double gap_m = to_front.norm();
     if (gap_m > 1e-9) centre_m_ = front_m - (0.5 * length_m / gap_m) * to_front;
   }
+
+  /// A standing vehicle: the front is noted, the centre stays where it is.
+  void hold(const Eigen::Vector2d& front_m) { front_m_ = front_m; }
 
   const Eigen::Vector2d& centre_m() const { return centre_m_; }
 

@@ -518,11 +518,11 @@ class Session final : public SumoSession {
       s.heading_rad = sumo_heading;
       k.body.reset(front, s.heading_rad, k.length_m);
     } else if (s.speed_mps < kStandingSpeed_mps && front_speed < kStandingSpeed_mps) {
-      // Standing still: the body turns about its front to SUMO's angle, the
+      // Standing still: the body turns on the spot to SUMO's angle, the
       // footprint SUMO gives it (a lane change ended across the lane leaves it
       // at an angle, and SUMO lets a follower drive up beside the old lane).
       s.heading_rad = follow_heading_rad(k.heading_rad, sumo_heading, 0.0, k.length_m, dt, 0.0, kStandingLimits);
-      k.body.reset(front, s.heading_rad, k.length_m);
+      k.body.hold(front);
     } else {
       k.body.pull(front, k.length_m, std::clamp(1.0 - s.speed_mps / kFullPullSpeed_mps, 0.0, 1.0));
       const double speed = std::max({front_speed, s.speed_mps, k.last_speed_mps});

@@ -71,9 +71,9 @@ std::size_t fillet_shape(pugi::xml_node node, const std::filesystem::path& file,
   const auto points = parse_shape(shape.value(), file, element);
   if (points.size() < 3) return 0;
   const auto rounded = fillet_polyline(points, options);
-  const std::size_t added = rounded.size() - points.size();
-  if (rounded.size() != points.size()) shape.set_value(format_shape(rounded).c_str());
-  return added;
+  if (rounded.size() == points.size()) return 0;
+  shape.set_value(format_shape(rounded).c_str());
+  return rounded.size() > points.size() ? rounded.size() - points.size() : 0;
 }
 
 }  // namespace

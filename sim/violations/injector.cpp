@@ -106,15 +106,17 @@ struct ViolationInjector::Impl {
            lane.speed_limit_mps <= v.max_speed_limit_mps && a.speed_mps >= v.min_speed_mps;
   }
 
-  // A scripted path starts along the lane, within 1 degree of it (the path's
-  // heading is the lane's, so a larger step would jolt the yaw rate): not while
+  // A scripted path starts along the lane, within half a degree of it (the
+  // path's heading is the lane's, so a larger step would jolt the yaw rate; the
+  // bridge's body settles onto a lane's direction over a few metres after a
+  // turn, bridge/body_follower.hpp): not while
   // the vehicle still turns out of a junction or changes lanes its own way. Nor
   // in the middle of one of SUMO's continuous lane changes: moving a vehicle
   // whose manoeuvre is under way leaves SUMO's lane changer holding the lanes
   // it left (MSLaneChanger::continueChange).
   bool may_script(const AgentState& a, const Where& w, SumoSession& session) const {
     const double off_lane_rad = std::abs(angle_difference_rad(a.heading_rad, road.graph().node(w.node).heading_rad));
-    if (off_lane_rad > 1.0 * std::numbers::pi / 180.0 || std::abs(w.lateral_m) > 0.5) return false;
+    if (off_lane_rad > 0.5 * std::numbers::pi / 180.0 || std::abs(w.lateral_m) > 0.5) return false;
     return std::abs(session.lateral_lane_offset_m(a.id)) <= 0.05;
   }
 
