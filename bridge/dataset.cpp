@@ -93,7 +93,7 @@ struct DatasetWriter::Impl {
   DatasetMeta meta;
   Handle file, samples, neighbours, str;
   Column agent_id, agent_class, vclass, a_vclass, time_s, run, lane_id, agent_row,
-      neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m;
+      neighbour_begin, neighbour_count, violation, violation_phase, violation_start_s, deviation_m, sumo_contact;
   Column a_agent_id, a_class, a_run, a_time_s, a_step, a_track, neighbour_rows, states, state_valid;
   // /tracks, one entry per track started; filled in when the track is closed.
   struct TrackRow {
@@ -150,6 +150,7 @@ DatasetWriter::DatasetWriter(std::filesystem::path destination, DatasetMeta meta
   m.violation_phase = Column(s, "violation_phase", H5T_NATIVE_UINT8, {}, true);
   m.violation_start_s = Column(s, "violation_start_s", H5T_NATIVE_DOUBLE, {}, true);
   m.deviation_m = Column(s, "deviation_m", H5T_NATIVE_FLOAT, {}, true);
+  m.sumo_contact = Column(s, "sumo_contact", H5T_NATIVE_UINT8, {}, true);
   m.a_agent_id = Column(n, "agent_id", m.str.get(), {}, false);
   m.a_class = Column(n, "class", H5T_NATIVE_UINT8, {}, true);
   m.a_vclass = Column(n, "vclass", m.str.get(), {}, false);
@@ -243,7 +244,7 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   std::vector<std::uint16_t> runs(batch.size(), run);
   std::vector<std::uint64_t> rows, begins, refs;
   std::vector<std::uint32_t> counts;
-  std::vector<std::uint8_t> violations, phases;
+  std::vector<std::uint8_t> violations, phases, contacts;
   std::vector<double> violation_starts;
   std::vector<float> deviations;
   for (const Sample& s : batch) {
@@ -251,6 +252,7 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
     phases.push_back(static_cast<std::uint8_t>(s.violation_phase));
     violation_starts.push_back(s.violation_start_s);
     deviations.push_back(static_cast<float>(s.deviation_m));
+    contacts.push_back(s.sumo_contact ? 1 : 0);
     ids.push_back(s.agent_id);
     lanes.push_back(s.lane_id);
     classes.push_back(static_cast<std::uint8_t>(s.agent_class));
@@ -279,6 +281,7 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   m.violation_phase.append(phases.data(), n);
   m.violation_start_s.append(violation_starts.data(), n);
   m.deviation_m.append(deviations.data(), n);
+  m.sumo_contact.append(contacts.data(), n);
   const auto na = static_cast<hsize_t>(a_ids.size());
   m.a_agent_id.append(a_id_ptrs.data(), na);
   m.a_class.append(a_classes.data(), na);
@@ -381,20 +384,22 @@ void DatasetWriter::commit() {
 
   Handle events(H5Gcreate2(root, "events", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /events");
   std::vector<double> event_times;
-  std::vector<std::string> event_types, event_agents, event_others;
+  std::vector<std::string> event_types, event_agents, event_others, event_causes;
   for (const DatasetEvent& e : m.events) {
     event_times.push_back(e.time_s);
     event_types.push_back(e.type);
     event_agents.push_back(e.agent);
     event_others.push_back(e.other);
+    event_causes.push_back(e.cause);
   }
   const auto event_rows = static_cast<hsize_t>(m.events.size());
-  const auto et = c_strings(event_types), ea = c_strings(event_agents), eo = c_strings(event_others);
+  const auto et = c_strings(event_types), ea = c_strings(event_agents), eo = c_strings(event_others), ec = c_strings(event_causes);
   Column(events.get(), "time_s", H5T_NATIVE_DOUBLE, {}, true).append(event_times.data(), event_rows);
   Column(events.get(), "run", H5T_NATIVE_UINT16, {}, true).append(m.event_runs.data(), event_rows);
   Column(events.get(), "type", m.str.get(), {}, false).append(et.data(), event_rows);
   Column(events.get(), "agent", m.str.get(), {}, false).append(ea.data(), event_rows);
   Column(events.get(), "other", m.str.get(), {}, false).append(eo.data(), event_rows);
+  Column(events.get(), "cause", m.str.get(), {}, false).append(ec.data(), event_rows);
   events.reset();
 
   Handle violations(H5Gcreate2(root, "violations", H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose, "create /violations");
@@ -443,7 +448,7 @@ void DatasetWriter::commit() {
   const auto temp = m.temp, destination = m.destination;
   for (Column* column : {&m.agent_id, &m.agent_class, &m.vclass, &m.a_vclass, &m.time_s, &m.run, &m.lane_id, &m.agent_row,
                     &m.neighbour_begin, &m.neighbour_count, &m.violation, &m.violation_phase,
-                    &m.violation_start_s, &m.deviation_m, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
+                    &m.violation_start_s, &m.deviation_m, &m.sumo_contact, &m.a_agent_id, &m.a_class, &m.a_run, &m.a_time_s,
                     &m.a_step, &m.a_track, &m.neighbour_rows, &m.states, &m.state_valid}) {
     *column = Column();
   }
@@ -599,7 +604,13 @@ class Reader {
     const auto types = strings("events/type", times.size());
     const auto agents = strings("events/agent", times.size());
     const auto others = strings("events/other", times.size());
-    for (std::size_t i = 0; i < times.size(); ++i) out.push_back({times[i], types[i], agents[i], others[i]});
+    const auto causes = strings("events/cause", times.size());
+    for (std::size_t i = 0; i < times.size(); ++i) {
+      if (causes[i] != "violation" && causes[i] != "sumo") {
+        throw std::runtime_error(path_ + ": events/cause[" + std::to_string(i) + "] is '" + causes[i] + "', not violation or sumo");
+      }
+      out.push_back({times[i], types[i], agents[i], others[i], causes[i]});
+    }
   }
 
   // Per run; a link or time that names no run is an error naming the row.
@@ -702,6 +713,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   const auto violation_starts = r.numbers<double>("samples/violation_start_s", H5T_NATIVE_DOUBLE, 1, n);
   const auto deviations = r.numbers<float>("samples/deviation_m", H5T_NATIVE_FLOAT, 1, n);
   const auto phases = r.numbers<std::uint8_t>("samples/violation_phase", H5T_NATIVE_UINT8, 1, n);
+  const auto contacts = r.numbers<std::uint8_t>("samples/sumo_contact", H5T_NATIVE_UINT8, 1, n);
   r.violations(ds.violations, ds.violation_run);
   r.events(ds.events, ds.event_run);
   ds.signals = r.signals(ds.runs.size());
@@ -735,6 +747,8 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     s.violation_phase = static_cast<ViolationPhase>(phases[i]);
     s.violation_start_s = violation_starts[i];
     s.deviation_m = deviations[i];
+    if (contacts[i] > 1) throw std::runtime_error(r.path() + ": samples/sumo_contact[" + std::to_string(i) + "] is not 0 or 1");
+    s.sumo_contact = contacts[i] == 1;
     const std::uint64_t row = agent_rows[i];
     if (row >= agents.size() || agents[row].id != s.agent_id || agent_times[row] != s.time_s || agent_runs[row] != ds.sample_run[i]) {
       throw std::runtime_error(r.path() + ": samples/agent_row[" + std::to_string(i) + "] is not the row of " + s.agent_id + " at t = " +
@@ -810,7 +824,13 @@ DatasetSummary summarize_dataset(const std::filesystem::path& path) {
     if (c > 2) throw std::runtime_error(r.path() + ": samples/class holds " + std::to_string(c) + ", not 0, 1 or 2");
     ++s.samples_by_class[c];
   }
-  for (const std::string& type : r.strings("events/type")) ++s.events_by_type[type];
+  const auto event_types = r.strings("events/type");
+  const auto event_causes = r.strings("events/cause", event_types.size());
+  for (std::size_t i = 0; i < event_types.size(); ++i) {
+    ++s.events_by_type[event_types[i]];
+    if (event_types[i] == "collision") ++s.collisions_by_cause[event_causes[i]];
+  }
+  for (std::uint8_t c : r.numbers<std::uint8_t>("samples/sumo_contact", H5T_NATIVE_UINT8, 1, s.samples)) s.samples_with_sumo_contact += c;
   for (std::uint8_t v : r.numbers<std::uint8_t>("samples/violation", H5T_NATIVE_UINT8, 1, s.samples)) {
     if (v >= kViolationTypeCount) throw std::runtime_error(r.path() + ": samples/violation holds " + std::to_string(v) + ", not 0 to 5");
     ++s.samples_by_violation[v];

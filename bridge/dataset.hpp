@@ -22,9 +22,12 @@ namespace intentloop {
 /// 5 stores a sample's states only in its target's /agents row
 /// (samples/agent_row), not twice.
 /// 6 stores each agent's states once, in /states along its /tracks; an
-/// /agents row is a step of a track (bridge/state_tracks.hpp). Only this
-/// version is read.
-inline constexpr int kDatasetSchemaVersion = 6;
+/// /agents row is a step of a track (bridge/state_tracks.hpp).
+/// 7 names each event's cause (events/cause) and flags the samples whose
+/// target collided with no injected violator involved (samples/sumo_contact);
+/// vehicle centres and headings are the pulled body's (bridge/body_follower.hpp).
+/// Only this version is read.
+inline constexpr int kDatasetSchemaVersion = 7;
 
 /// One simulated run (a scenario at a seed) that samples came from.
 struct DatasetRun {
@@ -44,6 +47,9 @@ struct DatasetEvent {
   std::string type;   ///< "collision" or "offroad".
   std::string agent;
   std::string other;  ///< The other agent of a collision, "" otherwise.
+  /// "violation" when the agent or the other one is an injected violator by
+  /// then, "sumo" when neither is: SUMO's own model (bridge/DATASET.md).
+  std::string cause;
 };
 
 /// An injected violation of a run.
@@ -126,6 +132,8 @@ struct DatasetSummary {
   std::vector<std::uint64_t> seeds;         ///< Distinct, ascending.
   std::vector<DatasetRun> runs;
   std::map<std::string, std::size_t> events_by_type;  ///< Per-step collision and off-road events.
+  std::map<std::string, std::size_t> collisions_by_cause;  ///< Collision events: "violation", "sumo".
+  std::size_t samples_with_sumo_contact = 0;               ///< samples/sumo_contact set.
   std::array<std::size_t, kViolationTypeCount> samples_by_violation{};  ///< By the label's ViolationType.
   std::array<std::size_t, kViolationPhaseCount> samples_by_phase{};     ///< By the label's ViolationPhase.
   std::array<std::size_t, kViolationTypeCount> violations_by_type{};    ///< Injected violations (/violations).

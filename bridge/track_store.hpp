@@ -70,6 +70,9 @@ struct Sample {
   ViolationPhase violation_phase = ViolationPhase::none;  ///< Which behaviour (the earliest in the window).
   double violation_start_s = std::numeric_limits<double>::quiet_NaN();  ///< When that phase began.
   double deviation_m = std::numeric_limits<double>::quiet_NaN();  ///< GT endpoint to the road graph at t (vehicles).
+  /// The target collided within its window (t - 1 s, t + 8 s] with no injected
+  /// violator involved: SUMO's own model let two bodies overlap (DATASET.md).
+  bool sumo_contact = false;
 };
 
 struct TrackStoreParams {

@@ -1,5 +1,6 @@
 #include "sim/record.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -25,6 +26,15 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
+// The agents the injector's violations have taken, sorted and distinct.
+Violators violator_ids(const ViolationInjector& injector) {
+  Violators ids;
+  for (const ViolationRecord& v : injector.records()) ids.push_back(v.agent);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  return ids;
+}
+
 // Steps one run to its end (or until its demand is done), handing each frame
 // on to `sampler` once the injector and the corner governor have acted on it
 // (their commands take effect in the next step). Returns the simulated time
@@ -36,6 +46,8 @@ double simulate_run(const Scenario& scenario, const SumoNet& net, const std::fil
   const double horizon_s = kFutureSteps * scenario.step_length_s;
   CornerSpeedGovernor corners(net.graph, {.max_lateral_accel_mps2 = scenario.corner_lateral_accel_mps2});
   std::unique_ptr<SumoSession> session = open_session(sumocfg, options);
+  auto violators = std::make_shared<const Violators>();
+  std::size_t violators_seen = 0;
   for (std::int64_t step = 1; step <= steps; ++step) {
     const auto start = Clock::now();
     Frame frame = session->step();
@@ -43,8 +55,12 @@ double simulate_run(const Scenario& scenario, const SumoNet& net, const std::fil
     corners.act(frame, *session, injector);
     std::vector<AgentViolationLabel> labels;
     if (injector && sampler.completes_samples(frame.step)) labels = injector->labels(sampler.sample_time_s(frame.step), horizon_s);
+    if (injector && injector->records().size() != violators_seen) {
+      violators_seen = injector->records().size();
+      violators = std::make_shared<const Violators>(violator_ids(*injector));
+    }
     stats.simulate_s += seconds_since(start);
-    stats.write_s += sampler.push(std::move(frame), std::move(labels));
+    stats.write_s += sampler.push(std::move(frame), std::move(labels), violators);
     ++stats.steps;
     // Stop early once the demand is exhausted (checked sparsely: it is a TraCI call).
     if (step % 50 == 0 && session->expected_agents() == 0) break;

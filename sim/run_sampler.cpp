@@ -54,12 +54,12 @@ RunSampler::~RunSampler() {
   stop();
 }
 
-double RunSampler::push(Frame frame, std::vector<AgentViolationLabel> labels) {
+double RunSampler::push(Frame frame, std::vector<AgentViolationLabel> labels, std::shared_ptr<const Violators> violators) {
   const auto start = std::chrono::steady_clock::now();
   std::unique_lock lock(mutex_);
   space_.wait(lock, [&] { return queue_.size() < kMaxQueuedFrames || error_; });
   if (error_) std::rethrow_exception(error_);
-  queue_.push_back({std::move(frame), std::move(labels)});
+  queue_.push_back({std::move(frame), std::move(labels), std::move(violators)});
   ready_.notify_one();
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -112,6 +112,8 @@ void RunSampler::handle(Job& job) {
       out_.signals.states.push_back(link_state(frame.signals, link.traffic_light, link.link_index));
     }
   }
+  // This frame's events first: it is the last step of the windows it completes.
+  check_frame(job);
   std::vector<Sample> ready = store_.take_ready();
   for (Sample& s : ready) {
     if (const ViolationLabel* label = find_label(job.labels, s.agent_id)) {
@@ -119,12 +121,9 @@ void RunSampler::handle(Job& job) {
       s.violation_phase = label->phase;
       s.violation_start_s = label->start_s;
     }
+    s.sumo_contact = sumo_contact(s);
     ++out_.samples_by_violation[std::string(to_string(s.violation))];
     ++out_.samples_by_class[static_cast<std::size_t>(s.agent_class)];
-  }
-  for (const SafetyEvent& e : check_safety(frame, net_.graph)) {
-    out_.events.push_back({e.time_s, to_string(e.type), e.agent, e.other});
-    ++out_.events_by_type[to_string(e.type)];
   }
   if (!ready.empty()) {
     deviations_.label(net_.graph, ready);
@@ -133,6 +132,30 @@ void RunSampler::handle(Job& job) {
   std::lock_guard lock(mutex_);
   out_.samples += ready.size();
   out_.busy_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void RunSampler::check_frame(const Job& job) {
+  auto violator = [&](const std::string& id) {
+    return job.violators && std::binary_search(job.violators->begin(), job.violators->end(), id);
+  };
+  for (const SafetyEvent& e : check_safety(job.frame, net_.graph)) {
+    const bool injected = violator(e.agent) || (!e.other.empty() && violator(e.other));
+    out_.events.push_back({e.time_s, to_string(e.type), e.agent, e.other, injected ? "violation" : "sumo"});
+    ++out_.events_by_type[to_string(e.type)];
+    if (e.type != SafetyEventType::collision || injected) continue;
+    sumo_collisions_s_[e.agent].push_back(e.time_s);
+    sumo_collisions_s_[e.other].push_back(e.time_s);
+  }
+}
+
+bool RunSampler::sumo_contact(const Sample& s) const {
+  const auto it = sumo_collisions_s_.find(s.agent_id);
+  if (it == sumo_collisions_s_.end()) return false;
+  // The window's steps: the history from t - 1 s, the future to t + 8 s.
+  const double from_s = s.time_s - static_cast<double>(kHistorySteps - 1) * schedule_.time_s(1) - 1e-6;
+  const double to_s = s.time_s + static_cast<double>(kFutureSteps) * schedule_.time_s(1) + 1e-6;
+  const auto first = std::lower_bound(it->second.begin(), it->second.end(), from_s);
+  return first != it->second.end() && *first <= to_s;
 }
 
 void RunSampler::stop() {

@@ -13,9 +13,11 @@
 #include <deque>
 #include <exception>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
+#include <unordered_map>
 #include <vector>
 
 #include "bridge/dataset.hpp"
@@ -25,6 +27,9 @@
 #include "sim/violations/injector.hpp"
 
 namespace intentloop {
+
+/// The agents that injected violations have taken so far, sorted.
+using Violators = std::vector<std::string>;
 
 /// What a run left besides its written samples.
 struct RunSamples {
@@ -54,10 +59,11 @@ class RunSampler {
   double sample_time_s(std::int64_t step) const { return schedule_.time_s(step - kFutureSteps); }
 
   /// Hands over the next frame, with the violation labels of the samples it
-  /// completes (ViolationInjector::labels, read at this step). Blocks while
-  /// the sampler is far behind; rethrows its failure. Returns the seconds
-  /// it blocked.
-  double push(Frame frame, std::vector<AgentViolationLabel> labels = {});
+  /// completes (ViolationInjector::labels, read at this step) and the agents
+  /// injected violations have taken by then, sorted (a collision of two
+  /// others is SUMO's own: DatasetEvent::cause). Blocks while the sampler is
+  /// far behind; rethrows its failure. Returns the seconds it blocked.
+  double push(Frame frame, std::vector<AgentViolationLabel> labels = {}, std::shared_ptr<const Violators> violators = nullptr);
 
   /// Samples cut so far.
   std::size_t samples() const;
@@ -69,7 +75,13 @@ class RunSampler {
   struct Job {
     Frame frame;
     std::vector<AgentViolationLabel> labels;
+    std::shared_ptr<const Violators> violators;
   };
+
+  /// This frame's safety events, with their causes; notes SUMO's collisions.
+  void check_frame(const Job& job);
+  /// Whether `s`'s target collided in its window with no violator involved.
+  bool sumo_contact(const Sample& s) const;
 
   void run();
   void handle(Job& job);
@@ -83,6 +95,7 @@ class RunSampler {
   const SampleSchedule schedule_;  // the store's, apart: the simulation thread reads it, store_ is this thread's
   TrackStore store_;
   RunSamples out_;
+  std::unordered_map<std::string, std::vector<double>> sumo_collisions_s_;  ///< Per agent, ascending.
 
   mutable std::mutex mutex_;
   std::condition_variable ready_, space_;

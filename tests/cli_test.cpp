@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <tuple>
 
 #include "bridge/process.hpp"
 #include "tests/support/nets.hpp"
@@ -170,6 +171,33 @@ TEST_F(Cli, IntentsShowAndFitStatic) {
   EXPECT_NE(bad_gen.stderr_text.find("bad_static.json"), std::string::npos) << bad_gen.stderr_text;
 }
 
+TEST_F(Cli, CollisionsNameTheirCauseAndSumosOwnFlagTheSamplesTheyTouch) {
+  // Issue 32: grid_small's injected violators collide; on Pasubio SUMO's own
+  // drivers and pedestrians overlap where its lanes and walking areas do.
+  // tests/tools/check_events.py recomputes every cause and flag from
+  // /violations and /events alone; dataset info counts what the file holds.
+  const std::vector<std::tuple<std::string, std::string, const char*>> runs = {
+      {"grid_small", std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml", "violation"},
+      {"pasubio", std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/training/bologna_pasubio.yaml", "sumo"}};
+  for (const auto& [name, scenario, cause] : runs) {
+    const auto out = dir / (name + ".h5");
+    const ProcessResult rec = cli({"record", scenario, "--seeds", "1", "-o", out.string(), "--cache", (dir / "cache").string()});
+    ASSERT_EQ(rec.exit_code, 0) << rec.stderr_text;
+    const ProcessResult check =
+        run_process({system_python(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_events.py", out.string()}, {.check = false});
+    ASSERT_EQ(check.exit_code, 0) << name << check.stdout_text << check.stderr_text;
+    const auto py = nlohmann::json::parse(check.stdout_text);
+    const ProcessResult info = cli({"dataset", "info", out.string(), "--json"});
+    ASSERT_EQ(info.exit_code, 0) << info.stderr_text;
+    const auto j = nlohmann::json::parse(info.stdout_text);
+    EXPECT_GT(j["collisions_by_cause"][cause].get<int>(), 0) << name << info.stdout_text;
+    EXPECT_EQ(j["collisions_by_cause"]["violation"].get<int>(), py["collisions_violation"].get<int>()) << name;
+    EXPECT_EQ(j["collisions_by_cause"]["sumo"].get<int>(), py["collisions_sumo"].get<int>()) << name;
+    EXPECT_EQ(j["samples_with_sumo_contact"].get<int>(), py["samples_with_sumo_contact"].get<int>()) << name;
+    if (std::string(cause) == "sumo") EXPECT_GT(j["samples_with_sumo_contact"].get<int>(), 0) << name;
+  }
+}
+
 TEST_F(Cli, RecordAndDatasetInfo) {
   const auto scenario = test::write_text(dir.path(), "s.yaml", R"(name: cli
 network: {generate: grid, size: 3, block_length: 80, lanes: 1, sidewalks: true, crossings: true}
@@ -211,7 +239,7 @@ warmup: 1
        out.string(), std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools"},
       {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
-  EXPECT_EQ(py.stdout_text, "91 9 6 True 0 False True True\n");
+  EXPECT_EQ(py.stdout_text, "91 9 7 True 0 False True True\n");
   EXPECT_TRUE(j.contains("events_by_type"));
   // No violations section: every sample is labelled "none", and every type is listed.
   int by_violation = 0;

@@ -148,6 +148,12 @@ void register_sumo_commands(CLI::App& app) {
                            {"net_hash", r.net_hash}});
     }
     j["events_by_type"] = s.events_by_type;
+    j["collisions_by_cause"] = nlohmann::ordered_json::object();
+    for (const char* cause : {"violation", "sumo"}) {
+      const auto it = s.collisions_by_cause.find(cause);
+      j["collisions_by_cause"][cause] = it == s.collisions_by_cause.end() ? 0 : it->second;
+    }
+    j["samples_with_sumo_contact"] = s.samples_with_sumo_contact;
     j["samples_by_violation"] = nlohmann::ordered_json::object();
     j["violations_by_type"] = nlohmann::ordered_json::object();
     for (int v = 0; v < kViolationTypeCount; ++v) {
@@ -175,7 +181,9 @@ void register_sumo_commands(CLI::App& app) {
     for (int p = 0; p < kViolationPhaseCount; ++p) {
       std::printf(" %s %zu", std::string(to_string(static_cast<ViolationPhase>(p))).c_str(), s.samples_by_phase[static_cast<std::size_t>(p)]);
     }
-    std::printf("\n");
+    std::printf("\n  collision events: %zu with an injected violator, %zu SUMO's own (%zu samples flagged sumo_contact)\n",
+                j["collisions_by_cause"]["violation"].get<std::size_t>(), j["collisions_by_cause"]["sumo"].get<std::size_t>(),
+                s.samples_with_sumo_contact);
     for (const auto& r : s.runs) {
       std::printf("    %s seed %llu hash %s\n", r.scenario.c_str(), static_cast<unsigned long long>(r.seed),
                   r.scenario_hash.c_str());
