@@ -120,7 +120,11 @@ ValidationResult Validator::operator()(const MtrModel& model) const {
 TrainSummary run_train(const TrainCommand& cmd) {
   keep_freed_memory();
   share_one_malloc_arena();  // first, before loading starts any thread
-  const MtrConfig config = load_mtr_config(cmd.config);
+  const MtrConfig config = [&] {
+    MtrConfig c = load_mtr_config(cmd.config);
+    if (cmd.seed) c.train.seed = *cmd.seed;
+    return c;
+  }();
   DatasetNets nets(cmd.static_intents.empty() ? default_static_intents() : load_static_intents(cmd.static_intents));
   std::vector<TrainingScene> scenes;
   std::size_t targets = 0;

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,7 @@ class Validator {
 
 struct TrainCommand {
   std::filesystem::path config;
+  std::optional<std::uint64_t> seed;  ///< Overrides the config's train.seed.
   IntentMode intents = IntentMode::mixed;
   std::vector<std::filesystem::path> train, validation;
   std::filesystem::path static_intents;  ///< Empty: the built-in set.

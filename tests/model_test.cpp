@@ -315,5 +315,26 @@ TEST_F(Model, TrainAndEvalFromTheCommandLine) {
   EXPECT_FALSE(std::filesystem::exists(out / "bad" / "metrics.json"));
 }
 
+TEST_F(Model, TrainingStopsWhenValidationStopsImprovingAndTakesItsSeedFromTheCommandLine) {
+  // Issue 33's campaigns: a learning rate too small to change the validation
+  // mAP, so epoch 1 stays the best and patience 2 stops the run after epoch 3
+  // of 12; the seed given on the command line is the one the model records.
+  test::ScratchDir out("model_patience");
+  std::string text = test::read_bytes(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml");
+  text.replace(text.find("  epochs: 2"), 11, "  epochs: 12\n  patience: 2");
+  text.replace(text.find("  learning_rate: 0.002"), 22, "  learning_rate: 1.0e-20");
+  const auto config = test::write_text(out.path(), "patient.yaml", text);
+  const ProcessResult t = run_process({INTENTLOOP_CLI, "train", "--config", config.string(), "--intents", "static", "--train",
+                                       dataset().string(), "--val", dataset().string(), "--static", "builtin", "--seed", "7", "-q",
+                                       "-o", (out / "m").string()},
+                                      unchecked());
+  ASSERT_EQ(t.exit_code, 0) << t.stderr_text;
+  EXPECT_EQ(log_of(out / "m").size(), 3u) << t.stderr_text;
+  EXPECT_NE(t.stderr_text.find("without a better validation mAP"), std::string::npos) << t.stderr_text;
+  const std::string saved = test::read_bytes(out / "m" / "config.yaml");
+  EXPECT_NE(saved.find("seed: 7\n"), std::string::npos) << saved;
+  EXPECT_NE(saved.find("patience: 2\n"), std::string::npos) << saved;
+}
+
 }  // namespace
 }  // namespace intentloop

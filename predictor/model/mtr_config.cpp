@@ -66,6 +66,7 @@ MtrTrainConfig read_train(Fields f) {
   t.weight_dense = f.positive("weight_dense", t.weight_dense, true);
   t.scene_stride = f.count("scene_stride", t.scene_stride, 1);
   t.seed = f.get<std::uint64_t>("seed", t.seed);
+  t.patience = f.count("patience", t.patience, 0);
   f.finish();
   return t;
 }
@@ -121,7 +122,7 @@ std::string to_yaml(const MtrConfig& c) {
   for (std::size_t i = 0; i < t.decay_epochs.size(); ++i) o << (i ? ", " : "") << t.decay_epochs[i];
   o << "]\n  decay_factor: " << t.decay_factor << "\n  grad_clip_norm: " << t.grad_clip_norm << "\n  weight_reg: " << t.weight_reg
     << "\n  weight_vel: " << t.weight_vel << "\n  weight_cls: " << t.weight_cls << "\n  weight_dense: " << t.weight_dense
-    << "\n  scene_stride: " << t.scene_stride << "\n  seed: " << t.seed << "\n";
+    << "\n  scene_stride: " << t.scene_stride << "\n  seed: " << t.seed << "\n  patience: " << t.patience << "\n";
   return o.str();
 }
 

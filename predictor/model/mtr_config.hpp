@@ -46,7 +46,8 @@ struct MtrTrainConfig {
   double weight_cls = 1.0;
   double weight_dense = 1.0;
   int scene_stride = 1;     ///< Use every n-th scene of the training data.
-  std::uint64_t seed = 1;
+  std::uint64_t seed = 1;   ///< Initial weights and the scene order (`train --seed` overrides it).
+  int patience = 0;         ///< Stop after this many epochs without a better validation mAP; 0: run every epoch.
 };
 
 struct MtrConfig {

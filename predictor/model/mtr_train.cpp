@@ -246,7 +246,7 @@ class Trainer {
     }
     const auto start = Clock::now();
     std::size_t targets = 0;
-    while (progress_.epoch < cfg_.train.epochs) {
+    while (progress_.epoch < cfg_.train.epochs && !stalled()) {
       const EpochStats stats = epoch(progress_.epoch);
       targets += stats.targets;
       summary.epoch_target_samples_per_s.push_back(static_cast<double>(stats.targets) / std::max(stats.seconds, 1e-9));
@@ -257,6 +257,7 @@ class Trainer {
         std::fprintf(stderr, "train: stopping after epoch %d, past the %.0f-minute budget\n", progress_.epoch, o_.max_minutes);
         break;
       }
+      if (stalled()) break;
     }
     const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
     summary.epochs_done = progress_.epoch;
@@ -521,6 +522,15 @@ class Trainer {
       if (f && !broken_off(f)) return f;
     }
     return failures[0] ? failures[0] : failures[1];
+  }
+
+  // Early stopping: `patience` epochs have passed since the best validation mAP.
+  bool stalled() const {
+    const int patience = cfg_.train.patience;
+    if (patience <= 0 || !o_.validate || progress_.best_epoch < 0 || progress_.epoch - progress_.best_epoch < patience) return false;
+    std::fprintf(stderr, "train: stopping after epoch %d, %d epochs without a better validation mAP than epoch %d's\n", progress_.epoch,
+                 patience, progress_.best_epoch);
+    return true;
   }
 
   void finish_epoch(const EpochStats& stats) {

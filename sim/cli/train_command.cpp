@@ -10,6 +10,7 @@ void register_train_command(CLI::App& app) {
     std::string config = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/default.yaml", intents = "mixed", static_file, output;
     std::vector<std::string> train, validation;
     int threads = 2, validation_stride = 5;
+    std::int64_t seed = -1;
     double minutes = 0.0;
     bool quiet = false;
   };
@@ -27,11 +28,14 @@ void register_train_command(CLI::App& app) {
                   "Threads: with two or more, two network replicas split each step's encoder rows and targets (predictor/MODEL.md)")
       ->capture_default_str()
       ->check(CLI::Range(1, 64));
+  cmd->add_option("--seed", a->seed, "Training seed: initial weights and scene order (default: the config's train.seed)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--minutes", a->minutes, "Stop after the epoch that passes this many minutes (default: run every epoch)");
   cmd->add_flag("-q,--quiet", a->quiet, "No per-step progress");
   cmd->callback([a] {
     TrainCommand c;
     c.config = a->config;
+    if (a->seed >= 0) c.seed = static_cast<std::uint64_t>(a->seed);
     c.intents = *parse_intent_mode(a->intents);
     for (const auto& f : a->train) c.train.emplace_back(f);
     for (const auto& f : a->validation) c.validation.emplace_back(f);

@@ -1,0 +1,55 @@
+#!/bin/sh
+# The training campaign (issue 33; results/models/README.md): the three intent
+# modes x two training seeds, predictor/configs/campaign.yaml (early stopping),
+# on data recorded by this build (dataset schema 7). Two trainings run at
+# once, one torch thread each. Every run writes into
+# results/models/campaign/<mode>_seed<N>/ (model.pt: the best epoch;
+# checkpoint.pt: where to resume) and resumes from there, so a campaign that
+# a sitting cuts short goes on when the script is started again: commit that
+# folder before you stop. The data are recorded into WORK if missing (same
+# seed, same bytes: a new machine records them again).
+#   nohup results/models/campaign.sh /tmp/intentloop-campaign > /tmp/campaign.log 2>&1 &
+#   MINUTES=50 ...   stops each run after the epoch that passes 50 minutes
+set -eu
+WORK=${1:-/tmp/intentloop-campaign}
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+IL=${INTENTLOOP:-"$ROOT/build/intentloop"}
+MINUTES=${MINUTES:-0}
+JOBS=${JOBS:-"mixed:1 dynamic:1 static:1 mixed:2 dynamic:2 static:2"}
+OUT="$ROOT/results/models/campaign"
+export SUMO_HOME=${SUMO_HOME:-/usr/share/sumo}
+mkdir -p "$WORK" "$OUT"
+# A copy: a rebuild while the campaign runs does not change its binary.
+cp "$IL" "$WORK/intentloop.bin"
+IL="$WORK/intentloop.bin"
+cd "$WORK"
+
+record() {  # file scenario seeds [duration]
+  [ -f "$1" ] && return 0
+  if [ -n "${4:-}" ]; then "$IL" record -q "$ROOT/scenarios/$2" --seeds "$3" --duration "$4" -o "$1"
+  else "$IL" record -q "$ROOT/scenarios/$2" --seeds "$3" -o "$1"; fi
+}
+record train_grid_urban.h5 grid_urban.yaml 1-2
+record train_berlin.h5 training/berlin.yaml 1-2
+record train_acosta.h5 training/bologna_acosta.yaml 1-2
+record val_grid_urban.h5 grid_urban.yaml 11 300
+
+train_one() {  # mode seed
+  "$IL" train --config "$ROOT/predictor/configs/campaign.yaml" --intents "$1" --seed "$2" \
+    --train train_grid_urban.h5 train_berlin.h5 train_acosta.h5 --val val_grid_urban.h5 \
+    --threads 1 --minutes "$MINUTES" -q -o "$OUT/$1_seed$2" > "train_$1_seed$2.log" 2>&1
+  rm -f "$OUT/$1_seed$2/last.pt"  # the checkpoint holds the same weights; only model.pt and checkpoint.pt are kept
+  echo "campaign: $1 seed $2: $(tail -n 1 "train_$1_seed$2.log")"
+}
+
+# Two at a time, in JOBS order.
+set -- $JOBS
+while [ $# -gt 0 ]; do
+  a=$1; shift
+  train_one "${a%%:*}" "${a##*:}" &
+  if [ $# -gt 0 ]; then
+    b=$1; shift
+    train_one "${b%%:*}" "${b##*:}" &
+  fi
+  wait
+done
