@@ -498,12 +498,11 @@ class Session final : public SumoSession {
 
   // The centre of a vehicle SUMO drives is pulled along by its front, and
   // slid sideways with it when slow (bridge/body_follower.hpp); its heading,
-  // towards the front, is followed at a car's yaw rate (bridge/heading.hpp).
-  // Standing, it turns to SUMO's angle.
-  // A person is where SUMO says, at SUMO's angle. A vehicle we placed has the
-  // script's pose (TraCI reports a front bumper: the centre is half a length
-  // behind it), and so has one on its first step or after a jump in position
-  // (a SUMO teleport).
+  // towards the front, is followed at a car's yaw rate (bridge/heading.hpp);
+  // standing, it turns to SUMO's angle. A person is where SUMO says, at
+  // SUMO's angle. A vehicle we placed has the script's pose (TraCI reports a
+  // front bumper: the centre is half a length behind it), and so has one on
+  // its first step or after a jump in position (a SUMO teleport).
   void place_body(Known& k, AgentState& s, double sumo_heading, const Eigen::Vector2d& front, bool person, bool placed_by_us) {
     const double dt = step_length();
     const double front_speed = k.seen ? (front - k.front_m).norm() / dt : 0.0;
