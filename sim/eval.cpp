@@ -177,6 +177,22 @@ void keep_every_nth_scene(Dataset& ds, int n) {
   ds.sample_run = std::move(runs);
 }
 
+// Leaves out the samples whose target SUMO's own model let overlap another
+// agent (samples/sumo_contact): such ground truth is not traffic. Returns how many.
+std::size_t leave_out_sumo_contact(Dataset& ds) {
+  std::vector<Sample> samples;
+  std::vector<std::uint16_t> runs;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    if (ds.samples[i].sumo_contact) continue;
+    samples.push_back(std::move(ds.samples[i]));
+    runs.push_back(ds.sample_run[i]);
+  }
+  const std::size_t left_out = ds.samples.size() - samples.size();
+  ds.samples = std::move(samples);
+  ds.sample_run = std::move(runs);
+  return left_out;
+}
+
 struct Scored {
   std::vector<ObjectPrediction> objects;  // by sample, then the scenes' context agents
   std::vector<SampleScore> scores;        // by sample
@@ -329,6 +345,7 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
   metrics["intents"] = uses_intention_points(header.predictor) ? std::string(to_string(header.intents)) : std::string("none");
   metrics["dataset"] = header.dataset;
   metrics["samples"] = header.samples;
+  metrics["sumo_contact_left_out"] = header.sumo_contact_left_out;
   metrics["buckets"] = to_string(header.buckets);
   const Json all = metrics_json(tables.overall);
   metrics["overall"] = all["overall"];
@@ -370,6 +387,7 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   // With the neighbours: scenes carry them, and the overlap rate checks every agent.
   Dataset ds = read_dataset(dataset_path);
   if (options.scene_stride > 1) keep_every_nth_scene(ds, options.scene_stride);
+  const std::size_t sumo_contact_left_out = options.keep_sumo_contact ? 0 : leave_out_sumo_contact(ds);
   if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
   std::map<std::string, RunContext> contexts;  // by net content hash
@@ -389,7 +407,8 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   const std::vector<ObjectPrediction>& objects = scored.objects;
   const std::vector<SampleScore>& scores = scored.scores;
   const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
-  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets, options.bootstrap};
+  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets, options.bootstrap,
+                    sumo_contact_left_out};
   write_eval_outputs(header, objects, scores, out_dir);
   if (options.dump_predictions) dump_predictions(out_dir / "predictions.h5", objects);
 

@@ -29,6 +29,7 @@ struct EvalOptions {
   int threads = 1;                             ///< Predictor threads.
   int scene_stride = 1;                        ///< Score every n-th scene (run and sample time) only.
   int bootstrap = kBootstrapResamples;         ///< Resamples of scenes for the 95% intervals (0: none).
+  bool keep_sumo_contact = false;              ///< Also score samples flagged sumo_contact (bridge/DATASET.md).
 };
 
 /// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots
@@ -43,6 +44,7 @@ struct EvalHeader {
   std::size_t samples = 0;
   BucketRules buckets = BucketRules::womd2024;
   int bootstrap = 0;  ///< Scene resamples for the 95% intervals (0: none).
+  std::size_t sumo_contact_left_out = 0;  ///< Samples not scored: their target overlapped another agent in SUMO's own model.
 };
 
 /// metrics.json, samples.csv and report.md of scored objects (the first

@@ -49,12 +49,25 @@ TrainingScene training_scene(const Dataset& ds, const std::vector<std::size_t>& 
   return ts;
 }
 
+// A scene's targets without those whose target SUMO's own model let overlap
+// another agent (samples/sumo_contact): such ground truth is not traffic, so
+// neither training nor validation learns from it (they stay in the scene as
+// context, as neighbours).
+std::vector<std::vector<std::size_t>> scenes_without_sumo_contact(const Dataset& ds, int stride) {
+  std::vector<std::vector<std::size_t>> out;
+  for (std::vector<std::size_t>& members : scene_groups(ds, stride)) {
+    std::erase_if(members, [&](std::size_t i) { return ds.samples[i].sumo_contact; });
+    if (!members.empty()) out.push_back(std::move(members));
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<TrainingScene> training_scenes(const std::filesystem::path& dataset, DatasetNets& nets, int stride) {
   const Dataset ds = read_dataset(dataset);
   std::vector<TrainingScene> out;
-  for (const std::vector<std::size_t>& members : scene_groups(ds, stride)) {
+  for (const std::vector<std::size_t>& members : scenes_without_sumo_contact(ds, stride)) {
     out.push_back(training_scene(ds, members, nets.generator(dataset, ds.runs.at(ds.sample_run[members.front()]))));
   }
   return out;
@@ -63,7 +76,7 @@ std::vector<TrainingScene> training_scenes(const std::filesystem::path& dataset,
 Validator::Validator(const std::filesystem::path& dataset, DatasetNets& nets, IntentMode mode, int stride, int threads)
     : dataset_(std::make_shared<Dataset>(read_dataset(dataset))), mode_(mode), threads_(threads) {
   const Dataset& ds = *dataset_;
-  for (const std::vector<std::size_t>& members : scene_groups(ds, stride)) {
+  for (const std::vector<std::size_t>& members : scenes_without_sumo_contact(ds, stride)) {
     scenes_.push_back(training_scene(ds, members, nets.generator(dataset, ds.runs.at(ds.sample_run[members.front()]))));
     scene_samples_.emplace_back();
     for (std::size_t i : members) {

@@ -194,7 +194,21 @@ TEST_F(Cli, CollisionsNameTheirCauseAndSumosOwnFlagTheSamplesTheyTouch) {
     EXPECT_EQ(j["collisions_by_cause"]["violation"].get<int>(), py["collisions_violation"].get<int>()) << name;
     EXPECT_EQ(j["collisions_by_cause"]["sumo"].get<int>(), py["collisions_sumo"].get<int>()) << name;
     EXPECT_EQ(j["samples_with_sumo_contact"].get<int>(), py["samples_with_sumo_contact"].get<int>()) << name;
-    if (std::string(cause) == "sumo") EXPECT_GT(j["samples_with_sumo_contact"].get<int>(), 0) << name;
+    if (std::string(cause) != "sumo") continue;
+    EXPECT_GT(j["samples_with_sumo_contact"].get<int>(), 0) << name;
+    // eval leaves the flagged samples out, and says so; --keep-sumo-contact scores them too.
+    for (const bool keep : {false, true}) {
+      const auto eval_dir = dir / (name + (keep ? "_eval_all" : "_eval"));
+      std::vector<std::string> args = {"eval", out.string(), "--predictor", "cv", "--bootstrap", "0", "--no-plots", "-q", "-o", eval_dir.string()};
+      if (keep) args.push_back("--keep-sumo-contact");
+      const ProcessResult e = cli(args);
+      ASSERT_EQ(e.exit_code, 0) << e.stderr_text;
+      std::ifstream in(eval_dir / "metrics.json");
+      const auto m = nlohmann::json::parse(in);
+      const int left_out = keep ? 0 : j["samples_with_sumo_contact"].get<int>();
+      EXPECT_EQ(m["sumo_contact_left_out"].get<int>(), left_out);
+      EXPECT_EQ(m["samples"].get<int>(), j["samples"].get<int>() - left_out);
+    }
   }
 }
 

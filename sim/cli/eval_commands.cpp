@@ -13,7 +13,7 @@ namespace intentloop::cli {
 void register_eval_commands(CLI::App& app) {
   struct EvalArgs {
     std::string dataset, output, predictor = "intent-kinematic", intents = "mixed", static_file;
-    bool dump = false, no_plots = false, quiet = false;
+    bool dump = false, no_plots = false, quiet = false, keep_sumo_contact = false;
     std::size_t window = 0;
     std::string buckets = "2024";
     int threads = 1, scene_stride = 1, bootstrap = kBootstrapResamples;
@@ -37,6 +37,8 @@ void register_eval_commands(CLI::App& app) {
       ->capture_default_str()->check(CLI::PositiveNumber);
   eval->add_option("--bootstrap", a->bootstrap, "Scene resamples for the 95% bootstrap intervals in metrics.json (0: none)")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
+  eval->add_flag("--keep-sumo-contact", a->keep_sumo_contact,
+                 "Also score the samples whose target SUMO's own model let overlap another agent (samples/sumo_contact; left out by default)");
   eval->add_option("--buckets", a->buckets,
                    "mAP trajectory buckets: 2024 (WOMD since March 2024) or mtr (2021-2024 rules, used by MTR's published numbers and the paper)")
       ->capture_default_str()->check(CLI::IsMember({"2024", "mtr"}));
@@ -54,6 +56,7 @@ void register_eval_commands(CLI::App& app) {
     o.threads = a->threads;
     o.scene_stride = a->scene_stride;
     o.bootstrap = a->bootstrap;
+    o.keep_sumo_contact = a->keep_sumo_contact;
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
   });
