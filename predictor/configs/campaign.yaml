@@ -1,6 +1,6 @@
 # The training campaign's config (results/models/campaign.sh, issue 33): the
 # default model, trained on every scene of its data instead of every second,
-# for up to 32 epochs (about 74,000 target samples each, 2.4 M in all: over 10x what
+# for up to 32 epochs (147,744 target samples each, 48 a scene: up to 4.7 M, 21x what
 # the shipped models saw), stopping early once the validation mAP has not
 # improved for 6 epochs; the best epoch is kept. A run resumes from its
 # checkpoint, so a campaign spans sittings.
