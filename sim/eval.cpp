@@ -162,35 +162,35 @@ SampleScore score_sample(const Dataset& ds, std::size_t i, const ObjectPredictio
   return score;
 }
 
-// Keeps the samples of every n-th scene, scenes counted in order of first appearance.
-void keep_every_nth_scene(Dataset& ds, int n) {
-  std::map<std::int64_t, std::size_t> scene_number;
+// Keeps the samples (and their runs) for which `keep(i)` holds; returns how many went.
+template <class Keep>
+std::size_t keep_samples_if(Dataset& ds, Keep&& keep) {
   std::vector<Sample> samples;
   std::vector<std::uint16_t> runs;
   for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    const auto [it, fresh] = scene_number.try_emplace(scene_of(ds, i), scene_number.size());
-    if (it->second % static_cast<std::size_t>(n) != 0) continue;
+    if (!keep(i)) continue;
     samples.push_back(std::move(ds.samples[i]));
     runs.push_back(ds.sample_run[i]);
   }
+  const std::size_t dropped = ds.samples.size() - samples.size();
   ds.samples = std::move(samples);
   ds.sample_run = std::move(runs);
+  return dropped;
+}
+
+// Keeps the samples of every n-th scene, scenes counted in order of first appearance.
+void keep_every_nth_scene(Dataset& ds, int n) {
+  std::map<std::int64_t, std::size_t> scene_number;
+  keep_samples_if(ds, [&](std::size_t i) {
+    const auto [it, fresh] = scene_number.try_emplace(scene_of(ds, i), scene_number.size());
+    return it->second % static_cast<std::size_t>(n) == 0;
+  });
 }
 
 // Leaves out the samples whose target SUMO's own model let overlap another
 // agent (samples/sumo_contact): such ground truth is not traffic. Returns how many.
 std::size_t leave_out_sumo_contact(Dataset& ds) {
-  std::vector<Sample> samples;
-  std::vector<std::uint16_t> runs;
-  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    if (ds.samples[i].sumo_contact) continue;
-    samples.push_back(std::move(ds.samples[i]));
-    runs.push_back(ds.sample_run[i]);
-  }
-  const std::size_t left_out = ds.samples.size() - samples.size();
-  ds.samples = std::move(samples);
-  ds.sample_run = std::move(runs);
-  return left_out;
+  return keep_samples_if(ds, [&](std::size_t i) { return !ds.samples[i].sumo_contact; });
 }
 
 struct Scored {
