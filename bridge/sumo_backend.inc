@@ -310,6 +310,27 @@ class Session final : public SumoSession {
     });
     return out;
   }
+  std::vector<NextLink> next_links(const std::string& id) override {
+    std::vector<NextLink> out;
+    // SUMO 1.15's C++ API has no Vehicle::getNextLinks: the links of its lane onto its route's next edge.
+    control(id, "read the next links of vehicle", [&] {
+      const std::string lane = api::Vehicle::getLaneID(id);
+      if (lane.empty() || lane.front() == ':') return;
+      const std::vector<std::string> route = api::Vehicle::getRoute(id);
+      const auto next = static_cast<std::size_t>(api::Vehicle::getRouteIndex(id)) + 1;
+      if (next >= route.size()) return;
+      for (const auto& l : api::Lane::getLinks(lane)) {
+        if (api::Lane::getEdgeID(l.approachedLane) != route[next]) continue;
+        out.push_back(NextLink{l.approachedLane, l.approachedInternal, l.state.empty() ? 'O' : l.state.front()});
+      }
+    });
+    return out;
+  }
+  std::vector<std::string> lane_foes(const std::string& from_lane, const std::string& to_lane) override {
+    std::vector<std::string> out;
+    control(from_lane + "' to '" + to_lane, "read the foes of the link from lane", [&] { out = api::Lane::getFoes(from_lane, to_lane); });
+    return out;
+  }
   std::optional<Leader> leader(const std::string& id, double lookahead_m) override {
     std::optional<Leader> out;
     control(id, "read the leader of vehicle", [&] {

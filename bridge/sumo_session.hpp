@@ -73,6 +73,13 @@ struct NextSignal {
   char state = 'o';         ///< The link's current state: r, y, g, G, ...
 };
 
+/// A link from a vehicle's lane onto its route's next edge (TraCI lane.getLinks).
+struct NextLink {
+  std::string to_lane;   ///< The normal lane it leads to.
+  std::string via_lane;  ///< Its first internal lane ("" in a net without them).
+  char state = 'O';      ///< SUMO's link state now: G g r y u s m M = O ...
+};
+
 struct Leader {
   std::string id;
   double gap_m = 0.0;  ///< Front of this vehicle to the back of the leader, minus minGap.
@@ -128,6 +135,11 @@ class SumoSession {
   virtual void set_max_speed(const std::string& id, double speed_mps) = 0;
   virtual double max_speed(const std::string& id) = 0;
   virtual std::vector<NextSignal> next_signals(const std::string& id) = 0;
+  /// The links from the vehicle's (normal) lane onto its route's next edge; none on an internal lane or the last edge.
+  virtual std::vector<NextLink> next_links(const std::string& id) = 0;
+  /// The incoming lanes of the links that the link from `from_lane` to
+  /// `to_lane` must yield to (TraCI lane.getFoes: the junction's response bits).
+  virtual std::vector<std::string> lane_foes(const std::string& from_lane, const std::string& to_lane) = 0;
   /// The vehicle ahead on the route within `lookahead_m`, if any.
   virtual std::optional<Leader> leader(const std::string& id, double lookahead_m) = 0;
   virtual std::vector<std::string> route(const std::string& id) = 0;

@@ -16,6 +16,8 @@ add_library(sim
   maneuver.cpp
   net_fillet.cpp
   ego/planner.cpp
+  ego/pdm_planner.cpp
+  ego/right_of_way.cpp
   ego/closed_loop_metrics.cpp
   ego/drive.cpp
   ego/jaywalker.cpp

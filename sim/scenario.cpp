@@ -255,6 +255,50 @@ std::filesystem::path write_ego_routes(const Scenario& s, const std::filesystem:
 
 }  // namespace
 
+namespace {
+
+double probability(Fields& f, const std::string& key, double fallback) {
+  const double v = f.positive(key, fallback, true);
+  if (v > 1.0) f.fail(f.take(key), "'" + f.name(key) + "' is a probability, at most 1");
+  return v;
+}
+
+// The proposal planner's keys (sim/ego/pdm_planner.hpp, sim/ego/EGO.md).
+void read_proposal_planner(Fields& f, PlannerParams& p) {
+  const std::string kind = f.get<std::string>("kind", to_string(p.kind));
+  if (kind == "pdm") p.kind = PlannerKind::pdm;
+  else if (kind == "conflict-stop") p.kind = PlannerKind::conflict_stop;
+  else f.fail(f.take("kind"), "'" + f.name("kind") + "' must be pdm or conflict-stop, got '" + kind + "'");
+  if (const YAML::Node fractions = f.take("speed_fractions")) {
+    if (!fractions.IsSequence() || fractions.size() == 0) f.fail(fractions, "'" + f.name("speed_fractions") + "' must be a non-empty list");
+    p.speed_fractions.clear();
+    for (const auto& v : fractions) {
+      const double x = v.as<double>();
+      if (!(x > 0.0 && x <= 1.0)) f.fail(v, "'" + f.name("speed_fractions") + "' holds fractions in (0, 1], got " + v.Scalar());
+      p.speed_fractions.push_back(x);
+    }
+  }
+  p.proposal_horizon_s = f.positive("proposal_horizon", p.proposal_horizon_s);
+  if (p.proposal_horizon_s > kFutureSteps * kStepLength_s + 1e-9) f.fail(f.take("proposal_horizon"), "'" + f.name("proposal_horizon") + "' must be at most 8 s");
+  p.risk_budget = probability(f, "risk_budget", p.risk_budget);
+  p.yielding_mode_weight = probability(f, "yielding_mode_weight", p.yielding_mode_weight);
+  p.contingency_s = f.positive("contingency", p.contingency_s, true);
+  p.contingency_p_min = probability(f, "contingency_p_min", p.contingency_p_min);
+  p.agent_comfortable_decel_mps2 = f.positive("agent_comfortable_decel", p.agent_comfortable_decel_mps2);
+  p.emergency_time_s = f.positive("emergency_time", p.emergency_time_s, true);
+  p.ttc_bound_s = f.positive("ttc_bound", p.ttc_bound_s);
+  p.comfort_max_accel_mps2 = f.positive("comfort_max_accel", p.comfort_max_accel_mps2);
+  p.comfort_max_decel_mps2 = f.positive("comfort_max_decel", p.comfort_max_decel_mps2);
+  p.comfort_max_jerk_mps3 = f.positive("comfort_max_jerk", p.comfort_max_jerk_mps3);
+  p.progress_weight = f.positive("progress_weight", p.progress_weight, true);
+  p.ttc_weight = f.positive("ttc_weight", p.ttc_weight, true);
+  p.comfort_weight = f.positive("comfort_weight", p.comfort_weight, true);
+  if (p.progress_weight + p.ttc_weight + p.comfort_weight <= 0.0) f.fail(f.take("progress_weight"), "the proposal score's weights sum to 0");
+  p.min_progress_m = f.positive("min_progress", p.min_progress_m, true);
+}
+
+}  // namespace
+
 PlannerParams read_planner(Fields& f) {
   PlannerParams p;
   p.max_accel_mps2 = f.positive("max_accel", p.max_accel_mps2);
@@ -272,6 +316,7 @@ PlannerParams read_planner(Fields& f) {
   p.max_decel_mps2 = f.positive("max_decel", p.max_decel_mps2);
   p.max_jerk_mps3 = f.positive("max_jerk", p.max_jerk_mps3);
   p.stop_buffer_m = f.positive("stop_buffer", p.stop_buffer_m, true);
+  read_proposal_planner(f, p);
   f.finish();
   return p;
 }

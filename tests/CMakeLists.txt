@@ -28,6 +28,7 @@ add_executable(intentloop_tests
   dds_test.cpp
   run_test.cpp
   ego_test.cpp
+  pdm_planner_test.cpp
   drive_test.cpp
   sweep_test.cpp
   model_test.cpp

@@ -281,6 +281,13 @@ TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
             std::string::npos);
   EXPECT_NE(error_of("ego:\n  route: [A0A1, nowhere]\n").find(":29: 'ego' names edge 'nowhere'"), std::string::npos)
       << error_of("ego:\n  route: [A0A1, nowhere]\n");
+  const std::string kind = "ego:\n  route: [A0A1]\n  planner:\n    kind: reflex\n";
+  EXPECT_NE(error_of(kind).find(":31: 'ego.planner.kind' must be pdm or conflict-stop, got 'reflex'"), std::string::npos) << error_of(kind);
+  const std::string budget = "ego:\n  route: [A0A1]\n  planner:\n    risk_budget: 1.5\n";
+  EXPECT_NE(error_of(budget).find(":31: 'ego.planner.risk_budget' is a probability"), std::string::npos) << error_of(budget);
+  const std::string fractions = "ego:\n  route: [A0A1]\n  planner:\n    speed_fractions: [0.5, 1.5]\n";
+  EXPECT_NE(error_of(fractions).find(":31: 'ego.planner.speed_fractions' holds fractions in (0, 1], got 1.5"), std::string::npos)
+      << error_of(fractions);
   const std::string slow = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {speed: 5}\n";
   EXPECT_NE(error_of(slow).find(":31: 'ego.events.jaywalker.speed' must be at most 3 m/s"), std::string::npos) << error_of(slow);
   const std::string typo = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {distanse: 20}\n";

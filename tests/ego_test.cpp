@@ -5,6 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <sstream>
+
+#include "bridge/process.hpp"
 
 #include "sim/ego/closed_loop_metrics.hpp"
 #include "sim/ego/oracle.hpp"
@@ -175,6 +178,64 @@ TEST(ClosedLoopMetrics, TimeToCollisionIsTheGapOverTheClosingSpeedForTracksAhead
   EXPECT_FALSE(time_to_collision_s(ego_step(0.0, 0.0, 10.0), {other("away", 20.0, 0.0, 12.0)}).has_value());
   // A stopped ego has none.
   EXPECT_FALSE(time_to_collision_s(ego_step(0.0, 0.0, 0.0), {other("ahead", 10.0, 0.0, 0.0)}).has_value());
+}
+
+// scipy.signal.savgol_filter, in Debian's Python, is the reference for our filter.
+TEST(ClosedLoopMetrics, SavitzkyGolayMatchesScipysOnTheWindowsComfortUses) {
+  std::vector<double> y;
+  for (int i = 0; i < 60; ++i) y.push_back(std::sin(0.21 * i) + (i >= 30 ? -3.0 : 0.0) + 0.01 * i * i);
+  std::ostringstream values;
+  for (const double v : y) values << v << ',';
+  for (const auto& [window, poly, deriv] : {std::tuple{8, 2, 0}, std::tuple{15, 2, 1}, std::tuple{15, 3, 2}, std::tuple{5, 2, 1}}) {
+    const std::string code = "from scipy.signal import savgol_filter; y=[" + values.str() + "]; print(' '.join(repr(float(v)) for v in "
+                             "savgol_filter(y, " + std::to_string(window) + ", " + std::to_string(poly) + ", deriv=" +
+                             std::to_string(deriv) + ", delta=0.1, mode='interp')))";
+    const ProcessResult r = run_process({"/usr/bin/python3", "-c", code});
+    std::istringstream in(r.stdout_text);
+    // The printed inputs carry 6 digits: filter the same rounded values.
+    std::vector<double> rounded;
+    for (std::istringstream v(values.str()); v.good();) {
+      std::string cell;
+      if (std::getline(v, cell, ',') && !cell.empty()) rounded.push_back(std::stod(cell));
+    }
+    const std::vector<double> ours = savitzky_golay(rounded, window, poly, deriv, 0.1);
+    for (std::size_t i = 0; i < ours.size(); ++i) {
+      double theirs = 0.0;
+      ASSERT_TRUE(in >> theirs) << "scipy printed too few values: " << r.stdout_text << r.stderr_text;
+      EXPECT_NEAR(ours[i], theirs, 1e-6 * std::max(1.0, std::abs(theirs))) << "window " << window << " deriv " << deriv << " at " << i;
+    }
+  }
+  EXPECT_THROW(savitzky_golay({1.0, 2.0}, 15, 2, 1, 0.1), std::invalid_argument);
+}
+
+TEST(ClosedLoopMetrics, LivenessCountsFreeStandingJunctionStandstillsAndDeadlocks) {
+  std::vector<LivenessTick> ticks;
+  for (int i = 0; i < 300; ++i) {
+    LivenessTick k;
+    k.time_s = 0.1 * i;
+    k.speed_mps = i < 50 ? 5.0 : 0.0;             // stands from 5 s on
+    k.junction = i >= 50 && i < 200 ? "J1" : "";  // 15 s of it inside J1
+    k.way_free = i < 250;                          // a red light from 25 s
+    if (i >= 60 && i < 180) {                      // 12 s braking for veh1, which stands from 7 s
+      k.braking_for = "veh1";
+      k.braking_for_speed_mps = i < 70 ? 2.0 : 0.0;
+    }
+    ticks.push_back(k);
+  }
+  const Liveness live = liveness_of(ticks);
+  EXPECT_NEAR(live.standing_free_s, 20.0, 1e-9);  // 5 s .. 25 s
+  EXPECT_NEAR(live.longest_junction_standstill_s, 15.0, 1e-9);
+  EXPECT_EQ(live.longest_standstill_junction, "J1");
+  ASSERT_EQ(live.deadlocks.size(), 1u);  // 7 s .. 18 s: 11 s, both standing
+  EXPECT_NEAR(live.deadlocks[0].start_s, 7.0, 1e-9);
+  EXPECT_NEAR(live.deadlocks[0].end_s, 18.0, 1e-9);
+  EXPECT_EQ(live.deadlocks[0].agent, "veh1");
+  EXPECT_EQ(live.deadlocks[0].junction, "J1");
+  // Nine seconds of it is no deadlock.
+  for (LivenessTick& k : ticks) {
+    if (k.time_s >= 16.0 - 1e-9) k.braking_for.clear();
+  }
+  EXPECT_TRUE(liveness_of(ticks).deadlocks.empty());
 }
 
 TEST(ClosedLoopMetrics, ComfortHardBrakesAndSpeedLimit) {

@@ -1,9 +1,12 @@
 #include "sim/ego/closed_loop_metrics.hpp"
 
+#include <Eigen/Dense>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <sstream>
+#include <stdexcept>
 
 #include "bridge/motion_metrics.hpp"
 #include "predictor/math_util.hpp"
@@ -90,28 +93,82 @@ std::optional<double> time_to_collision_s(const EgoStep& ego, const std::vector<
   return first;
 }
 
+namespace {
+
+// The least-squares polynomial (order `poly`) through y[first .. first+window)
+// at sample offsets 0 .. window-1; returns its `deriv`-th derivative at offset `at`.
+double fit_derivative(const std::vector<double>& y, std::size_t first, int window, int poly, int deriv, double at) {
+  Eigen::MatrixXd a(window, poly + 1);
+  Eigen::VectorXd b(window);
+  for (int i = 0; i < window; ++i) {
+    for (int j = 0; j <= poly; ++j) a(i, j) = std::pow(static_cast<double>(i), j);
+    b(i) = y[first + static_cast<std::size_t>(i)];
+  }
+  const Eigen::VectorXd c = a.colPivHouseholderQr().solve(b);
+  double value = 0.0;
+  for (int j = deriv; j <= poly; ++j) {
+    double factor = 1.0;
+    for (int m = 0; m < deriv; ++m) factor *= j - m;
+    value += c(j) * factor * std::pow(at, j - deriv);
+  }
+  return value;
+}
+
+}  // namespace
+
+std::vector<double> savitzky_golay(const std::vector<double>& y, int window, int poly, int deriv, double delta) {
+  const int n = static_cast<int>(y.size());
+  window = std::min(window, n);
+  if (poly >= window) {
+    throw std::invalid_argument("savitzky_golay: polynomial order " + std::to_string(poly) + " needs a window above it, got " +
+                                std::to_string(window));
+  }
+  const int half = window / 2;
+  // scipy's even window starts one sample later and is read between its middle two samples.
+  const bool even = window % 2 == 0;
+  const double centre = even ? half - 0.5 : half;
+  const double scale = std::pow(delta, -deriv);
+  std::vector<double> out(y.size());
+  for (int i = 0; i < n; ++i) {
+    double v = 0.0;
+    if (i < half) v = fit_derivative(y, 0, window, poly, deriv, i);
+    else if (i >= n - half) v = fit_derivative(y, static_cast<std::size_t>(n - window), window, poly, deriv, i - (n - window));
+    else v = fit_derivative(y, static_cast<std::size_t>(i - half + (even ? 1 : 0)), window, poly, deriv, centre);
+    out[static_cast<std::size_t>(i)] = v * scale;
+  }
+  return out;
+}
+
 ComfortResult comfort_of(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {
   ComfortResult r;
   const std::size_t n = ego.size();
   if (n < 5) return r;
   const double dt = kStepLength_s;
-  std::vector<double> accel(n, 0.0), yaw_rate(n, 0.0);
-  for (std::size_t i = 1; i + 1 < n; ++i) {
-    accel[i] = (ego[i + 1].speed_mps - ego[i - 1].speed_mps) / (2 * dt);
-    yaw_rate[i] = angle_difference_rad(ego[i + 1].heading_rad, ego[i - 1].heading_rad) / (2 * dt);
+  // The state's acceleration: the speed change that led to each step (SUMO sets the commanded speed exactly).
+  std::vector<double> accel(n, 0.0), heading(n, ego.front().heading_rad);
+  for (std::size_t i = 1; i < n; ++i) {
+    accel[i] = (ego[i].speed_mps - ego[i - 1].speed_mps) / dt;
+    heading[i] = heading[i - 1] + angle_difference_rad(ego[i].heading_rad, ego[i - 1].heading_rad);  // unwrapped
   }
-  for (std::size_t i = 2; i + 2 < n; ++i) {
-    const double lon_jerk = (accel[i + 1] - accel[i - 1]) / (2 * dt);
-    const double yaw_accel = (yaw_rate[i + 1] - yaw_rate[i - 1]) / (2 * dt);
-    const double lat = ego[i].speed_mps * yaw_rate[i];
-    const double lat_jerk = (ego[i + 1].speed_mps * yaw_rate[i + 1] - ego[i - 1].speed_mps * yaw_rate[i - 1]) / (2 * dt);
-    r.min_lon_accel_mps2 = std::min(r.min_lon_accel_mps2, accel[i]);
-    r.max_lon_accel_mps2 = std::max(r.max_lon_accel_mps2, accel[i]);
-    r.max_abs_lat_accel_mps2 = std::max(r.max_abs_lat_accel_mps2, std::abs(lat));
+  accel[0] = accel[1];
+  const std::vector<double> lon = savitzky_golay(accel, t.accel_window, t.accel_poly, 0, dt);
+  const std::vector<double> lon_jerk = savitzky_golay(lon, t.jerk_window, t.jerk_poly, 1, dt);
+  const std::vector<double> yaw_rate = savitzky_golay(heading, t.yaw_rate_window, t.yaw_rate_poly, 1, dt);
+  const std::vector<double> yaw_accel = savitzky_golay(heading, t.yaw_accel_window, t.yaw_accel_poly, 2, dt);
+  std::vector<double> lat(n), magnitude(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    lat[i] = ego[i].speed_mps * yaw_rate[i];
+    magnitude[i] = std::hypot(lon[i], lat[i]);
+  }
+  const std::vector<double> jerk = savitzky_golay(magnitude, t.jerk_window, t.jerk_poly, 1, dt);
+  r.min_lon_accel_mps2 = *std::min_element(lon.begin(), lon.end());
+  r.max_lon_accel_mps2 = *std::max_element(lon.begin(), lon.end());
+  for (std::size_t i = 0; i < n; ++i) {
+    r.max_abs_lat_accel_mps2 = std::max(r.max_abs_lat_accel_mps2, std::abs(lat[i]));
     r.max_abs_yaw_rate_rps = std::max(r.max_abs_yaw_rate_rps, std::abs(yaw_rate[i]));
-    r.max_abs_yaw_accel_rps2 = std::max(r.max_abs_yaw_accel_rps2, std::abs(yaw_accel));
-    r.max_abs_lon_jerk_mps3 = std::max(r.max_abs_lon_jerk_mps3, std::abs(lon_jerk));
-    r.max_abs_jerk_mps3 = std::max(r.max_abs_jerk_mps3, std::hypot(lon_jerk, lat_jerk));
+    r.max_abs_yaw_accel_rps2 = std::max(r.max_abs_yaw_accel_rps2, std::abs(yaw_accel[i]));
+    r.max_abs_lon_jerk_mps3 = std::max(r.max_abs_lon_jerk_mps3, std::abs(lon_jerk[i]));
+    r.max_abs_jerk_mps3 = std::max(r.max_abs_jerk_mps3, std::abs(jerk[i]));
   }
   auto check = [&](const char* name, double value, double bound, bool below) {
     if (!r.comfortable || (below ? value >= bound : value <= bound)) return;
@@ -128,6 +185,38 @@ ComfortResult comfort_of(const std::vector<EgoStep>& ego, const ClosedLoopThresh
   check("lon_jerk", r.max_abs_lon_jerk_mps3, t.max_lon_jerk_mps3, false);
   check("jerk", r.max_abs_jerk_mps3, t.max_jerk_mps3, false);
   return r;
+}
+
+Liveness liveness_of(const std::vector<LivenessTick>& ticks, const ClosedLoopThresholds& t) {
+  Liveness out;
+  double junction_since = -1.0, pair_since = -1.0;
+  std::string pair_agent;
+  for (std::size_t i = 0; i < ticks.size(); ++i) {
+    const LivenessTick& k = ticks[i];
+    const double dt = i + 1 < ticks.size() ? ticks[i + 1].time_s - k.time_s : kStepLength_s;
+    const bool standing = k.speed_mps < t.standing_speed_mps;
+    if (standing && k.way_free) out.standing_free_s += dt;
+    // A standstill inside one junction.
+    const bool in_junction = standing && !k.junction.empty();
+    if (in_junction && (junction_since < 0.0 || ticks[i - 1].junction != k.junction)) junction_since = k.time_s;
+    if (!in_junction) junction_since = -1.0;
+    if (in_junction && k.time_s + dt - junction_since > out.longest_junction_standstill_s) {
+      out.longest_junction_standstill_s = k.time_s + dt - junction_since;
+      out.longest_standstill_junction = k.junction;
+    }
+    // The ego and the agent it brakes for, both standing.
+    const bool pair = standing && !k.braking_for.empty() && k.braking_for_speed_mps < t.standing_speed_mps;
+    if (pair && (pair_since < 0.0 || k.braking_for != pair_agent)) {
+      pair_since = k.time_s;
+      pair_agent = k.braking_for;
+    }
+    if (!pair) pair_since = -1.0;
+    if (pair && k.time_s + dt - pair_since >= t.deadlock_s - 1e-9) {
+      if (out.deadlocks.empty() || out.deadlocks.back().start_s != pair_since) out.deadlocks.push_back({pair_since, 0.0, pair_agent, k.junction});
+      out.deadlocks.back().end_s = k.time_s + dt;
+    }
+  }
+  return out;
 }
 
 int count_hard_brakes(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t) {

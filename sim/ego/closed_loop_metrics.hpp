@@ -34,7 +34,24 @@ struct ClosedLoopThresholds {
   double max_yaw_accel_rps2 = 1.93;
   double max_lon_jerk_mps3 = 4.13;
   double max_jerk_mps3 = 8.37;
+  // nuPlan's Savitzky-Golay windows (samples at 0.1 s) and polynomial orders (nuplan state_extractors).
+  // Liveness.
+  double standing_speed_mps = 0.1;    ///< Below this the ego stands.
+  double deadlock_s = 10.0;           ///< The ego and the agent it brakes for both standing this long: a deadlock.
+  double arrival_time_factor = 1.5;   ///< Arrived in time: within this × the expert's driving time.
+  int accel_window = 8, accel_poly = 2;     ///< Smoothing of the state's acceleration.
+  int jerk_window = 15, jerk_poly = 2;      ///< Its first derivative.
+  int yaw_rate_window = 15, yaw_rate_poly = 2;  ///< First derivative of the unwrapped heading.
+  int yaw_accel_window = 15, yaw_accel_poly = 3;  ///< Its second derivative.
 };
+
+/// A Savitzky-Golay filter as scipy.signal.savgol_filter(y, window, poly,
+/// deriv, delta, mode="interp"): a least-squares polynomial of order `poly`
+/// over each window, its `deriv`-th derivative at the window's centre (half a
+/// sample late for an even window); the first and last window//2 samples
+/// from the polynomial of the first or last window. The window is cut to
+/// y's length; throws std::invalid_argument when poly is not below it.
+std::vector<double> savitzky_golay(const std::vector<double>& y, int window, int poly, int deriv, double delta);
 
 /// The ego at one 0.1 s step, as driven.
 struct EgoStep {
@@ -87,7 +104,10 @@ struct ComfortResult {
   double min_lon_accel_mps2 = 0, max_lon_accel_mps2 = 0, max_abs_lat_accel_mps2 = 0, max_abs_yaw_rate_rps = 0,
          max_abs_yaw_accel_rps2 = 0, max_abs_lon_jerk_mps3 = 0, max_abs_jerk_mps3 = 0;
 };
-/// Derivatives from the driven states (central differences), against nuPlan's bounds.
+/// nuPlan's comfort: the state's longitudinal acceleration (from the speeds)
+/// smoothed, its jerk, the yaw rate and yaw acceleration of the unwrapped
+/// heading, each by Savitzky-Golay with nuPlan's windows; lateral acceleration
+/// speed x yaw rate; the jerk's magnitude from both accelerations; against nuPlan's bounds.
 ComfortResult comfort_of(const std::vector<EgoStep>& ego, const ClosedLoopThresholds& t = {});
 
 /// Decelerations beyond hard_brake_mps2 (from the speeds), one per contiguous stretch.
@@ -110,6 +130,34 @@ struct ConflictBrake {
 /// where it left) meets the plan with the planner's margin: if not, the brake
 /// was a false alarm.
 bool conflict_happened(const ConflictBrake& brake, const std::vector<std::optional<OtherStep>>& future, const PlannerParams& p);
+
+/// What liveness needs of one tick of the ego.
+struct LivenessTick {
+  double time_s = 0.0;
+  double speed_mps = 0.0;
+  std::string junction;        ///< The junction whose internal lane the ego is on; "" on a normal lane.
+  bool way_free = true;        ///< No red light and no leader within IDM's standstill gap ahead.
+  std::string braking_for;     ///< The agent its planner brakes for; "".
+  double braking_for_speed_mps = 0.0;  ///< That agent's speed.
+};
+
+/// The ego and the agent it brakes for, both standing this long.
+struct Deadlock {
+  double start_s = 0.0, end_s = 0.0;
+  std::string agent, junction;  ///< junction: where the ego stood ("" outside one).
+};
+
+struct Liveness {
+  double standing_free_s = 0.0;          ///< Standing while the way is free.
+  double longest_junction_standstill_s = 0.0;  ///< Longest standstill on a junction's internal lanes ...
+  std::string longest_standstill_junction;     ///< ... and that junction.
+  std::vector<Deadlock> deadlocks;
+};
+
+/// Liveness of a run (issue 37): standing is below `standing_speed_mps`; a
+/// deadlock is a stretch of at least `deadlock_s` in which the ego stands and
+/// brakes for one agent that stands too.
+Liveness liveness_of(const std::vector<LivenessTick>& ticks, const ClosedLoopThresholds& t = {});
 
 /// The closed-loop score of one run, and its parts.
 struct ClosedLoopScore {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -21,6 +22,8 @@
 #include "sim/corner_speed.hpp"
 #include "sim/ego/jaywalker.hpp"
 #include "sim/ego/oracle.hpp"
+#include "sim/ego/pdm_planner.hpp"
+#include "sim/ego/right_of_way.hpp"
 #include "sim/ego/route_path.hpp"
 #include "sim/live_scoring.hpp"
 #include "sim/progress.hpp"
@@ -190,6 +193,8 @@ struct TickRecord {
   EgoCommand command;
   std::string lane_id;
   std::string obstacle;  // what IDM followed ("" on a free road)
+  std::string proposal;  // the proposal planner's choice ("idm 0.6", "stop", "emergency"); "" for conflict-stop
+  bool way_free = true;  // no red light, no leader within IDM's standstill gap (and a metre)
 };
 
 // Everything the run collects until it is scored.
@@ -301,6 +306,24 @@ nlohmann::json collision_json(const Collision& c) {
 
 namespace {
 
+// The ticks as liveness reads them: where the ego stands, and what it brakes for.
+std::vector<LivenessTick> liveness_ticks(const RunLog& log) {
+  std::vector<LivenessTick> out;
+  for (std::size_t i = 0; i < log.ticks.size(); ++i) {
+    const TickRecord& r = log.ticks[i];
+    LivenessTick k{r.ego.time_s, r.ego.speed_mps, junction_of_internal_lane(r.lane_id), r.way_free, "", 0.0};
+    if (r.command.braking_for_conflict && r.command.conflict) {
+      k.braking_for = r.command.conflict->agent;
+      k.braking_for_speed_mps = std::numeric_limits<double>::infinity();  // out of sight: not known to stand
+      for (const OtherStep& o : log.others[i]) {
+        if (o.id == k.braking_for) k.braking_for_speed_mps = o.speed_mps;
+      }
+    }
+    out.push_back(std::move(k));
+  }
+  return out;
+}
+
 DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
   const ClosedLoopThresholds& t = options.thresholds;
   std::vector<EgoStep> ego;
@@ -316,6 +339,7 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
     if (ttc && (!min_ttc || *ttc < *min_ttc)) min_ttc = ttc;
   }
   const ComfortResult comfort = comfort_of(ego, t);
+  const Liveness live = liveness_of(liveness_ticks(log), t);
   // A brake was a false alarm when the agent's simulated future never met the plan it braked on.
   std::map<std::int64_t, std::size_t> tick_of;
   for (std::size_t i = 0; i < ego.size(); ++i) tick_of[tick_index(ego[i].time_s)] = i;
@@ -387,6 +411,12 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
   out["ego"] = {{"departed", s.departed}, {"arrived", s.arrived}, {"distance_m", s.distance_m},
                 {"driven_s", ego.empty() ? 0.0 : ego.back().time_s - ego.front().time_s}};
   out["collisions"] = cs;
+  nlohmann::json deadlocks = nlohmann::json::array();
+  for (const Deadlock& d : live.deadlocks) {
+    deadlocks.push_back({{"start_s", d.start_s}, {"end_s", d.end_s}, {"agent", d.agent}, {"junction", d.junction}});
+  }
+  out["liveness"] = {{"standing_free_s", live.standing_free_s}, {"longest_junction_standstill_s", live.longest_junction_standstill_s},
+                     {"longest_standstill_junction", live.longest_standstill_junction}, {"deadlocks", deadlocks}};
   out["conflict_brakes"] = brakes;
   out["metrics"] = {{"at_fault_collisions", s.at_fault_collisions},
                     {"collisions", s.collisions},
@@ -405,7 +435,10 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
                     {"events", log.events.size()},
                     {"event_at_fault_collisions", event_at_fault},
                     {"event_min_ttc_s", event_min_ttc ? nlohmann::json(*event_min_ttc) : nlohmann::json(nullptr)},
-                    {"event_hard_brakes", event_hard_brakes}};
+                    {"event_hard_brakes", event_hard_brakes},
+                    {"standing_free_s", live.standing_free_s},
+                    {"longest_junction_standstill_s", live.longest_junction_standstill_s},
+                    {"deadlocks", live.deadlocks.size()}};
   return s;
 }
 
@@ -413,12 +446,12 @@ std::string ego_csv(const RunLog& log) {
   std::ostringstream csv;
   csv.precision(10);
   csv << "time_s,x_m,y_m,heading_rad,speed_mps,accel_cmd_mps2,idm_accel_mps2,braking_for_conflict,conflict_agent,lane_id,"
-         "idm_obstacle,corners_on_road\n";
+         "idm_obstacle,corners_on_road,proposal\n";
   for (const TickRecord& r : log.ticks) {
     csv << r.ego.time_s << ',' << r.ego.centre_m.x() << ',' << r.ego.centre_m.y() << ',' << r.ego.heading_rad << ','
         << r.ego.speed_mps << ',' << r.command.accel_mps2 << ',' << r.command.idm_accel_mps2 << ','
         << (r.command.braking_for_conflict ? 1 : 0) << ',' << (r.command.conflict ? r.command.conflict->agent : "") << ','
-        << r.lane_id << ',' << r.obstacle << ',' << (r.ego.corners_on_road ? 1 : 0) << '\n';
+        << r.lane_id << ',' << r.obstacle << ',' << (r.ego.corners_on_road ? 1 : 0) << ',' << r.proposal << '\n';
   }
   return csv.str();
 }
@@ -449,7 +482,7 @@ class EgoDriver {
             const CornerSpeedOptions& corners)
       : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
         vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer),
-        corners_(net.graph, corners) {
+        corners_(net.graph, corners), rules_(net, session) {
     if (spec.jaywalker) walker_.emplace(*spec.jaywalker);
   }
 
@@ -508,21 +541,50 @@ class EgoDriver {
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
     const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
     const std::vector<PredictedAgent> near =
-        options_.predictor == kOraclePredictor
-            ? foresee(frame, scene, ego, plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_))
-            : predictor_.predict(scene);
+        options_.predictor == kOraclePredictor ? foresee(frame, scene, ego, tested_plan(path, k, obstacle)) : predictor_.predict(scene);
     // At the sample times, the predictions wait for their futures, to be scored open-loop too.
     if (store_.is_sample_step(frame.step)) {
       for (const PredictedAgent& a : near) scorer_.expect(tick_index(frame.time_s), a.id, a.prediction);
     }
-    const EgoCommand command = plan_tick(path, k, obstacle, near, p_);
+    std::vector<PlannedPose> braked_on;  // the plan a conflict brake gave up
+    std::string proposal;
+    EgoCommand command;
+    if (p_.kind == PlannerKind::pdm) {
+      const PdmDecision d = pdm_tick(path, k, obstacle, rate(frame, ego, near), p_);
+      command = d.command;
+      braked_on = d.proposals.back().poses;
+      proposal = d.emergency_brake ? "emergency" : d.proposals[d.chosen].name;
+    } else {
+      command = plan_tick(path, k, obstacle, near, p_);
+      braked_on = plan_poses(path, k, command.idm_accel_mps2, p_);
+    }
     session_.set_speed(kEgoId, command.speed_mps);
     accel_mps2_ = command.accel_mps2;
     if (command.braking_for_conflict && (!braking_ || log_.brakes.back().agent != command.conflict->agent)) {
-      log_.brakes.push_back({frame.time_s, command.conflict->agent, plan_poses(path, k, command.idm_accel_mps2, p_), k});
+      log_.brakes.push_back({frame.time_s, command.conflict->agent, std::move(braked_on), k});
     }
     braking_ = command.braking_for_conflict;
-    record(frame, ego, on, lane, command, obstacle);
+    record(frame, ego, on, lane, command, obstacle, proposal);
+  }
+
+  // The plan the oracle's look-ahead drives: the one the planner tests (IDM's
+  // own; the proposal planner's full-speed proposal).
+  std::vector<PlannedPose> tested_plan(const EgoPath& path, const EgoKinematics& k, const std::optional<Obstacle>& obstacle) const {
+    if (p_.kind == PlannerKind::pdm) return make_proposals(path, k, obstacle, p_).back().poses;
+    return plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_);
+  }
+
+  // The predicted agents with their right of way at the ego's junction.
+  std::vector<RatedAgent> rate(const Frame& frame, const AgentState& ego, const std::vector<PredictedAgent>& near) {
+    const std::optional<JunctionLink> ego_link = rules_.link_of(ego);
+    std::vector<RatedAgent> out;
+    for (const PredictedAgent& a : near) {
+      const auto it = std::lower_bound(frame.agents.begin(), frame.agents.end(), a.id,
+                                       [](const AgentState& s, const std::string& id) { return s.id < id; });
+      if (it == frame.agents.end() || it->id != a.id) out.push_back({a, RightOfWay::unrelated, false});
+      else out.push_back(rules_.rate(a, *it, ego_link, p_));
+    }
+    return out;
   }
 
   // The oracle: the future SUMO is about to produce with the ego on IDM's
@@ -612,7 +674,7 @@ class EgoDriver {
   }
 
   void record(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane, const EgoCommand& command,
-              const std::optional<Obstacle>& obstacle) {
+              const std::optional<Obstacle>& obstacle, const std::string& proposal) {
     EgoStep e;
     e.time_s = frame.time_s;
     e.centre_m = ego.centre_m;
@@ -630,7 +692,8 @@ class EgoDriver {
     }
     if (last_centre_) log_.distance_m += (ego.centre_m - *last_centre_).norm();
     last_centre_ = ego.centre_m;
-    log_.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string()});
+    const bool way_free = !obstacle || (obstacle->what.rfind("leader", 0) == 0 && obstacle->gap_m > p_.min_gap_m + 1.0);
+    log_.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string(), proposal, way_free});
     log_.others.push_back(std::move(others));
   }
 
@@ -653,6 +716,7 @@ class EgoDriver {
   std::optional<Jaywalker> walker_;
   ForeseenFutures foreseen_;  // the oracle's last look-ahead
   CornerSpeedGovernor corners_;
+  JunctionRules rules_;
 };
 
 }  // namespace
@@ -696,7 +760,8 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
                              std::to_string(spec.depart_s) + " s, run " + std::to_string(scenario.duration_s) + " s)");
   }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
-                        {"predictor", options.predictor}, {"intents", to_string(options.intents)}};
+                        {"predictor", options.predictor}, {"intents", to_string(options.intents)},
+                        {"planner", to_string(spec.planner.kind)}};
   out["violations"] = violations_json(injector.get(), session->time_s());
   const DriveSummary summary = score_run(log, options, spec.planner, out);
   std::filesystem::create_directories(out_dir);

@@ -69,16 +69,13 @@ std::vector<PlannedPose> plan_poses(const EgoPath& path, const EgoKinematics& eg
   return plan;
 }
 
-namespace {
+const char* to_string(PlannerKind k) { return k == PlannerKind::pdm ? "pdm" : "conflict-stop"; }
 
-// A mode's heading at step k: its direction of travel, or `standing` while it barely moves.
-double mode_heading(const Trajectory& mode, int k, double standing) {
+double mode_heading_rad(const Trajectory& mode, int k, double standing) {
   const auto i = static_cast<std::size_t>(k);
   const Eigen::Vector2d d = i + 1 < mode.xy.size() ? mode.xy[i + 1] - mode.xy[i] : mode.xy[i] - mode.xy[i - 1];
   return d.norm() > 0.005 ? std::atan2(d.y(), d.x()) : standing;
 }
-
-}  // namespace
 
 std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, const EgoKinematics& ego,
                                        const std::vector<PredictedAgent>& agents, const PlannerParams& p) {
@@ -93,7 +90,7 @@ std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, con
       const int last = first ? first->step : static_cast<int>(plan.size()) - 1;  // only an earlier one can win
       for (int k = 0; k <= last && k < static_cast<int>(plan.size()); ++k) {
         const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
-        heading = mode_heading(mode, k, heading);
+        heading = mode_heading_rad(mode, k, heading);
         const PlannedPose& e = plan[static_cast<std::size_t>(k)];
         if ((xy - e.centre_m).norm() > reach_m) continue;
         // Only what lies ahead of the ego then: braking cannot help against a hit from behind.

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -17,7 +18,13 @@
 
 namespace intentloop {
 
+/// Which planner drives the ego: the proposal planner (sim/ego/pdm_planner.hpp)
+/// or the conflict stop below, kept for comparison.
+enum class PlannerKind : std::uint8_t { pdm, conflict_stop };
+const char* to_string(PlannerKind k);
+
 struct PlannerParams {
+  PlannerKind kind = PlannerKind::pdm;  ///< `kind`: pdm or conflict-stop.
   // IDM (Treiber et al.).
   double max_accel_mps2 = 1.5;          ///< a: IDM's maximum acceleration.
   double comfortable_decel_mps2 = 2.0;  ///< b: IDM's comfortable deceleration.
@@ -34,6 +41,23 @@ struct PlannerParams {
   double max_decel_mps2 = 6.0;          ///< The hardest braking the planner commands.
   double max_jerk_mps3 = 8.0;           ///< Bound on the change of the commanded acceleration.
   double stop_buffer_m = 2.0;           ///< Stop this far before the ego's front would reach the conflict.
+  // Proposal planner (pdm): PDM-Closed's proposals and scores.
+  std::vector<double> speed_fractions = {0.2, 0.4, 0.6, 0.8, 1.0};  ///< IDM proposals at these fractions of the desired speed.
+  double proposal_horizon_s = 4.0;      ///< Proposals are scored over this (and extended to 8 s).
+  double risk_budget = 0.1;             ///< delta: a proposal may meet modes whose weighted probabilities sum to this.
+  double yielding_mode_weight = 0.05;   ///< Weight of a mode of an agent that must yield to the ego and still can.
+  double contingency_s = 2.5;           ///< This prefix meets no mode of a priority or committed agent ...
+  double contingency_p_min = 0.05;      ///< ... of at least this probability.
+  double agent_comfortable_decel_mps2 = 3.0;  ///< An agent that cannot stop before its junction at this is committed.
+  double emergency_time_s = 2.0;        ///< The chosen proposal meeting a mode above the budget this soon: full brake.
+  double ttc_bound_s = 0.95;            ///< nuPlan's TTC bound, on the proposals.
+  double comfort_max_accel_mps2 = 2.40;   ///< nuPlan's comfort bounds, on the proposals.
+  double comfort_max_decel_mps2 = 4.05;
+  double comfort_max_jerk_mps3 = 4.13;
+  double progress_weight = 5.0;         ///< PDM's weighted average: progress, TTC, comfort.
+  double ttc_weight = 5.0;
+  double comfort_weight = 2.0;
+  double min_progress_m = 0.1;          ///< Below this best progress every proposal makes full progress.
 };
 
 /// The ego now: centre, heading (math convention), speed and acceleration.
@@ -109,6 +133,9 @@ struct Conflict {
   double ego_s_m = 0.0;       ///< Where the ego's centre would be then, along the path.
   double probability = 0.0;   ///< Of the mode that meets it.
 };
+
+/// A mode's heading at step k: its direction of travel, or `standing` while it barely moves.
+double mode_heading_rad(const Trajectory& mode, int k, double standing);
 
 /// The earliest step at which the planned ego box, grown by the margin, meets
 /// the box of any mode with probability ≥ p_min, ahead of the ego's centre (a

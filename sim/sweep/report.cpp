@@ -107,7 +107,8 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
 const std::vector<std::string>& report_metrics() {
   static const std::vector<std::string> names = {"score", "progress", "score_without_progress", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
                                                  "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
-                                                 "distance_m", "arrived", "events", "event_at_fault_collisions",
+                                                 "distance_m", "arrived", "standing_free_s", "longest_junction_standstill_s", "deadlocks",
+                                                 "events", "event_at_fault_collisions",
                                                  "event_min_ttc_s", "event_hard_brakes", "womd_min_ade_m", "womd_min_fde_m",
                                                  "womd_miss_rate", "womd_map"};
   return names;

@@ -1,0 +1,220 @@
+#include "sim/ego/pdm_planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "bridge/motion_metrics.hpp"
+
+namespace intentloop {
+
+const char* to_string(RightOfWay r) {
+  switch (r) {
+    case RightOfWay::unrelated: return "unrelated";
+    case RightOfWay::agent_yields: return "agent_yields";
+    case RightOfWay::ego_yields: return "ego_yields";
+  }
+  return "unrelated";
+}
+
+double mode_weight(const RatedAgent& a, const PlannerParams& p) {
+  return a.right_of_way == RightOfWay::agent_yields && !a.committed ? p.yielding_mode_weight : 1.0;
+}
+
+namespace {
+
+constexpr double kStandingSpeed_mps = 0.05;  // a standing ego is not at fault when it is hit
+
+int steps_of(double seconds) { return std::clamp(static_cast<int>(std::lround(seconds / kStepLength_s)), 1, kFutureSteps); }
+
+// IDM towards `desired_mps` behind the obstacle (moving on at its speed), from
+// the ego's state, jerk-bounded, for 8 s.
+Proposal simulate(const std::string& name, const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
+                  double desired_mps, bool stop, const PlannerParams& p) {
+  Proposal out;
+  out.name = name;
+  const double jerk_step = p.max_jerk_mps3 * kStepLength_s;
+  double s = 0.0, v = ego.speed_mps, a = ego.accel_mps2;
+  for (int k = 0; k < kFutureSteps; ++k) {
+    std::optional<Obstacle> ahead = obstacle;
+    if (ahead) ahead->gap_m += ahead->speed_mps * k * kStepLength_s - s;
+    double target = idm_accel_mps2(p, v, desired_mps, ahead);
+    if (stop) target = std::min(target, -p.comfortable_decel_mps2);  // and never gentler than IDM behind the obstacle
+    a = std::clamp(std::clamp(target, a - jerk_step, a + jerk_step), -p.max_decel_mps2, p.max_accel_mps2);
+    const double v_next = std::max(0.0, v + a * kStepLength_s);
+    s += 0.5 * (v + v_next) * kStepLength_s;
+    v = v_next;
+    const auto [xy, heading] = path.pose_at(s);
+    out.poses.push_back({xy, heading, s, v});
+    out.accel_mps2.push_back(a);
+  }
+  return out;
+}
+
+struct Box {
+  double length_m = 0.0, width_m = 0.0;
+};
+
+// The first of the first `steps` steps at which the ego's box meets the
+// mode's at fault: the agent ahead of the ego's centre while the ego moves;
+// -1 if none.
+int first_meeting(const std::vector<PlannedPose>& plan, int steps, Box ego, const PredictedAgent& a, const Trajectory& mode, Box agent) {
+  const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(agent.length_m, agent.width_m));
+  double heading = a.heading_rad;
+  for (int k = 0; k < steps && k < static_cast<int>(plan.size()); ++k) {
+    const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
+    heading = mode_heading_rad(mode, k, heading);
+    const PlannedPose& e = plan[static_cast<std::size_t>(k)];
+    if (e.speed_mps < kStandingSpeed_mps || (xy - e.centre_m).norm() > reach_m) continue;
+    if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
+    if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, xy, heading, agent.length_m, agent.width_m)) return k;
+  }
+  return -1;
+}
+
+// nuPlan's TTC test on a proposal: from each 0.2 s step the ego moves on at
+// its speed and heading for the bound; does it meet the mode (plain boxes)?
+bool meets_within_ttc(const std::vector<PlannedPose>& plan, int steps, const EgoKinematics& ego, const PredictedAgent& a,
+                      const Trajectory& mode, const PlannerParams& p) {
+  const int ahead = steps_of(p.ttc_bound_s);
+  const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(a.length_m, a.width_m));
+  for (int k = 0; k < steps; k += 2) {
+    const PlannedPose& e = plan[static_cast<std::size_t>(k)];
+    if (e.speed_mps < kStandingSpeed_mps) continue;
+    const Eigen::Vector2d f(std::cos(e.heading_rad), std::sin(e.heading_rad));
+    double heading = a.heading_rad;
+    for (int j = 1; j <= ahead && k + j < kFutureSteps; ++j) {
+      const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k + j)];
+      heading = mode_heading_rad(mode, k + j, heading);
+      const Eigen::Vector2d centre = e.centre_m + f * e.speed_mps * j * kStepLength_s;
+      if ((xy - centre).norm() > reach_m || (xy - centre).dot(f) <= 0.0) continue;
+      if (boxes_overlap(centre, e.heading_rad, ego.length_m, ego.width_m, xy, heading, a.length_m, a.width_m)) return true;
+    }
+  }
+  return false;
+}
+
+bool comfortable(const Proposal& q, double accel_now_mps2, int steps, const PlannerParams& p) {
+  double before = accel_now_mps2;
+  for (int k = 0; k < steps; ++k) {
+    const double a = q.accel_mps2[static_cast<std::size_t>(k)];
+    if (a > p.comfort_max_accel_mps2 || a < -p.comfort_max_decel_mps2) return false;
+    if (std::abs(a - before) / kStepLength_s > p.comfort_max_jerk_mps3 + 1e-9) return false;
+    before = a;
+  }
+  return true;
+}
+
+// Risk, the contingency prefix and the TTC bound of one proposal against every agent.
+void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vector<RatedAgent>& agents, const PlannerParams& p) {
+  const int steps = steps_of(p.proposal_horizon_s), prefix = steps_of(p.contingency_s);
+  const Box ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
+  double most = 0.0;
+  for (const RatedAgent& r : agents) {
+    const PredictedAgent& a = r.agent;
+    const Box box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
+    const double w = mode_weight(r, p);
+    const bool binding = r.right_of_way == RightOfWay::ego_yields || r.committed;  // the contingency prefix holds against it
+    double agent_risk = 0.0;
+    for (const Trajectory& mode : a.prediction.modes) {
+      const int k = first_meeting(q.poses, steps, ego_box, a, mode, box);
+      const double weighted = w * mode.score;
+      if (k >= 0) {
+        agent_risk += weighted;
+        if (binding && k < prefix && mode.score >= p.contingency_p_min) q.contingency_clear = false;
+        if (weighted > p.risk_budget && (q.first_meeting_step < 0 || k < q.first_meeting_step)) {
+          q.first_meeting_step = k;
+          q.first_meeting_s_m = q.poses[static_cast<std::size_t>(k)].s_m;
+          q.first_meeting_p = weighted;
+        }
+      }
+      if (q.ttc_within_bound && weighted > p.risk_budget && meets_within_ttc(q.poses, steps, ego, a, mode, p)) {
+        q.ttc_within_bound = false;
+      }
+    }
+    q.risk += agent_risk;
+    if (agent_risk > most) {
+      most = agent_risk;
+      q.risk_agent = a.id;
+    }
+  }
+}
+
+}  // namespace
+
+std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
+                                     const PlannerParams& p) {
+  const double desired_mps = desired_speed_mps(path, p);
+  std::vector<Proposal> out;
+  out.push_back(simulate("stop", path, ego, obstacle, desired_mps, true, p));
+  std::vector<double> fractions = p.speed_fractions;
+  std::sort(fractions.begin(), fractions.end());
+  for (const double f : fractions) {
+    char name[32];
+    std::snprintf(name, sizeof name, "idm %.2g", f);
+    out.push_back(simulate(name, path, ego, obstacle, f * desired_mps, false, p));
+  }
+  return out;
+}
+
+void score_proposals(std::vector<Proposal>& proposals, const EgoKinematics& ego, const std::vector<RatedAgent>& agents,
+                     const PlannerParams& p) {
+  const int steps = steps_of(p.proposal_horizon_s);
+  double best_progress = 0.0;
+  for (Proposal& q : proposals) {
+    rate_against_agents(q, ego, agents, p);
+    q.comfortable = comfortable(q, ego.accel_mps2, steps, p);
+    q.progress_m = q.poses[static_cast<std::size_t>(steps - 1)].s_m;
+    best_progress = std::max(best_progress, q.progress_m);
+  }
+  const double weights = p.progress_weight + p.ttc_weight + p.comfort_weight;
+  for (Proposal& q : proposals) {
+    const bool safe = q.risk <= p.risk_budget && q.contingency_clear;
+    // PDM: progress against the best proposal; all of them standing, all make full progress.
+    const double progress = best_progress < p.min_progress_m ? 1.0 : q.progress_m / best_progress;
+    const double weighted = p.progress_weight * progress + p.ttc_weight * (q.ttc_within_bound ? 1.0 : 0.0) +
+                            p.comfort_weight * (q.comfortable ? 1.0 : 0.0);
+    q.score = safe ? weighted / weights : 0.0;
+  }
+}
+
+PdmDecision pdm_tick(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
+                     const std::vector<RatedAgent>& agents, const PlannerParams& p) {
+  PdmDecision d;
+  std::vector<RatedAgent> others;  // the leader IDM follows is IDM's to handle
+  for (const RatedAgent& a : agents) {
+    if (!obstacle || obstacle->agent != a.agent.id) others.push_back(a);
+  }
+  d.proposals = make_proposals(path, ego, obstacle, p);
+  score_proposals(d.proposals, ego, others, p);
+  // The best score; on a tie, the faster; with none safe, the least risk (then the faster).
+  const auto better = [&](const Proposal& x, const Proposal& y) {
+    if (x.score != y.score) return x.score > y.score;
+    if (x.score == 0.0 && x.risk != y.risk) return x.risk < y.risk;
+    return x.progress_m > y.progress_m;
+  };
+  for (std::size_t i = 1; i < d.proposals.size(); ++i) {
+    if (better(d.proposals[i], d.proposals[d.chosen])) d.chosen = i;
+  }
+  const Proposal& full = d.proposals.back();
+  const Proposal& chosen = d.proposals[d.chosen];
+  EgoCommand& c = d.command;
+  c.idm_accel_mps2 = full.accel_mps2.front();
+  c.accel_mps2 = chosen.accel_mps2.front();
+  const int emergency_steps = steps_of(p.emergency_time_s);
+  if (chosen.first_meeting_step >= 0 && chosen.first_meeting_step < emergency_steps) {
+    d.emergency_brake = true;
+    const double jerk_step = p.max_jerk_mps3 * kStepLength_s;
+    c.accel_mps2 = std::max(-p.max_decel_mps2, ego.accel_mps2 - jerk_step);
+  }
+  // A brake for a conflict: slower than the full proposal because of the agents.
+  const bool full_rejected = full.score == 0.0 || full.score < chosen.score;
+  if ((full_rejected || d.emergency_brake) && c.accel_mps2 < c.idm_accel_mps2 - 1e-6 && !full.risk_agent.empty()) {
+    c.braking_for_conflict = true;
+    const int k = std::max(full.first_meeting_step, 0);
+    c.conflict = Conflict{full.risk_agent, k, full.poses[static_cast<std::size_t>(k)].s_m, full.risk};
+  }
+  c.speed_mps = std::max(0.0, ego.speed_mps + c.accel_mps2 * kStepLength_s);
+  return d;
+}
+
+}  // namespace intentloop

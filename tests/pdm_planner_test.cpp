@@ -1,0 +1,170 @@
+// The proposal planner (sim/ego/pdm_planner.hpp): the risk budget, the right
+// of way's weight on violation modes, the emergency brake; and the right of
+// way itself read from SUMO on a built priority junction.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "bridge/sumo_net.hpp"
+#include "bridge/sumo_session.hpp"
+#include "sim/ego/pdm_planner.hpp"
+#include "sim/ego/right_of_way.hpp"
+#include "sim/scenario.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+EgoPath straight_path() {
+  std::vector<EgoPath::Point> points;
+  for (int i = 0; i <= 40; ++i) points.push_back({Eigen::Vector2d(5.0 * i, 0.0), 5.0 * i, 13.9});
+  return EgoPath(points);
+}
+
+Trajectory standing_at(const Eigen::Vector2d& xy, double p) {
+  Trajectory t;
+  t.xy.fill(xy);
+  t.score = p;
+  return t;
+}
+
+// A car standing across the ego's lane `ahead_m` on with probability p; its other mode far off the road.
+RatedAgent across_the_lane(double ahead_m, double p, RightOfWay row, bool committed) {
+  PredictedAgent a;
+  a.id = "crosser";
+  a.heading_rad = std::numbers::pi / 2.0;
+  a.prediction.modes = {standing_at({ahead_m, 0.0}, p), standing_at({ahead_m, 60.0}, 1.0 - p)};
+  return {a, row, committed};
+}
+
+const EgoKinematics kMoving{Eigen::Vector2d::Zero(), 0.0, 10.0, 0.0, 4.5, 1.8};
+
+TEST(PdmPlanner, ModesWithinTheRiskBudgetAreIgnoredAndOneAboveItIsNot) {
+  PlannerParams p;
+  ASSERT_DOUBLE_EQ(p.risk_budget, 0.1);
+  const PdmDecision within = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 0.08, RightOfWay::unrelated, false)}, p);
+  EXPECT_EQ(within.chosen, within.proposals.size() - 1) << within.proposals[within.chosen].name;
+  EXPECT_FALSE(within.command.braking_for_conflict);
+  EXPECT_NEAR(within.proposals.back().risk, 0.08, 1e-12);
+
+  const PdmDecision above = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 0.15, RightOfWay::unrelated, false)}, p);
+  EXPECT_LT(above.chosen, above.proposals.size() - 1);
+  EXPECT_LE(above.proposals[above.chosen].risk, p.risk_budget);
+  EXPECT_TRUE(above.command.braking_for_conflict);
+  ASSERT_TRUE(above.command.conflict);
+  EXPECT_EQ(above.command.conflict->agent, "crosser");
+  EXPECT_LT(above.command.accel_mps2, within.command.accel_mps2);
+  // Two agents each within the budget, together above it: the risk is expected over all of them.
+  RatedAgent second = across_the_lane(36.0, 0.08, RightOfWay::unrelated, false);
+  second.agent.id = "second";
+  const PdmDecision both = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 0.08, RightOfWay::unrelated, false), second}, p);
+  EXPECT_LT(both.chosen, both.proposals.size() - 1);
+}
+
+TEST(PdmPlanner, AModeOfAnAgentThatMustYieldDoesNotStopTheEgoUnlessTheAgentIsCommitted) {
+  PlannerParams p;
+  const PdmDecision yields = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 1.0, RightOfWay::agent_yields, false)}, p);
+  EXPECT_EQ(yields.chosen, yields.proposals.size() - 1);
+  EXPECT_FALSE(yields.command.braking_for_conflict);
+  EXPECT_NEAR(yields.proposals.back().risk, p.yielding_mode_weight, 1e-12);
+
+  for (const auto& [row, committed] : {std::pair{RightOfWay::ego_yields, false}, std::pair{RightOfWay::unrelated, false},
+                                       std::pair{RightOfWay::agent_yields, true}}) {
+    const PdmDecision d = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 1.0, row, committed)}, p);
+    EXPECT_TRUE(d.command.braking_for_conflict) << to_string(row) << " committed " << committed;
+    EXPECT_LT(d.chosen, d.proposals.size() - 1) << to_string(row);
+    EXPECT_EQ(d.proposals[d.chosen].risk, 0.0) << to_string(row) << ": the slower proposal it takes stays clear";
+    EXPECT_FALSE(d.emergency_brake);
+  }
+}
+
+TEST(PdmPlanner, AModeMetWithinTwoSecondsOnEveryProposalBrakesAsHardAsTheJerkAllows) {
+  PlannerParams p;
+  const PdmDecision d = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(12.0, 1.0, RightOfWay::unrelated, false)}, p);
+  EXPECT_TRUE(d.emergency_brake);
+  EXPECT_NEAR(d.command.accel_mps2, -p.max_jerk_mps3 * kStepLength_s, 1e-12);
+  // Far enough ahead to stop comfortably: no emergency.
+  const PdmDecision far = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(45.0, 1.0, RightOfWay::unrelated, false)}, p);
+  EXPECT_FALSE(far.emergency_brake);
+}
+
+TEST(PdmPlanner, AStandingEgoHitByAModeIsNotAtFaultAndAFreeRoadGoesAtFullSpeed) {
+  PlannerParams p;
+  const EgoKinematics standing{Eigen::Vector2d::Zero(), 0.0, 0.0, 0.0, 4.5, 1.8};
+  const PdmDecision free_road = pdm_tick(straight_path(), standing, std::nullopt, {}, p);
+  EXPECT_EQ(free_road.chosen, free_road.proposals.size() - 1);
+  EXPECT_GT(free_road.command.accel_mps2, 0.0);
+  // The stop proposal stands: a mode on the ego's own spot is no risk of its.
+  const PdmDecision on_it = pdm_tick(straight_path(), standing, std::nullopt, {across_the_lane(0.5, 1.0, RightOfWay::unrelated, false)}, p);
+  EXPECT_EQ(on_it.proposals.front().risk, 0.0);
+  EXPECT_EQ(on_it.proposals[on_it.chosen].name, "stop");
+}
+
+TEST(RightOfWay, RedYieldsThenTheRequestBitsDecideAndOtherJunctionsAreUnrelated) {
+  const JunctionLink major{"C", "WC_0", "CE_0", 'M', false, 20.0}, minor{"C", "SC_0", "CN_0", 'm', false, 20.0};
+  EXPECT_EQ(right_of_way(major, {}, minor, {"WC_0"}), RightOfWay::agent_yields);
+  EXPECT_EQ(right_of_way(minor, {"WC_0"}, major, {}), RightOfWay::ego_yields);
+  EXPECT_EQ(right_of_way(major, {}, minor, {}), RightOfWay::unrelated);
+  JunctionLink red = major;
+  red.state = 'r';
+  EXPECT_EQ(right_of_way(minor, {"WC_0"}, red, {}), RightOfWay::agent_yields);
+  JunctionLink elsewhere = minor;
+  elsewhere.junction = "D";
+  EXPECT_EQ(right_of_way(major, {}, elsewhere, {"WC_0"}), RightOfWay::unrelated);
+  EXPECT_EQ(junction_of_internal_lane(":C_3_0"), "C");
+  EXPECT_EQ(junction_of_internal_lane(":cluster_12_34_3_0"), "cluster_12_34");
+  EXPECT_EQ(junction_of_internal_lane("WC_0"), "");
+  EXPECT_TRUE(committed_to({"C", "a", "b", 'm', false, 10.0}, 10.0, 3.0));   // 100 > 60
+  EXPECT_FALSE(committed_to({"C", "a", "b", 'm', false, 20.0}, 10.0, 3.0));  // 100 < 120
+  EXPECT_TRUE(committed_to({"C", "a", "b", 'm', true, 0.0}, 0.0, 3.0));
+}
+
+// A priority road W-E across a minor road S-N, one car on each, both
+// approaching the junction: SUMO's request bits make the minor car yield.
+TEST(RightOfWay, OnABuiltPriorityJunctionTheMinorRoadsCarYieldsToTheMajorRoadsAndViceVersa) {
+  test::ScratchDir dir("right_of_way");
+  const auto scenario = test::plain_road_scenario(
+      dir.path(),
+      "<nodes><node id=\"W\" x=\"-150\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"150\" y=\"0\"/>"
+      "<node id=\"S\" x=\"0\" y=\"-150\"/><node id=\"N\" x=\"0\" y=\"150\"/></nodes>",
+      "<edges><edge id=\"WC\" from=\"W\" to=\"C\" priority=\"3\" numLanes=\"1\" speed=\"13.9\"/>"
+      "<edge id=\"CE\" from=\"C\" to=\"E\" priority=\"3\" numLanes=\"1\" speed=\"13.9\"/>"
+      "<edge id=\"SC\" from=\"S\" to=\"C\" priority=\"1\" numLanes=\"1\" speed=\"13.9\"/>"
+      "<edge id=\"CN\" from=\"C\" to=\"N\" priority=\"1\" numLanes=\"1\" speed=\"13.9\"/></edges>",
+      "<routes><vehicle id=\"major\" depart=\"0\"><route edges=\"WC CE\"/></vehicle>"
+      "<vehicle id=\"minor\" depart=\"0\"><route edges=\"SC CN\"/></vehicle></routes>",
+      60);
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
+  const SumoNet net = load_sumo_net(c.net_file);
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  JunctionRules rules(net, *session);
+  PlannerParams p;
+  bool checked = false;
+  for (int step = 0; step < 200 && !checked; ++step) {
+    const Frame frame = session->step();
+    const AgentState *major = nullptr, *minor = nullptr;
+    for (const AgentState& a : frame.agents) {
+      if (a.id == "major") major = &a;
+      if (a.id == "minor") minor = &a;
+    }
+    if (!major || !minor || major->lane_id != "WC_0" || minor->lane_id != "SC_0") continue;
+    const auto major_link = rules.link_of(*major), minor_link = rules.link_of(*minor);
+    ASSERT_TRUE(major_link && minor_link);
+    if (major_link->distance_m > 60.0 || minor_link->distance_m > 60.0) continue;
+    EXPECT_EQ(major_link->junction, "C");
+    EXPECT_EQ(major_link->to_lane, "CE_0");
+    EXPECT_EQ(minor_link->to_lane, "CN_0");
+    PredictedAgent as_agent;
+    as_agent.id = "minor";
+    EXPECT_EQ(rules.rate(as_agent, *minor, major_link, p).right_of_way, RightOfWay::agent_yields);
+    as_agent.id = "major";
+    EXPECT_EQ(rules.rate(as_agent, *major, minor_link, p).right_of_way, RightOfWay::ego_yields);
+    checked = true;
+  }
+  EXPECT_TRUE(checked) << "the two cars never approached the junction together";
+}
+
+}  // namespace
+}  // namespace intentloop
