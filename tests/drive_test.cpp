@@ -175,6 +175,23 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
   EXPECT_LT(min_ade["oracle"], 0.2 * min_ade["none"]) << "oracle " << min_ade["oracle"] << " m, none " << min_ade["none"] << " m";
 }
 
+TEST_F(Drive, TheExpertIsSumosOwnDriverOnTheSameEgoWithNoPlannerAndNoPredictions) {
+  const ProcessResult r = drive(kScenario, "expert", dir / "expert");
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const auto j = nlohmann::json::parse(read_all(dir / "expert/closed_loop.json"));
+  EXPECT_EQ(j["planner"], "sumo");
+  EXPECT_TRUE(j["ego"]["arrived"].get<bool>());
+  EXPECT_GT(j["ego"]["distance_m"].get<double>(), 250.0);
+  EXPECT_EQ(j["metrics"]["conflict_brakes"], 0);
+  EXPECT_TRUE(j["womd"].is_null()) << "the expert predicts nothing";
+  const auto rows = read_csv(dir / "expert/ego.csv");
+  ASSERT_GT(rows.size(), 200u);
+  for (const auto& row : rows) ASSERT_EQ(row.at("proposal"), "sumo");
+  // SUMO's Krauss driver is not our IDM: its speeds differ from the planner's ego on the same seed.
+  ASSERT_EQ(drive(kScenario, "none", dir / "planned").exit_code, 0);
+  EXPECT_NE(read_all(dir / "expert/ego.csv"), read_all(dir / "planned/ego.csv"));
+}
+
 TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {
   const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "oracle", "--backend", "libtraci", "--duration",
                                        "20", "-q", "--cache", (dir / "cache").string(), "-o", (dir / "o").string()},

@@ -50,11 +50,11 @@ std::map<std::string, std::string> run_files(const std::filesystem::path& sweep_
 class Sweep : public ::testing::Test {
  protected:
   test::ScratchDir dir{"sweep"};
-  // Two predictors, two seeds: four runs of the ego on grid_small.
+  // Two predictors, two seeds: four runs of the ego on grid_small (without the expert arm a sweep adds by default).
   std::filesystem::path sweep_file(const std::string& extra = "") {
     const std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml";
     return test::write_text(dir.path(), "s.yaml",
-                            "name: t\nscenarios: [" + scenario + "]\npredictors: [cv, none]\nseeds: 1-2\n" + extra);
+                            "name: t\nscenarios: [" + scenario + "]\npredictors: [cv, none]\nseeds: 1-2\n" + extra + "expert: false\n");
   }
   ProcessResult sweep(const std::vector<std::string>& args) {
     std::vector<std::string> argv = {INTENTLOOP_CLI, "sweep", sweep_file().string(), "--cache", (dir / "cache").string()};
@@ -136,19 +136,23 @@ TEST_F(Sweep, ATrainedModelIsAnArmInItsTrainedModeOrTheListedOnes) {
   const auto file = test::write_text(dir.path(), "m.yaml",
                                      "scenarios: [" + scenario + "]\npredictors:\n  - models/mixed\n  - models/mixed: [static]\nseeds: 1\n");
   const SweepSpec spec = load_sweep(file);
-  ASSERT_EQ(spec.arms.size(), 2u);
+  ASSERT_EQ(spec.arms.size(), 3u);
   EXPECT_EQ(spec.arms[0].label(), "mtr-mixed");
   EXPECT_EQ(spec.arms[0].intents, "mixed");
   EXPECT_EQ(spec.arms[1].label(), "mtr-mixed-static");
+  EXPECT_EQ(spec.arms[2].label(), "expert") << "SUMO's own driver, beside every sweep by default";
   EXPECT_EQ(spec.arms[0].predictor, (dir / "models/mixed").string());
   // Both drive the ego to the end.
   const ProcessResult r = run_process({INTENTLOOP_CLI, "sweep", file.string(), "--cache", (dir / "cache").string(), "-j", "2", "-o",
                                        (dir / "out").string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  for (const char* arm : {"mtr-mixed", "mtr-mixed-static"}) {
+  for (const char* arm : {"mtr-mixed", "mtr-mixed-static", "expert"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / "out/runs/grid_small_ego" / arm / "violations-1/seed-1/closed_loop.json")) << arm;
   }
+  // Progress is weighed against the expert: its own is 1.
+  const auto report = nlohmann::json::parse(read_all(dir / "out/report.json"));
+  EXPECT_NE(report.dump().find("expert"), std::string::npos);
   // A folder without a model is named with what is missing.
   const auto bad = test::write_text(dir.path(), "b.yaml", "scenarios: [" + scenario + "]\npredictors: [models/none_here]\n");
   try {
@@ -231,6 +235,24 @@ TEST_F(Sweep, ReportWeighsProgressAgainstTheOracleEgoOfTheSameSeed) {
   EXPECT_EQ(cv.metrics.at("score_without_progress").n, 3u);
   EXPECT_DOUBLE_EQ(oracle.metrics.at("progress").mean, 1.0);
   EXPECT_DOUBLE_EQ(oracle.metrics.at("score").mean, 1.0);
+}
+
+TEST_F(Sweep, ReportWeighsProgressAgainstTheExpertBeforeTheOracleAndCountsArrivalsInTime) {
+  const auto runs = dir / "fixture/runs/s";
+  write_progress_run(runs / "expert/violations-1/seed-1", 10.0, 20.0, 1.0);  // 200 m in 20 s
+  write_progress_run(runs / "oracle/violations-1/seed-1", 10.0, 10.0, 1.0);  // 100 m in 10 s
+  write_progress_run(runs / "cv/violations-1/seed-1", 5.0, 40.0, 1.0);       // 100 m of its 200 within the expert's 20 s; 40 s > 1.5 x 20
+  write_progress_run(runs / "none/violations-1/seed-1", 8.0, 25.0, 1.0);     // 160 m of 200 within 20 s; 25 s <= 30
+  const std::vector<ReportGroup> groups = collect_report({dir / "fixture"});
+  std::map<std::string, const ReportGroup*> by_arm;
+  for (const ReportGroup& g : groups) by_arm[g.arm] = &g;
+  ASSERT_EQ(by_arm.size(), 4u);
+  EXPECT_NEAR(by_arm.at("cv")->metrics.at("progress").mean, 0.5, 1e-9);
+  EXPECT_NEAR(by_arm.at("none")->metrics.at("progress").mean, 0.8, 1e-9);
+  EXPECT_NEAR(by_arm.at("oracle")->metrics.at("progress").mean, 0.5, 1e-9) << "the oracle is weighed against the expert too";
+  EXPECT_DOUBLE_EQ(by_arm.at("expert")->metrics.at("progress").mean, 1.0);
+  EXPECT_DOUBLE_EQ(by_arm.at("cv")->metrics.at("arrived_in_time").mean, 0.0);
+  EXPECT_DOUBLE_EQ(by_arm.at("none")->metrics.at("arrived_in_time").mean, 1.0);
 }
 
 TEST_F(Sweep, BadSweepKeysNameTheKeyAndTheLine) {

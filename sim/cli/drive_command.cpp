@@ -36,7 +36,7 @@ void register_drive_command(CLI::App& app) {
     s.violations = scaled(s.violations, a->violation_scale);
     DriveOptions o;
     o.predictor = a->predictor;
-    if (o.predictor != "none" && o.predictor != kOraclePredictor) check_predictor_name(o.predictor);
+    if (!is_reference_arm(o.predictor)) check_predictor_name(o.predictor);
     o.intents = *parse_intent_mode(a->intents);
     o.static_intents = a->statics == "builtin" ? std::filesystem::path() : static_intents_file(a->statics);
     o.session.backend = a->backend == "libtraci" ? SumoBackend::libtraci : SumoBackend::libsumo;

@@ -78,7 +78,7 @@ class NearPredictor {
   NearPredictor(const LaneGraph& graph, const DriveOptions& o)
       : generator_(graph, o.static_intents.empty() ? default_static_intents() : load_static_intents(o.static_intents)),
         name_(o.predictor) {
-    if (name_ != "none" && name_ != kOraclePredictor) predictor_ = make_predictor(name_, generator_, o.intents);
+    if (!is_reference_arm(name_)) predictor_ = make_predictor(name_, generator_, o.intents);
   }
 
   std::vector<PredictedAgent> predict(Scene scene) const {
@@ -518,9 +518,23 @@ class EgoDriver {
  private:
   void depart() {
     log_.departed = true;
+    route_ = std::make_unique<RouteLanes>(net_.graph, session_.route(kEgoId));
+    if (expert()) return;                      // SUMO's driver keeps it
     session_.set_speed_mode(kEgoId, 0);        // our planner, not SUMO's driver, sets its speed ...
     session_.set_lane_change_mode(kEgoId, 0);  // ... and its lanes
-    route_ = std::make_unique<RouteLanes>(net_.graph, session_.route(kEgoId));
+  }
+
+  bool expert() const { return options_.predictor == kExpertPredictor; }
+
+  // The expert: SUMO drives the ego; the tick only triggers the events and records.
+  void expert_tick(const Frame& frame, const AgentState& ego, LaneId lane) {
+    const Lane& on = net_.graph.lane(lane);
+    if (on.function != LaneFunction::internal) route_->advance_to(on.edge_id);
+    trigger_events(frame, ego, on, lane);
+    EgoCommand command;
+    command.accel_mps2 = command.idm_accel_mps2 = ego.accel_mps2;
+    command.speed_mps = ego.speed_mps;
+    record(frame, ego, on, lane, command, obstacle_ahead(session_, frame, ego, p_), "sumo");
   }
 
   // Onto a lane of the route's next edge, where the current one does not lead there.
@@ -533,6 +547,7 @@ class EgoDriver {
   }
 
   void tick(const Frame& frame, const AgentState& ego, LaneId lane) {
+    if (expert()) return expert_tick(frame, ego, lane);
     const Lane& on = net_.graph.lane(lane);
     keep_to_route(on, lane);
     trigger_events(frame, ego, on, lane);
@@ -721,6 +736,8 @@ class EgoDriver {
 
 }  // namespace
 
+bool is_reference_arm(const std::string& name) { return name == "none" || name == kOraclePredictor || name == kExpertPredictor; }
+
 DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, const DriveOptions& options,
                                const std::filesystem::path& out_dir) {
   if (!scenario.ego) throw ScenarioError(scenario.source.string() + ": `drive` needs an 'ego' section (scenarios/README.md)");
@@ -761,7 +778,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
                         {"predictor", options.predictor}, {"intents", to_string(options.intents)},
-                        {"planner", to_string(spec.planner.kind)}};
+                        {"planner", options.predictor == kExpertPredictor ? "sumo" : to_string(spec.planner.kind)}};
   out["violations"] = violations_json(injector.get(), session->time_s());
   const DriveSummary summary = score_run(log, options, spec.planner, out);
   std::filesystem::create_directories(out_dir);

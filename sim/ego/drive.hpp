@@ -21,7 +21,14 @@ namespace intentloop {
 /// "oracle" sees, as each agent's one mode, the future SUMO is about to produce
 /// with the ego on IDM's plan (libsumo only: a fork of the process steps ahead).
 inline constexpr const char* kOraclePredictor = "oracle";
-inline constexpr const char* kDrivePredictorNames = "cv, ctra, intent-kinematic, none, oracle";
+/// Not a predictor: the ego driven by SUMO's own driver (its default speed and
+/// lane-change modes, no planner, no predictions), the reference a sweep
+/// weighs progress against (nuPlan's expert).
+inline constexpr const char* kExpertPredictor = "expert";
+inline constexpr const char* kDrivePredictorNames = "cv, ctra, intent-kinematic, none, oracle, expert";
+
+/// The names that are no predictor of make_predictor's: none, oracle, expert.
+bool is_reference_arm(const std::string& name);
 
 struct DriveOptions {
   std::string predictor = "intent-kinematic";

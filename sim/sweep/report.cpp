@@ -54,7 +54,7 @@ double value_of(const nlohmann::json& run, const std::string& metric) {
     return w.is_object() && w.contains(name) && w[name].is_number() ? w[name].get<double>() : std::nan("");
   }
   const nlohmann::json& metrics = run["metrics"];
-  if (!metrics.contains(metric)) return std::nan("");  // score and progress: from the oracle run, if any
+  if (!metrics.contains(metric)) return std::nan("");  // score and progress: from the reference run, if any
   const nlohmann::json& v = metrics[metric];
   return v.is_number() ? v.get<double>() : std::nan("");
 }
@@ -107,7 +107,7 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
 const std::vector<std::string>& report_metrics() {
   static const std::vector<std::string> names = {"score", "progress", "score_without_progress", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
                                                  "hard_brakes", "conflict_brakes", "false_alarm_brakes", "comfort", "speed_limit",
-                                                 "distance_m", "arrived", "standing_free_s", "longest_junction_standstill_s", "deadlocks",
+                                                 "distance_m", "arrived", "arrived_in_time", "standing_free_s", "longest_junction_standstill_s", "deadlocks",
                                                  "events", "event_at_fault_collisions",
                                                  "event_min_ttc_s", "event_hard_brakes", "womd_min_ade_m", "womd_min_fde_m",
                                                  "womd_miss_rate", "womd_map"};
@@ -168,14 +168,23 @@ double distance_within_m(const std::filesystem::path& ego_csv, double driven_s) 
   return distance_m;
 }
 
-// nuPlan's progress of a run against the oracle ego of the same scenario,
-// violation scale and seed: its distance within the oracle's driving time
-// over the oracle's distance. Empty without an oracle run.
-std::optional<double> progress_against_oracle(const std::vector<std::string>& key, const std::filesystem::path& file,
-                                              const std::map<std::string, std::pair<std::filesystem::path, nlohmann::json>>& runs) {
-  const auto oracle = runs.find(key[0] + "/" + kOraclePredictor + "/" + key[2] + "/" + key[3]);
-  if (oracle == runs.end()) return std::nullopt;
-  const nlohmann::json& o = oracle->second.second["ego"];
+// nuPlan's progress of a run against the reference ego of the same scenario,
+// violation scale and seed: its distance within the reference's driving time
+// over the reference's distance. The reference is the expert (SUMO's own
+// driver, nuPlan's expert route progress), else the oracle; empty without either.
+using RunIndex = std::map<std::string, std::pair<std::filesystem::path, nlohmann::json>>;
+
+const nlohmann::json* reference_of(const std::vector<std::string>& key, const RunIndex& runs, const char* arm) {
+  const auto it = runs.find(key[0] + "/" + arm + "/" + key[2] + "/" + key[3]);
+  return it == runs.end() ? nullptr : &it->second.second;
+}
+
+std::optional<double> progress_against_reference(const std::vector<std::string>& key, const std::filesystem::path& file,
+                                                 const RunIndex& runs) {
+  const nlohmann::json* reference = reference_of(key, runs, kExpertPredictor);
+  if (!reference) reference = reference_of(key, runs, kOraclePredictor);
+  if (!reference) return std::nullopt;
+  const nlohmann::json& o = (*reference)["ego"];
   const double driven_s = o["driven_s"].get<double>();
   return ego_progress(distance_within_m(file.parent_path() / "ego.csv", driven_s), o["distance_m"].get<double>());
 }
@@ -231,7 +240,12 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
       const double v = value_of(run, m);
       if (!std::isnan(v)) values[group_key][m].push_back(v);
     }
-    if (const auto progress = progress_against_oracle(parts, file, runs)) {
+    // Arrived within arrival_time_factor x the expert's driving time (when the expert arrived).
+    if (const nlohmann::json* expert = reference_of(parts, runs, kExpertPredictor); expert && (*expert)["ego"]["arrived"].get<bool>()) {
+      const double limit_s = ClosedLoopThresholds{}.arrival_time_factor * (*expert)["ego"]["driven_s"].get<double>();
+      values[group_key]["arrived_in_time"].push_back(run["ego"]["arrived"].get<bool>() && run["ego"]["driven_s"].get<double>() <= limit_s ? 1.0 : 0.0);
+    }
+    if (const auto progress = progress_against_reference(parts, file, runs)) {
       values[group_key]["progress"].push_back(*progress);
       values[group_key]["score"].push_back(with_progress(parts_of(run), *progress).score);
     }
@@ -318,8 +332,9 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
   std::filesystem::create_directories(out_dir);
   std::ostringstream md;
   md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
-        "closed-loop score with `progress`: the distance driven within the oracle ego's driving time over the oracle's, same "
-        "scenario, violation scale and seed (– without an oracle run); `score_without_progress` counts progress as 1 "
+        "closed-loop score with `progress`: the distance driven within the expert's driving time over the expert's (SUMO's own "
+        "driver on the same ego; the oracle ego where a sweep has no expert), same scenario, violation scale and seed (– without "
+        "either); `arrived_in_time`: arrived within 1.5 × the expert's driving time; `score_without_progress` counts progress as 1 "
         "(sim/ego/EGO.md).\n";
   md << metric_tables(groups) << event_tables(groups);
   write_file_atomically(out_dir / "report.md", md.str());

@@ -54,10 +54,10 @@ std::string flat(const std::string& key) {
 // A predictor entry's name: a built-in one as it is, a trained model's folder
 // (relative to the sweep file) as its absolute path.
 SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, const std::filesystem::path& base) {
-  if (name == "none" || name == kOraclePredictor || is_builtin_predictor(name)) return {name, "mixed"};
+  if (is_reference_arm(name) || is_builtin_predictor(name)) return {name, "mixed"};
   const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
   if (!is_model_path(folder.string())) {
-    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, or a trained model's folder: no " +
+    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, expert, or a trained model's folder: no " +
                      (folder / kModelFileName).string() + ")");
   }
   SweepArm arm{folder.string(), "mixed", true};
@@ -123,6 +123,12 @@ SweepSpec load_sweep(const std::filesystem::path& path) {
     s.scenarios.push_back(p);
   }
   s.arms = read_arms(top, top.take("predictors"), base);
+  // SUMO's own driver on the same ego, the reference progress is weighed against, unless the sweep says no.
+  const bool expert = top.get<bool>("expert", true);
+  const auto named = [&](const char* arm) {
+    return std::any_of(s.arms.begin(), s.arms.end(), [&](const SweepArm& a) { return a.predictor == arm; });
+  };
+  if (expert && !named(kExpertPredictor)) s.arms.push_back({kExpertPredictor, "mixed"});
   if (const YAML::Node scales = top.take("violation_scales")) {
     s.violation_scales.clear();
     if (!scales.IsSequence() || scales.size() == 0) top.fail(scales, "'violation_scales' must be a non-empty list of numbers");
