@@ -50,7 +50,7 @@ ClassDemand read_demand(Fields& demand, const std::string& key, const std::files
     for (const auto& r : routes) {
       const auto path = resolve_path(r.as<std::string>(), base);
       if (!std::filesystem::exists(path)) f.fail(r, "route file '" + path.string() + "' does not exist");
-      d.route_files.push_back(path);
+      d.route_files.push_back(std::filesystem::absolute(path).lexically_normal());  // the sumocfg lives elsewhere
     }
   }
   if (d.period_s > 0.0 && !d.route_files.empty()) {

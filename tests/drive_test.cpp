@@ -5,6 +5,7 @@
 
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "bridge/process.hpp"
 #include "sim/scenario.hpp"
@@ -190,6 +191,48 @@ TEST_F(Drive, TheExpertIsSumosOwnDriverOnTheSameEgoWithNoPlannerAndNoPredictions
   // SUMO's Krauss driver is not our IDM: its speeds differ from the planner's ego on the same seed.
   ASSERT_EQ(drive(kScenario, "none", dir / "planned").exit_code, 0);
   EXPECT_NE(read_all(dir / "expert/ego.csv"), read_all(dir / "planned/ego.csv"));
+}
+
+// A priority junction: the ego goes straight on the major road; an oncoming
+// car turns left across it and must yield. It enters the junction first and
+// waits inside it; the ego, braking for the turn it saw coming, stands in the
+// junction too. Under conflict-stop both wait for each other: a deadlock,
+// named in closed_loop.json. The proposal planner takes the waiting turner
+// for one that yields and drives on.
+TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConflictStopAndNotUnderPdm) {
+  std::string edges = "<edges>";
+  for (const auto& [id, from, to, priority] : {std::tuple{"WC", "W", "C", 3}, {"CW", "C", "W", 3}, {"CE", "C", "E", 3}, {"EC", "E", "C", 3},
+                                              {"SC", "S", "C", 1}, {"CS", "C", "S", 1}, {"NC", "N", "C", 1}, {"CN", "C", "N", 1}}) {
+    edges += std::string("<edge id=\"") + id + "\" from=\"" + from + "\" to=\"" + to + "\" priority=\"" + std::to_string(priority) +
+             "\" numLanes=\"1\" speed=\"13.9\"/>";
+  }
+  const auto scenario = test::plain_road_scenario(
+      dir.path(),
+      "<nodes><node id=\"W\" x=\"-200\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"200\" y=\"0\"/>"
+      "<node id=\"S\" x=\"0\" y=\"-200\"/><node id=\"N\" x=\"0\" y=\"200\"/></nodes>",
+      edges + "</edges>",
+      "<routes><vehicle id=\"turner\" depart=\"1\" departSpeed=\"max\"><route edges=\"EC CS\"/></vehicle></routes>", 60);
+  const std::string text = read_all(scenario);
+  std::map<std::string, nlohmann::json> runs;
+  for (const char* kind : {"conflict-stop", "pdm"}) {
+    const auto file = test::write_text(dir.path(), std::string(kind) + ".yaml",
+                                       text + "ego:\n  route: [WC, CE]\n  depart: 0\n  planner: {kind: " + kind + "}\n");
+    const ProcessResult r = drive(file.string(), "cv", dir / kind);
+    ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+    runs[kind] = nlohmann::json::parse(read_all(dir / kind / "closed_loop.json"));
+  }
+  const nlohmann::json& stuck = runs["conflict-stop"];
+  ASSERT_EQ(stuck["liveness"]["deadlocks"].size(), 1u) << stuck["liveness"].dump();
+  EXPECT_EQ(stuck["liveness"]["deadlocks"][0]["agent"], "turner");
+  EXPECT_EQ(stuck["liveness"]["deadlocks"][0]["junction"], "C");
+  EXPECT_GE(stuck["liveness"]["longest_junction_standstill_s"].get<double>(), 10.0);
+  EXPECT_FALSE(stuck["ego"]["arrived"].get<bool>());
+  EXPECT_EQ(stuck["metrics"]["deadlocks"], 1);
+  const nlohmann::json& pdm = runs["pdm"];
+  EXPECT_TRUE(pdm["liveness"]["deadlocks"].empty()) << pdm["liveness"].dump();
+  EXPECT_LT(pdm["liveness"]["longest_junction_standstill_s"].get<double>(), 10.0);
+  EXPECT_TRUE(pdm["ego"]["arrived"].get<bool>());
+  EXPECT_EQ(pdm["metrics"]["at_fault_collisions"], 0);
 }
 
 TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {

@@ -118,7 +118,8 @@ TEST(RightOfWay, RedYieldsThenTheRequestBitsDecideAndOtherJunctionsAreUnrelated)
   EXPECT_EQ(junction_of_internal_lane("WC_0"), "");
   EXPECT_TRUE(committed_to({"C", "a", "b", 'm', false, 10.0}, 10.0, 3.0));   // 100 > 60
   EXPECT_FALSE(committed_to({"C", "a", "b", 'm', false, 20.0}, 10.0, 3.0));  // 100 < 120
-  EXPECT_TRUE(committed_to({"C", "a", "b", 'm', true, 0.0}, 0.0, 3.0));
+  EXPECT_TRUE(committed_to({"C", "a", "b", 'm', true, 0.0}, 2.0, 3.0));
+  EXPECT_FALSE(committed_to({"C", "a", "b", 'm', true, 0.0}, 0.0, 3.0)) << "waiting inside the junction, it yields";
 }
 
 // A priority road W-E across a minor road S-N, one car on each, both

@@ -30,6 +30,7 @@ RightOfWay right_of_way(const JunctionLink& ego, const std::vector<std::string>&
 }
 
 bool committed_to(const JunctionLink& link, double speed_mps, double comfortable_decel_mps2) {
+  if (speed_mps < kWaitingSpeed_mps) return false;  // standing, even inside the junction, it waits: it yields
   if (link.inside) return true;
   return speed_mps * speed_mps > 2.0 * comfortable_decel_mps2 * std::max(0.0, link.distance_m);
 }

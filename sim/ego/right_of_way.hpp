@@ -34,8 +34,12 @@ struct JunctionLink {
 RightOfWay right_of_way(const JunctionLink& ego, const std::vector<std::string>& ego_yields_to, const JunctionLink& agent,
                         const std::vector<std::string>& agent_yields_to);
 
-/// Whether an agent is committed to its link: inside it, or too close to stop
-/// before it at `comfortable_decel_mps2` from `speed_mps`.
+/// Below this an agent waits at (or in) its junction.
+inline constexpr double kWaitingSpeed_mps = 0.5;
+
+/// Whether an agent is committed to its link: moving (kWaitingSpeed_mps or
+/// faster) and inside it, or too close to stop before it at
+/// `comfortable_decel_mps2` from `speed_mps`. One that waits is not.
 bool committed_to(const JunctionLink& link, double speed_mps, double comfortable_decel_mps2);
 
 /// The junction links of the vehicles in a running simulation, and their right of way.
