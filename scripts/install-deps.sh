@@ -10,6 +10,8 @@ packages=(
   libeigen3-dev libpugixml-dev libnanoflann-dev libyaml-cpp-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libhdf5-dev libcairo2-dev
+  # Closed-loop replays: cairo draws the frames, ffmpeg encodes them.
+  ffmpeg
   # libtorch links libblas.so.3; without OpenBLAS (OpenMP build, to match torch's
   # OpenMP) it falls back to the reference BLAS and runs 7-10x slower.
   libtorch-dev libopenblas0-openmp

@@ -23,6 +23,7 @@ add_library(sim
   ego/jaywalker.cpp
   ego/oracle.cpp
   ego/route_path.cpp
+  ego/replay.cpp
   sweep/sweep.cpp
   sweep/report.cpp
   violations/injector.cpp

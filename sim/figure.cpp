@@ -4,6 +4,7 @@
 #include <cairo.h>
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <stdexcept>
 
@@ -168,6 +169,32 @@ void Figure::scale_bar() {
   cairo_line_to(cr, x0 + length_m * impl_->scale, y0);
   cairo_stroke(cr);
   label_px(x0, y0 - 6, std::to_string(static_cast<long>(length_m)) + " m", 13);
+}
+
+std::string Figure::rgb24(int& width_px, int& height_px) const {
+  width_px = impl_->width_px & ~1;  // yuv420p needs even sides
+  height_px = impl_->height_px & ~1;
+  cairo_surface_t* image = cairo_image_surface_create(CAIRO_FORMAT_RGB24, width_px, height_px);
+  cairo_t* cr = cairo_create(image);
+  cairo_set_source_surface(cr, impl_->surface, 0, 0);
+  cairo_paint(cr);
+  cairo_destroy(cr);
+  cairo_surface_flush(image);
+  const unsigned char* data = cairo_image_surface_get_data(image);
+  const int stride = cairo_image_surface_get_stride(image);
+  std::string rgb(static_cast<std::size_t>(width_px) * static_cast<std::size_t>(height_px) * 3, '\0');
+  std::size_t o = 0;
+  for (int y = 0; y < height_px; ++y) {
+    const auto* row = reinterpret_cast<const std::uint32_t*>(data + static_cast<std::ptrdiff_t>(y) * stride);
+    for (int x = 0; x < width_px; ++x) {
+      const std::uint32_t px = row[x];  // native-endian xRGB
+      rgb[o++] = static_cast<char>((px >> 16) & 0xff);
+      rgb[o++] = static_cast<char>((px >> 8) & 0xff);
+      rgb[o++] = static_cast<char>(px & 0xff);
+    }
+  }
+  cairo_surface_destroy(image);
+  return rgb;
 }
 
 void Figure::save(const std::filesystem::path& path) const {

@@ -43,6 +43,10 @@ class Figure {
   /// A scale bar in the bottom-left corner.
   void scale_bar();
 
+  /// The figure as packed 8-bit RGB rows (a video frame), cropped to an even
+  /// width and height; `width_px` and `height_px` receive them.
+  std::string rgb24(int& width_px, int& height_px) const;
+
   /// Writes PNG or SVG by the extension of `path` (atomically). Throws on another extension.
   void save(const std::filesystem::path& path) const;
 

@@ -235,6 +235,58 @@ TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConfli
   EXPECT_EQ(pdm["metrics"]["at_fault_collisions"], 0);
 }
 
+// Frame `n` of a video below its text line, as raw RGB (ffmpeg decodes it).
+std::string frame_pixels(const std::filesystem::path& video, int n) {
+  const ProcessResult r = run_process({"ffmpeg", "-v", "error", "-i", video.string(), "-vf", "select=eq(n\\," + std::to_string(n) + "),crop=iw:ih-40:0:40",
+                                       "-vframes", "1", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"});
+  return r.stdout_text;
+}
+
+int frame_count(const std::filesystem::path& video) {
+  const ProcessResult r = run_process({"ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+                                       "stream=nb_read_frames", "-of", "csv=p=0", video.string()});
+  return std::stoi(r.stdout_text);
+}
+
+TEST_F(Drive, AReplayHasOneFramePerTickTheEgoMovesInItAndReplayingARunDrivesItAgainExactly) {
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--duration", "40", "--replay", "-q",
+                                       "--cache", (dir / "cache").string(), "-o", (dir / "run").string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const auto rows = read_csv(dir / "run/ego.csv");
+  ASSERT_GT(rows.size(), 150u);
+  EXPECT_EQ(frame_count(dir / "run/replay.mp4"), static_cast<int>(rows.size()));
+  ASSERT_GT(std::stod(rows[150].at("x_m")) + std::stod(rows[150].at("y_m")),
+            std::stod(rows[10].at("x_m")) + std::stod(rows[10].at("y_m")) + 10.0) << "the ego drove on";
+  const std::string early = frame_pixels(dir / "run/replay.mp4", 10), late = frame_pixels(dir / "run/replay.mp4", 150);
+  ASSERT_FALSE(early.empty());
+  EXPECT_EQ(early.size(), late.size());
+  EXPECT_NE(early, late) << "the map moves under the ego";
+  // `replay` drives the run again from its closed_loop.json: the same frames.
+  const ProcessResult again = run_process({INTENTLOOP_CLI, "replay", (dir / "run").string(), "-o", (dir / "again.mp4").string(), "-q",
+                                           "--cache", (dir / "cache").string()},
+                                          {.check = false});
+  ASSERT_EQ(again.exit_code, 0) << again.stderr_text;
+  EXPECT_EQ(frame_count(dir / "again.mp4"), static_cast<int>(rows.size()));
+  EXPECT_EQ(frame_pixels(dir / "again.mp4", 150), late);
+  // A record that does not reproduce (another seed written in) gives no video, and says so.
+  auto j = nlohmann::json::parse(read_all(dir / "run/closed_loop.json"));
+  j["seed"] = 2;
+  std::filesystem::create_directories(dir / "tampered");
+  test::write_text(dir / "tampered", "closed_loop.json", j.dump(2) + "\n");
+  const ProcessResult bad = run_process({INTENTLOOP_CLI, "replay", (dir / "tampered").string(), "-o", (dir / "bad.mp4").string(), "-q",
+                                         "--cache", (dir / "cache").string()},
+                                        {.check = false});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.stderr_text.find("came out differently"), std::string::npos) << bad.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad.mp4"));
+  const ProcessResult avi = run_process({INTENTLOOP_CLI, "replay", (dir / "run").string(), "-o", (dir / "x.avi").string(), "-q"},
+                                        {.check = false});
+  EXPECT_NE(avi.exit_code, 0);
+  EXPECT_NE(avi.stderr_text.find(".avi"), std::string::npos) << avi.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.avi"));
+}
+
 TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {
   const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "oracle", "--backend", "libtraci", "--duration",
                                        "20", "-q", "--cache", (dir / "cache").string(), "-o", (dir / "o").string()},

@@ -23,6 +23,7 @@
 #include "sim/ego/jaywalker.hpp"
 #include "sim/ego/oracle.hpp"
 #include "sim/ego/pdm_planner.hpp"
+#include "sim/ego/replay.hpp"
 #include "sim/ego/right_of_way.hpp"
 #include "sim/ego/route_path.hpp"
 #include "sim/live_scoring.hpp"
@@ -535,6 +536,7 @@ class EgoDriver {
     command.accel_mps2 = command.idm_accel_mps2 = ego.accel_mps2;
     command.speed_mps = ego.speed_mps;
     record(frame, ego, on, lane, command, obstacle_ahead(session_, frame, ego, p_), "sumo");
+    if (replay_) show(frame, ego, command, ReplayFrame{.decision = "sumo"});
   }
 
   // Onto a lane of the route's next edge, where the current one does not lead there.
@@ -564,14 +566,20 @@ class EgoDriver {
     std::vector<PlannedPose> braked_on;  // the plan a conflict brake gave up
     std::string proposal;
     EgoCommand command;
+    ReplayFrame shown;
     if (p_.kind == PlannerKind::pdm) {
       const PdmDecision d = pdm_tick(path, k, obstacle, rate(frame, ego, near), p_);
       command = d.command;
       braked_on = d.proposals.back().poses;
       proposal = d.emergency_brake ? "emergency" : d.proposals[d.chosen].name;
+      if (replay_) {
+        for (const Proposal& q : d.proposals) shown.proposals.push_back(q.poses);
+        shown.chosen = d.chosen;
+      }
     } else {
       command = plan_tick(path, k, obstacle, near, p_);
       braked_on = plan_poses(path, k, command.idm_accel_mps2, p_);
+      if (replay_) shown.proposals.push_back(braked_on);
     }
     session_.set_speed(kEgoId, command.speed_mps);
     accel_mps2_ = command.accel_mps2;
@@ -580,7 +588,27 @@ class EgoDriver {
     }
     braking_ = command.braking_for_conflict;
     record(frame, ego, on, lane, command, obstacle, proposal);
+    if (replay_) {
+      shown.predictions = &near;
+      shown.decision = proposal.empty() ? (command.braking_for_conflict ? "conflict stop" : "idm") : proposal;
+      show(frame, ego, command, std::move(shown));
+    }
   }
+
+  void show(const Frame& frame, const AgentState& ego, const EgoCommand& command, ReplayFrame shown) {
+    shown.time_s = frame.time_s;
+    shown.ego = &ego;
+    shown.agents = &frame.agents;
+    shown.braking_for = command.braking_for_conflict && command.conflict ? command.conflict->agent : "";
+    shown.conflict_brakes = log_.brakes.size();
+    replay_->frame(shown);
+  }
+
+ public:
+  /// Every tick is drawn into `replay` from now on.
+  void replay_into(ReplayWriter* replay) { replay_ = replay; }
+
+ private:
 
   // The plan the oracle's look-ahead drives: the one the planner tests (IDM's
   // own; the proposal planner's full-speed proposal).
@@ -732,6 +760,7 @@ class EgoDriver {
   ForeseenFutures foreseen_;  // the oracle's last look-ahead
   CornerSpeedGovernor corners_;
   JunctionRules rules_;
+  ReplayWriter* replay_ = nullptr;
 };
 
 }  // namespace
@@ -759,6 +788,12 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   LiveScorer scorer(net, injector.get());
   EgoDriver driver(spec, net, predictor, injector.get(), *session, options, store, scorer,
                    {.max_lateral_accel_mps2 = scenario.corner_lateral_accel_mps2});
+  std::unique_ptr<ReplayWriter> replay;
+  if (!options.replay.empty()) {
+    if (options.replay.has_parent_path()) std::filesystem::create_directories(options.replay.parent_path());
+    replay = std::make_unique<ReplayWriter>(options.replay, net.graph);
+    driver.replay_into(replay.get());
+  }
   const auto steps = static_cast<std::int64_t>(std::llround(scenario.duration_s / scenario.step_length_s));
   Progress progress("drive " + scenario.name + " (" + options.predictor + ")", static_cast<double>(steps), options.progress);
   int steps_after_arrival = 0;  // the simulation goes on until the last predictions' futures are known
@@ -778,7 +813,10 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   }
   nlohmann::json out = {{"scenario", scenario.name}, {"scenario_file", scenario.source.string()}, {"seed", seed},
                         {"predictor", options.predictor}, {"intents", to_string(options.intents)},
-                        {"planner", options.predictor == kExpertPredictor ? "sumo" : to_string(spec.planner.kind)}};
+                        {"planner", options.predictor == kExpertPredictor ? "sumo" : to_string(spec.planner.kind)},
+                        {"violation_scale", options.violation_scale},
+                        {"duration_override_s", options.duration_override_s},
+                        {"static_intents", options.static_intents.string()}};
   out["violations"] = violations_json(injector.get(), session->time_s());
   const DriveSummary summary = score_run(log, options, spec.planner, out);
   std::filesystem::create_directories(out_dir);
@@ -791,6 +829,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
     out["womd"] = nlohmann::json::object();
     for (const char* k : {"min_ade_m", "min_fde_m", "miss_rate", "map", "overlap_rate", "objects"}) out["womd"][k] = metrics["overall"][k];
   }
+  if (replay) replay->finish();
   write_file_atomically(out_dir / "ego.csv", ego_csv(log));
   write_file_atomically(out_dir / "closed_loop.json", out.dump(2) + "\n");
   return summary;

@@ -42,6 +42,12 @@ struct DriveOptions {
   /// look-ahead by more than these, or after so many ticks; in between, that
   /// future holds (shifted by the ticks since).
   OracleTolerances oracle;
+  /// Also write the run as a video here (.mp4 or .gif, sim/ego/replay.hpp); empty: none.
+  std::filesystem::path replay;
+  /// Recorded in closed_loop.json, so `intentloop replay` can drive the run again:
+  /// the violation scale and duration the CLI applied to the scenario (negative: its own).
+  double violation_scale = 1.0;
+  double duration_override_s = -1.0;
 };
 
 struct DriveSummary {
