@@ -10,4 +10,4 @@ if [[ "${1:-}" == "demo" ]]; then
   shift
   exec build/intentloop demo --out out/demo "$@"
 fi
-exec build/intentloop sweep scenarios/sweeps/quick.yaml -o out/quick -j "$(nproc)" "$@"
+exec build/intentloop sweep scenarios/sweeps/quick.yaml -o out/quick -j "$(nproc)" --replays "$@"

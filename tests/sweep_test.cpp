@@ -92,6 +92,16 @@ TEST_F(Sweep, AKilledSweepResumesWithoutLosingOrRepeatingARun) {
   for (const auto& [file, time] : finished) EXPECT_EQ(std::filesystem::last_write_time(file), time) << file << " was run again";
   EXPECT_EQ(run_files(out).size(), 4u * kFilesPerRun) << "closed_loop.json, ego.csv and womd/ of four runs";
   EXPECT_TRUE(std::filesystem::exists(out / "report.md"));
+  // Done, asked for replays: nothing runs again, each arm's worst run is drawn and linked.
+  const ProcessResult replays = sweep({"-o", out.string(), "-q", "--replays"});
+  ASSERT_EQ(replays.exit_code, 0) << replays.stderr_text;
+  EXPECT_NE(replays.stdout_text.find("0 done now, 4 finished before"), std::string::npos) << replays.stdout_text;
+  const std::string md = read_all(out / "report.md");
+  for (const char* arm : {"cv", "none"}) {
+    const std::string video = std::string("grid_small_ego-") + arm + "-violations-1.mp4";
+    EXPECT_TRUE(std::filesystem::exists(out / "replays" / video)) << video;
+    EXPECT_NE(md.find("(replays/" + video + ")"), std::string::npos) << md;
+  }
 }
 
 TEST_F(Sweep, ShardsMergedEqualTheWholeSweepByteForByte) {
@@ -251,6 +261,7 @@ TEST_F(Sweep, ReportWeighsProgressAgainstTheExpertBeforeTheOracleAndCountsArriva
   EXPECT_NEAR(by_arm.at("none")->metrics.at("progress").mean, 0.8, 1e-9);
   EXPECT_NEAR(by_arm.at("oracle")->metrics.at("progress").mean, 0.5, 1e-9) << "the oracle is weighed against the expert too";
   EXPECT_DOUBLE_EQ(by_arm.at("expert")->metrics.at("progress").mean, 1.0);
+  EXPECT_EQ(by_arm.at("cv")->worst_run, runs / "cv/violations-1/seed-1");
   EXPECT_DOUBLE_EQ(by_arm.at("cv")->metrics.at("arrived_in_time").mean, 0.0);
   EXPECT_DOUBLE_EQ(by_arm.at("none")->metrics.at("arrived_in_time").mean, 1.0);
 }

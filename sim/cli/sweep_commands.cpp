@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "bridge/process.hpp"
 #include "sim/cli/commands.hpp"
 #include "sim/sweep/report.hpp"
 #include "sim/sweep/sweep.hpp"
@@ -13,7 +14,7 @@ void register_sweep_commands(CLI::App& app) {
   struct SweepArgs {
     std::string file, output, shard, cache = "build/cache", partition;
     int jobs = 1, tasks = 0;
-    bool slurm = false, quiet = false, no_report = false;
+    bool slurm = false, quiet = false, no_report = false, replays = false;
   };
   auto a = std::make_shared<SweepArgs>();
   CLI::App* sweep = app.add_subcommand(
@@ -28,6 +29,7 @@ void register_sweep_commands(CLI::App& app) {
   sweep->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
   sweep->add_flag("--no-report", a->no_report, "Do not write the report when done");
   sweep->add_flag("-q,--quiet", a->quiet, "No progress line");
+  sweep->add_flag("--replays", a->replays, "Before the report, draw each arm's worst run as DIR/replays/*.mp4 (intentloop replay)");
   sweep->callback([a] {
     const SweepSpec spec = load_sweep(a->file);
     SweepOptions o;
@@ -48,7 +50,17 @@ void register_sweep_commands(CLI::App& app) {
     }
     // A shard reports nothing: the report is of the whole sweep.
     if (!a->no_report && !o.shard) {
-      std::printf("%s", write_report(collect_report({out}), out, true).c_str());
+      const std::vector<ReportGroup> groups = collect_report({out});
+      if (a->replays) {
+        for (const ReportGroup& g : groups) {
+          if (g.worst_run.empty()) continue;
+          const std::filesystem::path video = worst_run_replay(out, g);
+          if (std::filesystem::exists(video)) continue;  // resumed: drawn before
+          if (o.progress) std::printf("replay of %s / %s: %s\n", g.scenario.c_str(), g.arm.c_str(), g.worst_run.c_str());
+          run_process({o.intentloop_binary.string(), "replay", g.worst_run.string(), "-o", video.string(), "-q", "--cache", a->cache});
+        }
+      }
+      std::printf("%s", write_report(groups, out, true).c_str());
       std::printf("wrote %s/report.md, report.json and a figure per metric\n", out.c_str());
     }
   });

@@ -102,7 +102,29 @@ std::string event_tables(const std::vector<ReportGroup>& groups) {
   return md.str();
 }
 
+// Each arm's worst run, with its replay where `sweep --replays` made one, and the command that makes it.
+std::string worst_runs(const std::vector<ReportGroup>& groups, const std::filesystem::path& out_dir) {
+  std::ostringstream md;
+  md << "\n## The worst run of each arm\n\nThe run with the lowest score (`score_without_progress` without a reference run); "
+        "`intentloop replay RUN -o FILE.mp4` draws it (`sweep --replays` does it for every arm).\n\n"
+        "| scenario | arm | violations | worst score | run | replay |\n|---|---|---|---|---|---|\n";
+  for (const ReportGroup& g : groups) {
+    if (g.worst_run.empty()) continue;
+    const std::filesystem::path video = worst_run_replay(out_dir, g);
+    const std::string shown = std::filesystem::exists(video) ? "[" + video.filename().string() + "](replays/" + video.filename().string() + ")" : "–";
+    char score[32];
+    std::snprintf(score, sizeof score, "%.3f", g.worst_score);
+    md << "| " << g.scenario << " | " << g.arm << " | " << g.violations << " | " << score << " | `"
+       << std::filesystem::relative(g.worst_run, out_dir).generic_string() << "` | " << shown << " |\n";
+  }
+  return md.str();
+}
+
 }  // namespace
+
+std::filesystem::path worst_run_replay(const std::filesystem::path& sweep_dir, const ReportGroup& g) {
+  return sweep_dir / "replays" / (g.scenario + "-" + g.arm + "-" + g.violations + ".mp4");
+}
 
 const std::vector<std::string>& report_metrics() {
   static const std::vector<std::string> names = {"score", "progress", "score_without_progress", "at_fault_collisions", "collisions", "min_ttc_s", "ttc_within_bound",
@@ -245,9 +267,15 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
       const double limit_s = ClosedLoopThresholds{}.arrival_time_factor * (*expert)["ego"]["driven_s"].get<double>();
       values[group_key]["arrived_in_time"].push_back(run["ego"]["arrived"].get<bool>() && run["ego"]["driven_s"].get<double>() <= limit_s ? 1.0 : 0.0);
     }
+    double score = value_of(run, "score_without_progress");
     if (const auto progress = progress_against_reference(parts, file, runs)) {
       values[group_key]["progress"].push_back(*progress);
-      values[group_key]["score"].push_back(with_progress(parts_of(run), *progress).score);
+      score = with_progress(parts_of(run), *progress).score;
+      values[group_key]["score"].push_back(score);
+    }
+    if (!std::isnan(score) && (score < g.worst_score || (score == g.worst_score && file.parent_path() < g.worst_run))) {
+      g.worst_score = score;
+      g.worst_run = file.parent_path();
     }
     run_events[group_key].push_back(events_by_type(run));
   }
@@ -336,7 +364,7 @@ std::string write_report(const std::vector<ReportGroup>& groups, const std::file
         "driver on the same ego; the oracle ego where a sweep has no expert), same scenario, violation scale and seed (– without "
         "either); `arrived_in_time`: arrived within 1.5 × the expert's driving time; `score_without_progress` counts progress as 1 "
         "(sim/ego/EGO.md).\n";
-  md << metric_tables(groups) << event_tables(groups);
+  md << metric_tables(groups) << event_tables(groups) << worst_runs(groups, out_dir);
   write_file_atomically(out_dir / "report.md", md.str());
   write_file_atomically(out_dir / "report.json", report_json(groups).dump(1) + "\n");
   if (figures && !groups.empty()) {

@@ -25,7 +25,14 @@ struct ReportGroup {
   /// By stress-event type (cut_in, ...), then event_metrics(): over the runs in
   /// which that event happened (`count` over every run).
   std::map<std::string, std::map<std::string, MetricSummary>> by_event;
+  /// The run with the lowest score (score_without_progress without a
+  /// reference run): its folder and that score; a replay shows what went wrong.
+  std::filesystem::path worst_run;
+  double worst_score = 2.0;
 };
+
+/// Where the sweep's replays go (`sweep --replays`): DIR/replays/<scenario>-<arm>-<violations>.mp4.
+std::filesystem::path worst_run_replay(const std::filesystem::path& sweep_dir, const ReportGroup& g);
 
 /// The metrics a report summarises, in table order.
 const std::vector<std::string>& report_metrics();

@@ -2,7 +2,7 @@
 // `intentloop drive` on grid_urban_ego (simulated seconds per wall second,
 // from the ego's departure to its arrival or the run's end) with each
 // predictor (the trained mixed model of results/models/ among them), against
-// `record` of the same scenario; then sweep throughput
+// `record` of the same scenario, under both planners (pdm, conflict-stop); then sweep throughput
 // (runs per hour) of four grid_small_ego runs at -j 1 and -j 2.
 //
 //   build/tests/bench/bench_closed_loop [--cache DIR]
@@ -14,7 +14,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bridge/process.hpp"
@@ -62,18 +64,26 @@ int main(int argc, char** argv) {
                                  {"oracle (forked look-aheads)", "oracle", "dynamic"},
                                  {"intent-kinematic", "intent-kinematic", "dynamic"},
                                  {"trained mixed model", source + "/results/models/mixed", "mixed"}};
-  for (std::size_t i = 0; i < arms.size(); ++i) {
-    const Arm& a = arms[i];
-    const auto out = tmp / ("arm" + std::to_string(i));
-    const double s = seconds_of({INTENTLOOP_CLI, "drive", urban, "--predictor", a.predictor, "--intents", a.intents, "-q", "--cache", cache, "-o",
-                                 out.string()});
-    const double covered_s = simulated_s(out, sim_s);
-    std::printf("  drive %-28s: %6.2f s wall for %.0f simulated s, real-time factor %5.1fx (record's %5.1fx)\n", a.label.c_str(), s,
-                covered_s, covered_s / s, sim_s / record_s);
+  // The same scenario under the first planner (its net is generated: the copy needs no relative paths).
+  std::ifstream in(urban);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  text.replace(text.find("\nego:\n"), 6, "\nego:\n  planner: {kind: conflict-stop}\n");
+  const std::string urban_cs = (tmp / "grid_urban_ego_conflict_stop.yaml").string();
+  std::ofstream(urban_cs) << text;
+  for (const auto& [planner, scenario] : {std::pair{"pdm", urban}, std::pair{"conflict-stop", urban_cs}}) {
+    for (std::size_t i = 0; i < arms.size(); ++i) {
+      const Arm& a = arms[i];
+      const auto out = tmp / (std::string(planner) + std::to_string(i));
+      const double s = seconds_of({INTENTLOOP_CLI, "drive", scenario, "--predictor", a.predictor, "--intents", a.intents, "-q", "--cache", cache,
+                                   "-o", out.string()});
+      const double covered_s = simulated_s(out, sim_s);
+      std::printf("  drive %-13s %-28s: %6.2f s wall for %.0f simulated s, real-time factor %5.1fx (record's %5.1fx)\n", planner,
+                  a.label.c_str(), s, covered_s, covered_s / s, sim_s / record_s);
+    }
   }
   const std::string sweep_file = (tmp / "four.yaml").string();
   std::ofstream(sweep_file) << "name: bench\nscenarios: [" << source << "/scenarios/closed_loop/grid_small_ego.yaml]\n"
-                            << "predictors: [cv, none]\nseeds: 1-2\n";
+                            << "predictors: [cv, none]\nseeds: 1-2\nexpert: false\n";
   for (const char* jobs : {"1", "2"}) {
     const double s = seconds_of({INTENTLOOP_CLI, "sweep", sweep_file, "-o", (tmp / ("sweep-j" + std::string(jobs))).string(), "-j", jobs,
                                  "-q", "--no-report", "--cache", cache});
