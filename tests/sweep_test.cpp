@@ -240,6 +240,10 @@ TEST_F(Sweep, ReportWeighsProgressAgainstTheOracleEgoOfTheSameSeed) {
   const ReportGroup& oracle = groups[0].arm == "cv" ? groups[1] : groups[0];
   EXPECT_EQ(cv.metrics.at("progress").n, 2u);
   EXPECT_NEAR(cv.metrics.at("progress").mean, (0.5 + 0.1) / 2, 1e-9);
+  // Two seeds far apart: the t-interval spans more than [0, 1]; the report clips it to the range.
+  EXPECT_GT(cv.metrics.at("progress").ci95, 1.0);
+  EXPECT_DOUBLE_EQ(cv.metrics.at("progress").lo, 0.0);
+  EXPECT_DOUBLE_EQ(cv.metrics.at("progress").hi, 1.0);
   // Seed 1: (5·TTC + 5·0.5 + 4·speed + 2·comfort 0) / 16; seed 3: the making-progress multiplier is 0.
   EXPECT_NEAR(cv.metrics.at("score").mean, (5.0 + 2.5 + 4.0) / 16.0 / 2, 1e-9);
   EXPECT_EQ(cv.metrics.at("score_without_progress").n, 3u);

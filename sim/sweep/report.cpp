@@ -26,16 +26,19 @@ double t975(std::size_t dof) {
   return dof >= 1 && dof <= 30 ? table[dof - 1] : 1.960;
 }
 
-MetricSummary summarise(const std::vector<double>& values) {
+MetricSummary summarise(const std::vector<double>& values, bool unit) {
   MetricSummary m;
   m.n = values.size();
   if (m.n == 0) return m;
   for (double v : values) m.mean += v;
   m.mean /= static_cast<double>(m.n);
+  m.lo = m.hi = m.mean;
   if (m.n < 2) return m;
   double ss = 0.0;
   for (double v : values) ss += (v - m.mean) * (v - m.mean);
   m.ci95 = t975(m.n - 1) * std::sqrt(ss / static_cast<double>(m.n - 1)) / std::sqrt(static_cast<double>(m.n));
+  m.lo = std::max(0.0, m.mean - m.ci95);
+  m.hi = unit ? std::min(1.0, m.mean + m.ci95) : m.mean + m.ci95;
   return m;
 }
 
@@ -63,11 +66,13 @@ std::string cell(const MetricSummary& m) {
   if (m.n == 0) return "–";
   std::ostringstream s;
   s << std::fixed << std::setprecision(std::abs(m.mean) >= 100 ? 0 : 2) << m.mean;
-  if (m.n > 1) s << " ± " << std::setprecision(std::abs(m.mean) >= 100 ? 0 : 2) << m.ci95;
+  if (m.n > 1) s << " [" << m.lo << ", " << m.hi << "]";
   return s.str();
 }
 
-nlohmann::json summary_json(const MetricSummary& s) { return {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}}; }
+nlohmann::json summary_json(const MetricSummary& s) {
+  return {{"n", s.n}, {"mean", s.mean}, {"ci95", s.ci95}, {"lo", s.lo}, {"hi", s.hi}};
+}
 
 std::string section_of(const ReportGroup& g) { return g.scenario + ", " + g.violations; }
 
@@ -124,6 +129,12 @@ std::string worst_runs(const std::vector<ReportGroup>& groups, const std::filesy
 
 std::filesystem::path worst_run_replay(const std::filesystem::path& sweep_dir, const ReportGroup& g) {
   return sweep_dir / "replays" / (g.scenario + "-" + g.arm + "-" + g.violations + ".mp4");
+}
+
+bool is_unit_metric(const std::string& metric) {
+  static const std::vector<std::string> unit = {"score", "progress", "score_without_progress", "ttc_within_bound", "comfort", "speed_limit",
+                                                "arrived", "arrived_in_time", "womd_miss_rate", "womd_map"};
+  return std::find(unit.begin(), unit.end(), metric) != unit.end();
 }
 
 const std::vector<std::string>& report_metrics() {
@@ -281,7 +292,7 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
   }
   std::vector<ReportGroup> out;
   for (auto& [k, g] : groups) {
-    for (const std::string& m : report_metrics()) g.metrics[m] = summarise(values[k][m]);
+    for (const std::string& m : report_metrics()) g.metrics[m] = summarise(values[k][m], is_unit_metric(m));
     std::set<std::string> types;
     for (const auto& run : run_events[k]) {
       for (const auto& [type, m] : run) types.insert(type);
@@ -297,7 +308,7 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
             v.push_back(it->second.at(metric));
           }
         }
-        g.by_event[type][metric] = summarise(v);
+        g.by_event[type][metric] = summarise(v, false);
       }
     }
     out.push_back(std::move(g));
@@ -359,7 +370,7 @@ nlohmann::json report_json(const std::vector<ReportGroup>& groups) {
 std::string write_report(const std::vector<ReportGroup>& groups, const std::filesystem::path& out_dir, bool figures) {
   std::filesystem::create_directories(out_dir);
   std::ostringstream md;
-  md << "# Closed-loop comparison\n\nMeans over seeds ± the 95% confidence interval (Student's t). `score` is nuPlan's "
+  md << "# Closed-loop comparison\n\nMeans over seeds [the 95% confidence interval (Student's t), clipped to the metric's range]. `score` is nuPlan's "
         "closed-loop score with `progress`: the distance driven within the expert's driving time over the expert's (SUMO's own "
         "driver on the same ego; the oracle ego where a sweep has no expert), same scenario, violation scale and seed (– without "
         "either); `arrived_in_time`: arrived within 1.5 × the expert's driving time; `score_without_progress` counts progress as 1 "

@@ -16,7 +16,13 @@ struct MetricSummary {
   std::size_t n = 0;        ///< Runs with a value.
   double mean = 0.0;
   double ci95 = 0.0;        ///< Half-width: t(0.975, n − 1) · sd / √n; 0 for n < 2.
+  /// mean ± ci95 clipped to the metric's range (every metric is at least 0;
+  /// rates and scores at most 1), as the report shows it.
+  double lo = 0.0, hi = 0.0;
 };
+
+/// Whether a report metric is a rate or score in [0, 1] (else it is a count, a time or a distance, at least 0).
+bool is_unit_metric(const std::string& metric);
 
 struct ReportGroup {
   std::string scenario, arm, violations;            ///< From the run's key.

@@ -27,15 +27,17 @@ def draw_bars(ax, groups, arms, colour, cells, summary):
     colour (`colour[arm]`) from figure to figure."""
     width = 0.8 / max(1, len(arms))
     for a, arm in enumerate(arms):
-        xs, means, cis = [], [], []
+        xs, means, below, above = [], [], [], []
         for c, cell in enumerate(cells):
             for g in groups:
                 m = summary(g, cell) if g["arm"] == arm else None
                 if m and m["n"] > 0:
                     xs.append(c + (a - (len(arms) - 1) / 2) * width)
                     means.append(m["mean"])
-                    cis.append(m["ci95"])
-        ax.bar(xs, means, width, yerr=cis, capsize=3, label=arm, color=colour[arm])
+                    # The interval as the report clips it to the metric's range (older reports: mean ± ci95).
+                    below.append(m["mean"] - m.get("lo", m["mean"] - m["ci95"]))
+                    above.append(m.get("hi", m["mean"] + m["ci95"]) - m["mean"])
+        ax.bar(xs, means, width, yerr=[below, above], capsize=3, label=arm, color=colour[arm])
     ax.set_xticks(range(len(cells)))
 
 
@@ -62,7 +64,7 @@ def main(report_path, out_dir):
         ax.set_xticklabels([f"{s}\n{v}" for s, v in sections])
         ax.set_ylabel(metric)
         ax.set_title(f"{metric}: mean over seeds, 95% CI")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))  # beside the axes, off the bars
         save(fig, os.path.join(out_dir, f"{metric}.png"))
     event_figures(groups, arms, colour, out_dir)
 
