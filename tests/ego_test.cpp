@@ -164,6 +164,16 @@ TEST(ClosedLoopMetrics, CollisionsAreCountedOnceAndBlamedAsNuplanDoes) {
   EXPECT_TRUE(find_collisions({side}, {{other("side", 0.0, 1.7, 5.0)}}).at(0).at_fault);
   // Apart: none.
   EXPECT_TRUE(find_collisions({ego_step(0.0, 0.0, 5.0)}, {{other("far", 0.0, 4.0, 5.0)}}).empty());
+  // A moving car that had to yield to the ego comes into its front: its fault, not the ego's; standing, still the ego's.
+  OtherStep crosser = other("crosser", 4.0, 0.0, 5.0);
+  crosser.yields_to_ego = true;
+  c = find_collisions({ego_step(0.0, 0.0, 5.0)}, {{crosser}});
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_EQ(c[0].kind, CollisionKind::active_front);
+  EXPECT_FALSE(c[0].at_fault);
+  EXPECT_TRUE(c[0].other_had_to_yield);
+  crosser.speed_mps = 0.0;
+  EXPECT_TRUE(find_collisions({ego_step(0.0, 0.0, 5.0)}, {{crosser}}).at(0).at_fault);
 }
 
 TEST(ClosedLoopMetrics, TimeToCollisionIsTheGapOverTheClosingSpeedForTracksAhead) {

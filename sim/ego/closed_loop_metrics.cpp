@@ -47,6 +47,11 @@ Collision classify(const EgoStep& e, const OtherStep& o, const ClosedLoopThresho
   else c.kind = CollisionKind::active_lateral;
   c.at_fault = c.kind == CollisionKind::stopped_track || c.kind == CollisionKind::active_front ||
                (c.kind == CollisionKind::active_lateral && e.changing_lane);
+  // A moving agent that had to yield to the ego and came into it is at fault itself.
+  if (o.yields_to_ego && (c.kind == CollisionKind::active_front || c.kind == CollisionKind::active_lateral)) {
+    c.at_fault = false;
+    c.other_had_to_yield = true;
+  }
   return c;
 }
 

@@ -74,6 +74,7 @@ struct OtherStep {
   double heading_rad = 0.0;
   double speed_mps = 0.0;
   double length_m = 4.5, width_m = 1.8;
+  bool yields_to_ego = false;  ///< It must yield to the ego at the junction both are at (sim/ego/right_of_way.hpp).
 };
 
 enum class CollisionKind : std::uint8_t { ego_stopped, stopped_track, active_front, active_lateral, active_rear };
@@ -84,7 +85,10 @@ struct Collision {
   std::string agent;
   AgentClass agent_class = AgentClass::vehicle;
   CollisionKind kind = CollisionKind::active_front;
-  bool at_fault = false;  ///< Ego hit a stopped track, hit with its front, or hit sideways while changing lanes.
+  /// Ego hit a stopped track, hit with its front, or hit sideways while changing lanes; not when the other,
+  /// moving, had to yield to the ego by the junction's right of way.
+  bool at_fault = false;
+  bool other_had_to_yield = false;  ///< The other moved into the ego where it had to yield.
   double ego_speed_mps = 0.0;
 };
 

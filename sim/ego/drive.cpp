@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <cstring>
 
@@ -300,7 +301,7 @@ Scene scene_near_ego(const Frame& frame, const Histories& histories, const Agent
 
 nlohmann::json collision_json(const Collision& c) {
   return {{"time_s", c.time_s}, {"agent", c.agent}, {"class", to_string(c.agent_class)}, {"kind", to_string(c.kind)},
-          {"at_fault", c.at_fault}, {"ego_speed_mps", c.ego_speed_mps}};
+          {"at_fault", c.at_fault}, {"other_had_to_yield", c.other_had_to_yield}, {"ego_speed_mps", c.ego_speed_mps}};
 }
 
 }  // namespace
@@ -567,8 +568,13 @@ class EgoDriver {
     std::string proposal;
     EgoCommand command;
     ReplayFrame shown;
+    const std::vector<RatedAgent> rated = rate(frame, ego, near);
+    yielding_.clear();
+    for (const RatedAgent& r : rated) {
+      if (r.right_of_way == RightOfWay::agent_yields) yielding_.insert(r.agent.id);
+    }
     if (p_.kind == PlannerKind::pdm) {
-      const PdmDecision d = pdm_tick(path, k, obstacle, rate(frame, ego, near), p_);
+      const PdmDecision d = pdm_tick(path, k, obstacle, rated, p_);
       command = d.command;
       braked_on = d.proposals.back().poses;
       proposal = d.emergency_brake ? "emergency" : d.proposals[d.chosen].name;
@@ -731,7 +737,10 @@ class EgoDriver {
     e.corners_on_road = corners_on_road(net_, ego, vclass_, options_.thresholds.drivable_margin_m);
     std::vector<OtherStep> others;
     for (const AgentState& a : frame.agents) {
-      if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 150.0) others.push_back(other_of(a));
+      if (a.id != kEgoId && (a.centre_m - ego.centre_m).norm() <= 150.0) {
+        others.push_back(other_of(a));
+        others.back().yields_to_ego = yielding_.contains(a.id);
+      }
     }
     if (last_centre_) log_.distance_m += (ego.centre_m - *last_centre_).norm();
     last_centre_ = ego.centre_m;
@@ -761,6 +770,7 @@ class EgoDriver {
   CornerSpeedGovernor corners_;
   JunctionRules rules_;
   ReplayWriter* replay_ = nullptr;
+  std::set<std::string> yielding_;  // this tick: the predicted agents that must yield to the ego
 };
 
 }  // namespace

@@ -120,7 +120,7 @@ std::string worst_runs(const std::vector<ReportGroup>& groups, const std::filesy
     char score[32];
     std::snprintf(score, sizeof score, "%.3f", g.worst_score);
     md << "| " << g.scenario << " | " << g.arm << " | " << g.violations << " | " << score << " | `"
-       << std::filesystem::relative(g.worst_run, out_dir).generic_string() << "` | " << shown << " |\n";
+       << g.worst_run_key << "` | " << shown << " |\n";
   }
   return md.str();
 }
@@ -284,9 +284,10 @@ std::vector<ReportGroup> collect_report(const std::vector<std::filesystem::path>
       score = with_progress(parts_of(run), *progress).score;
       values[group_key]["score"].push_back(score);
     }
-    if (!std::isnan(score) && (score < g.worst_score || (score == g.worst_score && file.parent_path() < g.worst_run))) {
+    if (!std::isnan(score) && (score < g.worst_score || (score == g.worst_score && "runs/" + key < g.worst_run_key))) {
       g.worst_score = score;
       g.worst_run = file.parent_path();
+      g.worst_run_key = "runs/" + key;
     }
     run_events[group_key].push_back(events_by_type(run));
   }

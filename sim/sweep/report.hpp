@@ -34,6 +34,7 @@ struct ReportGroup {
   /// The run with the lowest score (score_without_progress without a
   /// reference run): its folder and that score; a replay shows what went wrong.
   std::filesystem::path worst_run;
+  std::string worst_run_key;  ///< The same run as runs/<scenario>/<arm>/<violations>/<seed>, whichever sweep folder holds it.
   double worst_score = 2.0;
 };
 
