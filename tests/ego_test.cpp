@@ -241,6 +241,13 @@ TEST(ClosedLoopMetrics, LivenessCountsFreeStandingJunctionStandstillsAndDeadlock
   EXPECT_NEAR(live.deadlocks[0].end_s, 18.0, 1e-9);
   EXPECT_EQ(live.deadlocks[0].agent, "veh1");
   EXPECT_EQ(live.deadlocks[0].junction, "J1");
+  // A planner that brakes for veh1 only every other tick still waits for it.
+  std::vector<LivenessTick> flicker = ticks;
+  for (std::size_t i = 0; i < flicker.size(); ++i) {
+    if (i % 2 == 1) flicker[i].braking_for.clear();
+  }
+  ASSERT_EQ(liveness_of(flicker).deadlocks.size(), 1u);
+  EXPECT_NEAR(liveness_of(flicker).deadlocks[0].start_s, 7.0, 1e-9);
   // Nine seconds of it is no deadlock.
   for (LivenessTick& k : ticks) {
     if (k.time_s >= 16.0 - 1e-9) k.braking_for.clear();

@@ -39,6 +39,18 @@ RatedAgent across_the_lane(double ahead_m, double p, RightOfWay row, bool commit
   return {a, row, committed};
 }
 
+// A car waiting 10 m beside the ego's lane, `ahead_m` on; its one mode drives into the lane within 2 s and stops there.
+RatedAgent entering_the_lane(double ahead_m, RightOfWay row, bool committed) {
+  PredictedAgent a;
+  a.id = "crosser";
+  a.heading_rad = std::numbers::pi / 2.0;
+  Trajectory t;
+  for (int k = 0; k < kFutureSteps; ++k) t.xy[static_cast<std::size_t>(k)] = {ahead_m, -10.0 + 10.0 * std::min(1.0, (k + 1) / 20.0)};
+  t.score = 1.0;
+  a.prediction.modes = {t};
+  return {a, row, committed};
+}
+
 const EgoKinematics kMoving{Eigen::Vector2d::Zero(), 0.0, 10.0, 0.0, 4.5, 1.8};
 
 TEST(PdmPlanner, ModesWithinTheRiskBudgetAreIgnoredAndOneAboveItIsNot) {
@@ -65,19 +77,29 @@ TEST(PdmPlanner, ModesWithinTheRiskBudgetAreIgnoredAndOneAboveItIsNot) {
 
 TEST(PdmPlanner, AModeOfAnAgentThatMustYieldDoesNotStopTheEgoUnlessTheAgentIsCommitted) {
   PlannerParams p;
-  const PdmDecision yields = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 1.0, RightOfWay::agent_yields, false)}, p);
+  const PdmDecision yields = pdm_tick(straight_path(), kMoving, std::nullopt, {entering_the_lane(35.0, RightOfWay::agent_yields, false)}, p);
   EXPECT_EQ(yields.chosen, yields.proposals.size() - 1);
   EXPECT_FALSE(yields.command.braking_for_conflict);
   EXPECT_NEAR(yields.proposals.back().risk, p.yielding_mode_weight, 1e-12);
 
   for (const auto& [row, committed] : {std::pair{RightOfWay::ego_yields, false}, std::pair{RightOfWay::unrelated, false},
                                        std::pair{RightOfWay::agent_yields, true}}) {
-    const PdmDecision d = pdm_tick(straight_path(), kMoving, std::nullopt, {across_the_lane(35.0, 1.0, row, committed)}, p);
+    const PdmDecision d = pdm_tick(straight_path(), kMoving, std::nullopt, {entering_the_lane(35.0, row, committed)}, p);
     EXPECT_TRUE(d.command.braking_for_conflict) << to_string(row) << " committed " << committed;
     EXPECT_LT(d.chosen, d.proposals.size() - 1) << to_string(row);
     EXPECT_EQ(d.proposals[d.chosen].risk, 0.0) << to_string(row) << ": the slower proposal it takes stays clear";
     EXPECT_FALSE(d.emergency_brake);
   }
+}
+
+TEST(PdmPlanner, AYieldingAgentThatAlreadyStandsInTheWayCountsInFull) {
+  PlannerParams p;
+  // Its modes all stand where it is, across the ego's lane 35 m on: it is there, whatever the right of way says.
+  RatedAgent stuck = across_the_lane(35.0, 1.0, RightOfWay::agent_yields, false);
+  stuck.agent.prediction.modes = {standing_at({35.0, 0.0}, 1.0)};
+  const PdmDecision d = pdm_tick(straight_path(), kMoving, std::nullopt, {stuck}, p);
+  EXPECT_TRUE(d.command.braking_for_conflict);
+  EXPECT_LT(d.chosen, d.proposals.size() - 1);
 }
 
 TEST(PdmPlanner, AModeMetWithinTwoSecondsOnEveryProposalBrakesAsHardAsTheJerkAllows) {

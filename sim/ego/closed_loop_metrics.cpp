@@ -194,7 +194,7 @@ ComfortResult comfort_of(const std::vector<EgoStep>& ego, const ClosedLoopThresh
 
 Liveness liveness_of(const std::vector<LivenessTick>& ticks, const ClosedLoopThresholds& t) {
   Liveness out;
-  double junction_since = -1.0, pair_since = -1.0;
+  double junction_since = -1.0, pair_since = -1.0, last_seen_s = -1.0;
   std::string pair_agent;
   for (std::size_t i = 0; i < ticks.size(); ++i) {
     const LivenessTick& k = ticks[i];
@@ -209,14 +209,19 @@ Liveness liveness_of(const std::vector<LivenessTick>& ticks, const ClosedLoopThr
       out.longest_junction_standstill_s = k.time_s + dt - junction_since;
       out.longest_standstill_junction = k.junction;
     }
-    // The ego and the agent it brakes for, both standing.
-    const bool pair = standing && !k.braking_for.empty() && k.braking_for_speed_mps < t.standing_speed_mps;
-    if (pair && (pair_since < 0.0 || k.braking_for != pair_agent)) {
-      pair_since = k.time_s;
+    // The ego and the agent it brakes for, both standing; a planner that
+    // flickers between braking for it and not (within deadlock_gap_s) still waits for it.
+    const bool seen = standing && !k.braking_for.empty() && k.braking_for_speed_mps < t.standing_speed_mps;
+    if (seen && k.braking_for == pair_agent) last_seen_s = k.time_s;
+    const bool waiting = standing && k.braking_for.empty() && pair_since >= 0.0 && k.time_s - last_seen_s <= t.deadlock_gap_s + 1e-9;
+    const bool pair = seen || waiting;
+    if (seen && (pair_since < 0.0 || k.braking_for != pair_agent)) {
+      pair_since = last_seen_s = k.time_s;
       pair_agent = k.braking_for;
     }
     if (!pair) pair_since = -1.0;
-    if (pair && k.time_s + dt - pair_since >= t.deadlock_s - 1e-9) {
+    // Its length runs to the last tick that braked for the agent (a trailing gap does not count).
+    if (seen && k.time_s + dt - pair_since >= t.deadlock_s - 1e-9) {
       if (out.deadlocks.empty() || out.deadlocks.back().start_s != pair_since) out.deadlocks.push_back({pair_since, 0.0, pair_agent, k.junction});
       out.deadlocks.back().end_s = k.time_s + dt;
     }

@@ -37,7 +37,8 @@ struct ClosedLoopThresholds {
   // nuPlan's Savitzky-Golay windows (samples at 0.1 s) and polynomial orders (nuplan state_extractors).
   // Liveness.
   double standing_speed_mps = 0.1;    ///< Below this the ego stands.
-  double deadlock_s = 10.0;           ///< The ego and the agent it brakes for both standing this long: a deadlock.
+  double deadlock_s = 10.0;           ///< The ego and the agent it brakes for both standing this long: a deadlock ...
+  double deadlock_gap_s = 1.0;        ///< ... ticks without the brake between count, up to this long.
   double arrival_time_factor = 1.5;   ///< Arrived in time: within this × the expert's driving time.
   int accel_window = 8, accel_poly = 2;     ///< Smoothing of the state's acceleration.
   int jerk_window = 15, jerk_poly = 2;      ///< Its first derivative.

@@ -104,6 +104,23 @@ bool comfortable(const Proposal& q, double accel_now_mps2, int steps, const Plan
   return true;
 }
 
+// Whether the agent, where it is now (its likeliest mode's first step), stands
+// in the way of the proposal (plain boxes, no margin): then it is there, and
+// no right of way makes its modes violation modes.
+bool in_the_way(const Proposal& q, int steps, const EgoKinematics& ego, const PredictedAgent& a) {
+  if (a.prediction.modes.empty()) return false;
+  const auto likeliest = std::max_element(a.prediction.modes.begin(), a.prediction.modes.end(),
+                                          [](const Trajectory& x, const Trajectory& y) { return x.score < y.score; });
+  const Eigen::Vector2d& now = likeliest->xy.front();
+  const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(a.length_m, a.width_m));
+  for (int k = 0; k < steps; ++k) {
+    const PlannedPose& e = q.poses[static_cast<std::size_t>(k)];
+    if ((now - e.centre_m).norm() > reach_m) continue;
+    if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, now, a.heading_rad, a.length_m, a.width_m)) return true;
+  }
+  return false;
+}
+
 // Risk, the contingency prefix and the TTC bound of one proposal against every agent.
 void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vector<RatedAgent>& agents, const PlannerParams& p) {
   const int steps = steps_of(p.proposal_horizon_s), prefix = steps_of(p.contingency_s);
@@ -112,7 +129,7 @@ void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vecto
   for (const RatedAgent& r : agents) {
     const PredictedAgent& a = r.agent;
     const Box box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
-    const double w = mode_weight(r, p);
+    const double w = in_the_way(q, steps, ego, a) ? 1.0 : mode_weight(r, p);
     const bool binding = r.right_of_way == RightOfWay::ego_yields || r.committed;  // the contingency prefix holds against it
     double agent_risk = 0.0;
     for (const Trajectory& mode : a.prediction.modes) {
