@@ -619,7 +619,7 @@ class EgoDriver {
   // The plan the oracle's look-ahead drives: the one the planner tests (IDM's
   // own; the proposal planner's full-speed proposal).
   std::vector<PlannedPose> tested_plan(const EgoPath& path, const EgoKinematics& k, const std::optional<Obstacle>& obstacle) const {
-    if (p_.kind == PlannerKind::pdm) return make_proposals(path, k, obstacle, p_).back().poses;
+    if (p_.kind == PlannerKind::pdm) return full_speed_proposal(path, k, obstacle, p_).poses;
     return plan_poses(path, k, idm_accel_mps2(p_, k.speed_mps, desired_speed_mps(path, p_), obstacle), p_);
   }
 

@@ -173,6 +173,13 @@ std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& e
   return out;
 }
 
+Proposal full_speed_proposal(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle, const PlannerParams& p) {
+  const double top = *std::max_element(p.speed_fractions.begin(), p.speed_fractions.end());
+  char name[32];
+  std::snprintf(name, sizeof name, "idm %.2g", top);
+  return simulate(name, path, ego, obstacle, top * desired_speed_mps(path, p), false, p);
+}
+
 void score_proposals(std::vector<Proposal>& proposals, const EgoKinematics& ego, const std::vector<RatedAgent>& agents,
                      const PlannerParams& p) {
   const int steps = steps_of(p.proposal_horizon_s);

@@ -68,6 +68,9 @@ struct PdmDecision {
 std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
                                      const PlannerParams& p);
 
+/// The full-speed proposal alone (make_proposals' last): the plan the oracle's look-ahead drives.
+Proposal full_speed_proposal(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle, const PlannerParams& p);
+
 /// Scores each proposal against the agents (PDM's multipliers and weights).
 void score_proposals(std::vector<Proposal>& proposals, const EgoKinematics& ego, const std::vector<RatedAgent>& agents,
                      const PlannerParams& p);
