@@ -25,7 +25,7 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(SUMO REQUIRED CONFIG)
 find_package(yaml-cpp REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
-# libtorch (CPU) for the learned model; only predictor/model/*.cpp include its headers.
+# libtorch (CPU) for the learned model: only libintentloop_mtr.so links it (predictor/CMakeLists.txt).
 find_package(Torch REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
@@ -33,6 +33,17 @@ pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 # Where the SUMO tools live; the code reads SUMO_HOME at run time and falls back to this.
 set(INTENTLOOP_SUMO_HOME_DEFAULT "/usr/share/sumo" CACHE PATH "SUMO_HOME used when the environment has none")
 
+# Our shared libraries (common, predictor, the model's torch half) in one
+# folder, where the model loader looks for libintentloop_mtr.so.
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+# Dependencies point one way (cmake/CheckLayers.cmake): checked on every build.
+add_custom_target(check_layers ALL
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/CheckLayers.cmake
+  COMMENT "Checking that includes point one way (common <- predictor <- bridge <- sim)"
+  VERBATIM)
+
+add_subdirectory(common)
 add_subdirectory(predictor)
 add_subdirectory(bridge)
 add_subdirectory(sim)

@@ -3,20 +3,20 @@ find_package(CycloneDDS REQUIRED)
 idlc_generate(TARGET intentloop_messages FILES dds/wire.idl WARNINGS no-implicit-extensibility)
 
 add_library(bridge
-  dataset.cpp
+  sumo/sumo_net.cpp
+  sumo/process.cpp
+  sumo/sumo_session.cpp
+  sumo/libsumo_session.cpp
+  sumo/libtraci_session.cpp
+  data/dataset.cpp
+  data/state_tracks.cpp
+  data/track_store.cpp
+  data/violation_label.cpp
+  metrics/motion_metrics.cpp
+  metrics/scoring.cpp
   dds/endpoint.cpp
   dds/messages.cpp
   dds/predictor_node.cpp
-  libsumo_session.cpp
-  motion_metrics.cpp
-  libtraci_session.cpp
-  process.cpp
-  scoring.cpp
-  sumo_net.cpp
-  state_tracks.cpp
-  sumo_session.cpp
-  track_store.cpp
-  violation_label.cpp
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
 # idlc writes wire.h and wire.c into the build folder (C: the project enables it).
@@ -24,7 +24,7 @@ target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(bridge PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(bridge PUBLIC predictor CycloneDDS::ddsc PRIVATE intentloop_messages pugixml::pugixml hdf5::hdf5 SUMO::libsumocpp SUMO::libtracicpp intentloop_warnings)
 # SUMO's headers are not warning-clean under our flags.
-set_source_files_properties(libsumo_session.cpp libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
+set_source_files_properties(sumo/libsumo_session.cpp sumo/libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 
 # The worked example of bridge/dds/DDS.md: a predictor in plain C that knows
 # only wire.idl (tests/run_test.cpp runs it against `intentloop run`).

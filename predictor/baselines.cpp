@@ -5,7 +5,7 @@
 #include <thread>
 
 #include "predictor/predictor.hpp"
-#include "predictor/parallel.hpp"
+#include "common/parallel.hpp"
 #include "predictor/model/mtr.hpp"
 
 namespace intentloop {

@@ -1,7 +1,7 @@
 #pragma once
-// The Predictor interface every predictor implements (baselines now, the learned
-// model later), and the baselines: constant velocity, constant turn rate and
-// acceleration, and an intent-following kinematic predictor.
+// The Predictor interface every predictor implements, and the baselines:
+// constant velocity, constant turn rate and acceleration, and an
+// intent-following kinematic predictor. The learned model is predictor/model/.
 
 #include <Eigen/Core>
 
@@ -11,9 +11,9 @@
 #include <string>
 #include <vector>
 
-#include "predictor/intent_generator.hpp"
-#include "predictor/lane_graph.hpp"
-#include "predictor/time_base.hpp"
+#include "predictor/intents/intent_generator.hpp"
+#include "predictor/map/lane_graph.hpp"
+#include "common/time_base.hpp"
 
 namespace intentloop {
 

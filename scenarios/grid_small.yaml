@@ -19,7 +19,7 @@ warmup: 10         # s before the first sample
 step_length: 0.1   # s
 sample_every: 1.0  # s
 seed: 1
-violations:        # injected, labelled rule violations (sim/violations/VIOLATIONS.md); rates raised for a short demo
+violations:        # injected, labelled rule violations (sim/traffic/violations/VIOLATIONS.md); rates raised for a short demo
   illegal_uturn: {fraction: 0.2}
   lane_cut: {fraction: 0.1}
   offroad: {fraction: 0.1}

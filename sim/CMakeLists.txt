@@ -1,20 +1,23 @@
 # sim: scenarios, violations, ego, runs and sweeps, figures, and the intentloop CLI.
 add_library(sim
-  eval.cpp
-  train.cpp
-  figure.cpp
-  intents_view.cpp
-  map_view.cpp
-  progress.cpp
-  record.cpp
-  run_sampler.cpp
-  corner_speed.cpp
-  live_scoring.cpp
-  run.cpp
-  safety_checks.cpp
-  scenario.cpp
-  maneuver.cpp
-  net_fillet.cpp
+  scenario/scenario.cpp
+  scenario/net_fillet.cpp
+  traffic/corner_speed.cpp
+  traffic/maneuver.cpp
+  traffic/violations/injector.cpp
+  traffic/violations/road.cpp
+  traffic/violations/illegal_uturn.cpp
+  traffic/violations/lane_cut.cpp
+  traffic/violations/offroad.cpp
+  traffic/violations/speeding.cpp
+  traffic/violations/red_light.cpp
+  record/record.cpp
+  record/run_sampler.cpp
+  record/safety_checks.cpp
+  eval/eval.cpp
+  eval/train.cpp
+  eval/live_scoring.cpp
+  eval/run.cpp
   ego/planner.cpp
   ego/pdm_planner.cpp
   ego/right_of_way.cpp
@@ -23,23 +26,29 @@ add_library(sim
   ego/jaywalker.cpp
   ego/oracle.cpp
   ego/route_path.cpp
-  ego/replay.cpp
   sweep/sweep.cpp
   sweep/report.cpp
-  violations/injector.cpp
-  violations/road.cpp
-  violations/illegal_uturn.cpp
-  violations/lane_cut.cpp
-  violations/offroad.cpp
-  violations/speeding.cpp
-  violations/red_light.cpp
+  viz/figure.cpp
+  viz/map_view.cpp
+  viz/intents_view.cpp
+  viz/replay.cpp
+  demo/demo.cpp
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(Threads REQUIRED)
 target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::CAIRO yaml-cpp pugixml::pugixml intentloop_warnings)
 
-add_executable(intentloop
+# The CLI in two programs (sim/cli/command_table.hpp): the core runs every
+# command and links everything; the front, build/intentloop, is what users
+# start. It runs `map info`, --help and --version itself and execs the core for
+# the rest, so those start without loading SUMO, DDS, HDF5, cairo or torch.
+set(INTENTLOOP_CLI_COMMANDS
+  cli/command_table.cpp
+  cli/map_info_command.cpp
+)
+add_executable(intentloop-core
   cli/main.cpp
+  ${INTENTLOOP_CLI_COMMANDS}
   cli/demo_command.cpp
   cli/drive_command.cpp
   cli/sweep_commands.cpp
@@ -50,9 +59,25 @@ add_executable(intentloop
   cli/predictor_commands.cpp
   cli/sumo_commands.cpp
 )
-target_link_libraries(intentloop PRIVATE sim CLI11::CLI11 intentloop_warnings)
+target_link_libraries(intentloop-core PRIVATE sim CLI11::CLI11 intentloop_warnings)
+target_compile_definitions(intentloop-core PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The model library is loaded at run time, not linked: build it with the core.
+add_dependencies(intentloop-core intentloop_mtr)
+# $ORIGIN paths, so the build folder can be copied (results/models/campaign.sh).
+set_target_properties(intentloop-core PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/libexec
+  BUILD_RPATH_USE_ORIGIN ON
+  BUILD_RPATH "$ORIGIN/../lib")
+
+add_executable(intentloop cli/front_main.cpp ${INTENTLOOP_CLI_COMMANDS})
+target_link_libraries(intentloop PRIVATE bridge predictor CLI11::CLI11 intentloop_warnings)
+# Only what the front's own objects use is kept (bridge's static archive names SUMO, DDS and HDF5).
+target_link_options(intentloop PRIVATE -Wl,--as-needed)
+add_dependencies(intentloop intentloop-core)
 # The brief promises build/intentloop.
-set_target_properties(intentloop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-# The demo's built-in default scenario lives in the source tree.
+set_target_properties(intentloop PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
+  BUILD_RPATH_USE_ORIGIN ON
+  BUILD_RPATH "$ORIGIN/lib")
 target_compile_definitions(intentloop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(sim PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

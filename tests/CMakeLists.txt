@@ -9,40 +9,99 @@ target_compile_definitions(test_support PUBLIC
   INTENTLOOP_CLI="$<TARGET_FILE:intentloop>"
   CV_PREDICTOR_EXAMPLE="$<TARGET_FILE:cv_predictor_example>")
 
-add_executable(intentloop_tests
-  lane_graph_test.cpp
-  motion_metrics_test.cpp
-  safety_checks_test.cpp
-  violations_test.cpp
-  scoring_test.cpp
-  sumo_net_test.cpp
-  sumo_net_real_test.cpp
-  bridge_test.cpp
-  bumper_test.cpp
-  corner_speed_test.cpp
-  body_shape_test.cpp
-  cli_test.cpp
-  intents_test.cpp
-  kmeans_test.cpp
-  parallel_test.cpp
-  dds_test.cpp
-  run_test.cpp
-  ego_test.cpp
-  pdm_planner_test.cpp
-  drive_test.cpp
-  sweep_test.cpp
-  model_test.cpp
-  model_loss_test.cpp
+# The test files mirror the source folders. They are built into one program
+# per label, by what their tests need to run, so `ctest -L unit` (and
+# scripts/test.sh --quick) runs the tests that need no SUMO, torch, DDS or
+# Slurm, from a program that does not load them:
+#   unit   nothing outside this repository
+#   sumo   SUMO's tools or libsumo (nets, recordings, closed-loop runs)
+#   model  libtorch (the MTR-style model)
+#   dds    Cyclone DDS
+#   slurm  a single-node Slurm cluster (and SUMO)
+function(intentloop_tests name labels)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE test_support sim GTest::gtest_main intentloop_warnings)
+  add_dependencies(${name} intentloop)
+  gtest_discover_tests(${name}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${labels}" ENVIRONMENT "SUMO_HOME=${INTENTLOOP_SUMO_HOME_DEFAULT}")
+endfunction()
+
+intentloop_tests(unit_tests unit
+  common/parallel_test.cpp
+  predictor/map/lane_graph_test.cpp
+  predictor/intents/kmeans_test.cpp
+  predictor/baselines_test.cpp
+  bridge/metrics/motion_metrics_test.cpp
+  bridge/sumo/body_follower_test.cpp
+  bridge/sumo/heading_test.cpp
+  bridge/data/state_tracks_test.cpp
+  bridge/data/track_store_test.cpp
+  sim/scenario/scenario_test.cpp
+  sim/scenario/net_fillet_test.cpp
+  sim/traffic/corner_speed_test.cpp
+  sim/traffic/maneuver_test.cpp
+  sim/traffic/violation_specs_test.cpp
+  sim/ego/planner_test.cpp
+  sim/ego/pdm_planner_test.cpp
+  sim/ego/right_of_way_test.cpp
+  sim/ego/closed_loop_metrics_test.cpp
+  sim/ego/oracle_test.cpp
+  sim/sweep/report_test.cpp
 )
-target_link_libraries(intentloop_tests PRIVATE test_support sim SUMO::libsumocpp pugixml::pugixml GTest::gtest_main intentloop_warnings)
-# model_loss_test.cpp checks the loss on tensors: the one test that includes torch.
-target_link_libraries(intentloop_tests PRIVATE torch)
-set_source_files_properties(model_loss_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-old-style-cast")
-set_source_files_properties(bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
-add_dependencies(intentloop_tests intentloop)
-gtest_discover_tests(intentloop_tests
-  DISCOVERY_TIMEOUT 60
-  PROPERTIES ENVIRONMENT "SUMO_HOME=${INTENTLOOP_SUMO_HOME_DEFAULT}")
+# Only what the unit tests' objects use is loaded (sim's archive names SUMO, DDS and HDF5).
+target_link_options(unit_tests PRIVATE -Wl,--as-needed)
+
+intentloop_tests(sumo_tests sumo
+  predictor/intents/intents_test.cpp
+  predictor/baselines_on_nets_test.cpp
+  bridge/sumo/sumo_net_test.cpp
+  bridge/sumo/sumo_net_real_test.cpp
+  bridge/sumo/bumper_test.cpp
+  bridge/sumo/session_test.cpp
+  bridge/sumo/paths_test.cpp
+  bridge/data/dataset_test.cpp
+  sim/scenario/scenario_build_test.cpp
+  sim/traffic/corner_speed_in_sumo_test.cpp
+  sim/traffic/violations_test.cpp
+  sim/record/safety_checks_test.cpp
+  sim/record/sampler_test.cpp
+  sim/record/record_test.cpp
+  sim/eval/eval_test.cpp
+  sim/ego/right_of_way_junction_test.cpp
+  sim/ego/drive_test.cpp
+  sim/cli/cli_test.cpp
+)
+# bumper_test.cpp drives libsumo directly.
+target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml)
+set_source_files_properties(bridge/sumo/bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
+
+intentloop_tests(model_tests "model;sumo"
+  predictor/model/model_test.cpp
+  predictor/model/model_loss_test.cpp
+)
+# model_loss_test.cpp checks the loss on tensors: the one test that includes torch and links the model library.
+target_link_libraries(model_tests PRIVATE torch intentloop_mtr)
+set_source_files_properties(predictor/model/model_loss_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-old-style-cast")
+
+intentloop_tests(dds_tests "dds;sumo"
+  bridge/dds/dds_test.cpp
+  sim/eval/run_test.cpp
+)
+
+intentloop_tests(sweep_tests "slurm;sumo"
+  sim/sweep/sweep_test.cpp
+)
+
+# Dependencies point one way (cmake/CheckLayers.cmake): the tree passes, and a
+# tree with an upward include fails, so the check can fail.
+add_test(NAME Layout.IncludesPointOneWay
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/CheckLayers.cmake)
+add_test(NAME Layout.AnUpwardIncludeFailsTheCheck
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/data/layering_bad -P ${PROJECT_SOURCE_DIR}/cmake/CheckLayers.cmake)
+set_tests_properties(Layout.IncludesPointOneWay Layout.AnUpwardIncludeFailsTheCheck PROPERTIES LABELS unit)
+set_tests_properties(Layout.AnUpwardIncludeFailsTheCheck PROPERTIES
+  PASS_REGULAR_EXPRESSION "predictor/upward.hpp: #include \"sim/scenario/scenario.hpp\" \\(predictor/ may not include")
 
 if(INTENTLOOP_BUILD_BENCHMARKS)
   add_subdirectory(bench)

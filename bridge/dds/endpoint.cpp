@@ -1,4 +1,5 @@
 #include "bridge/dds/endpoint.hpp"
+#include "common/read_file.hpp"
 
 #include <fstream>
 #include <map>
@@ -14,11 +15,11 @@ dds_entity_t check(dds_entity_t result, const std::string& what) {
 }
 
 std::string read_config(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) throw DdsError(file.string() + ": cannot read the DDS configuration");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  try {
+    return read_file_bytes(file);
+  } catch (const std::runtime_error& e) {
+    throw DdsError(std::string(e.what()) + " (the DDS configuration)");
+  }
 }
 
 }  // namespace

@@ -11,7 +11,7 @@
 
 #include "bridge/dds/endpoint.hpp"
 #include "predictor/predictor.hpp"
-#include "predictor/static_intents.hpp"
+#include "predictor/intents/static_intents.hpp"
 
 namespace intentloop::dds {
 

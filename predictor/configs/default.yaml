@@ -1,5 +1,5 @@
 # The default MTR-style config: trains to a useful model in about 45 minutes
-# per intent mode on 2 CPU cores (predictor/MODEL.md says what each value does
+# per intent mode on 2 CPU cores (predictor/model/MODEL.md says what each value does
 # and where it departs from MTR's).
 name: default
 model:

@@ -1,5 +1,5 @@
 #pragma once
-// The MTR-style learned predictor (predictor/MODEL.md): a scene encoded once,
+// The MTR-style learned predictor (predictor/model/MODEL.md): a scene encoded once,
 // decoded per target with one query pair per intention point. Torch stays
 // behind this header: it names no torch type.
 
@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "predictor/intent_generator.hpp"
+#include "predictor/intents/intent_generator.hpp"
 #include "predictor/model/mtr_config.hpp"
 #include "predictor/model/scene_inputs.hpp"
 #include "predictor/predictor.hpp"
@@ -70,7 +70,7 @@ struct TrainOptions {
   IntentMode intents = IntentMode::static_points;
   std::filesystem::path out_dir;  ///< model.pt (best), last.pt, checkpoint, train_log.jsonl
   int threads = 2;
-  /// Network replicas that split each step's rows and targets (predictor/MODEL.md,
+  /// Network replicas that split each step's rows and targets (predictor/model/MODEL.md,
   /// Training): 0 picks two with two or more threads, else one.
   int replicas = 0;
   double max_minutes = 0.0;  ///< Stop after the epoch that passes this (0: run all epochs).

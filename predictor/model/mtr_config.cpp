@@ -4,7 +4,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "predictor/yaml_fields.hpp"
+#include "common/read_file.hpp"
+#include "common/yaml_fields.hpp"
 
 namespace intentloop {
 
@@ -93,13 +94,7 @@ MtrConfig parse_mtr_config(const std::string& yaml, const std::string& source) {
   }
 }
 
-MtrConfig load_mtr_config(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot read the model config");
-  std::stringstream text;
-  text << in.rdbuf();
-  return parse_mtr_config(text.str(), path.string());
-}
+MtrConfig load_mtr_config(const std::filesystem::path& path) { return parse_mtr_config(read_file_bytes(path), path.string()); }
 
 std::string to_yaml(const MtrConfig& c) {
   const MtrModelConfig& m = c.model;

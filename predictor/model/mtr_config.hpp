@@ -1,6 +1,6 @@
 #pragma once
 // Every size and constant of the MTR-style model and its training, by name.
-// Read from predictor/configs/*.yaml; predictor/MODEL.md says what each does.
+// Read from predictor/configs/*.yaml; predictor/model/MODEL.md says what each does.
 
 #include <filesystem>
 #include <string>

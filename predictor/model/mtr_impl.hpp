@@ -1,5 +1,6 @@
 #pragma once
-// What MtrModel holds (torch). Included only by the model's own .cpp files.
+// What MtrModel holds (torch). Included only by the model library's own .cpp
+// files (libintentloop_mtr.so, mtr_plugin.hpp).
 
 #include <filesystem>
 
@@ -17,6 +18,9 @@ struct MtrModel::Impl {
   IntentMode mode;
   mtr::Net net{nullptr};
 };
+
+/// train_mtr's body (mtr_train.cpp), reached through the plugin table.
+TrainSummary train_mtr_in_library(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options);
 
 void save_archive_atomically(torch::serialize::OutputArchive& archive, const std::filesystem::path& file);
 

@@ -8,13 +8,11 @@
 
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
-#include "predictor/allocator.hpp"
-#include "predictor/parallel.hpp"
+#include "predictor/model/mtr_plugin.hpp"
+#include "common/allocator.hpp"
+#include "common/parallel.hpp"
 
 namespace intentloop {
-
-MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)
-    : impl_(std::make_shared<Impl>(config, std::move(statics), trained_mode)) {}
 
 MtrModel::Impl::Impl(const MtrConfig& c, StaticIntents s, IntentMode m) : config(c), statics(std::move(s)), mode(m) {
   keep_freed_memory();
@@ -22,17 +20,13 @@ MtrModel::Impl::Impl(const MtrConfig& c, StaticIntents s, IntentMode m) : config
   net = mtr::Net(c.model);
 }
 
-const MtrConfig& MtrModel::config() const { return impl_->config; }
-const StaticIntents& MtrModel::statics() const { return impl_->statics; }
-IntentMode MtrModel::trained_mode() const { return impl_->mode; }
+namespace {
 
-std::size_t MtrModel::parameter_count() const {
+std::size_t parameter_count(const MtrModel::Impl& model) {
   std::size_t n = 0;
-  for (const auto& p : impl_->net->parameters()) n += static_cast<std::size_t>(p.numel());
+  for (const auto& p : model.net->parameters()) n += static_cast<std::size_t>(p.numel());
   return n;
 }
-
-namespace {
 
 std::filesystem::path model_file(const std::filesystem::path& path) {
   return std::filesystem::is_directory(path) ? path / kModelFileName : path;
@@ -72,11 +66,15 @@ void MtrModel::Impl::write(torch::serialize::OutputArchive& archive) const {
   archive.write("intentloop_statics_provenance", torch::IValue(statics.provenance));
 }
 
-void MtrModel::save(const std::filesystem::path& file) const {
+namespace {
+
+void save_model(const MtrModel::Impl& model, const std::filesystem::path& file) {
   torch::serialize::OutputArchive archive;
-  impl_->write(archive);
+  model.write(archive);
   save_archive_atomically(archive, file);
 }
+
+}  // namespace
 
 void save_archive_atomically(torch::serialize::OutputArchive& archive, const std::filesystem::path& file) {
   const std::filesystem::path tmp = file.string() + ".tmp";
@@ -84,7 +82,9 @@ void save_archive_atomically(torch::serialize::OutputArchive& archive, const std
   std::filesystem::rename(tmp, file);
 }
 
-MtrModel MtrModel::load(const std::filesystem::path& path) {
+namespace {
+
+std::shared_ptr<MtrModel::Impl> load_model(const std::filesystem::path& path) {
   const std::filesystem::path file = model_file(path);
   if (!std::filesystem::is_regular_file(file)) throw std::runtime_error(file.string() + ": no model file there");
   torch::serialize::InputArchive archive;
@@ -102,20 +102,17 @@ MtrModel MtrModel::load(const std::filesystem::path& path) {
   }
   const auto trained = parse_intent_mode(mode.toStringRef());
   if (!trained) throw std::runtime_error(file.string() + ": unknown intent mode '" + mode.toStringRef() + "'");
-  auto impl = std::make_shared<Impl>(parse_mtr_config(config.toStringRef(), file.string() + ":intentloop_config"),
+  auto impl = std::make_shared<MtrModel::Impl>(parse_mtr_config(config.toStringRef(), file.string() + ":intentloop_config"),
                                      statics_of(statics, provenance.toStringRef()), *trained);
   try {
     impl->net->load(archive);
   } catch (const c10::Error& e) {
     throw std::runtime_error(file.string() + ": weights do not fit the stored config (" + std::string(e.what_without_backtrace()) + ")");
   }
-  return MtrModel(std::move(impl));
+  return impl;
 }
 
-bool is_model_path(const std::string& name) {
-  std::error_code ec;
-  return std::filesystem::is_regular_file(model_file(name), ec);
-}
+}  // namespace
 
 std::vector<TargetPrediction> decode_predictions(const mtr::Output& out, const Scene& scene, const std::vector<std::size_t>& targets,
                                                  const MtrModelConfig& config) {
@@ -237,8 +234,25 @@ class MtrPredictor final : public Predictor {
 
 }  // namespace
 
-std::unique_ptr<Predictor> MtrModel::predictor(const IntentGenerator& generator, IntentMode mode, int threads) const {
-  return std::make_unique<MtrPredictor>(impl_, generator, mode, threads);
-}
+const MtrPluginApi kApi = [] {
+  MtrPluginApi api;
+  api.create = [](const MtrConfig& config, StaticIntents statics, IntentMode mode) {
+    return std::make_shared<MtrModel::Impl>(config, std::move(statics), mode);
+  };
+  api.load = &load_model;
+  api.save = &save_model;
+  api.config = [](const MtrModel::Impl& m) -> const MtrConfig& { return m.config; };
+  api.statics = [](const MtrModel::Impl& m) -> const StaticIntents& { return m.statics; };
+  api.trained_mode = [](const MtrModel::Impl& m) { return m.mode; };
+  api.parameter_count = &parameter_count;
+  api.predictor = [](std::shared_ptr<MtrModel::Impl> model, const IntentGenerator& generator, IntentMode mode,
+                     int threads) -> std::unique_ptr<Predictor> {
+    return std::make_unique<MtrPredictor>(std::move(model), generator, mode, threads);
+  };
+  api.train = &train_mtr_in_library;
+  return api;
+}();
 
 }  // namespace intentloop
+
+extern "C" const intentloop::MtrPluginApi* intentloop_mtr_plugin() { return &intentloop::kApi; }

@@ -13,10 +13,10 @@
 #include <thread>
 #include <utility>
 
-#include "predictor/allocator.hpp"
+#include "common/allocator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/model/mtr_impl.hpp"
-#include "predictor/parallel.hpp"
+#include "common/parallel.hpp"
 
 namespace intentloop {
 
@@ -379,7 +379,7 @@ class Trainer {
   static torch::Tensor joined(const std::array<torch::Tensor, 2>& rows) { return torch::cat({rows[0], rows[1]}, 0); }
   static torch::Tensor summed_grad(const std::array<torch::Tensor, 2>& leaves) { return grad_or_zeros(leaves[0]) + grad_or_zeros(leaves[1]); }
 
-  // Two replicas share the step, one per thread (predictor/MODEL.md). Each
+  // Two replicas share the step, one per thread (predictor/model/MODEL.md). Each
   // computes half of the rows of every encoder stage and meets the other to
   // join them into one encoding; each decodes half of the targets; backward,
   // they meet at every stage again to sum their gradients of its output. The
@@ -583,7 +583,7 @@ class Trainer {
 
 }  // namespace
 
-TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
+TrainSummary train_mtr_in_library(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
   keep_freed_memory();
   share_one_malloc_arena();  // in effect only if no thread has allocated yet: callers that start threads call it first
   if (scenes.empty()) throw std::invalid_argument("train: no training scenes");

@@ -8,7 +8,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "predictor/math_util.hpp"
+#include "common/math_util.hpp"
 
 namespace intentloop {
 

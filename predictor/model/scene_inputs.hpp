@@ -11,7 +11,7 @@
 #include <memory>
 #include <vector>
 
-#include "predictor/lane_graph.hpp"
+#include "predictor/map/lane_graph.hpp"
 #include "predictor/model/mtr_config.hpp"
 #include "predictor/predictor.hpp"
 

@@ -13,15 +13,17 @@
 set -eu
 WORK=${1:-/tmp/intentloop-campaign}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-IL=${INTENTLOOP:-"$ROOT/build/intentloop"}
+BUILD=${BUILD:-"$ROOT/build"}
 MINUTES=${MINUTES:-0}
 JOBS=${JOBS:-"mixed:1 dynamic:1 static:1 mixed:2 dynamic:2 static:2"}
 OUT="$ROOT/results/models/campaign"
 export SUMO_HOME=${SUMO_HOME:-/usr/share/sumo}
 mkdir -p "$WORK" "$OUT"
-# A copy: a rebuild while the campaign runs does not change its binary.
-cp "$IL" "$WORK/intentloop.bin"
-IL="$WORK/intentloop.bin"
+# A copy of the programs and our libraries: a rebuild while the campaign runs
+# does not change them (their run paths are relative: $ORIGIN).
+rm -rf "$WORK/bin" && mkdir -p "$WORK/bin"
+cp -r "$BUILD/intentloop" "$BUILD/libexec" "$BUILD/lib" "$WORK/bin/"
+IL="$WORK/bin/intentloop"
 cd "$WORK"
 
 record() {  # file scenario seeds [duration]

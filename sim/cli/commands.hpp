@@ -8,11 +8,13 @@
 #include <string>
 
 #include "predictor/predictor.hpp"
-#include "predictor/static_intents.hpp"
+#include "predictor/intents/static_intents.hpp"
 
 namespace intentloop::cli {
 
 void register_map_commands(CLI::App& app);
+/// `map info` under `map`: both the core and the front register it.
+void add_map_info_command(CLI::App* map);
 void register_intents_commands(CLI::App& app);
 void register_sumo_commands(CLI::App& app);
 void register_eval_commands(CLI::App& app);

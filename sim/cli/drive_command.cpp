@@ -7,10 +7,12 @@
 
 #include <nlohmann/json.hpp>
 
-#include "predictor/content_hash.hpp"
+#include "common/content_hash.hpp"
 
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
 #include "sim/ego/drive.hpp"
+#include "common/read_file.hpp"
 
 namespace intentloop::cli {
 
@@ -24,7 +26,7 @@ void register_replay_command(CLI::App& app) {
     bool quiet = false;
   };
   auto a = std::make_shared<ReplayArgs>();
-  CLI::App* replay = app.add_subcommand("replay", "A closed-loop run as a video (.mp4 or .gif): drives it again and draws every tick");
+  CLI::App* replay = app.add_subcommand("replay", describe("replay"));
   replay->add_option("RUN_DIR", a->run_dir, "A run's folder (closed_loop.json), from drive or a sweep's runs/")->required();
   replay->add_option("-o,--output", a->output, "The video: .mp4 or .gif")->required();
   replay->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
@@ -72,8 +74,7 @@ void register_drive_command(CLI::App& app) {
     bool quiet = false, replay = false;
   };
   auto a = std::make_shared<DriveArgs>();
-  CLI::App* drive = app.add_subcommand(
-      "drive", "Closed loop: our planner drives the scenario's ego on a predictor's predictions; writes closed_loop.json and ego.csv");
+  CLI::App* drive = app.add_subcommand("drive", describe("drive"));
   drive->add_option("SCENARIO", a->scenario, "Scenario YAML with an 'ego:' section")->required();
   drive->add_option("-o,--output", a->output, "Output folder (one per seed: DIR/seed-N with several seeds)")->required();
   drive->add_option("--predictor", a->predictor, kDrivePredictorNames)->capture_default_str();

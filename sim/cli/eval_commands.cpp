@@ -4,9 +4,10 @@
 #include <cstdio>
 #include <memory>
 
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
 #include "sim/sweep/report.hpp"
-#include "sim/eval.hpp"
+#include "sim/eval/eval.hpp"
 
 namespace intentloop::cli {
 
@@ -19,7 +20,7 @@ void register_eval_commands(CLI::App& app) {
     int threads = 1, scene_stride = 1, bootstrap = kBootstrapResamples;
   };
   auto a = std::make_shared<EvalArgs>();
-  CLI::App* eval = app.add_subcommand("eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)");
+  CLI::App* eval = app.add_subcommand("eval", describe("eval"));
   eval->add_option("DATASET", a->dataset, "Recorded dataset (.h5)")->required();
   eval->add_option("-o,--output", a->output, "Output folder")->required();
   eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic | a trained model (folder or model.pt)")
@@ -67,9 +68,7 @@ void register_eval_commands(CLI::App& app) {
     bool no_figures = false;
   };
   auto r = std::make_shared<ReportArgs>();
-  CLI::App* report = app.add_subcommand(
-      "report", "Compare eval folders side by side (-o a markdown file), or merge sweep folders and their shards into one "
-                "comparison with 95% CIs and a figure per metric (-o a folder)");
+  CLI::App* report = app.add_subcommand("report", describe("report"));
   report->add_option("DIR", r->dirs, "Eval folders, or sweep output folders (with runs/)")->required()->check(CLI::ExistingDirectory);
   report->add_option("-o,--output", r->output, "Output markdown (eval folders) or folder (sweeps)")->required();
   report->add_flag("--no-figures", r->no_figures, "Sweeps: only report.md and report.json");

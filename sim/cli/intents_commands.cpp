@@ -10,13 +10,14 @@
 
 #include <nlohmann/json.hpp>
 
-#include "bridge/dataset.hpp"
-#include "bridge/scoring.hpp"
-#include "bridge/sumo_net.hpp"
-#include "predictor/intent_generator.hpp"
-#include "predictor/static_intents.hpp"
+#include "bridge/data/dataset.hpp"
+#include "bridge/metrics/scoring.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "predictor/intents/intent_generator.hpp"
+#include "predictor/intents/static_intents.hpp"
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
-#include "sim/intents_view.hpp"
+#include "sim/viz/intents_view.hpp"
 
 namespace intentloop::cli {
 namespace {
@@ -158,12 +159,7 @@ ClassEndpoints read_endpoints_csv(const std::string& path) {
   return out;
 }
 
-}  // namespace
-
-void register_intents_commands(CLI::App& app) {
-  CLI::App* intents = app.add_subcommand("intents", "Static, dynamic and mixed intention points");
-  intents->require_subcommand(1);
-
+void add_gen_command(CLI::App* intents) {
   struct GenArgs : PoseArgs {
     std::string mode = "dynamic";
     bool json = false;
@@ -193,7 +189,9 @@ void register_intents_commands(CLI::App& app) {
       std::printf("  %7.2f %7.2f%s", in.points(0, i), in.points(1, i), i % 4 == 3 ? "\n" : "");
     }
   });
+}
 
+void add_show_command(CLI::App* intents) {
   struct ShowArgs : PoseArgs {
     std::string output;
   };
@@ -213,7 +211,9 @@ void register_intents_commands(CLI::App& app) {
     std::printf("wrote %s (dynamic: %s)\n", show_args->output.c_str(),
                 fig.intents[1].mode_used == IntentMode::dynamic ? "used" : std::string(to_string(fig.intents[1].fallback)).c_str());
   });
+}
 
+void add_fit_static_command(CLI::App* intents) {
   struct FitArgs {
     std::vector<std::string> inputs;
     std::string output;
@@ -242,6 +242,16 @@ void register_intents_commands(CLI::App& app) {
     std::printf("wrote %s (%d points per class; endpoints: vehicle %zu, cyclist %zu, pedestrian %zu)\n",
                 fit_args->output.c_str(), fit_args->k, endpoints[0].size(), endpoints[1].size(), endpoints[2].size());
   });
+}
+
+}  // namespace
+
+void register_intents_commands(CLI::App& app) {
+  CLI::App* intents = app.add_subcommand("intents", describe("intents"));
+  intents->require_subcommand(1);
+  add_gen_command(intents);
+  add_show_command(intents);
+  add_fit_static_command(intents);
 }
 
 }  // namespace intentloop::cli

@@ -1,16 +1,18 @@
-// intentloop: closed-loop testbed for intent-query trajectory prediction.
+// intentloop-core: every command of the intentloop CLI. Users start the front
+// (front_main.cpp), which runs the light commands itself and execs this.
 
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
 #include <exception>
 
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"intentloop: closed-loop testbed for intent-query trajectory prediction (static, dynamic and mixed MTR intention points)"};
+  CLI::App app{intentloop::cli::kAppDescription};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "intentloop 0.1.0");
+  app.set_version_flag("--version", intentloop::cli::kVersion);
   intentloop::cli::register_map_commands(app);
   intentloop::cli::register_intents_commands(app);
   intentloop::cli::register_sumo_commands(app);
@@ -21,13 +23,5 @@ int main(int argc, char** argv) {
   intentloop::cli::register_drive_command(app);
   intentloop::cli::register_sweep_commands(app);
   intentloop::cli::register_train_command(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "intentloop: error: %s\n", e.what());
-    return 1;
-  }
-  return 0;
+  return intentloop::cli::run_app(app, argc, argv);
 }

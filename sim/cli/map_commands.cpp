@@ -1,52 +1,21 @@
-// intentloop map info | render
+// intentloop map info | render (info: map_info_command.cpp, which the front runs too)
 
 #include <cstdio>
 #include <iostream>
 #include <memory>
 
-#include "bridge/sumo_net.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
-#include "sim/map_view.hpp"
+#include "sim/viz/map_view.hpp"
 
 namespace intentloop::cli {
 
 void register_map_commands(CLI::App& app) {
-  CLI::App* map = app.add_subcommand("map", "Inspect a SUMO network as a lane graph");
+  CLI::App* map = app.add_subcommand("map", describe("map"));
   map->require_subcommand(1);
 
-  struct InfoArgs {
-    std::string net;
-    bool json = false;
-    double spacing_m = 1.0;
-  };
-  auto info_args = std::make_shared<InfoArgs>();
-  CLI::App* info = map->add_subcommand("info", "Count lanes, nodes and links of a .net.xml");
-  info->add_option("NET", info_args->net, "SUMO network (.net.xml)")->required();
-  info->add_flag("--json", info_args->json, "Print JSON instead of a table");
-  info->add_option("--node-spacing-m", info_args->spacing_m, "Maximum distance between lane nodes")
-      ->default_val(1.0)->check(CLI::PositiveNumber);
-  info->callback([info_args] {
-    const SumoNet net = load_sumo_net(info_args->net, {.max_node_spacing_m = info_args->spacing_m});
-    const nlohmann::json s = lane_graph_summary(net.graph);
-    if (info_args->json) {
-      std::cout << s.dump(2) << '\n';
-      return;
-    }
-    std::printf("%s\n", info_args->net.c_str());
-    std::printf("  lanes              %zu\n", s["lanes"].get<std::size_t>());
-    for (const auto& [k, v] : s["lanes_by_function"].items()) std::printf("    %-16s %zu\n", k.c_str(), v.get<std::size_t>());
-    std::printf("  lanes by class (a lane counts for each class it admits; vehicle = passenger cars)\n");
-    for (const auto& [k, v] : s["lanes_by_class"].items()) std::printf("    %-18s %zu\n", k.c_str(), v.get<std::size_t>());
-    std::printf("  lanes by vClass\n");
-    for (const auto& [k, v] : s["lanes_by_vclass"].items()) std::printf("    %-18s %zu\n", k.c_str(), v.get<std::size_t>());
-    std::printf("  nodes              %zu (at most %.2f m apart)\n", s["nodes"].get<std::size_t>(), info_args->spacing_m);
-    std::printf("  successor links    %zu\n", s["successor_links"].get<std::size_t>());
-    std::printf("  lane-change links  %zu\n", s["lane_change_links"].get<std::size_t>());
-    std::printf("  opposite links     %zu\n", s["opposite_links"].get<std::size_t>());
-    const auto& b = s["bbox"];
-    std::printf("  bbox               [%.1f, %.1f] - [%.1f, %.1f] m\n", b["min_x_m"].get<double>(),
-                b["min_y_m"].get<double>(), b["max_x_m"].get<double>(), b["max_y_m"].get<double>());
-  });
+  add_map_info_command(map);
 
   struct RenderArgs {
     std::string net;

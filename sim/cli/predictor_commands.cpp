@@ -8,8 +8,9 @@
 #include <memory>
 
 #include "bridge/dds/predictor_node.hpp"
-#include "sim/run.hpp"
-#include "sim/scenario.hpp"
+#include "sim/eval/run.hpp"
+#include "sim/scenario/scenario.hpp"
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
 
 namespace intentloop::cli {
@@ -22,7 +23,7 @@ extern "C" void request_stop(int) { g_stop.store(true); }
 }  // namespace
 
 void register_predictor_commands(CLI::App& app) {
-  CLI::App* group = app.add_subcommand("predictor", "Run a predictor as a node that other processes talk to over DDS");
+  CLI::App* group = app.add_subcommand("predictor", describe("predictor"));
   group->require_subcommand(1);
   struct ServeArgs {
     std::string predictor = "intent-kinematic";
@@ -69,7 +70,7 @@ void register_run_command(CLI::App& app) {
     int threads = 1;
   };
   auto a = std::make_shared<RunArgs>();
-  CLI::App* run = app.add_subcommand("run", "Drive SUMO, ask a predictor at every tick (in process or over DDS) and score what it says");
+  CLI::App* run = app.add_subcommand("run", describe("run"));
   run->add_option("SCENARIO", a->scenario, "Scenario YAML")->required();
   run->add_option("-o,--output", a->output, "Output folder (one per seed: DIR/seed-N with several seeds)")->required();
   run->add_option("--predictor", a->predictor, kPredictorNames)->capture_default_str();

@@ -3,7 +3,8 @@
 #include <cstdio>
 #include <memory>
 
-#include "bridge/process.hpp"
+#include "bridge/sumo/process.hpp"
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
 #include "sim/sweep/report.hpp"
 #include "sim/sweep/sweep.hpp"
@@ -17,8 +18,7 @@ void register_sweep_commands(CLI::App& app) {
     bool slurm = false, quiet = false, no_report = false, replays = false;
   };
   auto a = std::make_shared<SweepArgs>();
-  CLI::App* sweep = app.add_subcommand(
-      "sweep", "Run a matrix of closed-loop runs (scenarios x predictors x violation scales x seeds), resumable (sim/sweep/SWEEP.md)");
+  CLI::App* sweep = app.add_subcommand("sweep", describe("sweep"));
   sweep->add_option("SWEEP", a->file, "Sweep YAML")->required()->check(CLI::ExistingFile);
   sweep->add_option("-o,--output", a->output, "Output folder: runs/, failed/, logs/, report.md")->required();
   sweep->add_option("-j,--jobs", a->jobs, "Runs at once, one process each")->capture_default_str()->check(CLI::Range(1, 256));

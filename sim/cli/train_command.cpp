@@ -1,7 +1,8 @@
 #include <cstdio>
 
+#include "sim/cli/command_table.hpp"
 #include "sim/cli/commands.hpp"
-#include "sim/train.hpp"
+#include "sim/eval/train.hpp"
 
 namespace intentloop::cli {
 
@@ -15,7 +16,7 @@ void register_train_command(CLI::App& app) {
     bool quiet = false;
   };
   auto a = std::make_shared<Args>();
-  CLI::App* cmd = app.add_subcommand("train", "Train the MTR-style model on recorded datasets (resumes from OUTPUT's checkpoint)");
+  CLI::App* cmd = app.add_subcommand("train", describe("train"));
   cmd->add_option("--config", a->config, "Model and training config (predictor/configs/*.yaml)")->capture_default_str()->check(CLI::ExistingFile);
   cmd->add_option("--intents", a->intents, "Intention points the decoder is queried with: static | dynamic | mixed")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
@@ -25,7 +26,7 @@ void register_train_command(CLI::App& app) {
   cmd->add_option("--static", a->static_file, kStaticOptionHelp);
   cmd->add_option("-o,--output", a->output, "Output folder: model.pt (best), last.pt, checkpoint.pt, train_log.jsonl")->required();
   cmd->add_option("--threads", a->threads,
-                  "Threads: with two or more, two network replicas split each step's encoder rows and targets (predictor/MODEL.md)")
+                  "Threads: with two or more, two network replicas split each step's encoder rows and targets (predictor/model/MODEL.md)")
       ->capture_default_str()
       ->check(CLI::Range(1, 64));
   cmd->add_option("--seed", a->seed, "Training seed: initial weights and scene order (default: the config's train.seed)")

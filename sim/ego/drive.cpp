@@ -13,23 +13,24 @@
 #include <sstream>
 #include <cstring>
 
-#include "bridge/process.hpp"
-#include "bridge/scoring.hpp"
-#include "bridge/sumo_net.hpp"
-#include "predictor/atomic_file.hpp"
-#include "predictor/content_hash.hpp"
-#include "predictor/static_intents.hpp"
-#include "predictor/vclass.hpp"
-#include "sim/corner_speed.hpp"
+#include "bridge/sumo/process.hpp"
+#include "bridge/metrics/scoring.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "common/atomic_file.hpp"
+#include "common/content_hash.hpp"
+#include "predictor/intents/static_intents.hpp"
+#include "predictor/map/vclass.hpp"
+#include "sim/traffic/corner_speed.hpp"
 #include "sim/ego/jaywalker.hpp"
 #include "sim/ego/oracle.hpp"
 #include "sim/ego/pdm_planner.hpp"
-#include "sim/ego/replay.hpp"
+#include "sim/viz/replay.hpp"
 #include "sim/ego/right_of_way.hpp"
 #include "sim/ego/route_path.hpp"
-#include "sim/live_scoring.hpp"
-#include "sim/progress.hpp"
-#include "sim/violations/injector.hpp"
+#include "sim/eval/live_scoring.hpp"
+#include "common/progress.hpp"
+#include "sim/traffic/violations/injector.hpp"
+#include "common/read_file.hpp"
 
 namespace intentloop {
 namespace {
@@ -326,27 +327,35 @@ std::vector<LivenessTick> liveness_ticks(const RunLog& log) {
   return out;
 }
 
-DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
-  const ClosedLoopThresholds& t = options.thresholds;
-  std::vector<EgoStep> ego;
-  for (const TickRecord& r : log.ticks) ego.push_back(r.ego);
-  DriveSummary s;
-  s.departed = log.departed;
-  s.arrived = log.arrived;
-  s.distance_m = log.distance_m;
-  const std::vector<Collision> collisions = find_collisions(ego, log.others, t);
-  std::optional<double> min_ttc;
+// What a run and each of its event windows are scored by.
+struct WindowMetrics {
+  std::vector<Collision> collisions;
+  std::size_t at_fault_collisions = 0;
+  std::optional<double> min_ttc_s;
+  std::size_t hard_brakes = 0;
+};
+
+WindowMetrics window_metrics(const std::vector<EgoStep>& ego, const std::vector<std::vector<OtherStep>>& others,
+                             const ClosedLoopThresholds& t) {
+  WindowMetrics w;
+  w.collisions = find_collisions(ego, others, t);
+  for (const Collision& c : w.collisions) w.at_fault_collisions += c.at_fault ? 1 : 0;
   for (std::size_t i = 0; i < ego.size(); ++i) {
-    const auto ttc = time_to_collision_s(ego[i], log.others[i], t);
-    if (ttc && (!min_ttc || *ttc < *min_ttc)) min_ttc = ttc;
+    const auto ttc = time_to_collision_s(ego[i], others[i], t);
+    if (ttc && (!w.min_ttc_s || *ttc < *w.min_ttc_s)) w.min_ttc_s = ttc;
   }
-  const ComfortResult comfort = comfort_of(ego, t);
-  const Liveness live = liveness_of(liveness_ticks(log), t);
-  // A brake was a false alarm when the agent's simulated future never met the plan it braked on.
+  w.hard_brakes = static_cast<std::size_t>(count_hard_brakes(ego, t));
+  return w;
+}
+
+nlohmann::json or_null(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
+
+// A brake was a false alarm when the agent's simulated future never met the plan it braked on.
+std::vector<bool> false_alarms(const RunLog& log, const std::vector<EgoStep>& ego, const PlannerParams& planner, nlohmann::json& brakes) {
   std::map<std::int64_t, std::size_t> tick_of;
   for (std::size_t i = 0; i < ego.size(); ++i) tick_of[tick_index(ego[i].time_s)] = i;
-  nlohmann::json brakes = nlohmann::json::array();
-  std::vector<bool> false_alarm;
+  brakes = nlohmann::json::array();
+  std::vector<bool> out;
   for (const ConflictBrake& b : log.brakes) {
     std::vector<std::optional<OtherStep>> future(kFutureSteps);
     for (int k = 0; k < kFutureSteps; ++k) {
@@ -357,90 +366,125 @@ DriveSummary score_run(const RunLog& log, const DriveOptions& options, const Pla
       }
     }
     const bool real = conflict_happened(b, future, planner);
-    s.false_alarm_brakes += real ? 0 : 1;
-    false_alarm.push_back(!real);
+    out.push_back(!real);
     brakes.push_back({{"time_s", b.time_s}, {"agent", b.agent}, {"false_alarm", !real}});
   }
-  s.conflict_brakes = log.brakes.size();
-  s.collisions = collisions.size();
-  for (const Collision& c : collisions) s.at_fault_collisions += c.at_fault ? 1 : 0;
-  s.hard_brakes = static_cast<std::size_t>(count_hard_brakes(ego, t));
-  s.min_ttc_s = min_ttc ? *min_ttc : -1.0;
-  ClosedLoopScore parts;
-  parts.no_at_fault_collisions = s.at_fault_collisions > 0 ? 0.0 : 1.0;
-  parts.drivable_area = std::all_of(ego.begin(), ego.end(), [](const EgoStep& e) { return e.corners_on_road; }) ? 1.0 : 0.0;
-  parts.driving_direction = driving_direction_compliance(ego, t);
-  parts.ttc_within_bound = !min_ttc || *min_ttc >= t.ttc_bound_s ? 1.0 : 0.0;
-  parts.speed_limit = speed_limit_compliance(ego, t);
-  parts.comfort = comfort.comfortable ? 1.0 : 0.0;
-  s.score = combine_score(parts);
-  // Each stress event's window: the same metrics from its start for window_s.
+  return out;
+}
+
+struct EventTotals {
+  std::size_t at_fault_collisions = 0, hard_brakes = 0;
+  std::optional<double> min_ttc_s;
+};
+
+// Each stress event's window: the run's metrics from its start for window_s.
+nlohmann::json event_windows(const RunLog& log, const std::vector<EgoStep>& ego, const std::vector<bool>& false_alarm,
+                             const ClosedLoopThresholds& t, EventTotals& totals) {
   nlohmann::json events = nlohmann::json::array();
-  std::size_t event_at_fault = 0, event_hard_brakes = 0;
-  std::optional<double> event_min_ttc;
   for (const EventRecord& ev : log.events) {
+    auto inside = [&](double time_s) { return time_s + 1e-9 >= ev.time_s && time_s < ev.time_s + ev.window_s; };
     std::vector<EgoStep> e;
     std::vector<std::vector<OtherStep>> o;
     for (std::size_t i = 0; i < ego.size(); ++i) {
-      if (ego[i].time_s + 1e-9 < ev.time_s || ego[i].time_s >= ev.time_s + ev.window_s) continue;
+      if (!inside(ego[i].time_s)) continue;
       e.push_back(ego[i]);
       o.push_back(log.others[i]);
     }
-    std::size_t at_fault = 0;
-    for (const Collision& c : find_collisions(e, o, t)) at_fault += c.at_fault ? 1 : 0;
-    std::optional<double> ttc;
-    for (std::size_t i = 0; i < e.size(); ++i) {
-      const auto v = time_to_collision_s(e[i], o[i], t);
-      if (v && (!ttc || *v < *ttc)) ttc = v;
-    }
+    const WindowMetrics w = window_metrics(e, o, t);
     std::size_t in_window = 0, alarms = 0;
     for (std::size_t b = 0; b < log.brakes.size(); ++b) {
-      if (log.brakes[b].time_s + 1e-9 < ev.time_s || log.brakes[b].time_s >= ev.time_s + ev.window_s) continue;
+      if (!inside(log.brakes[b].time_s)) continue;
       ++in_window;
       alarms += false_alarm[b] ? 1 : 0;
     }
-    const auto hard = static_cast<std::size_t>(count_hard_brakes(e, t));
-    event_at_fault += at_fault;
-    event_hard_brakes += hard;
-    if (ttc && (!event_min_ttc || *ttc < *event_min_ttc)) event_min_ttc = ttc;
+    totals.at_fault_collisions += w.at_fault_collisions;
+    totals.hard_brakes += w.hard_brakes;
+    if (w.min_ttc_s && (!totals.min_ttc_s || *w.min_ttc_s < *totals.min_ttc_s)) totals.min_ttc_s = w.min_ttc_s;
     events.push_back({{"type", ev.type}, {"time_s", ev.time_s}, {"agent", ev.agent}, {"gap_m", ev.gap_m}, {"window_s", ev.window_s},
-                      {"at_fault_collisions", at_fault}, {"min_ttc_s", ttc ? nlohmann::json(*ttc) : nlohmann::json(nullptr)},
-                      {"hard_brakes", hard}, {"conflict_brakes", in_window}, {"false_alarm_brakes", alarms}});
+                      {"at_fault_collisions", w.at_fault_collisions}, {"min_ttc_s", or_null(w.min_ttc_s)},
+                      {"hard_brakes", w.hard_brakes}, {"conflict_brakes", in_window}, {"false_alarm_brakes", alarms}});
   }
-  out["events"] = events;
-  nlohmann::json cs = nlohmann::json::array();
-  for (const Collision& c : collisions) cs.push_back(collision_json(c));
-  out["ego"] = {{"departed", s.departed}, {"arrived", s.arrived}, {"distance_m", s.distance_m},
-                {"driven_s", ego.empty() ? 0.0 : ego.back().time_s - ego.front().time_s}};
-  out["collisions"] = cs;
+  return events;
+}
+
+nlohmann::json liveness_json(const Liveness& live) {
   nlohmann::json deadlocks = nlohmann::json::array();
   for (const Deadlock& d : live.deadlocks) {
     deadlocks.push_back({{"start_s", d.start_s}, {"end_s", d.end_s}, {"agent", d.agent}, {"junction", d.junction}});
   }
-  out["liveness"] = {{"standing_free_s", live.standing_free_s}, {"longest_junction_standstill_s", live.longest_junction_standstill_s},
-                     {"longest_standstill_junction", live.longest_standstill_junction}, {"deadlocks", deadlocks}};
+  return {{"standing_free_s", live.standing_free_s}, {"longest_junction_standstill_s", live.longest_junction_standstill_s},
+          {"longest_standstill_junction", live.longest_standstill_junction}, {"deadlocks", deadlocks}};
+}
+
+// nuPlan's multipliers and weighted parts of the run's score.
+ClosedLoopScore score_parts(const std::vector<EgoStep>& ego, const WindowMetrics& run, const ComfortResult& comfort,
+                            const ClosedLoopThresholds& t) {
+  ClosedLoopScore parts;
+  parts.no_at_fault_collisions = run.at_fault_collisions > 0 ? 0.0 : 1.0;
+  parts.drivable_area = std::all_of(ego.begin(), ego.end(), [](const EgoStep& e) { return e.corners_on_road; }) ? 1.0 : 0.0;
+  parts.driving_direction = driving_direction_compliance(ego, t);
+  parts.ttc_within_bound = !run.min_ttc_s || *run.min_ttc_s >= t.ttc_bound_s ? 1.0 : 0.0;
+  parts.speed_limit = speed_limit_compliance(ego, t);
+  parts.comfort = comfort.comfortable ? 1.0 : 0.0;
+  return parts;
+}
+
+nlohmann::json metrics_json(const DriveSummary& s, const WindowMetrics& run, const ComfortResult& comfort, const ClosedLoopScore& parts,
+                            std::size_t events, const EventTotals& ev, const Liveness& live) {
+  return {{"at_fault_collisions", s.at_fault_collisions},
+          {"collisions", s.collisions},
+          {"min_ttc_s", or_null(run.min_ttc_s)},
+          {"hard_brakes", s.hard_brakes},
+          {"conflict_brakes", s.conflict_brakes},
+          {"false_alarm_brakes", s.false_alarm_brakes},
+          {"comfort_worst", comfort.worst},
+          {"no_at_fault_collisions", parts.no_at_fault_collisions},
+          {"drivable_area", parts.drivable_area},
+          {"driving_direction", parts.driving_direction},
+          {"ttc_within_bound", parts.ttc_within_bound},
+          {"speed_limit", parts.speed_limit},
+          {"comfort", parts.comfort},
+          {"score_without_progress", s.score.score},
+          {"events", events},
+          {"event_at_fault_collisions", ev.at_fault_collisions},
+          {"event_min_ttc_s", or_null(ev.min_ttc_s)},
+          {"event_hard_brakes", ev.hard_brakes},
+          {"standing_free_s", live.standing_free_s},
+          {"longest_junction_standstill_s", live.longest_junction_standstill_s},
+          {"deadlocks", live.deadlocks.size()}};
+}
+
+DriveSummary score_run(const RunLog& log, const DriveOptions& options, const PlannerParams& planner, nlohmann::json& out) {
+  const ClosedLoopThresholds& t = options.thresholds;
+  std::vector<EgoStep> ego;
+  for (const TickRecord& r : log.ticks) ego.push_back(r.ego);
+  const WindowMetrics run = window_metrics(ego, log.others, t);
+  const ComfortResult comfort = comfort_of(ego, t);
+  const Liveness live = liveness_of(liveness_ticks(log), t);
+  nlohmann::json brakes;
+  const std::vector<bool> false_alarm = false_alarms(log, ego, planner, brakes);
+  DriveSummary s;
+  s.departed = log.departed;
+  s.arrived = log.arrived;
+  s.distance_m = log.distance_m;
+  s.conflict_brakes = log.brakes.size();
+  s.false_alarm_brakes = static_cast<std::size_t>(std::count(false_alarm.begin(), false_alarm.end(), true));
+  s.collisions = run.collisions.size();
+  s.at_fault_collisions = run.at_fault_collisions;
+  s.hard_brakes = run.hard_brakes;
+  s.min_ttc_s = run.min_ttc_s ? *run.min_ttc_s : -1.0;
+  const ClosedLoopScore parts = score_parts(ego, run, comfort, t);
+  s.score = combine_score(parts);
+  EventTotals totals;
+  out["events"] = event_windows(log, ego, false_alarm, t, totals);
+  nlohmann::json cs = nlohmann::json::array();
+  for (const Collision& c : run.collisions) cs.push_back(collision_json(c));
+  out["ego"] = {{"departed", s.departed}, {"arrived", s.arrived}, {"distance_m", s.distance_m},
+                {"driven_s", ego.empty() ? 0.0 : ego.back().time_s - ego.front().time_s}};
+  out["collisions"] = cs;
+  out["liveness"] = liveness_json(live);
   out["conflict_brakes"] = brakes;
-  out["metrics"] = {{"at_fault_collisions", s.at_fault_collisions},
-                    {"collisions", s.collisions},
-                    {"min_ttc_s", min_ttc ? nlohmann::json(*min_ttc) : nlohmann::json(nullptr)},
-                    {"hard_brakes", s.hard_brakes},
-                    {"conflict_brakes", s.conflict_brakes},
-                    {"false_alarm_brakes", s.false_alarm_brakes},
-                    {"comfort_worst", comfort.worst},
-                    {"no_at_fault_collisions", parts.no_at_fault_collisions},
-                    {"drivable_area", parts.drivable_area},
-                    {"driving_direction", parts.driving_direction},
-                    {"ttc_within_bound", parts.ttc_within_bound},
-                    {"speed_limit", parts.speed_limit},
-                    {"comfort", parts.comfort},
-                    {"score_without_progress", s.score.score},
-                    {"events", log.events.size()},
-                    {"event_at_fault_collisions", event_at_fault},
-                    {"event_min_ttc_s", event_min_ttc ? nlohmann::json(*event_min_ttc) : nlohmann::json(nullptr)},
-                    {"event_hard_brakes", event_hard_brakes},
-                    {"standing_free_s", live.standing_free_s},
-                    {"longest_junction_standstill_s", live.longest_junction_standstill_s},
-                    {"deadlocks", live.deadlocks.size()}};
+  out["metrics"] = metrics_json(s, run, comfort, parts, log.events.size(), totals, live);
   return s;
 }
 
@@ -488,7 +532,7 @@ class EgoDriver {
     if (spec.jaywalker) walker_.emplace(*spec.jaywalker);
   }
 
-  /// SUMO's drivers slow for corners (sim/corner_speed.hpp); the ego is our planner's.
+  /// SUMO's drivers slow for corners (sim/traffic/corner_speed.hpp); the ego is our planner's.
   void govern_corners(const Frame& frame) { corners_.act(frame, session_, injector_, kEgoId); }
 
   // One frame; false once the ego has arrived (left the simulation).

@@ -8,11 +8,11 @@
 #include <filesystem>
 #include <string>
 
-#include "bridge/sumo_session.hpp"
-#include "predictor/intent_generator.hpp"
+#include "bridge/sumo/sumo_session.hpp"
+#include "predictor/intents/intent_generator.hpp"
 #include "sim/ego/closed_loop_metrics.hpp"
 #include "sim/ego/oracle.hpp"
-#include "sim/scenario.hpp"
+#include "sim/scenario/scenario.hpp"
 
 namespace intentloop {
 
@@ -42,7 +42,7 @@ struct DriveOptions {
   /// look-ahead by more than these, or after so many ticks; in between, that
   /// future holds (shifted by the ticks since).
   OracleTolerances oracle;
-  /// Also write the run as a video here (.mp4 or .gif, sim/ego/replay.hpp); empty: none.
+  /// Also write the run as a video here (.mp4 or .gif, sim/viz/replay.hpp); empty: none.
   std::filesystem::path replay;
   /// Recorded in closed_loop.json, so `intentloop replay` can drive the run again:
   /// the violation scale and duration the CLI applied to the scenario (negative: its own).

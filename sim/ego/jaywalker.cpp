@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "predictor/time_base.hpp"
+#include "common/time_base.hpp"
 
 namespace intentloop {
 namespace {

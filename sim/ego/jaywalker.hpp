@@ -6,8 +6,8 @@
 
 #include <string>
 
-#include "bridge/sumo_session.hpp"
-#include "predictor/lane_graph.hpp"
+#include "bridge/sumo/sumo_session.hpp"
+#include "predictor/map/lane_graph.hpp"
 #include "sim/ego/spec.hpp"
 
 namespace intentloop {

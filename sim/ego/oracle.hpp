@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "predictor/time_base.hpp"
+#include "common/time_base.hpp"
 #include "sim/ego/planner.hpp"
 
 namespace intentloop {

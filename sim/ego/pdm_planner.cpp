@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "bridge/motion_metrics.hpp"
+#include "bridge/metrics/motion_metrics.hpp"
 
 namespace intentloop {
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "bridge/motion_metrics.hpp"
-#include "predictor/math_util.hpp"
+#include "bridge/metrics/motion_metrics.hpp"
+#include "common/math_util.hpp"
 
 namespace intentloop {
 

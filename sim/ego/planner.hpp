@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "predictor/predictor.hpp"
-#include "predictor/time_base.hpp"
+#include "common/time_base.hpp"
 
 namespace intentloop {
 
@@ -40,7 +40,7 @@ struct PlannerParams {
   // Response.
   double max_decel_mps2 = 6.0;          ///< The hardest braking the planner commands.
   double max_jerk_mps3 = 8.0;           ///< Bound on the change of the commanded acceleration.
-  double stop_buffer_m = 2.0;           ///< Stop this far before the ego's front would reach the conflict.
+  double stop_buffer_m = 2.0;           ///< Stop the ego's centre this far before where it would be at the conflict (its first overlapping pose).
   // Proposal planner (pdm): PDM-Closed's proposals and scores.
   std::vector<double> speed_fractions = {0.2, 0.4, 0.6, 0.8, 1.0};  ///< IDM proposals at these fractions of the desired speed.
   double proposal_horizon_s = 4.0;      ///< Proposals are scored over this (and extended to 8 s).

@@ -12,8 +12,8 @@
 #include <utility>
 #include <vector>
 
-#include "bridge/sumo_net.hpp"
-#include "bridge/sumo_session.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "bridge/sumo/sumo_session.hpp"
 #include "sim/ego/pdm_planner.hpp"
 
 namespace intentloop {

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "predictor/lane_graph.hpp"
+#include "predictor/map/lane_graph.hpp"
 #include "sim/ego/planner.hpp"
 
 namespace intentloop {

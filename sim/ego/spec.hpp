@@ -18,7 +18,7 @@ inline constexpr const char* kCutInId = "cut_in";
 
 /// A stress event aimed at the ego: a vehicle of its own, started in the
 /// leftmost lane of the ego's first edge after the ego, overtakes it and cuts
-/// into its lane (the lane_cut manoeuvre, sim/violations/VIOLATIONS.md) once
+/// into its lane (the lane_cut manoeuvre, sim/traffic/violations/VIOLATIONS.md) once
 /// it is between min_gap and max_gap ahead.
 struct CutInSpec {
   std::vector<std::string> edges;  ///< The cutter's route; default: the ego's first two edges.

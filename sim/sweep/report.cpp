@@ -9,11 +9,12 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "bridge/process.hpp"
-#include "predictor/atomic_file.hpp"
-#include "predictor/content_hash.hpp"
+#include "bridge/sumo/process.hpp"
+#include "common/atomic_file.hpp"
+#include "common/content_hash.hpp"
 #include "sim/ego/closed_loop_metrics.hpp"
 #include "sim/ego/drive.hpp"
+#include "common/read_file.hpp"
 
 namespace intentloop {
 namespace {

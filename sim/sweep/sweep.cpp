@@ -12,14 +12,16 @@
 #include <thread>
 #include <tuple>
 
-#include "bridge/process.hpp"
-#include "predictor/atomic_file.hpp"
-#include "predictor/intent_generator.hpp"
+#include "bridge/sumo/process.hpp"
+#include "common/atomic_file.hpp"
+#include "predictor/intents/intent_generator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/predictor.hpp"
 #include "sim/ego/drive.hpp"
-#include "sim/scenario.hpp"
-#include "predictor/yaml_fields.hpp"
+#include "sim/scenario/scenario.hpp"
+#include "common/yaml_fields.hpp"
+#include "common/read_file.hpp"
+#include "common/progress.hpp"
 
 namespace intentloop {
 
@@ -203,41 +205,37 @@ std::vector<std::string> drive_command(const SweepSpec& spec, const SweepRun& r,
   return argv;
 }
 
+// The end of a run's log; empty if it has none.
 std::string tail_of(const std::filesystem::path& file, std::size_t bytes) {
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  const std::string text = s.str();
+  std::string text;
+  try {
+    text = read_file_bytes(file);
+  } catch (const std::runtime_error&) {
+    return "";
+  }
   return text.size() > bytes ? text.substr(text.size() - bytes) : text;
 }
 
+// "sweep NAME: 3/30 done ..., ETA": on a terminal every 0.5 s, into a log when a run starts or ends.
 class ProgressLine {
  public:
-  ProgressLine(std::string name, std::size_t total, bool enabled) : name_(std::move(name)), total_(total), enabled_(enabled) {}
+  ProgressLine(std::string name, std::size_t total, bool enabled)
+      : name_(std::move(name)), total_(total), line_(enabled, std::chrono::milliseconds(500)) {}
   void draw(const SweepTally& t, std::size_t running, double mean_run_s, int jobs, bool final = false) {
-    if (!enabled_) return;
-    const auto now = Clock::now();
-    if (!final && now - last_ < std::chrono::milliseconds(500)) return;
-    // Into a log (no terminal): a line only when something changed.
-    const auto state = std::make_tuple(t.done, t.failed, running);
-    if (!final && !isatty(2) && state == last_state_) return;
-    last_state_ = state;
-    last_ = now;
     const std::size_t left = total_ - t.skipped - t.done - t.failed;
     std::string eta = "?";
     if (mean_run_s > 0.0) eta = std::to_string(static_cast<long>(mean_run_s * static_cast<double>(left) / std::max(1, jobs))) + " s";
-    std::fprintf(stderr, "sweep %s: %zu/%zu done (%zu skipped as finished), %zu running, %zu failed, ETA %s%s", name_.c_str(),
-                 t.done + t.skipped, total_, t.skipped, running, t.failed, final ? "-" : eta.c_str(), isatty(2) ? "\r" : "\n");
-    if (final && isatty(2)) std::fputc('\n', stderr);
-    std::fflush(stderr);
+    char text[512];
+    std::snprintf(text, sizeof text, "sweep %s: %zu/%zu done (%zu skipped as finished), %zu running, %zu failed, ETA %s", name_.c_str(),
+                  t.done + t.skipped, total_, t.skipped, running, t.failed, final ? "-" : eta.c_str());
+    const std::uint64_t news = (std::uint64_t{t.done} << 40) ^ (std::uint64_t{t.failed} << 20) ^ running;
+    line_.show(text, news, final);
   }
 
  private:
   std::string name_;
   std::size_t total_;
-  bool enabled_;
-  Clock::time_point last_{};
-  std::tuple<std::size_t, std::size_t, std::size_t> last_state_{~std::size_t{0}, 0, 0};
+  StatusLine line_;
 };
 
 // Moves a finished run into place, or records why it failed.

@@ -2,6 +2,8 @@ find_package(benchmark REQUIRED)
 
 add_executable(bench_net_convert bench_net_convert.cpp)
 target_link_libraries(bench_net_convert PRIVATE bridge benchmark::benchmark intentloop_warnings)
+target_compile_definitions(bench_net_convert PRIVATE INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
+add_dependencies(bench_net_convert intentloop)
 
 add_executable(bench_intents bench_intents.cpp)
 target_link_libraries(bench_intents PRIVATE bridge nlohmann_json::nlohmann_json intentloop_warnings)

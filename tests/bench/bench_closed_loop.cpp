@@ -19,7 +19,7 @@
 #include <utility>
 #include <vector>
 
-#include "bridge/process.hpp"
+#include "bridge/sumo/process.hpp"
 
 using namespace intentloop;
 

@@ -26,10 +26,10 @@
 
 #include "bridge/dds/endpoint.hpp"
 #include "bridge/dds/messages.hpp"
-#include "bridge/process.hpp"
-#include "predictor/intent_generator.hpp"
+#include "bridge/sumo/process.hpp"
+#include "predictor/intents/intent_generator.hpp"
 #include "predictor/predictor.hpp"
-#include "predictor/static_intents.hpp"
+#include "predictor/intents/static_intents.hpp"
 
 using namespace intentloop;
 using namespace std::chrono_literals;

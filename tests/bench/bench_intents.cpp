@@ -21,9 +21,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "bridge/process.hpp"
-#include "bridge/sumo_net.hpp"
-#include "predictor/intent_generator.hpp"
+#include "bridge/sumo/process.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "predictor/intents/intent_generator.hpp"
 
 using namespace intentloop;
 

@@ -9,7 +9,7 @@
 #include <random>
 #include <string>
 
-#include "bridge/motion_metrics.hpp"
+#include "bridge/metrics/motion_metrics.hpp"
 
 using namespace intentloop;
 

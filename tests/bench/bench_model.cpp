@@ -17,11 +17,11 @@
 #include <filesystem>
 #include <vector>
 
-#include "predictor/allocator.hpp"
+#include "common/allocator.hpp"
 #include "predictor/model/mtr.hpp"
-#include "sim/record.hpp"
-#include "sim/scenario.hpp"
-#include "sim/train.hpp"
+#include "sim/record/record.hpp"
+#include "sim/scenario/scenario.hpp"
+#include "sim/eval/train.hpp"
 
 using namespace intentloop;
 using Clock = std::chrono::steady_clock;

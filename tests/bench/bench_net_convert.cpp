@@ -1,16 +1,21 @@
 // Converting the Berlin net into a lane graph, against sumolib.net.readNet on the
-// same file, in the same run. Prints both and the ratio.
+// same file, in the same run: in process (load_sumo_net), and as a user runs it
+// (`intentloop map info --json`, a whole process: start-up, conversion, output).
+// Also the CLI's start-up alone (`intentloop --help`). Prints each and the ratios.
 //
 //   build/tests/bench/bench_net_convert [--net PATH] [google-benchmark flags]
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <vector>
 
-#include "bridge/process.hpp"
-#include "bridge/sumo_net.hpp"
+#include "bridge/sumo/process.hpp"
+#include "bridge/sumo/sumo_net.hpp"
 
 namespace {
 
@@ -38,6 +43,17 @@ double sumolib_seconds(const std::string& net) {
       "print(best)\n";
   const auto r = intentloop::run_process({intentloop::system_python(), "-c", code, net});
   return std::stod(r.stdout_text);
+}
+
+// Best wall time of `argv` as a process, of `runs` runs.
+double best_process_seconds(const std::vector<std::string>& argv, int runs) {
+  double best = 1e9;
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    intentloop::run_process(argv);
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
 }
 
 class RatioReporter : public benchmark::ConsoleReporter {
@@ -70,9 +86,14 @@ int main(int argc, char** argv) {
   std::printf("net: %s\n", g_net.c_str());
   RatioReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
+  const double help_s = best_process_seconds({INTENTLOOP_CLI, "--help"}, 10);
+  const double cli_s = best_process_seconds({INTENTLOOP_CLI, "map", "info", g_net, "--json"}, 10);
   const double peer_s = sumolib_seconds(g_net);
-  std::printf("\nintentloop load_sumo_net (best of 8) : %8.1f ms\n", reporter.ours_s * 1e3);
-  std::printf("sumolib readNet (best of 5)           : %8.1f ms\n", peer_s * 1e3);
-  std::printf("ratio (sumolib / ours)                : %8.1fx  (target >= 20x)\n", peer_s / reporter.ours_s);
+  std::printf("\nintentloop load_sumo_net, in process (best of 8) : %8.1f ms\n", reporter.ours_s * 1e3);
+  std::printf("intentloop map info --json, a process (best of 10): %8.1f ms\n", cli_s * 1e3);
+  std::printf("intentloop --help, a process (best of 10)         : %8.1f ms  (target <= 50 ms)\n", help_s * 1e3);
+  std::printf("sumolib readNet (best of 5)                       : %8.1f ms\n", peer_s * 1e3);
+  std::printf("ratio sumolib / load_sumo_net                     : %8.1fx  (target >= 20x)\n", peer_s / reporter.ours_s);
+  std::printf("ratio sumolib / map info                          : %8.1fx  (target >= 20x)\n", peer_s / cli_s);
   return 0;
 }

@@ -20,9 +20,9 @@
 #include <cstring>
 #include <string>
 
-#include "bridge/process.hpp"
+#include "bridge/sumo/process.hpp"
 #include "tests/bench/subscription_floor.hpp"
-#include "sim/record.hpp"
+#include "sim/record/record.hpp"
 
 using namespace intentloop;
 

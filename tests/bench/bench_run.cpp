@@ -14,8 +14,8 @@
 #include <utility>
 
 #include "predictor/model/mtr.hpp"
-#include "sim/record.hpp"
-#include "sim/run.hpp"
+#include "sim/record/record.hpp"
+#include "sim/eval/run.hpp"
 
 using namespace intentloop;
 

@@ -1,7 +1,7 @@
 #pragma once
 // Checks of a converted net shared by the generated-net and real-net tests.
 
-#include "bridge/sumo_net.hpp"
+#include "bridge/sumo/sumo_net.hpp"
 
 namespace intentloop::test {
 

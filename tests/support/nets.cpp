@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <random>
 
-#include "bridge/process.hpp"
+#include "bridge/sumo/process.hpp"
 
 namespace intentloop::test {
 

@@ -11,7 +11,7 @@
 #include <stdexcept>
 #include <thread>
 
-#include "bridge/process.hpp"
+#include "bridge/sumo/process.hpp"
 
 namespace intentloop::test {
 namespace {

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent check of a dataset's event causes and sumo_contact flags
-(h5py + numpy only, bridge/DATASET.md).
+(h5py + numpy only, bridge/data/DATASET.md).
 
 Recomputes, from /violations and /events alone:
   - each event's cause: "violation" when its agent or the other one has an

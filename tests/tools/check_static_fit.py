@@ -15,7 +15,7 @@ from dataset_windows import sample_windows
 
 fit = json.load(open(sys.argv[-1]))
 files = [h5py.File(p, "r") for p in sys.argv[1:-1]]
-# A sample's states are its target's /agents row's window (bridge/DATASET.md).
+# A sample's states are its target's /agents row's window (bridge/data/DATASET.md).
 windows = [sample_windows(f) for f in files]
 hist = np.concatenate([w[:, :11] for w, _ in windows])
 fut = np.concatenate([w[:, 11:] for w, _ in windows])

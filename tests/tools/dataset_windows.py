@@ -1,5 +1,5 @@
 """Rows of an intentloop dataset's /agents with their states, read with numpy
-alone (bridge/DATASET.md, schema 6): a row at step t is a window of its
+alone (bridge/data/DATASET.md, schema 6): a row at step t is a window of its
 agent's track in /states, t - 1.0 s ... t + 8.0 s."""
 import numpy as np
 

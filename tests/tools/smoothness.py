@@ -17,7 +17,7 @@ the samples (99th, 99.9th percentile, largest) and as the samples with a
 step beyond 10 m/s2. With --outside-violations the steps of an injected
 violator from 1 s before its violation starts to 1 s after it ends are left
 out of the path columns: those manoeuvres keep their own kinematic limits
-(sim/violations/VIOLATIONS.md).
+(sim/traffic/violations/VIOLATIONS.md).
 Prints JSON; with --fail, exits 1 when any limit is exceeded.
 """
 import argparse, json, sys
@@ -66,7 +66,7 @@ def main():
     keep = cls == 0
     if a.exclude_violations and "violation" in s:
         keep &= s["violation"][:] == 0
-    # A sample's states are its /agents row's window (bridge/DATASET.md).
+    # A sample's states are its /agents row's window (bridge/data/DATASET.md).
     states, valid = sample_windows(f, keep)               # (N, 91, 9), (N, 91)
     dt = float(f.attrs["step_length_s"])
     pair = valid[:, 1:] & valid[:, :-1]

@@ -1,0 +1,71 @@
+// MtrModel's methods without torch: each forwards to libintentloop_mtr.so,
+// loaded on first use (mtr_plugin.hpp).
+#include <dlfcn.h>
+
+#include <mutex>
+#include <stdexcept>
+#include <string>
+
+#include "predictor/model/mtr_plugin.hpp"
+
+namespace intentloop {
+namespace {
+
+/// The folder of the library this function is in (libintentloop_predictor.so).
+std::filesystem::path own_library_dir() {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&own_library_dir), &info) == 0 || info.dli_fname == nullptr) {
+    throw std::runtime_error("cannot tell where libintentloop_predictor.so was loaded from (dladdr failed)");
+  }
+  return std::filesystem::path(info.dli_fname).parent_path();
+}
+
+const MtrPluginApi* load_plugin() {
+  const std::filesystem::path file = own_library_dir() / kMtrPluginFile;
+  // RTLD_NODELETE: the weights' deleters live in the library; it must outlive every model.
+  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+  if (handle == nullptr) throw std::runtime_error("cannot load the model library " + file.string() + ": " + dlerror());
+  using Entry = const MtrPluginApi* (*)();
+  auto entry = reinterpret_cast<Entry>(dlsym(handle, kMtrPluginEntry));
+  if (entry == nullptr) throw std::runtime_error(file.string() + ": no " + kMtrPluginEntry + " in it (not an intentloop model library)");
+  const MtrPluginApi* api = entry();
+  if (api == nullptr || api->abi != kMtrPluginAbi) {
+    throw std::runtime_error(file.string() + ": built for another version of intentloop (model library ABI " +
+                             std::to_string(api ? api->abi : -1) + ", this build expects " + std::to_string(kMtrPluginAbi) + ")");
+  }
+  return api;
+}
+
+}  // namespace
+
+const MtrPluginApi& mtr_plugin() {
+  static std::mutex mutex;
+  static const MtrPluginApi* api = nullptr;
+  const std::lock_guard<std::mutex> lock(mutex);
+  if (api == nullptr) api = load_plugin();  // a failure throws and the next call tries again
+  return *api;
+}
+
+MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)
+    : impl_(mtr_plugin().create(config, std::move(statics), trained_mode)) {}
+MtrModel MtrModel::load(const std::filesystem::path& path) { return MtrModel(mtr_plugin().load(path)); }
+void MtrModel::save(const std::filesystem::path& file) const { mtr_plugin().save(*impl_, file); }
+const MtrConfig& MtrModel::config() const { return mtr_plugin().config(*impl_); }
+const StaticIntents& MtrModel::statics() const { return mtr_plugin().statics(*impl_); }
+IntentMode MtrModel::trained_mode() const { return mtr_plugin().trained_mode(*impl_); }
+std::size_t MtrModel::parameter_count() const { return mtr_plugin().parameter_count(*impl_); }
+std::unique_ptr<Predictor> MtrModel::predictor(const IntentGenerator& generator, IntentMode mode, int threads) const {
+  return mtr_plugin().predictor(impl_, generator, mode, threads);
+}
+
+bool is_model_path(const std::string& name) {
+  std::error_code ec;
+  const std::filesystem::path path(name);
+  return std::filesystem::is_regular_file(std::filesystem::is_directory(path, ec) ? path / kModelFileName : path, ec);
+}
+
+TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {
+  return mtr_plugin().train(scenes, initial, options);
+}
+
+}  // namespace intentloop
