@@ -8,8 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "bridge/motion_metrics.hpp"
-#include "predictor/math_util.hpp"
+#include "bridge/metrics/motion_metrics.hpp"
+#include "common/math_util.hpp"
 
 namespace intentloop {
 
@@ -38,7 +38,11 @@ Eigen::Vector2d in_ego_frame(const EgoStep& e, const Eigen::Vector2d& p) {
 }
 
 Collision classify(const EgoStep& e, const OtherStep& o, const ClosedLoopThresholds& t) {
-  Collision c{e.time_s, o.id, o.agent_class, CollisionKind::active_front, false, e.speed_mps};
+  Collision c;
+  c.time_s = e.time_s;
+  c.agent = o.id;
+  c.agent_class = o.agent_class;
+  c.ego_speed_mps = e.speed_mps;
   const Eigen::Vector2d rel = in_ego_frame(e, o.centre_m);
   if (e.speed_mps < t.stopped_speed_mps) c.kind = CollisionKind::ego_stopped;
   else if (o.speed_mps < t.stopped_speed_mps) c.kind = CollisionKind::stopped_track;

@@ -53,6 +53,9 @@ TEST(ClosedLoopMetrics, CollisionsAreCountedOnceAndBlamedAsNuplanDoes) {
   EXPECT_EQ(c[0].kind, CollisionKind::stopped_track);
   EXPECT_TRUE(c[0].at_fault);
   EXPECT_NEAR(c[0].time_s, 0.3, 1e-9);
+  // The record keeps the ego's speed, and no one had to yield on a straight road.
+  EXPECT_DOUBLE_EQ(c[0].ego_speed_mps, 10.0);
+  EXPECT_FALSE(c[0].other_had_to_yield);
   // A car running into the stopped ego from behind: not the ego's fault.
   c = find_collisions({ego_step(0.0, 0.0, 0.0)}, {{other("rear", -4.0, 0.0, 5.0)}});
   ASSERT_EQ(c.size(), 1u);
