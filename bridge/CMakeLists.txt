@@ -17,6 +17,7 @@ add_library(bridge
   dds/endpoint.cpp
   dds/messages.cpp
   dds/predictor_node.cpp
+  dds/security.cpp
 )
 target_include_directories(bridge PUBLIC ${PROJECT_SOURCE_DIR})
 # idlc writes wire.h and wire.c into the build folder (C: the project enables it).
@@ -27,6 +28,6 @@ target_link_libraries(bridge PUBLIC predictor CycloneDDS::ddsc PRIVATE intentloo
 set_source_files_properties(sumo/libsumo_session.cpp sumo/libtraci_session.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 
 # The worked example of bridge/dds/DDS.md: a predictor in plain C that knows
-# only wire.idl (tests/run_test.cpp runs it against `intentloop run`).
+# only wire.idl (tests/sim/eval/run_test.cpp runs it against `intentloop run`).
 add_executable(cv_predictor_example dds/example/cv_predictor.c)
 target_link_libraries(cv_predictor_example PRIVATE intentloop_messages CycloneDDS::ddsc m)

@@ -7,6 +7,11 @@ packages=(
   build-essential cmake pkg-config ninja-build
   sumo sumo-tools
   cyclonedds-dev cyclonedds-tools libddsc0debian
+  # DDS Security: openssl makes the CA, certificates and signed policies; the
+  # isolation test puts two "hosts" in network namespaces (ip netns).
+  openssl iproute2
+  # The parsers' fuzzers (tests/fuzz/): clang with libFuzzer.
+  clang libclang-rt-14-dev
   libeigen3-dev libpugixml-dev libnanoflann-dev libyaml-cpp-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libhdf5-dev libcairo2-dev

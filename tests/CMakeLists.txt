@@ -7,7 +7,9 @@ target_link_libraries(test_support PUBLIC bridge nlohmann_json::nlohmann_json GT
 target_compile_definitions(test_support PUBLIC
   INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   INTENTLOOP_CLI="$<TARGET_FILE:intentloop>"
-  CV_PREDICTOR_EXAMPLE="$<TARGET_FILE:cv_predictor_example>")
+  CV_PREDICTOR_EXAMPLE="$<TARGET_FILE:cv_predictor_example>"
+  # DDS Security's files for the tests: in the build folder, not the user's home.
+  INTENTLOOP_TEST_SECURITY_DIR="${CMAKE_BINARY_DIR}/dds-security")
 
 # The test files mirror the source folders. They are built into one program
 # per label, by what their tests need to run, so `ctest -L unit` (and
@@ -86,8 +88,14 @@ set_source_files_properties(predictor/model/model_loss_test.cpp PROPERTIES COMPI
 
 intentloop_tests(dds_tests "dds;sumo"
   bridge/dds/dds_test.cpp
+  bridge/dds/dds_isolation_test.cpp
   sim/eval/run_test.cpp
 )
+# The participant the isolation test runs in its second network namespace.
+add_executable(dds_probe support/dds_probe.cpp)
+target_link_libraries(dds_probe PRIVATE bridge intentloop_warnings)
+target_compile_definitions(dds_tests PRIVATE DDS_PROBE="$<TARGET_FILE:dds_probe>")
+add_dependencies(dds_tests dds_probe)
 
 intentloop_tests(sweep_tests "slurm;sumo"
   sim/sweep/sweep_test.cpp

@@ -52,7 +52,19 @@ std::shared_ptr<const dds_entity_t> shared_domain(const DomainOptions& options) 
 }
 
 Participant::Participant(const DomainOptions& options) : domain_(shared_domain(options)) {
-  participant_ = check(dds_create_participant(options.domain_id, nullptr, nullptr), "create a participant");
+  dds_qos_t* qos = dds_create_qos();
+  try {
+    if (!options.insecure) {
+      const SecurityFiles files = ensure_security_files(options.security_dir.empty() ? default_security_dir() : options.security_dir);
+      set_security_properties(qos, files, options.identity);
+    }
+    participant_ = check(dds_create_participant(options.domain_id, qos, nullptr),
+                         std::string("create a participant") + (options.insecure ? "" : " with DDS Security"));
+  } catch (...) {
+    dds_delete_qos(qos);
+    throw;
+  }
+  dds_delete_qos(qos);
 }
 
 Participant::~Participant() { dds_delete(participant_); }

@@ -1,7 +1,8 @@
 #pragma once
 // RAII over Cyclone DDS's C API: a domain with intentloop's configuration, a
-// participant, and typed writers and readers. Loopback only unless the caller
-// passes a configuration file (bridge/dds/DDS.md).
+// participant (with DDS Security unless told otherwise), and typed writers and
+// readers. Loopback only unless the caller passes a configuration file
+// (bridge/dds/DDS.md).
 
 #include <dds/dds.h>
 
@@ -14,6 +15,8 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+
+#include "bridge/dds/security.hpp"
 
 namespace intentloop::dds {
 
@@ -33,6 +36,13 @@ struct DomainOptions {
   /// A Cyclone XML configuration to use instead of the loopback one (to let
   /// DDS reach other hosts); empty for loopback only.
   std::filesystem::path config_file;
+  /// DDS Security's files (security.hpp); empty: default_security_dir().
+  std::filesystem::path security_dir;
+  /// The certificate this process shows.
+  Identity identity = Identity::bridge;
+  /// No authentication, no access control, no encryption: any participant
+  /// that reaches this host can join, read and write. Only behind --dds-insecure.
+  bool insecure = false;
 };
 
 /// A domain and one participant in it. Every entity made from it dies with it.

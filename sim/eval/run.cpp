@@ -57,6 +57,8 @@ class SpawnedNode {
                                      std::string(to_string(o.intents)), "--domain", std::to_string(o.domain.domain_id), "--threads", std::to_string(o.threads),
                                      "--static", o.static_intents.empty() ? std::string("builtin") : o.static_intents.string()};
     if (!o.domain.config_file.empty()) argv.insert(argv.end(), {"--dds-config", o.domain.config_file.string()});
+    if (!o.domain.security_dir.empty()) argv.insert(argv.end(), {"--dds-security", o.domain.security_dir.string()});
+    if (o.domain.insecure) argv.push_back("--dds-insecure");
     std::vector<char*> args;
     for (std::string& a : argv) args.push_back(a.data());
     args.push_back(nullptr);

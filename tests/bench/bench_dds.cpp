@@ -1,8 +1,11 @@
 // Round trip Scene -> Predictions through `intentloop predictor serve` (cv) in
 // another process, against ddsperf's ping-pong with the Scene's payload size,
-// in the same run, both on the loopback-only configuration. Two clients: one
-// answering from the Predictions listener (ddsperf's default ping), one waiting
-// on a waitset as `intentloop run` does (against ddsperf's waitset ping).
+// in the same run, both on the loopback-only configuration: with DDS Security
+// (intentloop's default; ddsperf given the same plugins, CA and governance in
+// its configuration), and without (--dds-insecure; plain ddsperf). Two
+// clients: one answering from the Predictions listener (ddsperf's default
+// ping), one waiting on a waitset as `intentloop run` does (against ddsperf's
+// waitset ping).
 //
 //   build/tests/bench/bench_dds [--agents 100] [--targets 10] [--rounds 1000] [--domain 41]
 
@@ -19,12 +22,15 @@
 #include <cstdio>
 #include <cstring>
 #include <deque>
+#include <filesystem>
+#include <optional>
 #include <regex>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "bridge/dds/endpoint.hpp"
+#include "bridge/dds/security.hpp"
 #include "bridge/dds/messages.hpp"
 #include "bridge/sumo/process.hpp"
 #include "predictor/intents/intent_generator.hpp"
@@ -108,10 +114,12 @@ struct PeerRoundTrip {
 // listener or a waitset, from its last report. ddsperf prints half the round
 // trip (its one-way estimate; ddsperf.c divides by 2), so the round trip is
 // twice that; the count of trips in the report's second checks it.
-PeerRoundTrip ddsperf_round_trip(std::size_t size, std::uint32_t domain, const std::string& ping_mode, const std::string& pong_mode) {
+PeerRoundTrip ddsperf_round_trip(std::size_t size, std::uint32_t domain, const std::string& ping_mode, const std::string& pong_mode,
+                                 const std::optional<dds::SecurityFiles>& security) {
   const std::string uri =
       "<Domain Id=\"" + std::to_string(domain) + "\"/><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-      "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>";
+      "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>" +
+      (security ? dds::security_config_xml(*security, dds::Identity::bridge) : std::string());
   ::setenv("CYCLONEDDS_URI", uri.c_str(), 1);
   const pid_t pong = spawn({"ddsperf", "-D", "8", "pong", pong_mode}, true);
   std::this_thread::sleep_for(300ms);
@@ -217,6 +225,52 @@ void report(const char* client, const std::vector<double>& rtt_us, const PeerRou
   std::printf("    ratio of medians: %.2fx (target <= 1.5x)\n", ours / peer.median_us);
 }
 
+struct Measured {
+  std::vector<double> listener_us, waitset_us;
+  PeerRoundTrip peer_listener, peer_waitset;
+  std::size_t payload = 0;
+};
+
+// Ours and ddsperf's round trips on `domain` (and the two after it for ddsperf),
+// with DDS Security from `security` or without.
+std::optional<Measured> measure(std::uint32_t domain, const std::optional<dds::SecurityFiles>& security, int agents, int targets,
+                                int rounds) {
+  const dds::MapContent map = straight_road();
+  const Scene scene = scene_of(agents, targets);
+  dds::DomainOptions options{.domain_id = domain, .insecure = !security};
+  if (security) options.security_dir = security->dir;
+  dds::Participant p(options);
+  dds::Writer<intentloop_msg_LaneMap> maps(p, intentloop_msg_LaneMap_desc, dds::kMapTopic, dds::Durability::transient_local);
+  maps.write(dds::LaneMapMessage(map).get());
+  dds::Writer<intentloop_msg_Scene> scenes(p, intentloop_msg_Scene_desc, dds::kSceneTopic, dds::Durability::volatile_);
+  dds::Reader<intentloop_msg_Predictions> answers(p, intentloop_msg_Predictions_desc, dds::kPredictionsTopic, dds::Durability::volatile_);
+  std::vector<std::string> argv = {INTENTLOOP_CLI, "predictor", "serve", "--predictor", "cv", "--domain", std::to_string(domain)};
+  if (security) argv.insert(argv.end(), {"--dds-security", security->dir.string()});
+  else argv.push_back("--dds-insecure");
+  const pid_t node = spawn(argv);
+  if (!scenes.wait_for_match(20s) || !answers.wait_for_match(20s)) {
+    stop(node);
+    std::fprintf(stderr, "bench_dds: the predictor node did not match\n");
+    return std::nullopt;
+  }
+  // Messages built beforehand: the clock covers the write, the trip and the take.
+  std::deque<dds::SceneMessage> messages;
+  for (int r = 0; r < rounds + 50; ++r) messages.emplace_back(scene, "bench", static_cast<std::uint64_t>(r + 50), std::string());
+  const auto& first = messages.front().get();
+  Measured m;
+  m.payload = first.x_m._length * 8 * 4 + first.valid._length + first.agent_ids._length * 12 + first.targets._length * 4;
+  m.waitset_us = waitset_round_trips(scenes, answers, messages);
+  m.listener_us = listener_round_trips(scenes, answers, messages);
+  stop(node);
+  if (m.waitset_us.empty() || m.listener_us.empty()) {
+    std::fprintf(stderr, "bench_dds: the predictor node stopped answering\n");
+    return std::nullopt;
+  }
+  m.peer_listener = ddsperf_round_trip(m.payload, domain + 1, "listener", "listener", security);
+  m.peer_waitset = ddsperf_round_trip(m.payload, domain + 2, "waitset", "listener", security);
+  return m;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -228,39 +282,21 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[i], "--rounds") == 0) rounds = std::stoi(argv[i + 1]);
     else if (std::strcmp(argv[i], "--domain") == 0) domain = static_cast<std::uint32_t>(std::stoul(argv[i + 1]));
   }
-  const dds::MapContent map = straight_road();
-  const Scene scene = scene_of(agents, targets);
-  dds::Participant p({.domain_id = domain});
-  dds::Writer<intentloop_msg_LaneMap> maps(p, intentloop_msg_LaneMap_desc, dds::kMapTopic, dds::Durability::transient_local);
-  maps.write(dds::LaneMapMessage(map).get());
-  dds::Writer<intentloop_msg_Scene> scenes(p, intentloop_msg_Scene_desc, dds::kSceneTopic, dds::Durability::volatile_);
-  dds::Reader<intentloop_msg_Predictions> answers(p, intentloop_msg_Predictions_desc, dds::kPredictionsTopic, dds::Durability::volatile_);
-  const pid_t node = spawn({INTENTLOOP_CLI, "predictor", "serve", "--predictor", "cv", "--domain", std::to_string(domain)});
-  if (!scenes.wait_for_match(20s) || !answers.wait_for_match(20s)) {
-    stop(node);
-    std::fprintf(stderr, "bench_dds: the predictor node did not match\n");
-    return 1;
-  }
-  const NodeCosts costs = node_costs(map, scene);
-  // Messages built beforehand: the clock covers the write, the trip and the take.
-  std::deque<dds::SceneMessage> messages;
-  for (int r = 0; r < rounds + 50; ++r) messages.emplace_back(scene, "bench", static_cast<std::uint64_t>(r + 50), std::string());
-  const auto& first = messages.front().get();
-  const std::size_t payload = first.x_m._length * 8 * 4 + first.valid._length + first.agent_ids._length * 12 + first.targets._length * 4;
-  const std::vector<double> waitset_us = waitset_round_trips(scenes, answers, messages);
-  const std::vector<double> listener_us = listener_round_trips(scenes, answers, messages);
-  if (waitset_us.empty() || listener_us.empty()) {
-    std::fprintf(stderr, "bench_dds: the predictor node stopped answering\n");
-    stop(node);
-    return 1;
-  }
-  stop(node);
-  const PeerRoundTrip peer_listener = ddsperf_round_trip(payload, domain + 1, "listener", "listener");
-  const PeerRoundTrip peer_waitset = ddsperf_round_trip(payload, domain + 2, "waitset", "listener");
+  // ddsperf's topics are not intentloop's: its own CA lets every topic through.
+  const dds::SecurityFiles security = dds::ensure_security_files(
+      std::filesystem::temp_directory_path() / ("intentloop-bench-dds-security-" + std::to_string(::getuid())), "*");
+  const auto secure = measure(domain, security, agents, targets, rounds);
+  const auto open = measure(domain + 10, std::nullopt, agents, targets, rounds);
+  if (!secure || !open) return 1;
+  const NodeCosts costs = node_costs(straight_road(), scene_of(agents, targets));
   std::printf("Scene (%d agents, %d targets, ~%zu B) -> Predictions via `predictor serve --predictor cv`, %d rounds\n", agents, targets,
-              payload, rounds);
-  report("listener", listener_us, peer_listener, "ping listener, pong listener");
-  report("waitset", waitset_us, peer_waitset, "ping waitset, pong listener");
+              secure->payload, rounds);
+  std::printf("with DDS Security (ours and ddsperf's: authentication, access control, encrypted discovery and data):\n");
+  report("listener", secure->listener_us, secure->peer_listener, "ping listener, pong listener");
+  report("waitset", secure->waitset_us, secure->peer_waitset, "ping waitset, pong listener");
+  std::printf("without (--dds-insecure; plain ddsperf):\n");
+  report("listener", open->listener_us, open->peer_listener, "ping listener, pong listener");
+  report("waitset", open->waitset_us, open->peer_waitset, "ping waitset, pong listener");
   std::printf("  node's work, in process (median): Scene -> scene %.1f us, cv predict %.1f us, Predictions message %.1f us\n",
               costs.convert_us, costs.predict_us, costs.answer_us);
   return 0;

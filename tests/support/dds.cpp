@@ -19,6 +19,10 @@ extern char** environ;  // POSIX: the process environment, for posix_spawn
 
 namespace intentloop::test {
 
+// Every participant and CLI this test process starts keeps DDS Security's
+// files in the build folder (unless the caller chose a folder already).
+const bool kSecurityDirSet = [] { return ::setenv("INTENTLOOP_DDS_SECURITY_DIR", INTENTLOOP_TEST_SECURITY_DIR, 0) == 0; }();
+
 // Four ids per test process (tests add 0 to 3), 50 groups: two processes
 // running at once collide only when their pids differ by a multiple of 50.
 std::uint32_t dds_test_domain() { return 1 + 4 * (static_cast<std::uint32_t>(::getpid()) % 50); }
@@ -82,7 +86,7 @@ ChildProcess::ChildProcess(const std::vector<std::string>& argv, const std::stri
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
-  const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), environ);
+  const int rc = posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ);  // looked up in PATH
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
 }

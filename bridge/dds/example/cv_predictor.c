@@ -1,10 +1,14 @@
 /* A constant-velocity predictor in plain C, outside intentloop: everything it
  * knows comes from bridge/dds/DDS.md and wire.idl. It answers every Scene with
  * one mode per target (the velocity at t held for 8 s, probability 1) until
- * SIGINT or SIGTERM. Usage: cv_predictor [DOMAIN_ID]
+ * SIGINT or SIGTERM. Usage: cv_predictor [DOMAIN_ID [SECURITY_DIR | --insecure]]
  *
  * Like every intentloop participant it keeps DDS on loopback: interface lo,
- * no multicast, the one peer 127.0.0.1. */
+ * no multicast, the one peer 127.0.0.1; and it joins with DDS Security, showing
+ * the predictor's certificate from SECURITY_DIR (default: the folder named by
+ * $INTENTLOOP_DDS_SECURITY_DIR), made by intentloop (bridge/dds/DDS.md,
+ * "Security"). --insecure joins without: only a node run with --dds-insecure
+ * will talk to it. */
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -27,6 +31,35 @@ static const char *kLoopback =
     "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
     "<MaxAutoParticipantIndex>60</MaxAutoParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>"
     "</Domain></CycloneDDS>";
+
+/* Cyclone's security plugins as Debian's libddsc0debian installs them. */
+#define PLUGINS "/usr/lib/x86_64-linux-gnu/libddsc0debian/"
+
+static void set_file(dds_qos_t *qos, const char *property, const char *dir, const char *file) {
+  char uri[4096];
+  snprintf(uri, sizeof uri, "file:%s/%s", dir, file);
+  dds_qset_prop(qos, property, uri);
+}
+
+/* DDS Security's participant properties: the plugins, the CA, the predictor's
+ * certificate and key, and the signed governance and permissions. */
+static void secure(dds_qos_t *qos, const char *dir) {
+  dds_qset_prop(qos, "dds.sec.auth.library.path", PLUGINS "libdds_security_auth.so");
+  dds_qset_prop(qos, "dds.sec.auth.library.init", "init_authentication");
+  dds_qset_prop(qos, "dds.sec.auth.library.finalize", "finalize_authentication");
+  dds_qset_prop(qos, "dds.sec.crypto.library.path", PLUGINS "libdds_security_crypto.so");
+  dds_qset_prop(qos, "dds.sec.crypto.library.init", "init_crypto");
+  dds_qset_prop(qos, "dds.sec.crypto.library.finalize", "finalize_crypto");
+  dds_qset_prop(qos, "dds.sec.access.library.path", PLUGINS "libdds_security_ac.so");
+  dds_qset_prop(qos, "dds.sec.access.library.init", "init_access_control");
+  dds_qset_prop(qos, "dds.sec.access.library.finalize", "finalize_access_control");
+  set_file(qos, "dds.sec.auth.identity_ca", dir, "ca_cert.pem");
+  set_file(qos, "dds.sec.auth.identity_certificate", dir, "predictor_cert.pem");
+  set_file(qos, "dds.sec.auth.private_key", dir, "predictor_key.pem");
+  set_file(qos, "dds.sec.access.permissions_ca", dir, "ca_cert.pem");
+  set_file(qos, "dds.sec.access.governance", dir, "governance.p7s");
+  set_file(qos, "dds.sec.access.permissions", dir, "permissions.p7s");
+}
 
 static void fail(const char *what, dds_return_t rc) {
   fprintf(stderr, "cv_predictor: %s: %s\n", what, dds_strretcode(rc));
@@ -84,7 +117,15 @@ int main(int argc, char **argv) {
   signal(SIGTERM, on_signal);
   const dds_entity_t d = dds_create_domain(domain, kLoopback);
   if (d < 0) fail("create the domain", d);
-  const dds_entity_t participant = dds_create_participant(domain, NULL, NULL);
+  const char *security = argc > 2 ? argv[2] : getenv("INTENTLOOP_DDS_SECURITY_DIR");
+  if (security == NULL || *security == '\0') {
+    fprintf(stderr, "cv_predictor: give the DDS Security folder (argument or INTENTLOOP_DDS_SECURITY_DIR), or --insecure\n");
+    return 2;
+  }
+  dds_qos_t *pqos = dds_create_qos();
+  if (strcmp(security, "--insecure") != 0) secure(pqos, security);
+  const dds_entity_t participant = dds_create_participant(domain, pqos, NULL);
+  dds_delete_qos(pqos);
   if (participant < 0) fail("create a participant", participant);
   dds_qos_t *qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));

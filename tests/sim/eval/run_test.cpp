@@ -13,6 +13,7 @@
 
 #include "bridge/sumo/process.hpp"
 #include "tests/support/dds.hpp"
+#include "bridge/dds/security.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -62,6 +63,8 @@ TEST_F(Run, OverDdsEqualsInProcessByteForByteAndEvalOnTheDumpAgrees) {
 TEST_F(Run, ThePlainCExamplePredictorServesARunLikeTheBuiltInOne) {
   // bridge/dds/example/cv_predictor.c knows only wire.idl and DDS.md.
   const std::string domain = std::to_string(test::dds_test_domain() + 3);
+  // The example joins with the predictor's certificate from the tests' security folder.
+  dds::ensure_security_files(dds::default_security_dir());
   test::ChildProcess example({CV_PREDICTOR_EXAMPLE, domain}, (dir / "example.log").string());
   auto outside = run_args((dir / "outside").string());
   outside[4] = "cv";
