@@ -111,6 +111,17 @@ set_tests_properties(Layout.IncludesPointOneWay Layout.AnUpwardIncludeFailsTheCh
 set_tests_properties(Layout.AnUpwardIncludeFailsTheCheck PROPERTIES
   PASS_REGULAR_EXPRESSION "predictor/upward.hpp: #include \"sim/scenario/scenario.hpp\" \\(predictor/ may not include")
 
+# The parsers fuzzed briefly on their corpora (tests/fuzz/README.md): clang's
+# libFuzzer against this build's libraries, so not in the sanitizer build
+# (two ASan runtimes). The dataset harness is left out: on raw bytes it finds
+# HDF5's own faults (the README).
+if(NOT INTENTLOOP_SANITIZE)
+  add_test(NAME Fuzz.TheNetScenarioAndMessageParsersSurviveTheirFuzzers
+    COMMAND ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh --seconds 5 --only net,scenario,messages)
+  set_tests_properties(Fuzz.TheNetScenarioAndMessageParsersSurviveTheirFuzzers PROPERTIES
+    LABELS fuzz ENVIRONMENT "BUILD=${CMAKE_BINARY_DIR};SUMO_HOME=${INTENTLOOP_SUMO_HOME_DEFAULT}" TIMEOUT 900)
+endif()
+
 if(INTENTLOOP_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()

@@ -56,11 +56,14 @@ std::string governance_xml() {
 // identity, so in-process both roles share a grant: the grants are the same.
 std::string grant_xml(Identity identity, const std::string& topics) {
   const std::string who = to_string(identity);
+  // intentloop uses the default partition only (no <partitions>: just that one);
+  // a grant of every topic (a benchmark peer's, ddsperf) grants every partition too.
+  const std::string partitions = topics == "*" ? "<partitions><partition>*</partition></partitions>" : "";
   return "    <grant name=\"" + who + "\">\n      <subject_name>O=intentloop,CN=intentloop " + who +
          "</subject_name>\n      <validity><not_before>2020-01-01T00:00:00</not_before><not_after>2100-01-01T00:00:00</not_after>"
          "</validity>\n      <allow_rule>\n        " + kDomains +
-         "\n        <publish><topics><topic>" + topics + "</topic></topics></publish>\n"
-         "        <subscribe><topics><topic>" + topics + "</topic></topics></subscribe>\n      </allow_rule>\n"
+         "\n        <publish><topics><topic>" + topics + "</topic></topics>" + partitions + "</publish>\n"
+         "        <subscribe><topics><topic>" + topics + "</topic></topics>" + partitions + "</subscribe>\n      </allow_rule>\n"
          "      <default>DENY</default>\n    </grant>\n";
 }
 

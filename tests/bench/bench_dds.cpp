@@ -283,8 +283,10 @@ int main(int argc, char** argv) {
     else if (std::strcmp(argv[i], "--domain") == 0) domain = static_cast<std::uint32_t>(std::stoul(argv[i + 1]));
   }
   // ddsperf's topics are not intentloop's: its own CA lets every topic through.
-  const dds::SecurityFiles security = dds::ensure_security_files(
-      std::filesystem::temp_directory_path() / ("intentloop-bench-dds-security-" + std::to_string(::getuid())), "*");
+  const std::filesystem::path security_dir =
+      std::filesystem::temp_directory_path() / ("intentloop-bench-dds-security-" + std::to_string(::getuid()));
+  std::filesystem::remove_all(security_dir);  // made afresh each run, so it always grants what this version asks
+  const dds::SecurityFiles security = dds::ensure_security_files(security_dir, "*");
   const auto secure = measure(domain, security, agents, targets, rounds);
   const auto open = measure(domain + 10, std::nullopt, agents, targets, rounds);
   if (!secure || !open) return 1;
