@@ -33,20 +33,22 @@ class TwoHosts {
  public:
   TwoHosts() : tag_(std::to_string(::getpid() % 100000)) {
     subnet_ = "10.77." + std::to_string(::getpid() % 250) + ".";
-    ip({"netns", "add", node_ns()});
-    ip({"netns", "add", probe_ns()});
-    ip({"link", "add", "ilA" + tag_, "netns", node_ns(), "type", "veth", "peer", "name", "ilB" + tag_, "netns", probe_ns()});
-    ip({"-n", node_ns(), "addr", "add", node_address() + "/24", "dev", node_interface()});
-    ip({"-n", probe_ns(), "addr", "add", probe_address() + "/24", "dev", probe_interface()});
-    for (const auto& [ns, dev] : {std::pair{node_ns(), node_interface()}, std::pair{probe_ns(), probe_interface()}}) {
-      ip({"-n", ns, "link", "set", dev, "up"});
-      ip({"-n", ns, "link", "set", "lo", "up"});
+    try {
+      ip({"netns", "add", node_ns()});
+      ip({"netns", "add", probe_ns()});
+      ip({"link", "add", node_interface(), "netns", node_ns(), "type", "veth", "peer", "name", probe_interface(), "netns", probe_ns()});
+      ip({"-n", node_ns(), "addr", "add", node_address() + "/24", "dev", node_interface()});
+      ip({"-n", probe_ns(), "addr", "add", probe_address() + "/24", "dev", probe_interface()});
+      for (const auto& [ns, dev] : {std::pair{node_ns(), node_interface()}, std::pair{probe_ns(), probe_interface()}}) {
+        ip({"-n", ns, "link", "set", dev, "up"});
+        ip({"-n", ns, "link", "set", "lo", "up"});
+      }
+    } catch (...) {
+      remove();  // what was made before the failure
+      throw;
     }
   }
-  ~TwoHosts() {
-    run_process({"ip", "netns", "del", node_ns()}, {.check = false});  // the veth pair goes with it
-    run_process({"ip", "netns", "del", probe_ns()}, {.check = false});
-  }
+  ~TwoHosts() { remove(); }
   TwoHosts(const TwoHosts&) = delete;
   TwoHosts& operator=(const TwoHosts&) = delete;
 
@@ -56,6 +58,11 @@ class TwoHosts {
   std::string probe_interface() const { return "ilB" + tag_; }
   std::string node_address() const { return subnet_ + "1"; }
   std::string probe_address() const { return subnet_ + "2"; }
+
+  void remove() const {
+    run_process({"ip", "netns", "del", node_ns()}, {.check = false});  // the veth pair goes with it
+    run_process({"ip", "netns", "del", probe_ns()}, {.check = false});
+  }
 
   /// `argv` run in namespace `ns`.
   static std::vector<std::string> in(const std::string& ns, std::vector<std::string> argv) {
@@ -84,7 +91,11 @@ class DdsIsolation : public ::testing::Test {
     if (::geteuid() != 0) GTEST_SKIP() << "needs root for ip netns";
     const ProcessResult probe = run_process({"ip", "netns", "list"}, {.check = false});
     if (probe.exit_code != 0) GTEST_SKIP() << "ip netns does not work here: " << probe.stderr_text;
-    hosts_.emplace();
+    try {
+      hosts_.emplace();
+    } catch (const ProcessError& e) {  // e.g. a container without CAP_NET_ADMIN
+      GTEST_SKIP() << "cannot make network namespaces here: " << e.what();
+    }
     net_ = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "2", "-L", "1"});
     node_config_ = test::write_text(dir.path(), "node.xml", external_config(hosts_->node_interface(), hosts_->probe_address()));
     probe_config_ = test::write_text(dir.path(), "probe.xml", external_config(hosts_->probe_interface(), hosts_->node_address()));
