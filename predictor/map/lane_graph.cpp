@@ -150,13 +150,24 @@ void LaneGraph::reserve_nodes_for(const std::vector<LaneSpec>& specs) {
   lanes_.reserve(specs.size());
   // Reserving the nodes up front avoids regrowing a ~10 MB array on city nets
   // (page faults dominate conversion time on a VM).
-  std::size_t expected_nodes = 0;
+  double expected_nodes = 0.0, longest_m = 0.0;
+  const LaneSpec* longest = nullptr;
   for (const LaneSpec& spec : specs) {
     double length = 0.0;
     for (std::size_t i = 1; i < spec.shape.size(); ++i) length += (spec.shape[i] - spec.shape[i - 1]).norm();
-    expected_nodes += static_cast<std::size_t>(std::ceil(length / options_.max_node_spacing_m)) + 2;
+    if (!std::isfinite(length)) continue;  // add_lane names the non-finite coordinate
+    expected_nodes += std::ceil(length / options_.max_node_spacing_m) + 2.0;
+    if (length > longest_m || longest == nullptr) longest_m = length, longest = &spec;
   }
-  nodes_.reserve(expected_nodes);
+  // Compared as doubles: an astronomically long shape must not wrap around.
+  if (!(expected_nodes <= static_cast<double>(options_.max_nodes))) {
+    std::ostringstream what;
+    what << source_ << ": the lanes would need " << expected_nodes << " nodes at " << options_.max_node_spacing_m
+         << " m spacing, more than the " << options_.max_nodes << " allowed; the longest, "
+         << (longest != nullptr ? where(source_, *longest) : std::string("?")) << ", is " << longest_m << " m long";
+    throw MapError(what.str());
+  }
+  nodes_.reserve(static_cast<std::size_t>(expected_nodes));
   index_->lane_by_id.reserve(specs.size());
 }
 

@@ -64,6 +64,10 @@ struct LaneLink {
 
 struct LaneGraphOptions {
   double max_node_spacing_m = 1.0;  ///< Centrelines are resampled so consecutive nodes are at most this far apart.
+  /// A graph needing more nodes is refused before any is made: 20 million nodes
+  /// are 20,000 km of lanes at 1 m (Berlin's net has 212,647), and a damaged
+  /// coordinate would otherwise ask for gigabytes (found by tests/fuzz/fuzz_net).
+  std::size_t max_nodes = 20'000'000;
 };
 
 /// Which neighbour of a lane: to its left or to its right.

@@ -141,6 +141,25 @@ TEST(LaneGraph, RejectsBadLanesNamingThem) {
   EXPECT_THROW(LaneGraph::build({a}, {}, {}, "m", {.max_node_spacing_m = 0.0}), MapError);
 }
 
+TEST(LaneGraph, AnAbsurdlyLongLaneIsRefusedBeforeAnyNodeIsMade) {
+  // tests/fuzz/fuzz_net found it: one coordinate 75,000 km out made a net
+  // ask for 75 million nodes (gigabytes) before anything checked it.
+  auto far = straight_lane("far_0", "far", 0, {0, 0}, {0, 7.5e7});
+  far.source_line = 9;
+  try {
+    LaneGraph::build({far}, {}, {}, "fuzz.net.xml");
+    FAIL() << "expected MapError";
+  } catch (const MapError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("more than the 20000000 allowed"), std::string::npos) << what;
+    EXPECT_NE(what.find("fuzz.net.xml:9: lane 'far_0'"), std::string::npos) << what;
+  }
+  // The same lane within a raised limit builds: the limit, not the shape, refused it.
+  auto near = straight_lane("near_0", "near", 0, {0, 0}, {0, 5.0e3});
+  EXPECT_THROW(LaneGraph::build({near}, {}, {}, "m", {.max_node_spacing_m = 1.0, .max_nodes = 1000}), MapError);
+  EXPECT_EQ(LaneGraph::build({near}, {}, {}, "m", {.max_node_spacing_m = 1.0, .max_nodes = 10000}).lanes().size(), 1u);
+}
+
 TEST(LaneGraph, AngleDifferenceWraps) {
   EXPECT_NEAR(angle_difference_rad(0.1, -0.1), 0.2, 1e-12);
   EXPECT_NEAR(angle_difference_rad(std::numbers::pi - 0.1, -std::numbers::pi + 0.1), -0.2, 1e-12);
