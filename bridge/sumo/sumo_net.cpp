@@ -3,6 +3,7 @@
 #include <pugixml.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <cerrno>
 #include <charconv>
@@ -14,6 +15,9 @@
 
 namespace intentloop {
 namespace {
+
+// Edges with more lanes than this are not roads.
+constexpr int kMaxLaneIndex = 1000;
 
 // 1-based line of a byte offset; only computed on errors.
 int line_at(std::string_view text, std::ptrdiff_t offset) {
@@ -184,7 +188,14 @@ class NetReader {
         const std::string owner = "lane '" + spec.id + "'";
         spec.edge_id = edge_id;
         spec.function = function;
-        spec.index = static_cast<int>(number(lane, index_attr, "index", owner, true, 0));
+        const double index = number(lane, index_attr, "index", owner, true, 0);
+        // A lane's index on its edge; anything else (fuzz_net found 8.9e61) is not one, and
+        // converting it to int would be undefined.
+        if (!(index >= 0.0 && index <= kMaxLaneIndex && index == std::floor(index))) {
+          fail(lane, owner + " has index '" + std::string(index_attr.value()) + "', not a lane index (0 to " +
+                         std::to_string(kMaxLaneIndex) + ")");
+        }
+        spec.index = static_cast<int>(index);
         spec.speed_limit_mps = number(lane, speed_attr, "speed", owner, true, 0);
         spec.length_m = number(lane, length_attr, "length", owner, true, 0);
         spec.width_m = number(lane, width_attr, "width", owner, false, 3.2);  // SUMO's default lane width

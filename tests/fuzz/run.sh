@@ -52,7 +52,7 @@ run_one() {  # name
   echo "fuzz: fuzz_$1 ${limit[*]}"
   local log=$out/fuzz_$1.log
   if ! (cd "$out" && ASAN_OPTIONS=allocator_may_return_null=1:detect_leaks=1 "./fuzz_$1" "${limit[@]}" -rss_limit_mb=4096 \
-          -max_len=262144 -print_final_stats=1 "corpus/$1" > "$log" 2>&1); then
+          -max_len=262144 -print_final_stats=1 -artifact_prefix="fuzz_$1-" "corpus/$1" > "$log" 2>&1); then
     tail -n 40 "$log" >&2
     echo "fuzz: fuzz_$1 found something (log $log; the reproducer is in $out)" >&2
     exit 1

@@ -224,6 +224,10 @@ TEST_F(GeneratedNets, BadInputIsRejectedWithFileAndElement) {
   expect_map_error(test::write_text(dir.path(), "badshape.net.xml", tiny_net("", "0,0 abc,1")),
                    {":5:", "lane 'ab_0'", "malformed shape"});
   expect_map_error(test::write_text(dir.path(), "empty.net.xml", ""), {"empty"});
+  // fuzz_net found an index of 8.9e61, which became an int (undefined behaviour).
+  std::string huge_index = tiny_net("", "0,0 100,0");
+  huge_index.replace(huge_index.find("index=\"0\""), 9, "index=\"8.9e61\"");
+  expect_map_error(test::write_text(dir.path(), "index.net.xml", huge_index), {":5:", "lane 'ab_0'", "index '8.9e61', not a lane index"});
 }
 
 }  // namespace
