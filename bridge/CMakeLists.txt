@@ -2,6 +2,13 @@
 find_package(CycloneDDS REQUIRED)
 idlc_generate(TARGET intentloop_messages FILES dds/wire.idl WARNINGS no-implicit-extensibility)
 
+# The loopback-only Cyclone configuration every participant uses by default:
+# one file in the tree (for users' CYCLONEDDS_URI too), compiled in.
+file(READ dds/loopback.xml INTENTLOOP_LOOPBACK_XML)
+string(STRIP "${INTENTLOOP_LOOPBACK_XML}" INTENTLOOP_LOOPBACK_XML)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS dds/loopback.xml)
+configure_file(dds/loopback_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/loopback_config.hpp @ONLY)
+
 add_library(bridge
   sumo/sumo_net.cpp
   sumo/process.cpp

@@ -1,4 +1,6 @@
 #include "bridge/dds/endpoint.hpp"
+
+#include "loopback_config.hpp"  // generated from bridge/dds/loopback.xml
 #include "common/read_file.hpp"
 
 #include <fstream>
@@ -24,12 +26,7 @@ std::string read_config(const std::filesystem::path& file) {
 
 }  // namespace
 
-std::string loopback_config() {
-  return "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
-         "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-         "<MaxAutoParticipantIndex>60</MaxAutoParticipantIndex><Peers><Peer Address=\"127.0.0.1\"/></Peers></Discovery>"
-         "</Domain></CycloneDDS>";
-}
+std::string loopback_config() { return kLoopbackXml; }
 
 // The domain is created with our configuration before any participant, so
 // CYCLONEDDS_URI and Cyclone's defaults (the external interface) never apply.

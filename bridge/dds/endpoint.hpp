@@ -28,7 +28,7 @@ class DdsError : public std::runtime_error {
 
 /// Cyclone's configuration that keeps every packet on `lo`: no multicast, the
 /// one peer 127.0.0.1 (without it Cyclone picks the external interface and
-/// multicasts discovery).
+/// multicasts discovery). The text is bridge/dds/loopback.xml.
 std::string loopback_config();
 
 struct DomainOptions {
