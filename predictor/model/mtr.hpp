@@ -48,6 +48,8 @@ class MtrModel {
   std::shared_ptr<Impl> impl_;
 };
 
+/// The model file a path names: `kModelFileName` in it if it is a folder, else the path.
+std::filesystem::path model_file_of(const std::filesystem::path& path);
 /// Whether `name` is a model file or a folder holding one.
 bool is_model_path(const std::string& name);
 

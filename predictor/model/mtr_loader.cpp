@@ -58,10 +58,14 @@ std::unique_ptr<Predictor> MtrModel::predictor(const IntentGenerator& generator,
   return mtr_plugin().predictor(impl_, generator, mode, threads);
 }
 
+std::filesystem::path model_file_of(const std::filesystem::path& path) {
+  std::error_code ec;
+  return std::filesystem::is_directory(path, ec) ? path / kModelFileName : path;
+}
+
 bool is_model_path(const std::string& name) {
   std::error_code ec;
-  const std::filesystem::path path(name);
-  return std::filesystem::is_regular_file(std::filesystem::is_directory(path, ec) ? path / kModelFileName : path, ec);
+  return std::filesystem::is_regular_file(model_file_of(name), ec);
 }
 
 TrainSummary train_mtr(const std::vector<TrainingScene>& scenes, const MtrModel& initial, const TrainOptions& options) {

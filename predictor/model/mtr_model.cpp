@@ -28,10 +28,6 @@ std::size_t parameter_count(const MtrModel::Impl& model) {
   return n;
 }
 
-std::filesystem::path model_file(const std::filesystem::path& path) {
-  return std::filesystem::is_directory(path) ? path / kModelFileName : path;
-}
-
 torch::Tensor statics_tensor(const StaticIntents& s) {
   torch::Tensor t = torch::zeros({3, 2, s.k}, torch::kDouble);
   for (std::size_t c = 0; c < 3; ++c) {
@@ -85,7 +81,7 @@ void save_archive_atomically(torch::serialize::OutputArchive& archive, const std
 namespace {
 
 std::shared_ptr<MtrModel::Impl> load_model(const std::filesystem::path& path) {
-  const std::filesystem::path file = model_file(path);
+  const std::filesystem::path file = model_file_of(path);
   if (!std::filesystem::is_regular_file(file)) throw std::runtime_error(file.string() + ": no model file there");
   torch::serialize::InputArchive archive;
   try {
