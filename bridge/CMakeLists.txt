@@ -17,7 +17,7 @@ add_library(bridge
   sumo/libtraci_session.cpp
   data/dataset.cpp
   data/state_tracks.cpp
-  data/track_store.cpp
+  data/sample_cutter.cpp
   data/violation_label.cpp
   metrics/motion_metrics.cpp
   metrics/scoring.cpp

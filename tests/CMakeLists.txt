@@ -38,7 +38,7 @@ intentloop_tests(unit_tests unit
   bridge/sumo/body_follower_test.cpp
   bridge/sumo/heading_test.cpp
   bridge/data/state_tracks_test.cpp
-  bridge/data/track_store_test.cpp
+  bridge/data/sample_cutter_test.cpp
   sim/scenario/scenario_test.cpp
   sim/scenario/net_fillet_test.cpp
   sim/traffic/corner_speed_test.cpp

@@ -227,7 +227,7 @@ struct DatasetWriter::Impl::AgentRows {
   std::vector<std::int64_t> steps;
   std::vector<std::uint64_t> tracks;
 
-  std::uint64_t row_of(double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Track& track,
+  std::uint64_t row_of(double time_s, const std::string& id, AgentClass c, const std::string& vclass, const Past& past,
                        const std::array<StateRow, kFutureSteps>& future, const std::array<std::uint8_t, kFutureSteps>& future_valid) {
     auto [it, fresh] = row.try_emplace({time_s, id}, m.agents_written + ids.size());
     if (fresh) {
@@ -237,7 +237,7 @@ struct DatasetWriter::Impl::AgentRows {
       vclasses.push_back(vclass);
       times.push_back(time_s);
       steps.push_back(step);
-      tracks.push_back(m.builder.add(id, step, window_of(track, future, future_valid)));
+      tracks.push_back(m.builder.add(id, step, window_of(past, future, future_valid)));
     }
     return it->second;
   }
@@ -289,10 +289,10 @@ void DatasetWriter::write(const std::vector<Sample>& batch, std::uint16_t run) {
   Impl::AgentRows agents{m};
   std::vector<std::uint64_t> rows, begins, refs;
   for (const Sample& s : batch) {
-    rows.push_back(agents.row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.track, s.future, s.future_valid));
+    rows.push_back(agents.row_of(s.time_s, s.agent_id, s.agent_class, s.vclass, s.past, s.future, s.future_valid));
     begins.push_back(m.refs_written + refs.size());
-    for (const NeighbourTrack& nb : s.neighbours) {
-      refs.push_back(agents.row_of(s.time_s, nb.id, nb.agent_class, nb.vclass, nb.track(), nb.future().states, nb.future().valid));
+    for (const Neighbour& nb : s.neighbours) {
+      refs.push_back(agents.row_of(s.time_s, nb.id, nb.agent_class, nb.vclass, nb.past(), nb.future().states, nb.future().valid));
     }
   }
   static_assert(sizeof(StateRow) == kStateFields * sizeof(float), "StateRow must be packed floats");
@@ -616,7 +616,7 @@ class Reader {
 
   // Every /agents row, with its states: a window of its track in /states.
   // `times_s` is agents/time_s, which each row's step must match.
-  std::vector<NeighbourTrack> agents(const std::vector<double>& times_s, double step_length_s) {
+  std::vector<Neighbour> agents(const std::vector<double>& times_s, double step_length_s) {
     const std::size_t n = times_s.size();
     const auto ids = strings("agents/agent_id", n);
     const auto classes = numbers<std::uint8_t>("agents/class", H5T_NATIVE_UINT8, 1, n);
@@ -634,7 +634,7 @@ class Reader {
         throw std::runtime_error(path_ + ": tracks row " + std::to_string(k) + " runs past /states");
       }
     }
-    std::vector<NeighbourTrack> out(n);
+    std::vector<Neighbour> out(n);
     for (std::size_t j = 0; j < n; ++j) {
       if (classes[j] > 2) throw std::runtime_error(path_ + ": agents/class[" + std::to_string(j) + "] is not 0, 1 or 2");
       if (steps[j] != std::llround(times_s[j] / step_length_s)) {
@@ -648,8 +648,8 @@ class Reader {
                                  " with a state at step " + std::to_string(steps[j]));
       }
       const StateWindow w = read_window(&states[begins[k]], &valid[begins[k]], firsts[k], counts[k], steps[j]);
-      auto s = std::make_shared<NeighbourTrack::States>();
-      split_window(w, s->track, s->future.states, s->future.valid);
+      auto s = std::make_shared<Neighbour::States>();
+      split_window(w, s->past, s->future.states, s->future.valid);
       out[j] = {ids[j], static_cast<AgentClass>(classes[j]), vclasses[j], std::move(s)};
     }
     return out;
@@ -693,7 +693,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
   // /agents rows, their states shared by every sample that names them; a
   // sample's own states are its target's row.
   const auto agent_times = r.numbers<double>("agents/time_s", H5T_NATIVE_DOUBLE, 1);
-  const std::vector<NeighbourTrack> agents = r.agents(agent_times, ds.meta.step_length_s);
+  const std::vector<Neighbour> agents = r.agents(agent_times, ds.meta.step_length_s);
   const auto agent_runs = r.numbers<std::uint16_t>("agents/run", H5T_NATIVE_UINT16, 1, agents.size());
   std::vector<std::uint64_t> refs;
   if (with_neighbours) refs = r.numbers<std::uint64_t>("neighbour_rows", H5T_NATIVE_UINT64, 1);
@@ -727,7 +727,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
       throw std::runtime_error(r.path() + ": samples/agent_row[" + std::to_string(i) + "] is not the row of " + s.agent_id + " at t = " +
                                std::to_string(s.time_s) + " s in /agents");
     }
-    s.track = agents[row].track();
+    s.past = agents[row].past();
     s.future = agents[row].future().states;
     s.future_valid = agents[row].future().valid;
     if (!with_neighbours) continue;

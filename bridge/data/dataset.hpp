@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 
 namespace intentloop {
 

@@ -6,20 +6,20 @@
 
 namespace intentloop {
 
-StateWindow window_of(const Track& track, const std::array<StateRow, kFutureSteps>& future,
+StateWindow window_of(const Past& past, const std::array<StateRow, kFutureSteps>& future,
                       const std::array<std::uint8_t, kFutureSteps>& future_valid) {
   StateWindow w;
-  std::copy(track.history.begin(), track.history.end(), w.states.begin());
+  std::copy(past.states.begin(), past.states.end(), w.states.begin());
   std::copy(future.begin(), future.end(), w.states.begin() + kHistorySteps);
-  std::copy(track.history_valid.begin(), track.history_valid.end(), w.valid.begin());
+  std::copy(past.valid.begin(), past.valid.end(), w.valid.begin());
   std::copy(future_valid.begin(), future_valid.end(), w.valid.begin() + kHistorySteps);
   return w;
 }
 
-void split_window(const StateWindow& w, Track& track, std::array<StateRow, kFutureSteps>& future,
+void split_window(const StateWindow& w, Past& past, std::array<StateRow, kFutureSteps>& future,
                   std::array<std::uint8_t, kFutureSteps>& future_valid) {
-  std::copy_n(w.states.begin(), kHistorySteps, track.history.begin());
-  std::copy_n(w.valid.begin(), kHistorySteps, track.history_valid.begin());
+  std::copy_n(w.states.begin(), kHistorySteps, past.states.begin());
+  std::copy_n(w.valid.begin(), kHistorySteps, past.valid.begin());
   std::copy_n(w.states.begin() + kHistorySteps, kFutureSteps, future.begin());
   std::copy_n(w.valid.begin() + kHistorySteps, kFutureSteps, future_valid.begin());
 }
@@ -30,7 +30,7 @@ bool StateTrackBuilder::extends(const StateTrack& t, std::int64_t window_start, 
     const std::int64_t o = window_start + i - t.first_step;
     const auto k = static_cast<std::size_t>(i);
     if (o < 0) {
-      if (w.valid[k]) return false;  // the track's earlier windows saw no state here
+      if (w.valid[k]) return false;  // the past's earlier windows saw no state here
       continue;
     }
     if (o >= size) break;

@@ -5,9 +5,9 @@
 // history and 80 future steps. Rows of the same agent 1 s apart share 80 of
 // those 91 steps, so storing every window whole repeated each state about 9
 // times, and deflating those copies was most of what recording cost. Instead a
-// row names a track: one agent's states at consecutive steps, each stored once
+// row names a past: one agent's states at consecutive steps, each stored once
 // in /states. The builder folds the windows of successive rows into tracks and
-// starts a new track wherever a window disagrees with the one it would extend
+// starts a new past wherever a window disagrees with the one it would extend
 // (after a SUMO teleport, whose window cut must survive), so that every row's
 // window reads back exactly as it was written.
 
@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 
 namespace intentloop {
 
@@ -28,9 +28,9 @@ struct StateWindow {
   std::array<std::uint8_t, kWindowSteps> valid{};
 };
 
-StateWindow window_of(const Track& track, const std::array<StateRow, kFutureSteps>& future,
+StateWindow window_of(const Past& past, const std::array<StateRow, kFutureSteps>& future,
                       const std::array<std::uint8_t, kFutureSteps>& future_valid);
-void split_window(const StateWindow& w, Track& track, std::array<StateRow, kFutureSteps>& future,
+void split_window(const StateWindow& w, Past& past, std::array<StateRow, kFutureSteps>& future,
                   std::array<std::uint8_t, kFutureSteps>& future_valid);
 
 /// One agent's states at consecutive steps, from first_step on (gaps invalid).
@@ -42,7 +42,7 @@ struct StateTrack {
   std::uint64_t index = 0;           ///< Row in /tracks (the order tracks were started).
 };
 
-/// A track that has grown this long is ended at its next row, which starts a
+/// A past that has grown this long is ended at its next row, which starts a
 /// new one (repeating the 81 steps they share): so a long-lived agent's states
 /// are written as the recording goes rather than all at its end.
 inline constexpr std::size_t kMaxTrackSteps = 600;
@@ -50,13 +50,13 @@ inline constexpr std::size_t kMaxTrackSteps = 600;
 /// Folds rows' windows into tracks, for one run at a time, rows in step order.
 class StateTrackBuilder {
  public:
-  /// The track (its /tracks row) that now holds the window of `agent_id`'s row
+  /// The past (its /tracks row) that now holds the window of `agent_id`'s row
   /// at `step`.
   std::uint64_t add(const std::string& agent_id, std::int64_t step, const StateWindow& window);
   /// Tracks no row at `step` or later can extend, finished (trailing invalid
   /// steps dropped), in the order they were closed.
   std::vector<StateTrack> close_before(std::int64_t step);
-  /// Every track, finished: at the end of a run.
+  /// Every past, finished: at the end of a run.
   std::vector<StateTrack> close_all();
   /// Tracks started so far, across runs.
   std::uint64_t started() const { return started_; }
@@ -70,8 +70,8 @@ class StateTrackBuilder {
   std::uint64_t started_ = 0;
 };
 
-/// The window of a row at `step` in a track starting at `first_step` with
-/// `count` states from `states` / `valid` (pointers to the track's first).
+/// The window of a row at `step` in a past starting at `first_step` with
+/// `count` states from `states` / `valid` (pointers to the past's first).
 StateWindow read_window(const StateRow* states, const std::uint8_t* valid, std::int64_t first_step, std::uint32_t count,
                         std::int64_t step);
 

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "predictor/agent_class.hpp"
+#include "common/box.hpp"
 #include "common/time_base.hpp"
 
 namespace intentloop {
@@ -112,10 +113,6 @@ struct MotionMetrics {
   /// Mean over the three horizons of a class (NaN where no horizon has data).
   MetricCell class_mean(AgentClass c) const;
 };
-
-/// Whether two oriented boxes overlap with positive area (touching is not overlap).
-bool boxes_overlap(const Eigen::Vector2d& centre_a, double heading_a, double length_a, double width_a,
-                   const Eigen::Vector2d& centre_b, double heading_b, double length_b, double width_b);
 
 /// Evaluates objects: minADE, minFDE, miss rate, mAP, soft mAP and overlap rate per class and
 /// horizon. Each object's first 6 scores are normalised to sum to 1 (uniform when

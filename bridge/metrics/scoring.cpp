@@ -13,23 +13,23 @@ namespace intentloop {
 
 namespace {
 
-AgentHistory history_of(const std::string& id, AgentClass agent_class, const std::string& vclass, const Track& track) {
+AgentHistory history_of(const std::string& id, AgentClass agent_class, const std::string& vclass, const Past& past) {
   AgentHistory h;
   h.id = id;
   h.agent_class = agent_class;
   h.vclass = vclass_of_agent(vclass);
   for (std::size_t i = 0; i < kHistorySteps; ++i) {
-    const StateRow& r = track.history[i];
+    const StateRow& r = past.states[i];
     h.xy[i] = {r.x_m, r.y_m};
     h.heading_rad[i] = r.heading_rad;
     h.speed_mps[i] = r.speed_mps;
-    h.valid[i] = track.history_valid[i] != 0;
+    h.valid[i] = past.valid[i] != 0;
   }
   // The size is the same at every step; the last valid step has it.
   for (std::size_t i = kHistorySteps; i-- > 0;) {
     if (!h.valid[i]) continue;
-    h.length_m = track.history[i].length_m;
-    h.width_m = track.history[i].width_m;
+    h.length_m = past.states[i].length_m;
+    h.width_m = past.states[i].width_m;
     break;
   }
   return h;
@@ -37,9 +37,9 @@ AgentHistory history_of(const std::string& id, AgentClass agent_class, const std
 
 }  // namespace
 
-AgentHistory history_of(const Sample& s) { return history_of(s.agent_id, s.agent_class, s.vclass, s.track); }
+AgentHistory history_of(const Sample& s) { return history_of(s.agent_id, s.agent_class, s.vclass, s.past); }
 
-AgentHistory history_of(const NeighbourTrack& nb) { return history_of(nb.id, nb.agent_class, nb.vclass, nb.track()); }
+AgentHistory history_of(const Neighbour& nb) { return history_of(nb.id, nb.agent_class, nb.vclass, nb.past()); }
 
 namespace {
 
@@ -52,9 +52,9 @@ GtState gt_of(const StateRow& r, bool valid) {
 ObjectPrediction object_of(const Sample& s, const TargetPrediction& prediction) {
   ObjectPrediction o;
   o.agent_class = s.agent_class;
-  o.length_m = s.track.history.back().length_m;
-  o.width_m = s.track.history.back().width_m;
-  o.current = gt_of(s.track.history.back(), s.track.history_valid.back() != 0);
+  o.length_m = s.past.states.back().length_m;
+  o.width_m = s.past.states.back().width_m;
+  o.current = gt_of(s.past.states.back(), s.past.valid.back() != 0);
   for (int i = 0; i < kFutureSteps; ++i) {
     o.future[static_cast<std::size_t>(i)] = gt_of(s.future[static_cast<std::size_t>(i)], s.future_valid[static_cast<std::size_t>(i)] != 0);
   }
@@ -67,13 +67,13 @@ ObjectPrediction object_of(const Sample& s, const TargetPrediction& prediction) 
   return o;
 }
 
-ObjectPrediction context_object_of(const NeighbourTrack& nb, std::int64_t scene) {
+ObjectPrediction context_object_of(const Neighbour& nb, std::int64_t scene) {
   ObjectPrediction o;
   o.agent_class = nb.agent_class;
-  const Track& track = nb.track();
-  o.length_m = track.history.back().length_m;
-  o.width_m = track.history.back().width_m;
-  o.current = gt_of(track.history.back(), track.history_valid.back() != 0);
+  const Past& past = nb.past();
+  o.length_m = past.states.back().length_m;
+  o.width_m = past.states.back().width_m;
+  o.current = gt_of(past.states.back(), past.valid.back() != 0);
   for (std::size_t i = 0; i < kFutureSteps; ++i) o.future[i] = gt_of(nb.future().states[i], nb.future().valid[i] != 0);
   o.scene = scene;
   return o;
@@ -111,7 +111,7 @@ Scene scene_of_samples(const std::vector<const Sample*>& samples) {
     scene.agents.push_back(history_of(*s));
   }
   for (const Sample* s : samples) {
-    for (const NeighbourTrack& nb : s->neighbours) {
+    for (const Neighbour& nb : s->neighbours) {
       if (position.try_emplace(nb.id, scene.agents.size()).second) scene.agents.push_back(history_of(nb));
     }
   }
@@ -147,7 +147,7 @@ void append_scene_context(const std::vector<const Sample*>& samples, const std::
   for (std::size_t i = 0; i < samples.size(); ++i) seen.insert({scene_of(i), samples[i]->agent_id});
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const std::int64_t scene = scene_of(i);
-    for (const NeighbourTrack& nb : samples[i]->neighbours) {
+    for (const Neighbour& nb : samples[i]->neighbours) {
       if (seen.insert({scene, nb.id}).second) objects.push_back(context_object_of(nb, scene));
     }
   }

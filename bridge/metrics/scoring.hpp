@@ -13,7 +13,7 @@
 #include "bridge/data/dataset.hpp"
 #include "bridge/metrics/motion_metrics.hpp"
 #include "bridge/sumo/sumo_net.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "predictor/predictor.hpp"
 #include "predictor/map/road_graph.hpp"
 
@@ -27,12 +27,12 @@ AgentHistory history_of(const Sample& sample);
 ObjectPrediction object_of(const Sample& sample, const TargetPrediction& prediction);
 
 /// A neighbour's view for a predictor: its history, as history_of gives a target's.
-AgentHistory history_of(const NeighbourTrack& neighbour);
+AgentHistory history_of(const Neighbour& neighbour);
 
 /// Another agent of a sample's scene as the metrics take it: ground truth only,
 /// no predictions, so it is never scored but predictions that run into it
 /// count as overlaps.
-ObjectPrediction context_object_of(const NeighbourTrack& neighbour, std::int64_t scene);
+ObjectPrediction context_object_of(const Neighbour& neighbour, std::int64_t scene);
 
 /// The scene of samples cut at one time: their targets in order, then every
 /// other agent they see, once each (no signal states).

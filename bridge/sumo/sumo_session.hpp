@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/box.hpp"
 #include "predictor/agent_class.hpp"
 
 namespace intentloop {
@@ -31,17 +32,14 @@ class SumoError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// One agent at one step, in the net's frame.
-struct AgentState {
+/// One agent at one step, in the net's frame. Its box: vehicles' centre is
+/// SUMO's front bumper moved back by length / 2 (the body model), the heading
+/// SUMO's navigational angle converted to the math convention.
+struct AgentState : BoxState {
   std::string id;
   AgentClass agent_class = AgentClass::vehicle;
-  Eigen::Vector2d centre_m = Eigen::Vector2d::Zero();  ///< Vehicles: SUMO's front bumper moved back by length / 2.
-  double heading_rad = 0.0;                            ///< Math convention (SUMO's navigational angle converted).
-  double speed_mps = 0.0;
   Eigen::Vector2d velocity_mps = Eigen::Vector2d::Zero();  ///< speed along the heading.
   double accel_mps2 = 0.0;  ///< Speed change over the last step (0 at departure).
-  double length_m = 0.0;
-  double width_m = 0.0;
   std::string lane_id;      ///< "" off the lanes.
   std::string vclass;       ///< SUMO's vehicle class (passenger, bus, bicycle, ...); "pedestrian" for persons.
   bool teleported = false;  ///< SUMO put it here by a teleport in this step (its way out of a jam): its track breaks.

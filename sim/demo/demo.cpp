@@ -53,7 +53,7 @@ class IntentShow {
 
  private:
   IntentFigure figure_of(const Sample& s) const {
-    const StateRow& now = s.track.history.back();
+    const StateRow& now = s.past.states.back();
     IntentFigure fig;
     fig.agent = {.position_m = {now.x_m, now.y_m}, .heading_rad = now.heading_rad, .speed_mps = now.speed_mps};
     fig.agent_length_m = now.length_m;
@@ -114,7 +114,7 @@ void write_map(const SumoNet& net, const std::filesystem::path& out) {
 // The first vehicle sample, well into the run, that moves on the map.
 void show_a_legal_vehicle(IntentShow& shows, const Dataset& ds, const Scenario& scenario, const std::filesystem::path& dataset_path) {
   for (const Sample& s : ds.samples) {
-    const StateRow& now = s.track.history.back();
+    const StateRow& now = s.past.states.back();
     if (s.agent_class != AgentClass::vehicle || s.violation != ViolationType::none || s.time_s < scenario.warmup_s + 10.0 ||
         now.speed_mps < 5.0) {
       continue;

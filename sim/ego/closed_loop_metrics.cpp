@@ -27,7 +27,7 @@ const char* to_string(CollisionKind kind) {
 namespace {
 
 bool overlap(const EgoStep& e, const OtherStep& o) {
-  return boxes_overlap(e.centre_m, e.heading_rad, e.length_m, e.width_m, o.centre_m, o.heading_rad, o.length_m, o.width_m);
+  return boxes_overlap(e, o);
 }
 
 // The other's centre in the ego's frame: x forward, y left.

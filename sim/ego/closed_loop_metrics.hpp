@@ -55,12 +55,8 @@ struct ClosedLoopThresholds {
 std::vector<double> savitzky_golay(const std::vector<double>& y, int window, int poly, int deriv, double delta);
 
 /// The ego at one 0.1 s step, as driven.
-struct EgoStep {
+struct EgoStep : BoxState {
   double time_s = 0.0;
-  Eigen::Vector2d centre_m = Eigen::Vector2d::Zero();
-  double heading_rad = 0.0;
-  double speed_mps = 0.0;
-  double length_m = 4.5, width_m = 1.8;
   double speed_limit_mps = 13.89;  ///< Of its lane.
   bool changing_lane = false;      ///< Not wholly inside one lane.
   double lane_heading_rad = 0.0;   ///< The lane's direction where it is.
@@ -68,13 +64,9 @@ struct EgoStep {
 };
 
 /// Another agent at one step.
-struct OtherStep {
+struct OtherStep : BoxState {
   std::string id;
   AgentClass agent_class = AgentClass::vehicle;
-  Eigen::Vector2d centre_m = Eigen::Vector2d::Zero();
-  double heading_rad = 0.0;
-  double speed_mps = 0.0;
-  double length_m = 4.5, width_m = 1.8;
   bool yields_to_ego = false;  ///< It must yield to the ego at the junction both are at (sim/ego/right_of_way.hpp).
 };
 

@@ -111,7 +111,7 @@ class NearPredictor {
 };
 
 OtherStep other_of(const AgentState& a) {
-  return {a.id, a.agent_class, a.centre_m, a.heading_rad, a.speed_mps, a.length_m, a.width_m};
+  return {BoxState(a), a.id, a.agent_class};
 }
 
 // The tightest obstacle ahead: the leader, or the stop line of a red (or a
@@ -524,7 +524,7 @@ nlohmann::json violations_json(ViolationInjector* injector, double end_s) {
 class EgoDriver {
  public:
   EgoDriver(const EgoSpec& spec, const SumoNet& net, const NearPredictor& predictor, ViolationInjector* injector,
-            SumoSession& session, const DriveOptions& options, const TrackStore& store, LiveScorer& scorer,
+            SumoSession& session, const DriveOptions& options, const SampleCutter& store, LiveScorer& scorer,
             const CornerSpeedOptions& corners)
       : spec_(spec), p_(spec.planner), net_(net), predictor_(predictor), injector_(injector), session_(session), options_(options),
         vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer),
@@ -598,7 +598,7 @@ class EgoDriver {
     const Lane& on = net_.graph.lane(lane);
     keep_to_route(on, lane);
     trigger_events(frame, ego, on, lane);
-    const EgoKinematics k{ego.centre_m, ego.heading_rad, ego.speed_mps, accel_mps2_, ego.length_m, ego.width_m};
+    const EgoKinematics k{BoxState(ego), accel_mps2_};
     const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0));
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
     const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
@@ -807,7 +807,7 @@ class EgoDriver {
   double accel_mps2_ = 0.0;  // the last command: the jerk bound starts from it
   std::optional<Eigen::Vector2d> last_centre_;
   bool braking_ = false;
-  const TrackStore& store_;
+  const SampleCutter& store_;
   LiveScorer& scorer_;
   std::optional<Jaywalker> walker_;
   ForeseenFutures foreseen_;  // the oracle's last look-ahead
@@ -837,7 +837,7 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
   if (options.predictor == kOraclePredictor && !session->in_process()) {
     throw std::runtime_error("the 'oracle' predictor needs the libsumo backend: it steps a fork of the in-process simulation ahead");
   }
-  TrackStore store({.step_length_s = scenario.step_length_s, .sample_every_s = scenario.sample_every_s, .warmup_s = scenario.warmup_s,
+  SampleCutter store({.step_length_s = scenario.step_length_s, .sample_every_s = scenario.sample_every_s, .warmup_s = scenario.warmup_s,
                     .end_s = scenario.duration_s, .seed = seed});
   LiveScorer scorer(net, injector.get());
   EgoDriver driver(spec, net, predictor, injector.get(), *session, options, store, scorer,

@@ -5,7 +5,7 @@
 
 namespace intentloop {
 
-FutureTrack filled_track(const Eigen::Vector2d& now_m, const double* xy) {
+FuturePath filled_path(const Eigen::Vector2d& now_m, const double* xy) {
   std::array<Eigen::Vector2d, kFutureSteps + 1> at;  // at[0] is now
   at[0] = now_m;
   for (int k = 0; k < kFutureSteps; ++k) at[static_cast<std::size_t>(k + 1)] = {xy[2 * k], xy[2 * k + 1]};
@@ -20,18 +20,18 @@ FutureTrack filled_track(const Eigen::Vector2d& now_m, const double* xy) {
   }
   const Eigen::Vector2d velocity = known > 0 ? Eigen::Vector2d(at[known] - at[known - 1]) : Eigen::Vector2d::Zero();
   for (std::size_t k = known + 1; k < at.size(); ++k) at[k] = at[known] + static_cast<double>(k - known) * velocity;
-  FutureTrack out;
+  FuturePath out;
   std::copy(at.begin() + 1, at.end(), out.begin());
   return out;
 }
 
-FutureTrack shifted_track(const FutureTrack& track, int ticks) {
-  FutureTrack out;
-  const Eigen::Vector2d& last = track[kFutureSteps - 1];
-  const Eigen::Vector2d step = last - track[kFutureSteps - 2];
+FuturePath shifted_path(const FuturePath& path, int ticks) {
+  FuturePath out;
+  const Eigen::Vector2d& last = path[kFutureSteps - 1];
+  const Eigen::Vector2d step = last - path[kFutureSteps - 2];
   for (int k = 0; k < kFutureSteps; ++k) {
     const int from = k + ticks;
-    out[static_cast<std::size_t>(k)] = from < kFutureSteps ? track[static_cast<std::size_t>(from)]
+    out[static_cast<std::size_t>(k)] = from < kFutureSteps ? path[static_cast<std::size_t>(from)]
                                                            : Eigen::Vector2d(last + (from - kFutureSteps + 1) * step);
   }
   return out;
@@ -59,7 +59,7 @@ void ForeseenFutures::keep(double time_s, std::vector<PlannedPose> plan, const s
   time_s_ = time_s;
   plan_ = std::move(plan);
   tracks_.clear();
-  for (std::size_t i = 0; i < ids.size(); ++i) tracks_[ids[i]] = filled_track(now_m[i], xy.data() + 2 * i * kFutureSteps);
+  for (std::size_t i = 0; i < ids.size(); ++i) tracks_[ids[i]] = filled_path(now_m[i], xy.data() + 2 * i * kFutureSteps);
 }
 
 }  // namespace intentloop

@@ -17,7 +17,7 @@
 
 namespace intentloop {
 
-using FutureTrack = std::array<Eigen::Vector2d, kFutureSteps>;
+using FuturePath = std::array<Eigen::Vector2d, kFutureSteps>;
 
 /// A look-ahead's coordinate for a step in which the agent was not in the
 /// simulation (it left, or SUMO moved it off the map for a while).
@@ -35,10 +35,10 @@ struct OracleTolerances {
 /// kAbsentFromLookAhead where it was not in the simulation, filled in: between two known steps linearly,
 /// after the last known one at its last velocity (a car leaving the net drives
 /// on off it, away from every plan). `now_m` is step 0.
-FutureTrack filled_track(const Eigen::Vector2d& now_m, const double* xy);
+FuturePath filled_path(const Eigen::Vector2d& now_m, const double* xy);
 
 /// Steps 1 … 80 from now of a track foreseen `ticks` ago; past its end at its last velocity.
-FutureTrack shifted_track(const FutureTrack& track, int ticks);
+FuturePath shifted_path(const FuturePath& path, int ticks);
 
 class ForeseenFutures {
  public:
@@ -52,12 +52,12 @@ class ForeseenFutures {
   void keep(double time_s, std::vector<PlannedPose> plan, const std::vector<std::string>& ids, const std::vector<Eigen::Vector2d>& now_m,
             const std::vector<double>& xy);
   /// The agent's future from now, `ticks` after the look-ahead it was foreseen in.
-  FutureTrack future_of(const std::string& id, int ticks) const { return shifted_track(tracks_.at(id), ticks); }
+  FuturePath future_of(const std::string& id, int ticks) const { return shifted_path(tracks_.at(id), ticks); }
 
  private:
   std::optional<double> time_s_;
   std::vector<PlannedPose> plan_;
-  std::map<std::string, FutureTrack> tracks_;
+  std::map<std::string, FuturePath> tracks_;
 };
 
 }  // namespace intentloop

@@ -22,7 +22,6 @@ double mode_weight(const RatedAgent& a, const PlannerParams& p) {
 
 namespace {
 
-constexpr double kStandingSpeed_mps = 0.05;  // a standing ego is not at fault when it is hit
 
 int steps_of(double seconds) { return std::clamp(static_cast<int>(std::lround(seconds / kStepLength_s)), 1, kFutureSteps); }
 
@@ -50,27 +49,6 @@ Proposal simulate(const std::string& name, const EgoPath& path, const EgoKinemat
   return out;
 }
 
-struct Box {
-  double length_m = 0.0, width_m = 0.0;
-};
-
-// The first of the first `steps` steps at which the ego's box meets the
-// mode's at fault: the agent ahead of the ego's centre while the ego moves;
-// -1 if none.
-int first_meeting(const std::vector<PlannedPose>& plan, int steps, Box ego, const PredictedAgent& a, const Trajectory& mode, Box agent) {
-  const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(agent.length_m, agent.width_m));
-  double heading = a.heading_rad;
-  for (int k = 0; k < steps && k < static_cast<int>(plan.size()); ++k) {
-    const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
-    heading = mode_heading_rad(mode, k, heading);
-    const PlannedPose& e = plan[static_cast<std::size_t>(k)];
-    if (e.speed_mps < kStandingSpeed_mps || (xy - e.centre_m).norm() > reach_m) continue;
-    if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
-    if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, xy, heading, agent.length_m, agent.width_m)) return k;
-  }
-  return -1;
-}
-
 // nuPlan's TTC test on a proposal: from each 0.2 s step the ego moves on at
 // its speed and heading for the bound; does it meet the mode (plain boxes)?
 bool meets_within_ttc(const std::vector<PlannedPose>& plan, int steps, const EgoKinematics& ego, const PredictedAgent& a,
@@ -79,7 +57,7 @@ bool meets_within_ttc(const std::vector<PlannedPose>& plan, int steps, const Ego
   const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(a.length_m, a.width_m));
   for (int k = 0; k < steps; k += 2) {
     const PlannedPose& e = plan[static_cast<std::size_t>(k)];
-    if (e.speed_mps < kStandingSpeed_mps) continue;
+    if (e.speed_mps < kStandingEgoSpeed_mps) continue;
     const Eigen::Vector2d f(std::cos(e.heading_rad), std::sin(e.heading_rad));
     double heading = a.heading_rad;
     for (int j = 1; j <= ahead && k + j < kFutureSteps; ++j) {
@@ -124,16 +102,16 @@ bool in_the_way(const Proposal& q, int steps, const EgoKinematics& ego, const Pr
 // Risk, the contingency prefix and the TTC bound of one proposal against every agent.
 void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vector<RatedAgent>& agents, const PlannerParams& p) {
   const int steps = steps_of(p.proposal_horizon_s), prefix = steps_of(p.contingency_s);
-  const Box ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
+  const BoxSize ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
   double most = 0.0;
   for (const RatedAgent& r : agents) {
     const PredictedAgent& a = r.agent;
-    const Box box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
+    const BoxSize box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
     const double w = in_the_way(q, steps, ego, a) ? 1.0 : mode_weight(r, p);
     const bool binding = r.right_of_way == RightOfWay::ego_yields || r.committed;  // the contingency prefix holds against it
     double agent_risk = 0.0;
     for (const Trajectory& mode : a.prediction.modes) {
-      const int k = first_meeting(q.poses, steps, ego_box, a, mode, box);
+      const int k = first_box_meeting(q.poses, steps - 1, ego_box, a.heading_rad, mode, box, true);
       const double weighted = w * mode.score;
       if (k >= 0) {
         agent_risk += weighted;

@@ -77,27 +77,34 @@ double mode_heading_rad(const Trajectory& mode, int k, double standing) {
   return d.norm() > 0.005 ? std::atan2(d.y(), d.x()) : standing;
 }
 
+int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSize ego, double agent_heading_rad,
+                      const Trajectory& mode, BoxSize agent, bool skip_standing_ego) {
+  const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(agent.length_m, agent.width_m));
+  double heading = agent_heading_rad;
+  for (int k = 0; k <= last_step && k < static_cast<int>(plan.size()); ++k) {
+    const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
+    heading = mode_heading_rad(mode, k, heading);
+    const PlannedPose& e = plan[static_cast<std::size_t>(k)];
+    if (skip_standing_ego && e.speed_mps < kStandingEgoSpeed_mps) continue;
+    if ((xy - e.centre_m).norm() > reach_m) continue;
+    if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
+    if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, xy, heading, agent.length_m, agent.width_m)) return k;
+  }
+  return -1;
+}
+
 std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, const EgoKinematics& ego,
                                        const std::vector<PredictedAgent>& agents, const PlannerParams& p) {
-  const double ego_l = ego.length_m + 2.0 * p.conflict_margin_m, ego_w = ego.width_m + 2.0 * p.conflict_margin_m;
+  const BoxSize ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
   std::optional<Conflict> first;
   for (const PredictedAgent& a : agents) {
-    const double a_l = a.length_m + 2.0 * p.conflict_margin_m, a_w = a.width_m + 2.0 * p.conflict_margin_m;
-    const double reach_m = 0.5 * (std::hypot(ego_l, ego_w) + std::hypot(a_l, a_w));
+    const BoxSize box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
     for (const Trajectory& mode : a.prediction.modes) {
       if (mode.score < p.p_min) continue;
-      double heading = a.heading_rad;
       const int last = first ? first->step : static_cast<int>(plan.size()) - 1;  // only an earlier one can win
-      for (int k = 0; k <= last && k < static_cast<int>(plan.size()); ++k) {
-        const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
-        heading = mode_heading_rad(mode, k, heading);
-        const PlannedPose& e = plan[static_cast<std::size_t>(k)];
-        if ((xy - e.centre_m).norm() > reach_m) continue;
-        // Only what lies ahead of the ego then: braking cannot help against a hit from behind.
-        if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
-        if (!boxes_overlap(e.centre_m, e.heading_rad, ego_l, ego_w, xy, heading, a_l, a_w)) continue;
-        if (!first || k < first->step) first = Conflict{a.id, k, e.s_m, mode.score};
-        break;
+      const int k = first_box_meeting(plan, last, ego_box, a.heading_rad, mode, box, false);
+      if (k >= 0 && (!first || k < first->step)) {
+        first = Conflict{a.id, k, plan[static_cast<std::size_t>(k)].s_m, mode.score};
       }
     }
   }

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "common/box.hpp"
 #include "predictor/predictor.hpp"
 #include "common/time_base.hpp"
 
@@ -60,14 +61,9 @@ struct PlannerParams {
   double min_progress_m = 0.1;          ///< Below this best progress every proposal makes full progress.
 };
 
-/// The ego now: centre, heading (math convention), speed and acceleration.
-struct EgoKinematics {
-  Eigen::Vector2d centre_m = Eigen::Vector2d::Zero();
-  double heading_rad = 0.0;
-  double speed_mps = 0.0;
+/// The ego now: its box and its acceleration.
+struct EgoKinematics : BoxState {
   double accel_mps2 = 0.0;
-  double length_m = 4.5;
-  double width_m = 1.8;
 };
 
 /// The lanes ahead of the ego as one polyline with arc lengths (s = 0 at the
@@ -136,6 +132,20 @@ struct Conflict {
 
 /// A mode's heading at step k: its direction of travel, or `standing` while it barely moves.
 double mode_heading_rad(const Trajectory& mode, int k, double standing);
+
+/// Below this speed the ego stands: a standing ego is not at fault when it is hit.
+inline constexpr double kStandingEgoSpeed_mps = 0.05;
+
+/// A box's length and width as the planners test it (their margins added).
+struct BoxSize {
+  double length_m = 0.0, width_m = 0.0;
+};
+/// The first step, up to `last_step`, at which the ego's planned box meets the
+/// mode's box with the agent ahead of the ego's centre (braking cannot help
+/// against a hit from behind); -1 if none. With `skip_standing_ego` steps
+/// where the plan stands are passed over: a standing ego is not at fault.
+int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSize ego, double agent_heading_rad,
+                      const Trajectory& mode, BoxSize agent, bool skip_standing_ego);
 
 /// The earliest step at which the planned ego box, grown by the margin, meets
 /// the box of any mode with probability ≥ p_min, ahead of the ego's centre (a

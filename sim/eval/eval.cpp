@@ -222,7 +222,7 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
   // Figures: fast vehicles with a deviation, at least 5 s apart.
   for (std::size_t i = 0; i < ds.samples.size() && out.example_scenes.size() < options.example_scenes; ++i) {
     const Sample& s = ds.samples[i];
-    if (s.agent_class != AgentClass::vehicle || !std::isfinite(out.scores[i].deviation_m) || s.track.history.back().speed_mps <= 4.0) continue;
+    if (s.agent_class != AgentClass::vehicle || !std::isfinite(out.scores[i].deviation_m) || s.past.states.back().speed_mps <= 4.0) continue;
     if (!out.example_scenes.empty() && s.time_s <= ds.samples[out.example_scenes.back()].time_s + 5.0) continue;
     out.example_scenes.push_back(i);
   }

@@ -11,7 +11,7 @@
 
 #include "bridge/metrics/scoring.hpp"
 #include "bridge/sumo/sumo_net.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/eval/eval.hpp"
 #include "sim/traffic/violations/injector.hpp"
 
@@ -24,7 +24,7 @@ class LiveScorer {
 
   /// A prediction of `agent` made at `tick` (time × 10), to score once its future is known.
   void expect(std::int64_t tick, const std::string& agent, TargetPrediction prediction);
-  /// Scores the samples whose futures are complete (TrackStore::take_ready)
+  /// Scores the samples whose futures are complete (SampleCutter::take_ready)
   /// and that a prediction waits for; the others are dropped.
   void take(std::vector<Sample> all_ready);
 

@@ -16,7 +16,7 @@
 #include "bridge/dds/messages.hpp"
 #include "bridge/metrics/scoring.hpp"
 #include "bridge/sumo/sumo_net.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "predictor/intents/static_intents.hpp"
 #include "sim/traffic/corner_speed.hpp"
 #include "sim/eval/eval.hpp"
@@ -157,7 +157,7 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
   std::unique_ptr<TickPredictor> predictor;
   if (options.transport == Transport::inproc) predictor = std::make_unique<InprocPredictor>(net.graph, statics, options);
   else predictor = std::make_unique<DdsPredictor>(net, run_id, options);
-  TrackStore store({.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s, .warmup_s = scenario.warmup_s,
+  SampleCutter store({.step_length_s = scenario.step_length_s, .sample_every_s = options.tick_s, .warmup_s = scenario.warmup_s,
                     .end_s = scenario.duration_s, .seed = seed});
   std::unique_ptr<ViolationInjector> injector;
   if (scenario.violations.any()) injector = std::make_unique<ViolationInjector>(scenario.violations, net, seed, scenario.step_length_s);

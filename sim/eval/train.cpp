@@ -44,7 +44,7 @@ TrainingScene training_scene(const Dataset& ds, const std::vector<std::size_t>& 
   for (std::size_t i : members) {
     const Sample* s = &ds.samples[i];
     ts.futures[index.at(s->agent_id)] = future_of(s->future, s->future_valid);
-    for (const NeighbourTrack& nb : s->neighbours) ts.futures[index.at(nb.id)] = future_of(nb.future().states, nb.future().valid);
+    for (const Neighbour& nb : s->neighbours) ts.futures[index.at(nb.id)] = future_of(nb.future().states, nb.future().valid);
   }
   return ts;
 }

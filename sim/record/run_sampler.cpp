@@ -33,7 +33,7 @@ RunSamples with_signal_links(const SumoNet& net) {
 
 }  // namespace
 
-RunSampler::RunSampler(const SumoNet& net, DatasetWriter& writer, DeviationLabeller& deviations, const TrackStoreParams& store,
+RunSampler::RunSampler(const SumoNet& net, DatasetWriter& writer, DeviationLabeller& deviations, const SampleCutterParams& store,
                        std::uint16_t run, std::string context)
     : net_(net),
       writer_(writer),

@@ -23,7 +23,7 @@
 #include "bridge/data/dataset.hpp"
 #include "bridge/metrics/scoring.hpp"
 #include "bridge/sumo/sumo_net.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/traffic/violations/injector.hpp"
 
 namespace intentloop {
@@ -47,7 +47,7 @@ class RunSampler {
   /// `net`, `writer` and `deviations` must outlive the sampler; only its
   /// thread uses `writer` and `deviations` until finish(). `context` (the
   /// scenario file and seed) begins the message of a bad frame's error.
-  RunSampler(const SumoNet& net, DatasetWriter& writer, DeviationLabeller& deviations, const TrackStoreParams& store,
+  RunSampler(const SumoNet& net, DatasetWriter& writer, DeviationLabeller& deviations, const SampleCutterParams& store,
              std::uint16_t run, std::string context);
   ~RunSampler();
   RunSampler(const RunSampler&) = delete;
@@ -93,7 +93,7 @@ class RunSampler {
   const std::uint16_t run_;
   const std::string context_;
   const SampleSchedule schedule_;  // the store's, apart: the simulation thread reads it, store_ is this thread's
-  TrackStore store_;
+  SampleCutter store_;
   RunSamples out_;
   std::unordered_map<std::string, std::vector<double>> sumo_collisions_s_;  ///< Per agent, ascending.
 

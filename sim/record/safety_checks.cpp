@@ -44,7 +44,7 @@ std::vector<SafetyEvent> check_safety(const Frame& frame, const LaneGraph& graph
         if (j <= i) continue;  // each pair once (agents are sorted by id, so agent < other)
         const AgentState& b = agents[j];
         if (!params.pedestrian_pairs && a.agent_class == AgentClass::pedestrian && b.agent_class == AgentClass::pedestrian) continue;
-        if (boxes_overlap(a.centre_m, a.heading_rad, a.length_m, a.width_m, b.centre_m, b.heading_rad, b.length_m, b.width_m)) {
+        if (boxes_overlap(a, b)) {
           events.push_back({frame.time_s, SafetyEventType::collision, a.id, b.id});
         }
       }

@@ -31,8 +31,8 @@ Sample constant_velocity_sample() {
     return r;
   };
   for (int i = 0; i < kHistorySteps; ++i) {
-    s.track.history[static_cast<std::size_t>(i)] = state(0.1 * (i - 10));
-    s.track.history_valid[static_cast<std::size_t>(i)] = 1;
+    s.past.states[static_cast<std::size_t>(i)] = state(0.1 * (i - 10));
+    s.past.valid[static_cast<std::size_t>(i)] = 1;
   }
   for (int i = 0; i < kFutureSteps; ++i) {
     s.future[static_cast<std::size_t>(i)] = state(0.1 * (i + 1));
@@ -61,12 +61,12 @@ TEST(Scoring, CtraFollowsATurn) {
   Sample s;
   for (int i = 0; i < kHistorySteps; ++i) {
     const double t = 0.1 * (i - 10), h = 0.2 * t;
-    StateRow& r = s.track.history[static_cast<std::size_t>(i)];
+    StateRow& r = s.past.states[static_cast<std::size_t>(i)];
     r.x_m = static_cast<float>(40.0 * std::sin(h));
     r.y_m = static_cast<float>(40.0 * (1 - std::cos(h)));
     r.heading_rad = static_cast<float>(h);
     r.speed_mps = 8.0f;
-    s.track.history_valid[static_cast<std::size_t>(i)] = 1;
+    s.past.valid[static_cast<std::size_t>(i)] = 1;
   }
   const auto ctra = predict_alone(*make_ctra(), history_of(s)).modes[0].xy.back();
   const double h8 = 0.2 * 8.0;

@@ -24,7 +24,7 @@
 #include "common/math_util.hpp"
 #include "bridge/data/state_tracks.hpp"
 #include "bridge/sumo/sumo_session.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/record/record.hpp"
 #include "sim/record/run_sampler.hpp"
 #include "sim/scenario/scenario.hpp"
@@ -68,7 +68,7 @@ class Bridge : public ::testing::Test {
   }
 };
 
-inline TrackStoreParams store_params(const CompiledScenario& c) {
+inline SampleCutterParams store_params(const CompiledScenario& c) {
   return {.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .warmup_s = c.warmup_s, .end_s = c.duration_s,
           .seed = c.seed};
 }
@@ -84,7 +84,7 @@ inline std::vector<Frame> run_frames(const CompiledScenario& c, SumoBackend back
 
 // What a track store cuts from `frames`, in order.
 inline std::vector<Sample> cut_samples(const CompiledScenario& c, std::span<const Frame> frames) {
-  TrackStore store(store_params(c));
+  SampleCutter store(store_params(c));
   std::vector<Sample> all;
   for (const Frame& f : frames) {
     store.push(f);
@@ -95,9 +95,9 @@ inline std::vector<Sample> cut_samples(const CompiledScenario& c, std::span<cons
 
 inline std::vector<Sample> run_samples(const CompiledScenario& c, SumoBackend backend) { return cut_samples(c, run_frames(c, backend)); }
 
-// Field by field: Track has padding bytes that memcmp would compare.
-inline bool same_track(const Track& a, const Track& b) {
-  return std::memcmp(a.history.data(), b.history.data(), sizeof(a.history)) == 0 && a.history_valid == b.history_valid;
+// Field by field: Past has padding bytes that memcmp would compare.
+inline bool same_past(const Past& a, const Past& b) {
+  return std::memcmp(a.states.data(), b.states.data(), sizeof(a.states)) == 0 && a.valid == b.valid;
 }
 
 inline void expect_same(const Sample& a, const Sample& b) {
@@ -106,14 +106,14 @@ inline void expect_same(const Sample& a, const Sample& b) {
   EXPECT_EQ(a.vclass, b.vclass);
   EXPECT_DOUBLE_EQ(a.time_s, b.time_s);
   EXPECT_EQ(a.lane_id, b.lane_id);
-  EXPECT_TRUE(same_track(a.track, b.track)) << a.agent_id;
+  EXPECT_TRUE(same_past(a.past, b.past)) << a.agent_id;
   EXPECT_EQ(std::memcmp(a.future.data(), b.future.data(), sizeof(a.future)), 0) << a.agent_id;
   EXPECT_EQ(a.future_valid, b.future_valid);
   ASSERT_EQ(a.neighbours.size(), b.neighbours.size());
   for (std::size_t i = 0; i < a.neighbours.size(); ++i) {
     EXPECT_EQ(a.neighbours[i].id, b.neighbours[i].id);
     EXPECT_EQ(a.neighbours[i].vclass, b.neighbours[i].vclass);
-    EXPECT_TRUE(same_track(a.neighbours[i].track(), b.neighbours[i].track())) << a.neighbours[i].id;
+    EXPECT_TRUE(same_past(a.neighbours[i].past(), b.neighbours[i].past())) << a.neighbours[i].id;
     const Future &fa = a.neighbours[i].future(), &fb = b.neighbours[i].future();
     EXPECT_EQ(std::memcmp(fa.states.data(), fb.states.data(), sizeof(fa.states)), 0) << a.neighbours[i].id;
     EXPECT_EQ(fa.valid, fb.valid) << a.neighbours[i].id;

@@ -27,7 +27,7 @@
 #include "common/math_util.hpp"
 #include "bridge/data/state_tracks.hpp"
 #include "bridge/sumo/sumo_session.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/record/record.hpp"
 #include "sim/record/run_sampler.hpp"
 #include "sim/scenario/scenario.hpp"
@@ -103,7 +103,7 @@ TEST_F(Bridge, DatasetReadsBackEqualToTheSamples) {
   for (const Sample& s : ds.samples) target[{s.time_s, s.agent_id}] = &s;
   std::size_t compared = 0, young_with_future = 0;
   for (const Sample& s : ds.samples) {
-    for (const NeighbourTrack& nb : s.neighbours) {
+    for (const Neighbour& nb : s.neighbours) {
       const auto it = target.find({s.time_s, nb.id});
       if (it == target.end()) {
         young_with_future += nb.future().valid[0];

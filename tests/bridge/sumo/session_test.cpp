@@ -27,7 +27,7 @@
 #include "common/math_util.hpp"
 #include "bridge/data/state_tracks.hpp"
 #include "bridge/sumo/sumo_session.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/record/record.hpp"
 #include "sim/record/run_sampler.hpp"
 #include "sim/scenario/scenario.hpp"
@@ -50,10 +50,10 @@ TEST_F(Bridge, BothBackendsGiveIdenticalSamples) {
   bool pedestrian = false;
   for (const Sample& s : embedded) {
     EXPECT_EQ(s.vclass, s.agent_class == AgentClass::pedestrian ? "pedestrian" : "passenger") << s.agent_id;
-    for (const NeighbourTrack& nb : s.neighbours) EXPECT_FALSE(nb.vclass.empty()) << nb.id;
+    for (const Neighbour& nb : s.neighbours) EXPECT_FALSE(nb.vclass.empty()) << nb.id;
     if (s.agent_class != AgentClass::pedestrian) continue;
     pedestrian = true;
-    EXPECT_LT(s.track.history.back().speed_mps, 3.0f);
+    EXPECT_LT(s.past.states.back().speed_mps, 3.0f);
   }
   EXPECT_TRUE(pedestrian);
 }
@@ -67,7 +67,7 @@ double largest_sideways_step_m(const std::vector<Sample>& samples) {
   double largest = 0.0;
   for (const Sample& s : samples) {
     if (s.agent_class != AgentClass::vehicle) continue;
-    std::vector<StateRow> states(s.track.history.begin(), s.track.history.end());
+    std::vector<StateRow> states(s.past.states.begin(), s.past.states.end());
     for (int i = 0; i < kFutureSteps && s.future_valid[static_cast<std::size_t>(i)]; ++i) states.push_back(s.future[static_cast<std::size_t>(i)]);
     for (std::size_t i = 1; i < states.size(); ++i) {
       const double h = states[i - 1].heading_rad;
@@ -154,8 +154,8 @@ TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {
   // Valid steps come first, then only invalid ones.
   for (int i = 0; i < kFutureSteps; ++i) EXPECT_EQ(late->future_valid[static_cast<std::size_t>(i)], i < valid ? 1 : 0);
   // While valid, the car moves at 10 m/s along +x.
-  EXPECT_NEAR(late->future[9].x_m - late->track.history.back().x_m, 10.0, 0.05);
-  EXPECT_NEAR(late->track.history.back().heading_rad, 0.0, 1e-6);
+  EXPECT_NEAR(late->future[9].x_m - late->past.states.back().x_m, 10.0, 0.05);
+  EXPECT_NEAR(late->past.states.back().heading_rad, 0.0, 1e-6);
 }
 
 TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
@@ -175,7 +175,7 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
   const CompiledScenario c = build_scenario(load_scenario(scenario), 1, cache());
   for (const SumoBackend backend : {SumoBackend::libsumo, SumoBackend::libtraci}) {
     auto session = open_session(c.sumocfg, {.backend = backend});
-    TrackStore store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .end_s = c.duration_s});
+    SampleCutter store({.step_length_s = c.step_length_s, .sample_every_s = c.sample_every_s, .end_s = c.duration_s});
     std::vector<Sample> waiter;
     double teleport_s = -1, before_x_m = 0, after_x_m = 0;
     const auto steps = static_cast<int>(std::lround(c.duration_s / c.step_length_s));
@@ -196,14 +196,14 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
     int ended = 0, restarted = 0;
     for (const Sample& s : waiter) {
       // Consecutive valid states are one 0.1 s step of a car at most 13.89 m/s apart.
-      float last_x = s.track.history.back().x_m;
+      float last_x = s.past.states.back().x_m;
       for (int i = 0; i < kFutureSteps; ++i) {
         if (!s.future_valid[static_cast<std::size_t>(i)]) continue;
         EXPECT_LT(std::abs(s.future[static_cast<std::size_t>(i)].x_m - last_x), 1.5) << s.time_s << " step " << i;
         last_x = s.future[static_cast<std::size_t>(i)].x_m;
       }
       for (int i = 1; i < kHistorySteps; ++i) {
-        EXPECT_LT(std::abs(s.track.history[static_cast<std::size_t>(i)].x_m - s.track.history[static_cast<std::size_t>(i - 1)].x_m), 1.5);
+        EXPECT_LT(std::abs(s.past.states[static_cast<std::size_t>(i)].x_m - s.past.states[static_cast<std::size_t>(i - 1)].x_m), 1.5);
       }
       if (s.time_s < teleport_s && s.time_s + 8.0 > teleport_s) {
         ++ended;
@@ -211,7 +211,7 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
       }
       if (s.time_s > teleport_s) {
         ++restarted;
-        EXPECT_GE(s.track.history.front().x_m, after_x_m - 1e-3);
+        EXPECT_GE(s.past.states.front().x_m, after_x_m - 1e-3);
       }
     }
     EXPECT_GE(ended, 7);

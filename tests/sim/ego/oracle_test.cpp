@@ -22,14 +22,14 @@ TEST(Oracle, AbsentStepsAreFilledBetweenKnownOnesAndAfterTheLastAtItsVelocity) {
     xy[2 * (k - 1)] = k;
     xy[2 * (k - 1) + 1] = 0.0;
   }
-  const FutureTrack t = filled_track(Eigen::Vector2d::Zero(), xy.data());
+  const FuturePath t = filled_path(Eigen::Vector2d::Zero(), xy.data());
   for (int k = 1; k <= kFutureSteps; ++k) EXPECT_NEAR(t[static_cast<std::size_t>(k - 1)].x(), k, 1e-12) << "step " << k;
   // Never in the simulation after now: it stays where it is.
   const std::vector<double> none(2 * kFutureSteps, std::nan(""));
-  const FutureTrack standing = filled_track(Eigen::Vector2d(3.0, 4.0), none.data());
+  const FuturePath standing = filled_path(Eigen::Vector2d(3.0, 4.0), none.data());
   EXPECT_EQ(standing.back(), Eigen::Vector2d(3.0, 4.0));
   // Shifted by 5 ticks: step k is old step k + 5, and past the end it goes on at its last velocity.
-  const FutureTrack later = shifted_track(t, 5);
+  const FuturePath later = shifted_path(t, 5);
   EXPECT_NEAR(later[0].x(), 6.0, 1e-12);
   EXPECT_NEAR(later.back().x(), 85.0, 1e-12);
 }

@@ -50,7 +50,7 @@ RatedAgent entering_the_lane(double ahead_m, RightOfWay row, bool committed) {
   return {a, row, committed};
 }
 
-const EgoKinematics kMoving{Eigen::Vector2d::Zero(), 0.0, 10.0, 0.0, 4.5, 1.8};
+const EgoKinematics kMoving{{Eigen::Vector2d::Zero(), 0.0, 10.0, 4.5, 1.8}, 0.0};
 
 TEST(PdmPlanner, ModesWithinTheRiskBudgetAreIgnoredAndOneAboveItIsNot) {
   PlannerParams p;
@@ -113,7 +113,7 @@ TEST(PdmPlanner, AModeMetWithinTwoSecondsOnEveryProposalBrakesAsHardAsTheJerkAll
 
 TEST(PdmPlanner, AStandingEgoHitByAModeIsNotAtFaultAndAFreeRoadGoesAtFullSpeed) {
   PlannerParams p;
-  const EgoKinematics standing{Eigen::Vector2d::Zero(), 0.0, 0.0, 0.0, 4.5, 1.8};
+  const EgoKinematics standing{{Eigen::Vector2d::Zero(), 0.0, 0.0, 4.5, 1.8}, 0.0};
   const PdmDecision free_road = pdm_tick(straight_path(), standing, std::nullopt, {}, p);
   EXPECT_EQ(free_road.chosen, free_road.proposals.size() - 1);
   EXPECT_GT(free_road.command.accel_mps2, 0.0);

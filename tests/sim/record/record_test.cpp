@@ -27,7 +27,7 @@
 #include "common/math_util.hpp"
 #include "bridge/data/state_tracks.hpp"
 #include "bridge/sumo/sumo_session.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/record/record.hpp"
 #include "sim/record/run_sampler.hpp"
 #include "sim/scenario/scenario.hpp"

@@ -27,7 +27,7 @@
 #include "common/math_util.hpp"
 #include "bridge/data/state_tracks.hpp"
 #include "bridge/sumo/sumo_session.hpp"
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 #include "sim/record/record.hpp"
 #include "sim/record/run_sampler.hpp"
 #include "sim/scenario/scenario.hpp"
@@ -39,7 +39,7 @@ namespace intentloop {
 namespace {
 using test::ScratchDir;
 
-TEST_F(Bridge, TheSamplerThreadWritesWhatTheTrackStoreCutsWithTheLabelsOfTheirStep) {
+TEST_F(Bridge, TheSamplerThreadWritesWhatTheSampleCutterCutsWithTheLabelsOfTheirStep) {
   const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
   const SumoNet net = load_sumo_net(c.net_file);
   const std::vector<Frame> frames = run_frames(c);

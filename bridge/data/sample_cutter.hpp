@@ -1,5 +1,5 @@
 #pragma once
-// Per-agent histories of sampled states (a deque per agent), cut into training/scoring samples:
+// Per-agent logs of sampled states (a deque per agent), cut into training/scoring samples:
 // one target agent at time t with 11 history steps (t - 1.0 s … t), 80 future
 // steps (t + 0.1 s … t + 8.0 s) and the other agents' histories within a radius.
 
@@ -28,9 +28,10 @@ inline constexpr int kStateFields = 9;
 inline constexpr std::array<const char*, kStateFields> kStateFieldNames = {
     "x_m", "y_m", "heading_rad", "vx_mps", "vy_mps", "speed_mps", "accel_mps2", "length_m", "width_m"};
 
-struct Track {
-  std::array<StateRow, kHistorySteps> history{};
-  std::array<std::uint8_t, kHistorySteps> history_valid{};
+/// An agent's states t - 1.0 s … t: what a prediction at t sees of it.
+struct Past {
+  std::array<StateRow, kHistorySteps> states{};
+  std::array<std::uint8_t, kHistorySteps> valid{};
 };
 
 /// An agent's future after t: t + 0.1 s … t + 8.0 s.
@@ -41,16 +42,16 @@ struct Future {
 
 /// Another agent present at a sample's time. Its states are shared by every
 /// sample that sees it at that time, so a scene holds them once.
-struct NeighbourTrack {
+struct Neighbour {
   std::string id;
   AgentClass agent_class = AgentClass::vehicle;
   std::string vclass;  ///< SUMO's vehicle class; "pedestrian" for persons.
   struct States {
-    Track track;    ///< History t - 1.0 s … t, with validity.
+    Past past;      ///< t - 1.0 s … t, with validity.
     Future future;  ///< For the dense-prediction loss and the overlap rate.
   };
   std::shared_ptr<const States> states;
-  const Track& track() const { return states->track; }
+  const Past& past() const { return states->past; }
   const Future& future() const { return states->future; }
 };
 
@@ -61,10 +62,10 @@ struct Sample {
   double time_s = 0.0;
   std::uint64_t seed = 0;
   std::string lane_id;  ///< At t.
-  Track track;
+  Past past;
   std::array<StateRow, kFutureSteps> future{};
   std::array<std::uint8_t, kFutureSteps> future_valid{};  ///< 0 where the agent has left the simulation.
-  std::vector<NeighbourTrack> neighbours;                  ///< Sorted by id.
+  std::vector<Neighbour> neighbours;                  ///< Sorted by id.
   // Labels (bridge/data/DATASET.md).
   ViolationType violation = ViolationType::none;  ///< Injected violation whose behaviour lies in (t, t + 8 s].
   ViolationPhase violation_phase = ViolationPhase::none;  ///< Which behaviour (the earliest in the window).
@@ -75,7 +76,7 @@ struct Sample {
   bool sumo_contact = false;
 };
 
-struct TrackStoreParams {
+struct SampleCutterParams {
   double step_length_s = 0.1;
   double sample_every_s = 1.0;
   double warmup_s = 0.0;
@@ -90,7 +91,7 @@ struct TrackStoreParams {
 class SampleSchedule {
  public:
   /// Throws std::invalid_argument for a step length that is not positive.
-  explicit SampleSchedule(const TrackStoreParams& params);
+  explicit SampleSchedule(const SampleCutterParams& params);
   bool is_sample_step(std::int64_t step) const;
   /// Whether the frame of `step` completes the samples at step - kFutureSteps.
   bool completes_samples(std::int64_t step) const { return is_sample_step(step - kFutureSteps); }
@@ -107,9 +108,9 @@ class SampleSchedule {
 /// Consumes frames in step order and emits each sample as soon as its future
 /// window has been simulated. Samples at one time come out sorted by agent id,
 /// so the output is deterministic.
-class TrackStore {
+class SampleCutter {
  public:
-  explicit TrackStore(TrackStoreParams params);
+  explicit SampleCutter(SampleCutterParams params);
 
   /// Adds a frame. Throws std::invalid_argument naming the agent for a non-finite
   /// state, and for frames out of step order.
@@ -131,22 +132,22 @@ class TrackStore {
     std::string lane_id;
     std::uint32_t segment;  ///< Teleports so far: a history or future spans one segment only.
   };
-  struct AgentTrack {
+  struct AgentLog {
     AgentClass agent_class = AgentClass::vehicle;
     std::string vclass;
     std::deque<Entry> entries;  // consecutive steps are not guaranteed: SUMO may teleport agents away and back
     std::uint32_t segment = 0;
   };
 
-  static const Entry* at(const AgentTrack& t, std::int64_t step);
+  static const Entry* at(const AgentLog& t, std::int64_t step);
   // The states of `now`'s segment around it: a teleport ends a future and starts a history.
-  static Track history_of(const AgentTrack& t, const Entry& now);
-  static Future future_of(const AgentTrack& t, const Entry& now);
+  static Past past_of(const AgentLog& t, const Entry& now);
+  static Future future_of(const AgentLog& t, const Entry& now);
 
-  TrackStoreParams params_;
+  SampleCutterParams params_;
   SampleSchedule schedule_;
   std::int64_t last_step_ = -1;
-  std::map<std::string, AgentTrack> tracks_;
+  std::map<std::string, AgentLog> logs_;
   std::vector<Sample> ready_;
 };
 

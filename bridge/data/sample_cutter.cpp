@@ -1,4 +1,4 @@
-#include "bridge/data/track_store.hpp"
+#include "bridge/data/sample_cutter.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -27,9 +27,9 @@ void check_finite(const AgentState& a, double time_s) {
 
 }  // namespace
 
-SampleSchedule::SampleSchedule(const TrackStoreParams& params)
+SampleSchedule::SampleSchedule(const SampleCutterParams& params)
     : step_length_s_(params.step_length_s), end_s_(params.end_s) {
-  if (!(step_length_s_ > 0.0)) throw std::invalid_argument("TrackStore: step length must be positive");
+  if (!(step_length_s_ > 0.0)) throw std::invalid_argument("SampleCutter: step length must be positive");
   every_steps_ = std::max<std::int64_t>(1, std::llround(params.sample_every_s / step_length_s_));
   warmup_steps_ = std::llround(params.warmup_s / step_length_s_);
 }
@@ -39,9 +39,9 @@ bool SampleSchedule::is_sample_step(std::int64_t step) const {
          static_cast<double>(step + kFutureSteps) * step_length_s_ <= end_s_ + 1e-9;
 }
 
-TrackStore::TrackStore(TrackStoreParams params) : params_(params), schedule_(params) {}
+SampleCutter::SampleCutter(SampleCutterParams params) : params_(params), schedule_(params) {}
 
-const TrackStore::Entry* TrackStore::at(const AgentTrack& t, std::int64_t step) {
+const SampleCutter::Entry* SampleCutter::at(const AgentLog& t, std::int64_t step) {
   // Entries are almost always consecutive steps: try the direct index first.
   if (!t.entries.empty()) {
     const std::int64_t guess = step - t.entries.front().step;
@@ -70,16 +70,16 @@ void visit_steps(const Entries& entries, std::int64_t first, int count, std::uin
 
 }  // namespace
 
-Track TrackStore::history_of(const AgentTrack& t, const Entry& now) {
-  Track track;
+Past SampleCutter::past_of(const AgentLog& t, const Entry& now) {
+  Past past;
   visit_steps(t.entries, now.step - (kHistorySteps - 1), kHistorySteps, now.segment, [&](std::size_t i, const StateRow& row) {
-    track.history[i] = row;
-    track.history_valid[i] = 1;
+    past.states[i] = row;
+    past.valid[i] = 1;
   });
-  return track;
+  return past;
 }
 
-Future TrackStore::future_of(const AgentTrack& t, const Entry& now) {
+Future SampleCutter::future_of(const AgentLog& t, const Entry& now) {
   Future f;
   visit_steps(t.entries, now.step + 1, kFutureSteps, now.segment, [&](std::size_t i, const StateRow& row) {
     f.states[i] = row;
@@ -88,19 +88,19 @@ Future TrackStore::future_of(const AgentTrack& t, const Entry& now) {
   return f;
 }
 
-void TrackStore::push(const Frame& frame) {
+void SampleCutter::push(const Frame& frame) {
   if (frame.step <= last_step_) {
-    throw std::invalid_argument("TrackStore: frame step " + std::to_string(frame.step) + " after step " +
+    throw std::invalid_argument("SampleCutter: frame step " + std::to_string(frame.step) + " after step " +
                                 std::to_string(last_step_));
   }
   last_step_ = frame.step;
   // Agents come sorted by id, as the tracks are: one walk finds them all.
-  auto walk = tracks_.begin();
+  auto walk = logs_.begin();
   for (const AgentState& a : frame.agents) {
     check_finite(a, frame.time_s);
-    while (walk != tracks_.end() && walk->first < a.id) ++walk;
-    if (walk == tracks_.end() || walk->first != a.id) walk = tracks_.try_emplace(walk, a.id);
-    AgentTrack& t = walk->second;
+    while (walk != logs_.end() && walk->first < a.id) ++walk;
+    if (walk == logs_.end() || walk->first != a.id) walk = logs_.try_emplace(walk, a.id);
+    AgentLog& t = walk->second;
     t.agent_class = a.agent_class;
     if (t.vclass != a.vclass) t.vclass = a.vclass;  // compared first: assigning every step would copy
     if (a.teleported && !t.entries.empty()) ++t.segment;
@@ -108,10 +108,10 @@ void TrackStore::push(const Frame& frame) {
   }
   // Keep just what a sample still needs: its history and its whole future.
   const std::int64_t horizon = kHistorySteps + kFutureSteps + 1;
-  for (auto it = tracks_.begin(); it != tracks_.end();) {
+  for (auto it = logs_.begin(); it != logs_.end();) {
     auto& entries = it->second.entries;
     while (!entries.empty() && entries.front().step < frame.step - horizon) entries.pop_front();
-    if (entries.empty()) it = tracks_.erase(it);
+    if (entries.empty()) it = logs_.erase(it);
     else ++it;
   }
 
@@ -122,27 +122,27 @@ void TrackStore::push(const Frame& frame) {
   }
 }
 
-std::vector<Sample> TrackStore::take_ready() { return std::exchange(ready_, {}); }
+std::vector<Sample> SampleCutter::take_ready() { return std::exchange(ready_, {}); }
 
-std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
+std::vector<Sample> SampleCutter::samples_at(std::int64_t step) const {
   // Everyone present at `step`, with their history computed once: each is both
   // a candidate target and a neighbour of the others.
   struct Present {
     const std::string* id;
-    const AgentTrack* track;
+    const AgentLog* log;
     const Entry* now;
-    std::shared_ptr<NeighbourTrack::States> states;
+    std::shared_ptr<Neighbour::States> states;
     bool full;
   };
   std::vector<Present> present;
-  present.reserve(tracks_.size());
-  for (const auto& [id, t] : tracks_) {  // std::map: sorted by id
+  present.reserve(logs_.size());
+  for (const auto& [id, t] : logs_) {  // std::map: sorted by id
     const Entry* now = at(t, step);
     if (now == nullptr) continue;
-    auto states = std::make_shared<NeighbourTrack::States>();
-    states->track = history_of(t, *now);
+    auto states = std::make_shared<Neighbour::States>();
+    states->past = past_of(t, *now);
     states->future = future_of(t, *now);
-    const auto& valid = states->track.history_valid;
+    const auto& valid = states->past.valid;
     const bool full = std::find(valid.begin(), valid.end(), 0) == valid.end();
     present.push_back({&id, &t, now, std::move(states), full});
   }
@@ -153,19 +153,19 @@ std::vector<Sample> TrackStore::samples_at(std::int64_t step) const {
     if (!p.full) continue;
     Sample& s = out.emplace_back();
     s.agent_id = *p.id;
-    s.agent_class = p.track->agent_class;
-    s.vclass = p.track->vclass;
+    s.agent_class = p.log->agent_class;
+    s.vclass = p.log->vclass;
     s.time_s = schedule_.time_s(step);
     s.seed = params_.seed;
     s.lane_id = p.now->lane_id;
-    s.track = p.states->track;
+    s.past = p.states->past;
     s.future = p.states->future.states;
     s.future_valid = p.states->future.valid;
     for (const Present& o : present) {
       if (&o == &p) continue;
       const double dx = o.now->row.x_m - p.now->row.x_m, dy = o.now->row.y_m - p.now->row.y_m;
       if (dx * dx + dy * dy > radius_sq) continue;
-      s.neighbours.push_back({*o.id, o.track->agent_class, o.track->vclass, o.states});
+      s.neighbours.push_back({*o.id, o.log->agent_class, o.log->vclass, o.states});
     }
   }
   return out;
