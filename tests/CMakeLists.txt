@@ -113,12 +113,12 @@ set_tests_properties(Layout.AnUpwardIncludeFailsTheCheck PROPERTIES
 
 # The parsers fuzzed briefly on their corpora (tests/fuzz/README.md): clang's
 # libFuzzer against this build's libraries, so not in the sanitizer build
-# (two ASan runtimes). The dataset harness is left out: on raw bytes it finds
-# HDF5's own faults (the README).
+# (two ASan runtimes). The raw-bytes dataset harness is left out: it finds
+# HDF5's own faults (the README); the structure-aware one runs.
 if(NOT INTENTLOOP_SANITIZE)
-  add_test(NAME Fuzz.TheNetScenarioAndMessageParsersSurviveTheirFuzzers
-    COMMAND ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh --seconds 5 --only net,scenario,messages)
-  set_tests_properties(Fuzz.TheNetScenarioAndMessageParsersSurviveTheirFuzzers PROPERTIES
+  add_test(NAME Fuzz.TheNetScenarioMessageAndDatasetParsersSurviveTheirFuzzers
+    COMMAND ${PROJECT_SOURCE_DIR}/tests/fuzz/run.sh --seconds 5 --only net,scenario,messages,dataset_fields)
+  set_tests_properties(Fuzz.TheNetScenarioMessageAndDatasetParsersSurviveTheirFuzzers PROPERTIES
     LABELS fuzz ENVIRONMENT "BUILD=${CMAKE_BINARY_DIR};SUMO_HOME=${INTENTLOOP_SUMO_HOME_DEFAULT}" TIMEOUT 900)
 endif()
 

@@ -438,6 +438,10 @@ namespace {
 
 using namespace hdf5;
 
+// Whether rows begin … begin + count - 1 lie within `size` rows, tested so
+// that a damaged begin near 2^64 cannot wrap the sum round.
+bool fits(std::uint64_t begin, std::uint64_t count, std::uint64_t size) { return begin <= size && count <= size - begin; }
+
 class Reader {
  public:
   explicit Reader(const std::filesystem::path& path) : path_(path.string()) {
@@ -604,7 +608,7 @@ class Reader {
     const auto counts = numbers<std::uint32_t>("signal_times/state_count", H5T_NATIVE_UINT32, 1, times.size());
     const auto states = numbers<std::uint8_t>("signal_states", H5T_NATIVE_UINT8, 1);
     for (std::size_t i = 0; i < times.size(); ++i) {
-      if (t_runs[i] >= runs || counts[i] != out[t_runs[i]].links.size() || begins[i] + counts[i] > states.size()) {
+      if (t_runs[i] >= runs || counts[i] != out[t_runs[i]].links.size() || !fits(begins[i], counts[i], states.size())) {
         throw std::runtime_error(path_ + ": signal_times row " + std::to_string(i) + " does not fit its run's links or /signal_states");
       }
       DatasetSignals& s = out[t_runs[i]];
@@ -613,6 +617,10 @@ class Reader {
     }
     return out;
   }
+
+  // A step beyond any recording (a year of 1 ms steps): steps are checked
+  // against it before they are subtracted, so damaged ones cannot overflow.
+  static constexpr std::int64_t kLastStep = std::int64_t{1} << 40;
 
   // Every /agents row, with its states: a window of its track in /states.
   // `times_s` is agents/time_s, which each row's step must match.
@@ -630,14 +638,18 @@ class Reader {
     const auto states = numbers<StateRow>("states", H5T_NATIVE_FLOAT, 1);  // one StateRow (9 floats) per row
     const auto valid = numbers<std::uint8_t>("state_valid", H5T_NATIVE_UINT8, 1, states.size());
     for (std::size_t k = 0; k < track_ids.size(); ++k) {
-      if (begins[k] + counts[k] > states.size()) {
+      if (!fits(begins[k], counts[k], states.size())) {
         throw std::runtime_error(path_ + ": tracks row " + std::to_string(k) + " runs past /states");
+      }
+      if (firsts[k] < 0 || firsts[k] > kLastStep) {
+        throw std::runtime_error(path_ + ": tracks/first_step[" + std::to_string(k) + "] is " + std::to_string(firsts[k]) +
+                                 ", not a step from 0 to " + std::to_string(kLastStep));
       }
     }
     std::vector<Neighbour> out(n);
     for (std::size_t j = 0; j < n; ++j) {
       if (classes[j] > 2) throw std::runtime_error(path_ + ": agents/class[" + std::to_string(j) + "] is not 0, 1 or 2");
-      if (steps[j] != std::llround(times_s[j] / step_length_s)) {
+      if (steps[j] < 0 || steps[j] > kLastStep || steps[j] != std::llround(times_s[j] / step_length_s)) {
         throw std::runtime_error(path_ + ": agents/step[" + std::to_string(j) + "] is " + std::to_string(steps[j]) +
                                  ", not the step of agents/time_s (" + std::to_string(times_s[j]) + " s)");
       }
@@ -731,7 +743,7 @@ Dataset read_dataset(const std::filesystem::path& path, bool with_neighbours) {
     s.future = agents[row].future().states;
     s.future_valid = agents[row].future().valid;
     if (!with_neighbours) continue;
-    if (begins[i] + counts[i] > refs.size()) {
+    if (!fits(begins[i], counts[i], refs.size())) {
       throw std::runtime_error(r.path() + ": sample " + std::to_string(i) + "'s neighbours run past /neighbour_rows");
     }
     for (std::uint64_t ref = begins[i]; ref < begins[i] + counts[i]; ++ref) {

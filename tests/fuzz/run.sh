@@ -3,7 +3,7 @@
 # (scripts/build.sh makes build/) and runs each on its corpus.
 #   tests/fuzz/run.sh                  10 s each (what CI runs)
 #   tests/fuzz/run.sh --runs 1000000   a million executions each (the benchmark)
-#   tests/fuzz/run.sh --only net,messages   some harnesses: net, scenario, messages, dataset
+#   tests/fuzz/run.sh --only net,messages   some harnesses: net, scenario, messages, dataset, dataset_fields
 # Corpora: build/fuzz/corpus/<harness>, seeded from the shipped files each run.
 # Exits non-zero on the first finding; its reproducer is in build/fuzz/.
 set -euo pipefail
@@ -81,4 +81,11 @@ if want dataset; then
   build_one dataset tests/fuzz/fuzz_dataset.cpp bridge/data/dataset.cpp bridge/data/state_tracks.cpp bridge/data/violation_label.cpp -- "${heavy[@]}"
   seed dataset tests/data/fuzz/tiny.h5
   run_one dataset
+fi
+if want dataset_fields; then
+  build_one dataset_fields tests/fuzz/fuzz_dataset_fields.cpp bridge/data/dataset.cpp bridge/data/state_tracks.cpp \
+    bridge/data/violation_label.cpp -- "${heavy[@]}"
+  # The corpus is edit scripts, not files: the bases are the recordings.
+  bases=$(printf '%s:' "$root"/tests/data/fuzz/*.h5)
+  INTENTLOOP_FUZZ_BASES=$bases run_one dataset_fields
 fi

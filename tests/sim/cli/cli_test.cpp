@@ -288,15 +288,19 @@ warmup: 1
 
   // A copy edited by `python_edit` (h5py, the file as f) is refused by field,
   // with a message containing `expected`, and no output.
-  auto expect_refused = [&](const std::string& name, const std::string& python_edit, const std::string& expected) {
+  // `eval` reads the neighbours too; fit-static does not.
+  auto expect_refused = [&](const std::string& name, const std::string& python_edit, const std::string& expected,
+                            bool by_eval = false) {
     const auto edited = dir / (name + ".h5");
     std::filesystem::copy_file(out, edited);
     ASSERT_EQ(run_process({system_python(), "-c", "import h5py,sys; f=h5py.File(sys.argv[1],'r+'); " + python_edit, edited.string()},
                           {.check = false}).exit_code, 0);
-    const ProcessResult r = cli({"intents", "fit-static", edited.string(), "-k", "8", "-o", (dir / (name + ".json")).string()});
+    const auto output = dir / (name + (by_eval ? "_eval" : ".json"));
+    const ProcessResult r = by_eval ? cli({"eval", edited.string(), "--predictor", "cv", "-o", output.string()})
+                                    : cli({"intents", "fit-static", edited.string(), "-k", "8", "-o", output.string()});
     EXPECT_NE(r.exit_code, 0) << name;
     EXPECT_NE(r.stderr_text.find(expected), std::string::npos) << r.stderr_text;
-    EXPECT_FALSE(std::filesystem::exists(dir / (name + ".json"))) << name;
+    EXPECT_FALSE(std::filesystem::exists(output)) << name;
   };
   // A sample whose agent_row names another agent's row, not read as that agent's states.
   expect_refused("crossed",
@@ -310,6 +314,11 @@ warmup: 1
   expect_refused("restepped", "s=f['agents/step']; s[0]=s[0]+1", "agents/step[0] is");
   // A track whose states would run past /states.
   expect_refused("overrun", "b=f['tracks/state_begin']; b[0]=f['states'].shape[0]", "tracks row 0 runs past /states");
+  // Found by fuzz_dataset_fields (tests/fuzz/README.md): a begin near 2^64 wrapped begin + count
+  // round past the check, and a first step of -2^63 overflowed the step arithmetic.
+  expect_refused("wrapped", "b=f['tracks/state_begin']; b[0]=2**64-1", "tracks row 0 runs past /states");
+  expect_refused("wrapped_neighbours", "b=f['samples/neighbour_begin']; b[0]=2**64-1", "sample 0's neighbours run past /neighbour_rows", true);
+  expect_refused("first_step", "b=f['tracks/first_step']; b[0]=-2**63", "tracks/first_step[0] is -9223372036854775808");
 }
 
 TEST_F(Cli, RecordRejectsABadScenarioWithoutOutput) {
