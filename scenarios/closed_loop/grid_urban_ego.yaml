@@ -15,7 +15,7 @@ demand:
   vehicle: {period: 1.0, min_distance: 300}
   cyclist: {period: 4.0}
   pedestrian: {period: 3.0}
-duration: 260
+duration: 360      # s: 235 s for the ego, over 1.5 x what SUMO's own driver takes for the route
 warmup: 120
 step_length: 0.1
 sample_every: 1.0

@@ -266,13 +266,13 @@ double driving_direction_compliance(const std::vector<EgoStep>& ego, const Close
 }
 
 bool conflict_happened(const ConflictBrake& brake, const std::vector<std::optional<OtherStep>>& future, const PlannerParams& p) {
-  const double m = 2.0 * p.conflict_margin_m;
+  const BoxSize ego = margined(brake.ego.length_m, brake.ego.width_m, p);
   for (std::size_t k = 0; k < brake.plan.size() && k < future.size(); ++k) {
     if (!future[k]) continue;
     const OtherStep& o = *future[k];
     const PlannedPose& e = brake.plan[k];
-    if (boxes_overlap(e.centre_m, e.heading_rad, brake.ego.length_m + m, brake.ego.width_m + m, o.centre_m, o.heading_rad,
-                      o.length_m + m, o.width_m + m)) {
+    const BoxSize other = margined(o.length_m, o.width_m, p);
+    if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, o.centre_m, o.heading_rad, other.length_m, other.width_m)) {
       return true;
     }
   }

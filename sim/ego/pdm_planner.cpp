@@ -102,11 +102,11 @@ bool in_the_way(const Proposal& q, int steps, const EgoKinematics& ego, const Pr
 // Risk, the contingency prefix and the TTC bound of one proposal against every agent.
 void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vector<RatedAgent>& agents, const PlannerParams& p) {
   const int steps = steps_of(p.proposal_horizon_s), prefix = steps_of(p.contingency_s);
-  const BoxSize ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
+  const BoxSize ego_box = margined(ego.length_m, ego.width_m, p);
   double most = 0.0;
   for (const RatedAgent& r : agents) {
     const PredictedAgent& a = r.agent;
-    const BoxSize box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
+    const BoxSize box = margined(a.length_m, a.width_m, p);
     const double w = in_the_way(q, steps, ego, a) ? 1.0 : mode_weight(r, p);
     const bool binding = r.right_of_way == RightOfWay::ego_yields || r.committed;  // the contingency prefix holds against it
     double agent_risk = 0.0;

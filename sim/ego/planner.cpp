@@ -6,6 +6,7 @@
 
 #include "bridge/metrics/motion_metrics.hpp"
 #include "common/math_util.hpp"
+#include "sim/traffic/corner_speed.hpp"
 
 namespace intentloop {
 
@@ -77,6 +78,11 @@ double mode_heading_rad(const Trajectory& mode, int k, double standing) {
   return d.norm() > 0.005 ? std::atan2(d.y(), d.x()) : standing;
 }
 
+BoxSize margined(double length_m, double width_m, const PlannerParams& p) {
+  const double lateral_m = p.kind == PlannerKind::pdm ? p.lateral_margin_m : p.conflict_margin_m;
+  return {length_m + 2.0 * p.conflict_margin_m, width_m + 2.0 * lateral_m};
+}
+
 int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSize ego, double agent_heading_rad,
                       const Trajectory& mode, BoxSize agent, bool skip_standing_ego) {
   const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(agent.length_m, agent.width_m));
@@ -95,10 +101,10 @@ int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSi
 
 std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, const EgoKinematics& ego,
                                        const std::vector<PredictedAgent>& agents, const PlannerParams& p) {
-  const BoxSize ego_box{ego.length_m + 2.0 * p.conflict_margin_m, ego.width_m + 2.0 * p.conflict_margin_m};
+  const BoxSize ego_box = margined(ego.length_m, ego.width_m, p);
   std::optional<Conflict> first;
   for (const PredictedAgent& a : agents) {
-    const BoxSize box{a.length_m + 2.0 * p.conflict_margin_m, a.width_m + 2.0 * p.conflict_margin_m};
+    const BoxSize box = margined(a.length_m, a.width_m, p);
     for (const Trajectory& mode : a.prediction.modes) {
       if (mode.score < p.p_min) continue;
       const int last = first ? first->step : static_cast<int>(plan.size()) - 1;  // only an earlier one can win
@@ -111,6 +117,29 @@ std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, con
   return first;
 }
 
+namespace {
+
+// The speed now that still slows at the comfortable deceleration to the
+// speed of every corner of the path ahead, and keeps to the one the ego's
+// body is in (SUMO moves the ego along lanes at the speed it is given, so it
+// would take a junction's bend at the limit).
+double corner_capped_speed_mps(const EgoPath& path, double desired_mps, const PlannerParams& p) {
+  std::vector<Eigen::Vector2d> shape;
+  shape.reserve(path.points().size());
+  for (const EgoPath::Point& q : path.points()) shape.push_back(q.xy);
+  CornerSpeedOptions corners;
+  corners.max_lateral_accel_mps2 = p.corner_lateral_accel_mps2;
+  double cap = desired_mps;
+  for (const Corner& c : slow_corners(shape, desired_mps, corners)) {
+    const double s_m = path.points().front().s_m + c.arc_length_m;
+    if (s_m <= -corners.body_length_m) continue;  // behind the whole body
+    cap = std::min(cap, s_m <= 0.0 ? c.speed_mps : std::sqrt(c.speed_mps * c.speed_mps + 2.0 * p.comfortable_decel_mps2 * s_m));
+  }
+  return cap;
+}
+
+}  // namespace
+
 double desired_speed_mps(const EgoPath& path, const PlannerParams& p) {
   // A lower limit ahead (a turn's internal lane) caps the speed now at what
   // still slows to it with the comfortable deceleration.
@@ -120,6 +149,7 @@ double desired_speed_mps(const EgoPath& path, const PlannerParams& p) {
     const double limit = p.speed_limit_factor * q.speed_limit_mps;
     desired = std::min(desired, std::sqrt(limit * limit + 2.0 * p.comfortable_decel_mps2 * q.s_m));
   }
+  if (p.corner_lateral_accel_mps2 > 0.0) desired = corner_capped_speed_mps(path, desired, p);
   return desired;
 }
 

@@ -27,15 +27,17 @@ const char* to_string(PlannerKind k);
 struct PlannerParams {
   PlannerKind kind = PlannerKind::pdm;  ///< `kind`: pdm or conflict-stop.
   // IDM (Treiber et al.).
-  double max_accel_mps2 = 1.5;          ///< a: IDM's maximum acceleration.
+  double max_accel_mps2 = 2.0;          ///< a: IDM's maximum acceleration (below nuPlan's 2.40 comfort bound; at 1.5 the ego lagged SUMO's driver, 2.6).
   double comfortable_decel_mps2 = 2.0;  ///< b: IDM's comfortable deceleration.
   double time_headway_s = 1.5;          ///< T: desired time gap to the leader.
   double min_gap_m = 2.0;               ///< s0: standstill gap, also kept to a stop line.
   double accel_exponent = 4.0;          ///< delta.
   double speed_limit_factor = 1.0;      ///< Desired speed = this × the lane's limit.
+  double corner_lateral_accel_mps2 = 4.0;  ///< Corners ahead are taken at sqrt(this × radius), as SUMO's drivers are (sim/traffic/corner_speed.hpp); 0: not.
   // Conflict check.
   double horizon_s = 8.0;               ///< Planned path checked this far ahead (at most 8 s).
-  double conflict_margin_m = 0.5;       ///< Added to each half-length and half-width of both boxes.
+  double conflict_margin_m = 0.5;       ///< Added to each half-length and half-width of both boxes (pdm: half-lengths only).
+  double lateral_margin_m = 0.2;        ///< pdm: added to each half-width of both boxes, so the ego passes a cyclist in the next lane.
   double p_min = 0.1;                   ///< Modes less likely than this are ignored.
   double near_radius_m = 50.0;          ///< Agents within this of the ego are predicted and checked.
   // Response.
@@ -140,6 +142,8 @@ inline constexpr double kStandingEgoSpeed_mps = 0.05;
 struct BoxSize {
   double length_m = 0.0, width_m = 0.0;
 };
+/// A box of this length and width grown by the planner's margins.
+BoxSize margined(double length_m, double width_m, const PlannerParams& p);
 /// The first step, up to `last_step`, at which the ego's planned box meets the
 /// mode's box with the agent ahead of the ego's centre (braking cannot help
 /// against a hit from behind); -1 if none. With `skip_standing_ego` steps
@@ -164,7 +168,8 @@ struct EgoCommand {
 };
 
 /// The speed IDM aims for: the limit here × speed_limit_factor, lowered so
-/// that every lower limit ahead is reached at comfortable_decel.
+/// that every lower limit ahead, and every corner's speed at
+/// corner_lateral_accel, is reached at comfortable_decel.
 double desired_speed_mps(const EgoPath& path, const PlannerParams& p);
 
 /// One planning tick: IDM, the conflict check on IDM's plan (every agent but

@@ -307,9 +307,11 @@ PlannerParams read_planner(Fields& f) {
   p.min_gap_m = f.positive("min_gap", p.min_gap_m, true);
   p.accel_exponent = f.positive("accel_exponent", p.accel_exponent);
   p.speed_limit_factor = f.positive("speed_limit_factor", p.speed_limit_factor);
+  p.corner_lateral_accel_mps2 = f.positive("corner_lateral_accel", p.corner_lateral_accel_mps2, true);
   p.horizon_s = f.positive("horizon", p.horizon_s);
   if (p.horizon_s > kFutureSteps * kStepLength_s + 1e-9) f.fail(f.take("horizon"), "'" + f.name("horizon") + "' must be at most 8 s");
   p.conflict_margin_m = f.positive("conflict_margin", p.conflict_margin_m, true);
+  p.lateral_margin_m = f.positive("lateral_margin", p.lateral_margin_m, true);
   p.p_min = f.positive("p_min", p.p_min, true);
   if (p.p_min > 1.0) f.fail(f.take("p_min"), "'" + f.name("p_min") + "' is a probability, at most 1");
   p.near_radius_m = f.positive("near_radius", p.near_radius_m);

@@ -139,8 +139,10 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
     EXPECT_TRUE(follows) << predictor;
     min_accel[predictor] = hardest_braking_for(out / "ego.csv", "cut_in", t0);
   }
-  // The ego that sees only the current state brakes harder for the cut than the one that predicts it.
-  EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.5) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
+  // The ego that sees only the current state brakes harder for the cut than the one that predicts it
+  // (-2.7 against -2.3 m/s^2 since pdm's side margin is 0.2 m; with 0.5 m at the sides `none` braked
+  // at -5.0 for the cutter still beside it).
+  EXPECT_LT(min_accel["none"], min_accel["cv"] - 0.25) << "none " << min_accel["none"] << ", cv " << min_accel["cv"];
 }
 
 TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarderBothTheSameTwice) {

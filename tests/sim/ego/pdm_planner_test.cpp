@@ -122,5 +122,33 @@ TEST(PdmPlanner, AStandingEgoHitByAModeIsNotAtFaultAndAFreeRoadGoesAtFullSpeed) 
   EXPECT_EQ(on_it.proposals.front().risk, 0.0);
   EXPECT_EQ(on_it.proposals[on_it.chosen].name, "stop");
 }
+
+// A cyclist (1.8 m x 0.65 m) riding along +x at 4 m/s, 15 m ahead, `beside_m` to the ego's left.
+RatedAgent cyclist_ahead(double beside_m) {
+  PredictedAgent a;
+  a.id = "bike";
+  a.length_m = 1.8;
+  a.width_m = 0.65;
+  Trajectory t;
+  for (int k = 0; k < kFutureSteps; ++k) t.xy[static_cast<std::size_t>(k)] = {15.0 + 0.4 * (k + 1), beside_m};
+  t.score = 1.0;
+  a.prediction.modes = {t};
+  return {a, RightOfWay::unrelated, false};
+}
+
+TEST(PdmPlanner, ACyclistInTheBikeLaneBesideIsPassedAndOneInTheEgosLaneIsNot) {
+  PlannerParams p;
+  // netgenerate's bike lane (1 m) beside a 3.2 m car lane: centres 2.1 m apart. With
+  // conflict_margin (0.5 m) at the sides too the boxes would meet, and the ego crawled behind.
+  const PdmDecision beside = pdm_tick(straight_path(), kMoving, std::nullopt, {cyclist_ahead(2.1)}, p);
+  EXPECT_EQ(beside.chosen, beside.proposals.size() - 1) << beside.proposals[beside.chosen].name;
+  EXPECT_FALSE(beside.command.braking_for_conflict);
+  p.lateral_margin_m = p.conflict_margin_m;
+  const PdmDecision wide = pdm_tick(straight_path(), kMoving, std::nullopt, {cyclist_ahead(2.1)}, p);
+  EXPECT_LT(wide.chosen, wide.proposals.size() - 1);
+  // In the ego's own lane it is followed, margins or not.
+  const PdmDecision ahead = pdm_tick(straight_path(), kMoving, std::nullopt, {cyclist_ahead(0.3)}, PlannerParams{});
+  EXPECT_LT(ahead.chosen, ahead.proposals.size() - 1);
+}
 }  // namespace
 }  // namespace intentloop

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <sstream>
 
 #include "bridge/sumo/process.hpp"
@@ -42,6 +43,40 @@ TEST(Planner, IdmAcceleratesOnAFreeRoadAndBrakesForAStoppedLeader) {
   // Following at the wanted gap at the same speed: about balanced against the free term.
   const double v = 10.0, gap = p.min_gap_m + v * p.time_headway_s;
   EXPECT_NEAR(idm_accel_mps2(p, v, 1e9, Obstacle{gap, v, "leader"}), 0.0, 1e-9);
+}
+
+// A road along +x to x = 40 m, then a quarter circle of radius 10 m to the
+// left, then north, sampled every metre as a route's lane nodes are.
+EgoPath path_with_bend(double start_s_m) {
+  std::vector<EgoPath::Point> points;
+  double s = start_s_m;
+  auto add = [&](Eigen::Vector2d xy) {
+    if (!points.empty()) s += (xy - points.back().xy).norm();
+    points.push_back({xy, s, 13.89});
+  };
+  for (int x = 0; x <= 40; ++x) add({static_cast<double>(x), 0.0});
+  for (int k = 1; k <= 16; ++k) {
+    const double a = 0.5 * std::numbers::pi * k / 16.0;
+    add({40.0 + 10.0 * std::sin(a), 10.0 - 10.0 * std::cos(a)});
+  }
+  for (int y = 11; y <= 60; ++y) add({50.0, static_cast<double>(y)});
+  return EgoPath(points);
+}
+
+TEST(Planner, TheDesiredSpeedSlowsForACornerAheadAsSumosDriversDo) {
+  PlannerParams p;
+  const double corner_mps = std::sqrt(p.corner_lateral_accel_mps2 * 10.0);  // 6.3 m/s, within the arc's sampling
+  // In the bend: about the corner's speed (the radius is estimated over half a body).
+  const double in_bend = desired_speed_mps(path_with_bend(-45.0), p);
+  EXPECT_NEAR(in_bend, corner_mps, 0.15 * corner_mps);
+  // 30 m before it: what still slows to it at the comfortable deceleration.
+  const double before = desired_speed_mps(path_with_bend(-10.0), p);
+  EXPECT_NEAR(before, std::sqrt(corner_mps * corner_mps + 2.0 * p.comfortable_decel_mps2 * 30.0), 0.6);
+  EXPECT_LT(before, 13.89);
+  // Past it, and with the rule off, the limit again.
+  EXPECT_DOUBLE_EQ(desired_speed_mps(path_with_bend(-70.0), p), 13.89);
+  p.corner_lateral_accel_mps2 = 0.0;
+  EXPECT_DOUBLE_EQ(desired_speed_mps(path_with_bend(-45.0), p), 13.89);
 }
 
 TEST(Planner, StopsShortOfAStopLineWithinItsDecelerationAndJerkBounds) {
