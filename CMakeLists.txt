@@ -27,6 +27,14 @@ find_package(yaml-cpp REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 # libtorch (CPU) for the learned model: only libintentloop_mtr.so links it (predictor/CMakeLists.txt).
 find_package(Torch REQUIRED)
+# Python predictors: only libintentloop_python.so embeds the interpreter (predictor/python/).
+# Debian's python3, whose numpy and torch a Python predictor imports: another
+# python3 (pyenv, a venv) may come first on PATH.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
+find_package(pybind11 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 

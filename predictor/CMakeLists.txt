@@ -7,6 +7,7 @@
 add_library(predictor SHARED
   agent_class.cpp
   baselines.cpp
+  plugin_library.cpp
   map/vclass.cpp
   map/lane_graph.cpp
   map/road_graph.cpp
@@ -17,6 +18,7 @@ add_library(predictor SHARED
   model/mtr_config.cpp
   model/scene_inputs.cpp
   model/mtr_loader.cpp
+  python/python_loader.cpp
 )
 set_target_properties(predictor PROPERTIES OUTPUT_NAME intentloop_predictor)
 # The k-means and Dijkstra loops are the per-agent hot path: let them vectorise.
@@ -33,3 +35,12 @@ add_library(intentloop_mtr SHARED
 )
 target_link_libraries(intentloop_mtr PUBLIC predictor PRIVATE torch nlohmann_json::nlohmann_json yaml-cpp intentloop_warnings)
 set_source_files_properties(model/mtr_net.cpp model/mtr_model.cpp model/mtr_train.cpp PROPERTIES COMPILE_OPTIONS "-Wno-conversion;-Wno-shadow;-Wno-old-style-cast")
+
+# Python predictors' half with libpython: the embedded interpreter and the
+# numpy conversions (python/python_plugin.hpp), loaded on first use.
+add_library(intentloop_python SHARED
+  python/python_predictor.cpp
+  python/scene_arrays.cpp
+)
+target_link_libraries(intentloop_python PUBLIC predictor PRIVATE pybind11::embed intentloop_warnings)
+set_source_files_properties(python/python_predictor.cpp python/scene_arrays.cpp PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-old-style-cast;-Wno-conversion")

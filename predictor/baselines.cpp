@@ -1,12 +1,14 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <filesystem>
 #include <stdexcept>
 #include <thread>
 
 #include "predictor/predictor.hpp"
 #include "common/parallel.hpp"
 #include "predictor/model/mtr.hpp"
+#include "predictor/python/python_plugin.hpp"
 
 namespace intentloop {
 
@@ -225,9 +227,13 @@ std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generato
 bool is_builtin_predictor(const std::string& name) { return name == "cv" || name == "ctra" || name == "intent-kinematic"; }
 
 void check_predictor_name(const std::string& name) {
+  if (const auto py = python_predictor_name(name)) {
+    if (!std::filesystem::is_regular_file(py->file)) throw std::invalid_argument("predictor '" + name + "': no such Python file " + py->file);
+    return;
+  }
   if (!is_builtin_predictor(name) && !is_model_path(name)) {
-    throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + ", or a trained model's folder or " +
-                                kModelFileName + ")");
+    throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + ", a trained model's folder or " +
+                                kModelFileName + ", or py:FILE.py:CLASS)");
   }
 }
 
@@ -236,6 +242,7 @@ std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentG
   if (name == "cv") return make_constant_velocity();
   if (name == "ctra") return make_ctra();
   if (name == "intent-kinematic") return make_intent_kinematic(generator, mode, {}, threads);
+  if (const auto py = python_predictor_name(name)) return python_plugin().make(py->file, py->class_name);
   return MtrModel::load(name).predictor(generator, mode, threads);
 }
 

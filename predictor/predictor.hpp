@@ -98,8 +98,9 @@ struct IntentKinematicParams {
 std::unique_ptr<Predictor> make_intent_kinematic(const IntentGenerator& generator, IntentMode mode,
                                                  IntentKinematicParams params = {}, int threads = 1);
 
-/// The names make_predictor knows: "cv, ctra, intent-kinematic", and any path
-/// to a trained MTR model (predictor/model/mtr.hpp).
+/// The names make_predictor knows: "cv, ctra, intent-kinematic", any path
+/// to a trained MTR model (predictor/model/mtr.hpp), and py:FILE.py:CLASS, a
+/// Python predictor (predictor/python/PYTHON.md).
 inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
 /// Whether `name` is one of kPredictorNames (a built-in predictor, not a model path).
 bool is_builtin_predictor(const std::string& name);

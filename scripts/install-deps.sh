@@ -24,6 +24,8 @@ packages=(
   slurm-wlm munge
   # Debian's python3 packages, for plots, the sumolib benchmark and cross-checks.
   python3 python3-numpy python3-matplotlib python3-sklearn python3-h5py
+  # Python predictors (predictor/python/): an embedded interpreter, by pybind11.
+  pybind11-dev python3-dev
 )
 
 missing=()

@@ -62,7 +62,7 @@ add_executable(intentloop-core
 target_link_libraries(intentloop-core PRIVATE sim CLI11::CLI11 intentloop_warnings)
 target_compile_definitions(intentloop-core PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The model library is loaded at run time, not linked: build it with the core.
-add_dependencies(intentloop-core intentloop_mtr)
+add_dependencies(intentloop-core intentloop_mtr intentloop_python)
 # $ORIGIN paths, so the build folder can be copied (results/models/campaign.sh).
 set_target_properties(intentloop-core PROPERTIES
   RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/libexec

@@ -74,6 +74,12 @@ intentloop_tests(sumo_tests sumo
   sim/ego/drive_test.cpp
   sim/cli/cli_test.cpp
 )
+# Python predictors: the CLI with an embedded interpreter (Debian's python3 and numpy).
+intentloop_tests(python_tests python
+  predictor/python/python_predictor_test.cpp
+)
+add_dependencies(python_tests intentloop_python)
+
 # bumper_test.cpp drives libsumo directly.
 target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml)
 set_source_files_properties(bridge/sumo/bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")

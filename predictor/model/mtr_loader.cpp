@@ -1,38 +1,20 @@
 // MtrModel's methods without torch: each forwards to libintentloop_mtr.so,
 // loaded on first use (mtr_plugin.hpp).
-#include <dlfcn.h>
-
 #include <mutex>
 #include <stdexcept>
 #include <string>
 
 #include "predictor/model/mtr_plugin.hpp"
+#include "predictor/plugin_library.hpp"
 
 namespace intentloop {
 namespace {
 
-/// The folder of the library this function is in (libintentloop_predictor.so).
-std::filesystem::path own_library_dir() {
-  Dl_info info{};
-  if (dladdr(reinterpret_cast<void*>(&own_library_dir), &info) == 0 || info.dli_fname == nullptr) {
-    throw std::runtime_error("cannot tell where libintentloop_predictor.so was loaded from (dladdr failed)");
-  }
-  return std::filesystem::path(info.dli_fname).parent_path();
-}
-
 const MtrPluginApi* load_plugin() {
-  const std::filesystem::path file = own_library_dir() / kMtrPluginFile;
-  // RTLD_NODELETE: the weights' deleters live in the library; it must outlive every model.
-  void* handle = dlopen(file.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
-  if (handle == nullptr) throw std::runtime_error("cannot load the model library " + file.string() + ": " + dlerror());
   using Entry = const MtrPluginApi* (*)();
-  auto entry = reinterpret_cast<Entry>(dlsym(handle, kMtrPluginEntry));
-  if (entry == nullptr) throw std::runtime_error(file.string() + ": no " + kMtrPluginEntry + " in it (not an intentloop model library)");
+  const auto entry = reinterpret_cast<Entry>(open_plugin_library(kMtrPluginFile, kMtrPluginEntry, "model library", false));
   const MtrPluginApi* api = entry();
-  if (api == nullptr || api->abi != kMtrPluginAbi) {
-    throw std::runtime_error(file.string() + ": built for another version of intentloop (model library ABI " +
-                             std::to_string(api ? api->abi : -1) + ", this build expects " + std::to_string(kMtrPluginAbi) + ")");
-  }
+  check_plugin_abi(kMtrPluginFile, "model library", api ? api->abi : -1, kMtrPluginAbi);
   return api;
 }
 

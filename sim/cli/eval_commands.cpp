@@ -23,7 +23,7 @@ void register_eval_commands(CLI::App& app) {
   CLI::App* eval = app.add_subcommand("eval", describe("eval"));
   eval->add_option("DATASET", a->dataset, "Recorded dataset (.h5)")->required();
   eval->add_option("-o,--output", a->output, "Output folder")->required();
-  eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic | a trained model (folder or model.pt)")
+  eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic | a trained model (folder or model.pt) | py:FILE.py:CLASS (predictor/python/PYTHON.md)")
       ->capture_default_str()->check(predictor_validator());
   eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));

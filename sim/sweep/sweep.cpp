@@ -14,6 +14,7 @@
 
 #include "bridge/sumo/process.hpp"
 #include "common/atomic_file.hpp"
+#include "predictor/python/python_plugin.hpp"
 #include "predictor/intents/intent_generator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/predictor.hpp"
@@ -34,6 +35,9 @@ std::string SweepArm::label() const {
     if (path.filename() == kModelFileName) path = path.parent_path();
     const std::string folder = path.filename().string();
     return "mtr-" + folder + (folder == intents ? "" : "-" + intents);
+  }
+  if (const auto py = python_predictor_name(predictor)) {
+    return "py-" + std::filesystem::path(py->file).stem().string() + "-" + py->class_name;  // one path component
   }
   return predictor == "intent-kinematic" ? predictor + "-" + intents : predictor;
 }
@@ -57,9 +61,20 @@ std::string flat(const std::string& key) {
 // (relative to the sweep file) as its absolute path.
 SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, const std::filesystem::path& base) {
   if (is_reference_arm(name) || is_builtin_predictor(name)) return {name, "mixed"};
+  std::optional<PythonPredictorName> py;
+  try {
+    py = python_predictor_name(name);
+  } catch (const std::invalid_argument& e) {
+    top.fail(at, std::string("'predictors': ") + e.what());
+  }
+  if (py) {  // py:FILE.py:CLASS, the file relative to the sweep file
+    const std::filesystem::path file = std::filesystem::absolute(base / py->file).lexically_normal();
+    if (!std::filesystem::is_regular_file(file)) top.fail(at, "'predictors' names '" + name + "': no such Python file " + file.string());
+    return {"py:" + file.string() + ":" + py->class_name, "mixed"};
+  }
   const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
   if (!is_model_path(folder.string())) {
-    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, expert, or a trained model's folder: no " +
+    top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, expert, py:FILE.py:CLASS, or a trained model's folder: no " +
                      (folder / kModelFileName).string() + ")");
   }
   SweepArm arm{folder.string(), "mixed", true};

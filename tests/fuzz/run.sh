@@ -85,7 +85,9 @@ fi
 if want dataset_fields; then
   build_one dataset_fields tests/fuzz/fuzz_dataset_fields.cpp bridge/data/dataset.cpp bridge/data/state_tracks.cpp \
     bridge/data/violation_label.cpp -- "${heavy[@]}"
-  # The corpus is edit scripts, not files: the bases are the recordings.
+  # The corpus is edit scripts, not files: the bases are the recordings. The
+  # scripts of earlier runs are kept in the tree, so a run goes on from them.
+  tar -C "$out/corpus" -xzf tests/fuzz/corpus/dataset_fields.tar.gz
   bases=$(printf '%s:' "$root"/tests/data/fuzz/*.h5)
   INTENTLOOP_FUZZ_BASES=$bases run_one dataset_fields
 fi

@@ -1,0 +1,39 @@
+#pragma once
+// Python predictors (`--predictor py:FILE.py:CLASS`) run in an embedded
+// interpreter that lives in its own shared library, libintentloop_python.so,
+// loaded the first time a command names one: as with the model's torch half
+// (predictor/model/mtr_plugin.hpp), no other command pays for libpython.
+
+#include <memory>
+#include <string>
+
+#include "predictor/predictor.hpp"
+
+namespace intentloop {
+
+/// Bumped whenever a member changes: a stale library is refused by name.
+inline constexpr int kPythonPluginAbi = 1;
+inline constexpr const char* kPythonPluginFile = "libintentloop_python.so";
+inline constexpr const char* kPythonPluginEntry = "intentloop_python_plugin";
+
+struct PythonPluginApi {
+  int abi = kPythonPluginAbi;
+  /// Imports `file`, constructs `class_name` with no arguments, and wraps it.
+  /// Throws std::runtime_error naming the file and class for any Python error.
+  std::unique_ptr<Predictor> (*make)(const std::string& file, const std::string& class_name) = nullptr;
+};
+
+/// The table of the loaded library; loads it on first use. Throws
+/// std::runtime_error naming the library's path and the loader's reason.
+const PythonPluginApi& python_plugin();
+
+/// A predictor name of the form py:FILE.py:CLASS, split; std::nullopt for any
+/// other name. Throws std::invalid_argument for a py: name without both parts.
+struct PythonPredictorName {
+  std::string file, class_name;
+};
+std::optional<PythonPredictorName> python_predictor_name(const std::string& name);
+
+}  // namespace intentloop
+
+extern "C" const intentloop::PythonPluginApi* intentloop_python_plugin();

@@ -1,0 +1,115 @@
+// Python predictors (predictor/python/PYTHON.md) through the CLI, as a user
+// runs them: the numpy constant-velocity example scores exactly as the
+// built-in cv, and bad Python is refused naming the file, the class and the
+// field, with no output written.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "bridge/sumo/process.hpp"
+#include "tests/support/nets.hpp"
+
+namespace intentloop {
+namespace {
+
+const std::string kDataset = std::string(INTENTLOOP_SOURCE_DIR) + "/tests/data/fuzz/grid_small_20s.h5";  // 20 s, with violations
+const std::string kExample = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/constant_velocity.py";
+
+std::string read_text(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// metrics.json without its "predictor" line (the predictor's name).
+std::string without_name(const std::string& json) {
+  std::istringstream in(json);
+  std::string out, line;
+  while (std::getline(in, line)) {
+    if (line.find("\"predictor\":") == std::string::npos) out += line + "\n";
+  }
+  return out;
+}
+
+class PythonPredictor : public ::testing::Test {
+ protected:
+  test::ScratchDir dir{"python"};
+
+  ProcessResult eval(const std::string& predictor, const std::filesystem::path& out) {
+    return run_process({INTENTLOOP_CLI, "eval", kDataset, "--predictor", predictor, "-q", "-o", out.string()}, {.check = false});
+  }
+};
+
+TEST_F(PythonPredictor, TheNumpyConstantVelocityExampleScoresByteForByteAsTheBuiltInCv) {
+  const ProcessResult builtin = eval("cv", dir / "cv");
+  ASSERT_EQ(builtin.exit_code, 0) << builtin.stderr_text;
+  const ProcessResult python = eval("py:" + kExample + ":ConstantVelocity", dir / "py");
+  ASSERT_EQ(python.exit_code, 0) << python.stderr_text;
+  const std::string metrics = read_text(dir / "py/metrics.json");
+  EXPECT_NE(metrics.find("\"predictor\": \"py:"), std::string::npos);
+  EXPECT_EQ(without_name(metrics), without_name(read_text(dir / "cv/metrics.json")));
+  EXPECT_EQ(read_text(dir / "py/samples.csv"), read_text(dir / "cv/samples.csv"));
+}
+
+TEST_F(PythonPredictor, BadPythonIsRefusedNamingTheFileTheClassAndTheField) {
+  // Each model: its source, and what the error must say.
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"import no_such_module_here\n", "ModuleNotFoundError"},
+      {"class Other:\n    pass\n", "defines no Model"},
+      {"class Model:\n    pass\n", "no predict(scene) method"},
+      {"class Model:\n    def predict(self, scene):\n        raise ValueError('boom')\n", "raised ValueError: boom"},
+      {"import numpy as np\nclass Model:\n    def predict(self, scene):\n        return np.zeros((len(scene.targets), 6, 80)), np.ones((len(scene.targets), 6)) / 6\n",
+       "'xy' has shape"},
+      {"import numpy as np\nclass Model:\n    def predict(self, scene):\n        T = len(scene.targets)\n        return np.full((T, 1, 80, 2), np.nan), np.ones((T, 1))\n",
+       "is not finite"},
+      {"import numpy as np\nclass Model:\n    def predict(self, scene):\n        T = len(scene.targets)\n        return np.zeros((T, 2, 16, 2)), np.full((T, 2), 0.4)\n",
+       "sum to 0.8"},
+      {"class Model:\n    def predict(self, scene):\n        return 3\n", "must return (xy, scores)"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const std::string name = "model" + std::to_string(i) + ".py";
+    const auto file = test::write_text(dir.path(), name, cases[i].first);
+    const auto out = dir / ("out" + std::to_string(i));
+    const ProcessResult r = eval("py:" + file.string() + ":Model", out);
+    EXPECT_NE(r.exit_code, 0) << name;
+    EXPECT_NE(r.stderr_text.find(name), std::string::npos) << r.stderr_text;
+    EXPECT_NE(r.stderr_text.find("class Model"), std::string::npos) << r.stderr_text;
+    EXPECT_NE(r.stderr_text.find(cases[i].second), std::string::npos) << name << ": " << r.stderr_text;
+    EXPECT_FALSE(std::filesystem::exists(out)) << name;
+  }
+  // A name without its class, and a file that is not there.
+  const ProcessResult bare = eval("py:" + kExample, dir / "bare");
+  EXPECT_NE(bare.exit_code, 0);
+  EXPECT_NE(bare.stderr_text.find("py:FILE.py:CLASS"), std::string::npos) << bare.stderr_text;
+  const ProcessResult missing = eval("py:/no/such/model.py:Model", dir / "missing");
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.stderr_text.find("/no/such/model.py"), std::string::npos) << missing.stderr_text;
+}
+
+TEST_F(PythonPredictor, ASweepRunsAPythonArmBesideTheBuiltInOnesAndReportsIt) {
+  // The example's file relative to the sweep file, as a user writes it.
+  const std::filesystem::path examples = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "predictor/python/examples";
+  const std::string relative = std::filesystem::relative(examples / "constant_velocity.py", dir.path()).string();
+  const auto sweep = test::write_text(dir.path(), "sweep.yaml",
+                                      "name: py\nscenarios: [" + std::string(INTENTLOOP_SOURCE_DIR) +
+                                          "/scenarios/closed_loop/grid_small_ego.yaml]\npredictors: [cv, \"py:" + relative +
+                                          ":ConstantVelocity\"]\nseeds: 1\nexpert: false\n");
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "sweep", sweep.string(), "-o", (dir / "out").string(), "-j", "2"}, {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const std::string report = read_text(dir / "out/report.md");
+  // Both arms' rows, and the same closed loop: constant velocity either way.
+  auto row_of = [&](const std::string& arm) {
+    const std::size_t at = report.find("\n| " + arm + " | 1 |");
+    return at == std::string::npos ? std::string() : report.substr(at + arm.size() + 4, report.find('\n', at + 1) - at - arm.size() - 4);
+  };
+  const std::string cv = row_of("cv"), py = row_of("py-constant_velocity-ConstantVelocity");
+  ASSERT_FALSE(py.empty()) << report;
+  EXPECT_EQ(py, cv);
+}
+
+}  // namespace
+}  // namespace intentloop
