@@ -39,3 +39,9 @@ target_compile_definitions(bench_closed_loop PRIVATE INTENTLOOP_SOURCE_DIR="${PR
 add_executable(bench_model bench_model.cpp)
 target_link_libraries(bench_model PRIVATE sim intentloop_warnings)
 target_compile_definitions(bench_model PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(bench_python bench_python.cpp)
+target_link_libraries(bench_python PRIVATE predictor intentloop_warnings)
+target_compile_definitions(bench_python PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(bench_python intentloop_python)
+set_target_properties(bench_python PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
