@@ -38,3 +38,24 @@ set_source_files_properties(sumo/libsumo_session.cpp sumo/libtraci_session.cpp P
 # only wire.idl (tests/sim/eval/run_test.cpp runs it against `intentloop run`).
 add_executable(cv_predictor_example dds/example/cv_predictor.c)
 target_link_libraries(cv_predictor_example PRIVATE intentloop_messages CycloneDDS::ddsc m)
+
+# The importable Python module `intentloop` (predictor/python/PYTHON.md):
+# build/python/intentloop*.so, for PYTHONPATH=build/python. The dataset
+# reader's sources are compiled into it (bridge itself is a static archive
+# built without -fPIC).
+pybind11_add_module(intentloop_module MODULE
+  python/module.cpp
+  ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
+  data/dataset.cpp
+  data/state_tracks.cpp
+  data/violation_label.cpp
+)
+set_target_properties(intentloop_module PROPERTIES
+  OUTPUT_NAME intentloop
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python
+  BUILD_RPATH_USE_ORIGIN ON
+  BUILD_RPATH "$ORIGIN/../lib")
+target_include_directories(intentloop_module PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(intentloop_module PRIVATE predictor hdf5::hdf5 intentloop_warnings)
+set_source_files_properties(python/module.cpp ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
+  PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-old-style-cast;-Wno-conversion")

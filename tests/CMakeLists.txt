@@ -78,7 +78,8 @@ intentloop_tests(sumo_tests sumo
 intentloop_tests(python_tests python
   predictor/python/python_predictor_test.cpp
 )
-add_dependencies(python_tests intentloop_python)
+add_dependencies(python_tests intentloop_python intentloop_module)
+target_compile_definitions(python_tests PRIVATE INTENTLOOP_PYTHON_DIR="${CMAKE_BINARY_DIR}/python")
 
 # bumper_test.cpp drives libsumo directly.
 target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml)

@@ -111,5 +111,21 @@ TEST_F(PythonPredictor, ASweepRunsAPythonArmBesideTheBuiltInOnesAndReportsIt) {
   EXPECT_EQ(py, cv);
 }
 
+TEST_F(PythonPredictor, TheImportableModuleReadsEverySampleAsH5pyDoes) {
+  // build/python/intentloop*.so from plain python3; tests/tools/check_python_reader.py rebuilds every
+  // sample's past and future from /agents, /tracks and /states with h5py and compares.
+  const ProcessResult r = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3",
+                                       std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_python_reader.py", kDataset},
+                                      {.check = false});
+  EXPECT_EQ(r.exit_code, 0) << r.stdout_text << r.stderr_text;
+  EXPECT_NE(r.stdout_text.find("36 samples, 0 differ"), std::string::npos) << r.stdout_text;
+  // A damaged file is a Python RuntimeError naming it.
+  const ProcessResult bad = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3", "-c",
+                                         "import intentloop; intentloop.read_samples('/no/such.h5')"},
+                                        {.check = false});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.stderr_text.find("RuntimeError: /no/such.h5"), std::string::npos) << bad.stderr_text;
+}
+
 }  // namespace
 }  // namespace intentloop
