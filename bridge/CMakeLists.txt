@@ -46,6 +46,7 @@ target_link_libraries(cv_predictor_example PRIVATE intentloop_messages CycloneDD
 pybind11_add_module(intentloop_module MODULE
   python/module.cpp
   ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
+  sumo/sumo_net.cpp
   data/dataset.cpp
   data/state_tracks.cpp
   data/violation_label.cpp
@@ -56,6 +57,7 @@ set_target_properties(intentloop_module PROPERTIES
   BUILD_RPATH_USE_ORIGIN ON
   BUILD_RPATH "$ORIGIN/../lib")
 target_include_directories(intentloop_module PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(intentloop_module PRIVATE predictor hdf5::hdf5 intentloop_warnings)
+target_link_libraries(intentloop_module PRIVATE predictor hdf5::hdf5 pugixml::pugixml intentloop_warnings)
+target_compile_definitions(intentloop_module PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_source_files_properties(python/module.cpp ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-old-style-cast;-Wno-conversion")

@@ -8,6 +8,9 @@
 #include <string>
 
 #include "bridge/data/dataset.hpp"
+#include "bridge/sumo/sumo_net.hpp"
+#include "predictor/intents/intent_generator.hpp"
+#include "predictor/intents/static_intents.hpp"
 #include "predictor/python/scene_arrays.hpp"
 
 namespace py = pybind11;
@@ -81,6 +84,67 @@ py::dict read_samples(const std::string& path) {
   return out;
 }
 
+/// A SUMO net as our lane graph, and the intention points of a pose on it.
+class PyMap {
+ public:
+  PyMap(const std::string& net, double node_spacing_m, const std::string& static_intents)
+      : net_(std::make_shared<SumoNet>(load_sumo_net(net, {.max_node_spacing_m = node_spacing_m}))),
+        generator_(std::make_shared<IntentGenerator>(net_->graph, load_static_intents(static_intents))) {}
+
+  py::dict lanes() const {
+    const auto& lanes = net_->graph.lanes();
+    const auto L = static_cast<py::ssize_t>(lanes.size());
+    auto first = zeros<std::int64_t>({L}), count = zeros<std::int64_t>({L});
+    auto limit = zeros<double>({L}), width = zeros<double>({L});
+    py::list ids, successors;
+    for (py::ssize_t i = 0; i < L; ++i) {
+      const Lane& l = lanes[static_cast<std::size_t>(i)];
+      ids.append(l.id);
+      successors.append(py::cast(std::vector<std::int64_t>(l.successors.begin(), l.successors.end())));
+      first.mutable_at(i) = l.first_node, count.mutable_at(i) = l.node_count;
+      limit.mutable_at(i) = l.speed_limit_mps, width.mutable_at(i) = l.width_m;
+    }
+    py::dict out;
+    out["id"] = ids, out["first_node"] = first, out["node_count"] = count, out["speed_limit_mps"] = limit;
+    out["width_m"] = width, out["successors"] = successors;
+    return out;
+  }
+
+  py::dict nodes() const {
+    const auto& nodes = net_->graph.nodes();
+    const auto N = static_cast<py::ssize_t>(nodes.size());
+    auto xy = zeros<double>({N, 2}), heading = zeros<double>({N});
+    auto lane = zeros<std::int64_t>({N});
+    for (py::ssize_t i = 0; i < N; ++i) {
+      const LaneNode& n = nodes[static_cast<std::size_t>(i)];
+      xy.mutable_at(i, 0) = n.position.x(), xy.mutable_at(i, 1) = n.position.y();
+      heading.mutable_at(i) = n.heading_rad, lane.mutable_at(i) = n.lane;
+    }
+    py::dict out;
+    out["xy"] = xy, out["heading_rad"] = heading, out["lane"] = lane;
+    return out;
+  }
+
+  // (points (k, 2) in the agent frame, the mode used, why it fell back).
+  py::tuple intention_points(double x_m, double y_m, double heading_rad, double speed_mps, int agent_class, const std::string& vclass,
+                             const std::string& mode) const {
+    const std::optional<IntentMode> m = parse_intent_mode(mode);
+    if (!m) throw std::invalid_argument("mode '" + mode + "': static, dynamic or mixed");
+    if (agent_class < 0 || agent_class > 2) throw std::invalid_argument("agent_class " + std::to_string(agent_class) + ": 0, 1 or 2");
+    const std::optional<VClass> v = parse_vclass(vclass);
+    if (!v) throw std::invalid_argument("vclass '" + vclass + "' is not one of SUMO's vehicle classes");
+    const AgentPose pose{{x_m, y_m}, heading_rad, speed_mps, static_cast<AgentClass>(agent_class), *v};
+    const Intents in = generator_->generate(pose, *m);
+    auto points = zeros<double>({in.points.cols(), 2});
+    for (Eigen::Index k = 0; k < in.points.cols(); ++k) points.mutable_at(k, 0) = in.points(0, k), points.mutable_at(k, 1) = in.points(1, k);
+    return py::make_tuple(points, std::string(to_string(in.mode_used)), std::string(to_string(in.fallback)));
+  }
+
+ private:
+  std::shared_ptr<SumoNet> net_;
+  std::shared_ptr<IntentGenerator> generator_;
+};
+
 }  // namespace
 }  // namespace intentloop
 
@@ -91,4 +155,12 @@ PYBIND11_MODULE(intentloop, m) {
         "Every sample of an intentloop dataset (.h5) as numpy arrays, one row per sample: the target's past "
         "(t - 1 s ... t) and future (t + 0.1 s ... t + 8 s) positions, headings, speeds and validity, its class, "
         "violation label and deviation. Raises RuntimeError naming the file and field for a damaged file.");
+  py::class_<intentloop::PyMap>(m, "Map", "A SUMO net as intentloop's lane graph, and intention points on it (INTENTS.md).")
+      .def(py::init<const std::string&, double, const std::string&>(), py::arg("net"), py::arg("node_spacing_m") = 1.0,
+           py::arg("static_intents") = std::string(INTENTLOOP_SOURCE_DIR) + "/results/intents/static_64.json")
+      .def("lanes", &intentloop::PyMap::lanes, "Per lane: id, first_node, node_count, speed_limit_mps, width_m, successors")
+      .def("nodes", &intentloop::PyMap::nodes, "Per lane node: xy (N, 2), heading_rad, lane")
+      .def("intention_points", &intentloop::PyMap::intention_points, py::arg("x_m"), py::arg("y_m"), py::arg("heading_rad"),
+           py::arg("speed_mps"), py::arg("agent_class") = 0, py::arg("vclass") = "passenger", py::arg("mode") = "dynamic",
+           "(points (64, 2) in the agent frame, the mode used, the fallback reason): the paper's static, dynamic or mixed queries");
 }

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "bridge/sumo/process.hpp"
 #include "tests/support/nets.hpp"
 
@@ -125,6 +127,41 @@ TEST_F(PythonPredictor, TheImportableModuleReadsEverySampleAsH5pyDoes) {
                                         {.check = false});
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.stderr_text.find("RuntimeError: /no/such.h5"), std::string::npos) << bad.stderr_text;
+}
+
+TEST_F(PythonPredictor, TheModulesIntentionPointsAreTheCommandLines) {
+  // A vehicle on a lane of SUMO's ramp net, 5 nodes in: its dynamic and mixed points from
+  // intentloop.Map, and from `intentloop intents gen --json` for the same pose.
+  const std::string net = "/usr/share/sumo/tools/game/ramp/ramp.net.xml";
+  const std::string script =
+      "import intentloop, json, math, sys\n"
+      "m = intentloop.Map(sys.argv[1])\nL, N = m.lanes(), m.nodes()\n"
+      "i = next(k for k, l in enumerate(L['id']) if not l.startswith(':') and L['node_count'][k] > 20)\n"
+      "n = L['first_node'][i] + 5\nx, y = N['xy'][n]\nh = N['heading_rad'][n]\nout = {'x': x, 'y': y, 'deg': math.degrees(h)}\n"
+      "for mode in ('dynamic', 'mixed'):\n"
+      "    pts, used, why = m.intention_points(x, y, h, 10.0, 0, 'passenger', mode)\n"
+      "    out[mode] = {'used': used, 'points': pts.tolist()}\n"
+      "print(json.dumps(out))\n";
+  const ProcessResult py = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3", "-c", script, net},
+                                       {.check = false});
+  ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
+  const auto mine = nlohmann::json::parse(py.stdout_text);
+  for (const char* mode : {"dynamic", "mixed"}) {
+    EXPECT_EQ(mine[mode]["used"], mode) << "the pose is on a lane: no fallback";
+    std::ostringstream x, y, deg;
+    x.precision(17), y.precision(17), deg.precision(17);
+    x << mine["x"].get<double>(), y << mine["y"].get<double>(), deg << mine["deg"].get<double>();
+    const ProcessResult cli = run_process({INTENTLOOP_CLI, "intents", "gen", net, "--x", x.str(), "--y", y.str(), "--heading-deg", deg.str(),
+                                           "--speed-mps", "10", "--mode", mode, "--json"},
+                                          {.check = false});
+    ASSERT_EQ(cli.exit_code, 0) << cli.stderr_text;
+    const auto theirs = nlohmann::json::parse(cli.stdout_text)["points"];
+    ASSERT_EQ(theirs.size(), mine[mode]["points"].size());
+    for (std::size_t k = 0; k < theirs.size(); ++k) {
+      EXPECT_NEAR(theirs[k][0].get<double>(), mine[mode]["points"][k][0].get<double>(), 1e-6) << mode << " point " << k;
+      EXPECT_NEAR(theirs[k][1].get<double>(), mine[mode]["points"][k][1].get<double>(), 1e-6) << mode << " point " << k;
+    }
+  }
 }
 
 }  // namespace
