@@ -2,6 +2,7 @@
 // front (front_main.cpp) runs it in its own process.
 
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 
@@ -16,6 +17,14 @@ namespace {
 /// What `map info` grows the heap by at once, in huge pages: Berlin's lane
 /// graph and the parsed net take about 40 MB.
 constexpr std::size_t kMapInfoHeapBytes = 64u << 20;
+
+// The answer is out: the process ends without freeing the net and its graph
+// block by block (about a tenth of the command's CPU time on Berlin), as compilers do.
+[[noreturn]] void exit_without_teardown() {
+  std::cout.flush();
+  std::fflush(stdout);
+  std::_Exit(std::ferror(stdout) ? 1 : 0);
+}
 
 }  // namespace
 
@@ -37,7 +46,7 @@ void add_map_info_command(CLI::App* map) {
     const nlohmann::json s = lane_graph_summary(net.graph);
     if (info_args->json) {
       std::cout << s.dump(2) << '\n';
-      return;
+      exit_without_teardown();
     }
     std::printf("%s\n", info_args->net.c_str());
     std::printf("  lanes              %zu\n", s["lanes"].get<std::size_t>());
@@ -53,6 +62,7 @@ void add_map_info_command(CLI::App* map) {
     const auto& b = s["bbox"];
     std::printf("  bbox               [%.1f, %.1f] - [%.1f, %.1f] m\n", b["min_x_m"].get<double>(),
                 b["min_y_m"].get<double>(), b["max_x_m"].get<double>(), b["max_y_m"].get<double>());
+    exit_without_teardown();
   });
 }
 
