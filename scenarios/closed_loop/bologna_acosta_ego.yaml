@@ -11,7 +11,7 @@ demand:
   vehicle: {period: 1.0}
   cyclist: {period: 8.0}
   pedestrian: {period: 4.0}
-duration: 240
+duration: 330          # s: 260 s for the ego, over 1.5 x what SUMO's own driver takes for the route
 warmup: 60
 step_length: 0.1
 sample_every: 1.0
