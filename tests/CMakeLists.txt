@@ -80,6 +80,12 @@ intentloop_tests(python_tests python
 )
 add_dependencies(python_tests intentloop_python intentloop_module)
 target_compile_definitions(python_tests PRIVATE INTENTLOOP_PYTHON_DIR="${CMAKE_BINARY_DIR}/python")
+if(INTENTLOOP_SANITIZE)
+  # Plain python3 importing our ASan-built module needs ASan's runtime loaded first.
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE INTENTLOOP_ASAN_RUNTIME
+                  OUTPUT_STRIP_TRAILING_WHITESPACE)
+  target_compile_definitions(python_tests PRIVATE INTENTLOOP_ASAN_RUNTIME="${INTENTLOOP_ASAN_RUNTIME}")
+endif()
 
 # bumper_test.cpp drives libsumo directly.
 target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml)

@@ -37,6 +37,24 @@ std::string without_name(const std::string& json) {
   return out;
 }
 
+// /usr/bin/python3 with build/python on its path: the start of a command line.
+// In the sanitizer build ASan's runtime goes first, and the interpreter's own
+// objects, never freed at its exit, are not reported as leaks.
+std::vector<std::string> python3() {
+  std::vector<std::string> args{"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR};
+#ifdef INTENTLOOP_ASAN_RUNTIME
+  args.push_back(std::string("LD_PRELOAD=") + INTENTLOOP_ASAN_RUNTIME);
+  args.push_back("ASAN_OPTIONS=detect_leaks=0");
+#endif
+  args.push_back("/usr/bin/python3");
+  return args;
+}
+
+std::vector<std::string> with(std::vector<std::string> head, const std::vector<std::string>& tail) {
+  head.insert(head.end(), tail.begin(), tail.end());
+  return head;
+}
+
 class PythonPredictor : public ::testing::Test {
  protected:
   test::ScratchDir dir{"python"};
@@ -116,15 +134,13 @@ TEST_F(PythonPredictor, ASweepRunsAPythonArmBesideTheBuiltInOnesAndReportsIt) {
 TEST_F(PythonPredictor, TheImportableModuleReadsEverySampleAsH5pyDoes) {
   // build/python/intentloop*.so from plain python3; tests/tools/check_python_reader.py rebuilds every
   // sample's past and future from /agents, /tracks and /states with h5py and compares.
-  const ProcessResult r = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3",
-                                       std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_python_reader.py", kDataset},
-                                      {.check = false});
+  const ProcessResult r =
+      run_process(with(python3(), {std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_python_reader.py", kDataset}), {.check = false});
   EXPECT_EQ(r.exit_code, 0) << r.stdout_text << r.stderr_text;
   EXPECT_NE(r.stdout_text.find("36 samples, 0 differ"), std::string::npos) << r.stdout_text;
   // A damaged file is a Python RuntimeError naming it.
-  const ProcessResult bad = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3", "-c",
-                                         "import intentloop; intentloop.read_samples('/no/such.h5')"},
-                                        {.check = false});
+  const ProcessResult bad =
+      run_process(with(python3(), {"-c", "import intentloop; intentloop.read_samples('/no/such.h5')"}), {.check = false});
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.stderr_text.find("RuntimeError: /no/such.h5"), std::string::npos) << bad.stderr_text;
 }
@@ -142,8 +158,7 @@ TEST_F(PythonPredictor, TheModulesIntentionPointsAreTheCommandLines) {
       "    pts, used, why = m.intention_points(x, y, h, 10.0, 0, 'passenger', mode)\n"
       "    out[mode] = {'used': used, 'points': pts.tolist()}\n"
       "print(json.dumps(out))\n";
-  const ProcessResult py = run_process({"/usr/bin/env", std::string("PYTHONPATH=") + INTENTLOOP_PYTHON_DIR, "/usr/bin/python3", "-c", script, net},
-                                       {.check = false});
+  const ProcessResult py = run_process(with(python3(), {"-c", script, net}), {.check = false});
   ASSERT_EQ(py.exit_code, 0) << py.stderr_text;
   const auto mine = nlohmann::json::parse(py.stdout_text);
   for (const char* mode : {"dynamic", "mixed"}) {
