@@ -81,10 +81,13 @@ intentloop_tests(python_tests python
 add_dependencies(python_tests intentloop_python intentloop_module)
 target_compile_definitions(python_tests PRIVATE INTENTLOOP_PYTHON_DIR="${CMAKE_BINARY_DIR}/python")
 if(INTENTLOOP_SANITIZE)
-  # Plain python3 importing our ASan-built module needs ASan's runtime loaded first.
-  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE INTENTLOOP_ASAN_RUNTIME
+  # Plain python3 importing our ASan-built module needs ASan's runtime loaded
+  # first, and libstdc++ right after it (else ASan cannot intercept C++ throws).
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE INTENTLOOP_ASAN_LIB
                   OUTPUT_STRIP_TRAILING_WHITESPACE)
-  target_compile_definitions(python_tests PRIVATE INTENTLOOP_ASAN_RUNTIME="${INTENTLOOP_ASAN_RUNTIME}")
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libstdc++.so.6 OUTPUT_VARIABLE INTENTLOOP_STDCXX_LIB
+                  OUTPUT_STRIP_TRAILING_WHITESPACE)
+  target_compile_definitions(python_tests PRIVATE INTENTLOOP_ASAN_RUNTIME="${INTENTLOOP_ASAN_LIB}:${INTENTLOOP_STDCXX_LIB}")
 endif()
 
 # bumper_test.cpp drives libsumo directly.
