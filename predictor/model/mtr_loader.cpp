@@ -1,6 +1,5 @@
 // MtrModel's methods without torch: each forwards to libintentloop_mtr.so,
 // loaded on first use (mtr_plugin.hpp).
-#include <mutex>
 #include <stdexcept>
 #include <string>
 
@@ -8,24 +7,9 @@
 #include "predictor/plugin_library.hpp"
 
 namespace intentloop {
-namespace {
-
-const MtrPluginApi* load_plugin() {
-  using Entry = const MtrPluginApi* (*)();
-  const auto entry = reinterpret_cast<Entry>(open_plugin_library(kMtrPluginFile, kMtrPluginEntry, "model library", false));
-  const MtrPluginApi* api = entry();
-  check_plugin_abi(kMtrPluginFile, "model library", api ? api->abi : -1, kMtrPluginAbi);
-  return api;
-}
-
-}  // namespace
 
 const MtrPluginApi& mtr_plugin() {
-  static std::mutex mutex;
-  static const MtrPluginApi* api = nullptr;
-  const std::lock_guard<std::mutex> lock(mutex);
-  if (api == nullptr) api = load_plugin();  // a failure throws and the next call tries again
-  return *api;
+  return plugin_table<MtrPluginApi>(kMtrPluginFile, kMtrPluginEntry, "model library", false);
 }
 
 MtrModel::MtrModel(const MtrConfig& config, StaticIntents statics, IntentMode trained_mode)

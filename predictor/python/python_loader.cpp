@@ -1,32 +1,16 @@
 // Finds and loads libintentloop_python.so (python_plugin.hpp), and reads
 // py:FILE:CLASS names, without libpython.
 #include <filesystem>
-#include <mutex>
 #include <stdexcept>
 
 #include "predictor/plugin_library.hpp"
 #include "predictor/python/python_plugin.hpp"
 
 namespace intentloop {
-namespace {
-
-const PythonPluginApi* load_plugin() {
-  using Entry = const PythonPluginApi* (*)();
-  // Global: extension modules a Python model imports (numpy, torch) resolve libpython's symbols through it.
-  const auto entry = reinterpret_cast<Entry>(open_plugin_library(kPythonPluginFile, kPythonPluginEntry, "Python library", true));
-  const PythonPluginApi* api = entry();
-  check_plugin_abi(kPythonPluginFile, "Python library", api ? api->abi : -1, kPythonPluginAbi);
-  return api;
-}
-
-}  // namespace
 
 const PythonPluginApi& python_plugin() {
-  static std::mutex mutex;
-  static const PythonPluginApi* api = nullptr;
-  const std::lock_guard<std::mutex> lock(mutex);
-  if (api == nullptr) api = load_plugin();
-  return *api;
+  // Global: extension modules a Python model imports (numpy, torch) resolve libpython's symbols through it.
+  return plugin_table<PythonPluginApi>(kPythonPluginFile, kPythonPluginEntry, "Python library", true);
 }
 
 std::optional<PythonPredictorName> python_predictor_name(const std::string& name) {

@@ -31,8 +31,6 @@ void ensure_interpreter() {
   });
 }
 
-std::string python_error(const py::error_already_set& e) { return e.what(); }
-
 class PythonPredictor final : public Predictor {
  public:
   PythonPredictor(std::string file, std::string class_name) : file_(std::move(file)), class_name_(std::move(class_name)) {
@@ -52,7 +50,7 @@ class PythonPredictor final : public Predictor {
       name_ = py::hasattr(object_, "name") ? py::str(object_.attr("name")).cast<std::string>() : "py:" + file_ + ":" + class_name_;
     } catch (const py::error_already_set& e) {
       drop_objects();
-      throw std::runtime_error(where() + ": " + python_error(e));
+      throw std::runtime_error(where() + ": " + e.what());
     } catch (...) {
       drop_objects();  // while the GIL is held: the members would otherwise go after it is released
       throw;
@@ -71,7 +69,7 @@ class PythonPredictor final : public Predictor {
       const py::object answer = object_.attr("predict")(scene_to_python(scene));
       return predictions_from_python(answer, scene, where() + ": scene at t = " + format_time(scene.time_s));
     } catch (const py::error_already_set& e) {
-      throw std::runtime_error(where() + ": predict() at t = " + format_time(scene.time_s) + " s raised " + python_error(e));
+      throw std::runtime_error(where() + ": predict() at t = " + format_time(scene.time_s) + " s raised " + e.what());
     }
   }
 

@@ -6,12 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "bridge/sumo/process.hpp"
+#include "common/read_file.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -19,13 +19,6 @@ namespace {
 
 const std::string kDataset = std::string(INTENTLOOP_SOURCE_DIR) + "/tests/data/fuzz/grid_small_20s.h5";  // 20 s, with violations
 const std::string kExample = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/constant_velocity.py";
-
-std::string read_text(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // metrics.json without its "predictor" line (the predictor's name).
 std::string without_name(const std::string& json) {
@@ -69,10 +62,10 @@ TEST_F(PythonPredictor, TheNumpyConstantVelocityExampleScoresByteForByteAsTheBui
   ASSERT_EQ(builtin.exit_code, 0) << builtin.stderr_text;
   const ProcessResult python = eval("py:" + kExample + ":ConstantVelocity", dir / "py");
   ASSERT_EQ(python.exit_code, 0) << python.stderr_text;
-  const std::string metrics = read_text(dir / "py/metrics.json");
+  const std::string metrics = read_file_bytes(dir / "py/metrics.json");
   EXPECT_NE(metrics.find("\"predictor\": \"py:"), std::string::npos);
-  EXPECT_EQ(without_name(metrics), without_name(read_text(dir / "cv/metrics.json")));
-  EXPECT_EQ(read_text(dir / "py/samples.csv"), read_text(dir / "cv/samples.csv"));
+  EXPECT_EQ(without_name(metrics), without_name(read_file_bytes(dir / "cv/metrics.json")));
+  EXPECT_EQ(read_file_bytes(dir / "py/samples.csv"), read_file_bytes(dir / "cv/samples.csv"));
 }
 
 TEST_F(PythonPredictor, BadPythonIsRefusedNamingTheFileTheClassAndTheField) {
@@ -120,7 +113,7 @@ TEST_F(PythonPredictor, ASweepRunsAPythonArmBesideTheBuiltInOnesAndReportsIt) {
                                           ":ConstantVelocity\"]\nseeds: 1\nexpert: false\n");
   const ProcessResult r = run_process({INTENTLOOP_CLI, "sweep", sweep.string(), "-o", (dir / "out").string(), "-j", "2"}, {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  const std::string report = read_text(dir / "out/report.md");
+  const std::string report = read_file_bytes(dir / "out/report.md");
   // Both arms' rows, and the same closed loop: constant velocity either way.
   auto row_of = [&](const std::string& arm) {
     const std::size_t at = report.find("\n| " + arm + " | 1 |");

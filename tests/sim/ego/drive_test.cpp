@@ -7,6 +7,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "common/read_file.hpp"
 #include "bridge/sumo/process.hpp"
 #include "sim/scenario/scenario.hpp"
 #include "tests/support/nets.hpp"
@@ -15,13 +16,6 @@ namespace intentloop {
 namespace {
 
 const std::string kScenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml";
-
-std::string read_all(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // The ego.csv columns as numbers, by header name.
 std::vector<std::map<std::string, std::string>> read_csv(const std::filesystem::path& p) {
@@ -68,7 +62,7 @@ class Drive : public ::testing::Test {
                        {.check = false});
   }
   std::filesystem::path scenario_with(const std::string& ego_section) {
-    std::string text = read_all(kScenario);
+    std::string text = read_file_bytes(kScenario);
     text = text.substr(0, text.find("ego:")) + ego_section;
     return test::write_text(dir.path(), "s.yaml", text);
   }
@@ -79,8 +73,8 @@ TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
   ASSERT_EQ(a.exit_code, 0) << a.stderr_text;
   const ProcessResult b = drive(kScenario, "cv", dir / "b");
   ASSERT_EQ(b.exit_code, 0) << b.stderr_text;
-  for (const char* f : {"closed_loop.json", "ego.csv"}) EXPECT_EQ(read_all(dir / "a" / f), read_all(dir / "b" / f)) << f;
-  const auto j = nlohmann::json::parse(read_all(dir / "a/closed_loop.json"));
+  for (const char* f : {"closed_loop.json", "ego.csv"}) EXPECT_EQ(read_file_bytes(dir / "a" / f), read_file_bytes(dir / "b" / f)) << f;
+  const auto j = nlohmann::json::parse(read_file_bytes(dir / "a/closed_loop.json"));
   EXPECT_TRUE(j["ego"]["arrived"].get<bool>()) << j.dump(1);
   EXPECT_GT(j["ego"]["distance_m"].get<double>(), 250.0) << "three 100 m blocks, minus the junction halves";
   EXPECT_EQ(j["metrics"]["at_fault_collisions"], 0);
@@ -102,7 +96,7 @@ TEST_F(Drive, TheEgoDrivesItsRouteWithinItsBoundsAndTheSameTwice) {
   for (const char* edge : {"A0A1", "A1A2", "A2B2"}) EXPECT_TRUE(lanes.contains(edge)) << edge;
   // The same predictions scored open-loop against what followed: womd/ as eval writes it,
   // its mAP recomputed with numpy from samples.csv, its summary in closed_loop.json.
-  const auto womd = nlohmann::json::parse(read_all(dir / "a/womd/metrics.json"));
+  const auto womd = nlohmann::json::parse(read_file_bytes(dir / "a/womd/metrics.json"));
   EXPECT_GT(womd["samples"].get<int>(), 100);
   EXPECT_EQ(j["womd"]["min_fde_m"], womd["overall"]["min_fde_m"]);
   EXPECT_EQ(j["womd"]["map"], womd["overall"]["map"]);
@@ -121,7 +115,7 @@ TEST_F(Drive, ACarBesideTheEgoOvertakesAndCutsInAndTheEgoThatSeesOnlyNowBrakesHa
                                          (dir / "cache").string(), "-o", out.string()},
                                         {.check = false});
     ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-    const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+    const auto j = nlohmann::json::parse(read_file_bytes(out / "closed_loop.json"));
     ASSERT_GE(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
     const auto& e = j["events"][0];  // the jaywalker comes later (after 40 s)
     EXPECT_EQ(e["type"], "cut_in");
@@ -160,9 +154,9 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
     }
     const auto out = dir / (std::string(predictor) + "a");
     for (const char* f : {"closed_loop.json", "ego.csv"}) {
-      EXPECT_EQ(read_all(out / f), read_all(dir / (std::string(predictor) + "b") / f)) << predictor << ' ' << f;
+      EXPECT_EQ(read_file_bytes(out / f), read_file_bytes(dir / (std::string(predictor) + "b") / f)) << predictor << ' ' << f;
     }
-    const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+    const auto j = nlohmann::json::parse(read_file_bytes(out / "closed_loop.json"));
     ASSERT_EQ(j["events"].size(), 1u) << predictor << ": " << j["events"].dump();
     const auto& e = j["events"][0];
     ASSERT_EQ(e["type"], "cut_in");
@@ -181,7 +175,7 @@ TEST_F(Drive, TheOracleEgoSeesTheCutInComingAndTheEgoThatSeesOnlyNowBrakesHarder
 TEST_F(Drive, TheExpertIsSumosOwnDriverOnTheSameEgoWithNoPlannerAndNoPredictions) {
   const ProcessResult r = drive(kScenario, "expert", dir / "expert");
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  const auto j = nlohmann::json::parse(read_all(dir / "expert/closed_loop.json"));
+  const auto j = nlohmann::json::parse(read_file_bytes(dir / "expert/closed_loop.json"));
   EXPECT_EQ(j["planner"], "sumo");
   EXPECT_TRUE(j["ego"]["arrived"].get<bool>());
   EXPECT_GT(j["ego"]["distance_m"].get<double>(), 250.0);
@@ -192,7 +186,7 @@ TEST_F(Drive, TheExpertIsSumosOwnDriverOnTheSameEgoWithNoPlannerAndNoPredictions
   for (const auto& row : rows) ASSERT_EQ(row.at("proposal"), "sumo");
   // SUMO's Krauss driver is not our IDM: its speeds differ from the planner's ego on the same seed.
   ASSERT_EQ(drive(kScenario, "none", dir / "planned").exit_code, 0);
-  EXPECT_NE(read_all(dir / "expert/ego.csv"), read_all(dir / "planned/ego.csv"));
+  EXPECT_NE(read_file_bytes(dir / "expert/ego.csv"), read_file_bytes(dir / "planned/ego.csv"));
 }
 
 // A priority junction: the ego goes straight on the major road; an oncoming
@@ -214,14 +208,14 @@ TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConfli
       "<node id=\"S\" x=\"0\" y=\"-200\"/><node id=\"N\" x=\"0\" y=\"200\"/></nodes>",
       edges + "</edges>",
       "<routes><vehicle id=\"turner\" depart=\"1\" departSpeed=\"max\"><route edges=\"EC CS\"/></vehicle></routes>", 60);
-  const std::string text = read_all(scenario);
+  const std::string text = read_file_bytes(scenario);
   std::map<std::string, nlohmann::json> runs;
   for (const char* kind : {"conflict-stop", "pdm"}) {
     const auto file = test::write_text(dir.path(), std::string(kind) + ".yaml",
                                        text + "ego:\n  route: [WC, CE]\n  depart: 0\n  planner: {kind: " + kind + "}\n");
     const ProcessResult r = drive(file.string(), "cv", dir / kind);
     ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-    runs[kind] = nlohmann::json::parse(read_all(dir / kind / "closed_loop.json"));
+    runs[kind] = nlohmann::json::parse(read_file_bytes(dir / kind / "closed_loop.json"));
   }
   const nlohmann::json& stuck = runs["conflict-stop"];
   ASSERT_EQ(stuck["liveness"]["deadlocks"].size(), 1u) << stuck["liveness"].dump();
@@ -272,7 +266,7 @@ TEST_F(Drive, AReplayHasOneFramePerTickTheEgoMovesInItAndReplayingARunDrivesItAg
   EXPECT_EQ(frame_count(dir / "again.mp4"), static_cast<int>(rows.size()));
   EXPECT_EQ(frame_pixels(dir / "again.mp4", 150), late);
   // A record that does not reproduce (another seed written in) gives no video, and says so.
-  auto j = nlohmann::json::parse(read_all(dir / "run/closed_loop.json"));
+  auto j = nlohmann::json::parse(read_file_bytes(dir / "run/closed_loop.json"));
   j["seed"] = 2;
   std::filesystem::create_directories(dir / "tampered");
   test::write_text(dir / "tampered", "closed_loop.json", j.dump(2) + "\n");
@@ -305,7 +299,7 @@ TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
                                        (dir / "cache").string(), "-o", out.string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+  const auto j = nlohmann::json::parse(read_file_bytes(out / "closed_loop.json"));
   std::map<std::string, nlohmann::json> events;
   for (const auto& e : j["events"]) events[e["type"].get<std::string>()] = e;
   ASSERT_TRUE(events.contains("oncoming_uturn")) << j["events"].dump(1);
@@ -338,7 +332,7 @@ TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHitt
                                        (dir / "cache").string(), "-o", out.string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  const auto j = nlohmann::json::parse(read_all(out / "closed_loop.json"));
+  const auto j = nlohmann::json::parse(read_file_bytes(out / "closed_loop.json"));
   nlohmann::json event;
   for (const auto& e : j["events"]) {
     if (e["type"] == "jaywalker") event = e;
