@@ -242,7 +242,7 @@ std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentG
   if (name == "cv") return make_constant_velocity();
   if (name == "ctra") return make_ctra();
   if (name == "intent-kinematic") return make_intent_kinematic(generator, mode, {}, threads);
-  if (const auto py = python_predictor_name(name)) return python_plugin().make(py->file, py->class_name);
+  if (const auto py = python_predictor_name(name)) return python_plugin().make(py->file, py->class_name, py->options);
   return MtrModel::load(name).predictor(generator, mode, threads);
 }
 

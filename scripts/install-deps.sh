@@ -26,6 +26,8 @@ packages=(
   python3 python3-numpy python3-matplotlib python3-sklearn python3-h5py
   # Python predictors (predictor/python/): an embedded interpreter, by pybind11.
   pybind11-dev python3-dev
+  # The PyTorch example predictor (predictor/python/examples/torch_mlp.py).
+  python3-torch
 )
 
 missing=()

@@ -43,9 +43,40 @@ void put_states(const std::array<StateRow, N>& states, const std::array<std::uin
   }
 }
 
+// The samples' neighbours, one row per (sample, neighbour), sample i's at
+// rows neighbour_offset[i] … neighbour_offset[i + 1] (their pasts only).
+void put_neighbours(const Dataset& ds, py::dict& out) {
+  std::vector<std::int64_t> offsets{0};
+  for (const Sample& s : ds.samples) offsets.push_back(offsets.back() + static_cast<std::int64_t>(s.neighbours.size()));
+  const auto m = static_cast<py::ssize_t>(offsets.back());
+  const py::ssize_t H = kHistorySteps;
+  auto xy = zeros<double>({m, H, 2}), heading = zeros<double>({m, H}), speed = zeros<double>({m, H});
+  auto valid = zeros<bool>({m, H});
+  auto agent_class = zeros<std::int8_t>({m});
+  auto length_m = zeros<double>({m}), width_m = zeros<double>({m});
+  py::list ids, vclass;
+  py::ssize_t row = 0;
+  for (const Sample& s : ds.samples) {
+    for (const Neighbour& n : s.neighbours) {
+      ids.append(n.id);
+      vclass.append(n.vclass);
+      agent_class.mutable_at(row) = static_cast<std::int8_t>(n.agent_class);
+      length_m.mutable_at(row) = n.past().states.back().length_m;
+      width_m.mutable_at(row) = n.past().states.back().width_m;
+      put_states(n.past().states, n.past().valid, row, xy, heading, speed, valid);
+      ++row;
+    }
+  }
+  out["neighbour_offset"] = py::array_t<std::int64_t>(static_cast<py::ssize_t>(offsets.size()), offsets.data());
+  out["neighbour_id"] = ids, out["neighbour_vclass"] = vclass, out["neighbour_class"] = agent_class;
+  out["neighbour_length_m"] = length_m, out["neighbour_width_m"] = width_m;
+  out["neighbour_past_xy"] = xy, out["neighbour_past_heading_rad"] = heading, out["neighbour_past_speed_mps"] = speed;
+  out["neighbour_past_valid"] = valid;
+}
+
 // Every sample of a dataset as numpy arrays, one row per sample (DATASET.md).
-py::dict read_samples(const std::string& path) {
-  const Dataset ds = read_dataset(path, false);
+py::dict read_samples(const std::string& path, bool neighbours) {
+  const Dataset ds = read_dataset(path, neighbours);
   const auto n = static_cast<py::ssize_t>(ds.samples.size());
   const py::ssize_t H = kHistorySteps, F = kFutureSteps;
   auto past_xy = zeros<double>({n, H, 2}), past_heading = zeros<double>({n, H}), past_speed = zeros<double>({n, H});
@@ -81,6 +112,7 @@ py::dict read_samples(const std::string& path) {
   out["future_xy"] = future_xy, out["future_heading_rad"] = future_heading, out["future_speed_mps"] = future_speed;
   out["future_valid"] = future_valid;
   out["violation"] = violation, out["violation_names"] = violation_names, out["deviation_m"] = deviation_m, out["sumo_contact"] = contact;
+  if (neighbours) put_neighbours(ds, out);
   return out;
 }
 
@@ -151,10 +183,12 @@ class PyMap {
 PYBIND11_MODULE(intentloop, m) {
   m.doc() = "intentloop: the scene types of Python predictors and a dataset reader (predictor/python/PYTHON.md)";
   intentloop::define_scene_types(m);
-  m.def("read_samples", &intentloop::read_samples, py::arg("path"),
+  m.def("read_samples", &intentloop::read_samples, py::arg("path"), py::arg("neighbours") = false,
         "Every sample of an intentloop dataset (.h5) as numpy arrays, one row per sample: the target's past "
         "(t - 1 s ... t) and future (t + 0.1 s ... t + 8 s) positions, headings, speeds and validity, its class, "
-        "violation label and deviation. Raises RuntimeError naming the file and field for a damaged file.");
+        "violation label and deviation. With neighbours=True also the other agents' pasts, sample i's at rows "
+        "neighbour_offset[i]:neighbour_offset[i + 1] of the neighbour_* arrays. Raises RuntimeError naming the file "
+        "and field for a damaged file.");
   py::class_<intentloop::PyMap>(m, "Map", "A SUMO net as intentloop's lane graph, and intention points on it (INTENTS.md).")
       .def(py::init<const std::string&, double, const std::string&>(), py::arg("net"), py::arg("node_spacing_m") = 1.0,
            py::arg("static_intents") = std::string(INTENTLOOP_SOURCE_DIR) + "/results/intents/static_64.json")

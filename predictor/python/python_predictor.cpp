@@ -33,7 +33,8 @@ void ensure_interpreter() {
 
 class PythonPredictor final : public Predictor {
  public:
-  PythonPredictor(std::string file, std::string class_name) : file_(std::move(file)), class_name_(std::move(class_name)) {
+  PythonPredictor(std::string file, std::string class_name, const PythonOptions& options)
+      : file_(std::move(file)), class_name_(std::move(class_name)) {
     ensure_interpreter();
     py::gil_scoped_acquire gil;
     try {
@@ -45,7 +46,9 @@ class PythonPredictor final : public Predictor {
       py::module_::import("sys").attr("modules")[py::str(module_name)] = module_;
       spec.attr("loader").attr("exec_module")(module_);
       if (!py::hasattr(module_, class_name_.c_str())) throw std::runtime_error(where() + ": the file defines no " + class_name_);
-      object_ = module_.attr(class_name_.c_str())();
+      py::dict kwargs;
+      for (const auto& [key, value] : options) kwargs[py::str(key)] = value;
+      object_ = module_.attr(class_name_.c_str())(**kwargs);
       if (!py::hasattr(object_, "predict")) throw std::runtime_error(where() + ": the class has no predict(scene) method");
       name_ = py::hasattr(object_, "name") ? py::str(object_.attr("name")).cast<std::string>() : "py:" + file_ + ":" + class_name_;
     } catch (const py::error_already_set& e) {
@@ -89,9 +92,9 @@ class PythonPredictor final : public Predictor {
   py::object module_, object_;
 };
 
-std::unique_ptr<Predictor> make_python_predictor(const std::string& file, const std::string& class_name) {
+std::unique_ptr<Predictor> make_python_predictor(const std::string& file, const std::string& class_name, const PythonOptions& options) {
   if (!std::filesystem::is_regular_file(file)) throw std::runtime_error(file + ": no such Python file (predictor py:" + file + ":" + class_name + ")");
-  return std::make_unique<PythonPredictor>(file, class_name);
+  return std::make_unique<PythonPredictor>(file, class_name, options);
 }
 
 const PythonPluginApi kApi{kPythonPluginAbi, &make_python_predictor};

@@ -37,7 +37,10 @@ std::string SweepArm::label() const {
     return "mtr-" + folder + (folder == intents ? "" : "-" + intents);
   }
   if (const auto py = python_predictor_name(predictor)) {
-    return "py-" + std::filesystem::path(py->file).stem().string() + "-" + py->class_name;  // one path component
+    // One path component: the options' values may hold slashes.
+    std::string label = "py-" + std::filesystem::path(py->file).stem().string() + "-" + py->class_name;
+    for (const auto& [key, value] : py->options) label += "-" + key + "=" + std::filesystem::path(value).filename().string();
+    return label;
   }
   return predictor == "intent-kinematic" ? predictor + "-" + intents : predictor;
 }
@@ -67,10 +70,11 @@ SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, cons
   } catch (const std::invalid_argument& e) {
     top.fail(at, std::string("'predictors': ") + e.what());
   }
-  if (py) {  // py:FILE.py:CLASS, the file relative to the sweep file
+  if (py) {  // py:FILE.py:CLASS[:options], the file relative to the sweep file
     const std::filesystem::path file = std::filesystem::absolute(base / py->file).lexically_normal();
     if (!std::filesystem::is_regular_file(file)) top.fail(at, "'predictors' names '" + name + "': no such Python file " + file.string());
-    return {"py:" + file.string() + ":" + py->class_name, "mixed"};
+    py->file = file.string();
+    return {py->spec(), "mixed"};
   }
   const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
   if (!is_model_path(folder.string())) {

@@ -67,8 +67,8 @@ int main(int argc, char** argv) {
                           "        self.scores = np.full((10, 6), 1 / 6)\n    def predict(self, scene):\n        return self.xy, self.scores\n";
   const Scene scene = busy_scene(100, 10);
   const auto cv = make_constant_velocity();
-  const auto call = python_plugin().make(fixed.string(), "Fixed");
-  const auto numpy_cv = python_plugin().make(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/constant_velocity.py", "ConstantVelocity");
+  const auto call = python_plugin().make(fixed.string(), "Fixed", {});
+  const auto numpy_cv = python_plugin().make(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/constant_velocity.py", "ConstantVelocity", {});
   const double cv_us = per_scene_us(*cv, scene, scenes), call_us = per_scene_us(*call, scene, scenes);
   const double numpy_us = per_scene_us(*numpy_cv, scene, std::max(1, scenes / 20));
   std::printf("scene: 100 agents, 10 targets; best of 5 means over %d scenes\n", scenes);

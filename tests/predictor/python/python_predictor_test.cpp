@@ -12,6 +12,7 @@
 
 #include "bridge/sumo/process.hpp"
 #include "common/read_file.hpp"
+#include "tests/support/dds.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -19,6 +20,8 @@ namespace {
 
 const std::string kDataset = std::string(INTENTLOOP_SOURCE_DIR) + "/tests/data/fuzz/grid_small_20s.h5";  // 20 s, with violations
 const std::string kExample = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/constant_velocity.py";
+const std::string kTorchExample = std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/python/examples/torch_mlp.py";
+const std::string kGridSmall = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/grid_small.yaml";
 
 // metrics.json without its "predictor" line (the predictor's name).
 std::string without_name(const std::string& json) {
@@ -55,7 +58,21 @@ class PythonPredictor : public ::testing::Test {
   ProcessResult eval(const std::string& predictor, const std::filesystem::path& out) {
     return run_process({INTENTLOOP_CLI, "eval", kDataset, "--predictor", predictor, "-q", "-o", out.string()}, {.check = false});
   }
+  ProcessResult eval_on(const std::filesystem::path& data, const std::string& predictor, const std::filesystem::path& out) {
+    return run_process({INTENTLOOP_CLI, "eval", data.string(), "--predictor", predictor, "-q", "--no-plots", "-o", out.string()},
+                       {.check = false});
+  }
+  ProcessResult record(const std::string& seed, const std::string& duration_s, const std::filesystem::path& out) {
+    return run_process({INTENTLOOP_CLI, "record", kGridSmall, "--seeds", seed, "--duration", duration_s, "-q", "--cache",
+                        (dir / "cache").string(), "-o", out.string()},
+                       {.check = false});
+  }
 };
+
+double vehicle_min_fde_8s(const std::filesystem::path& metrics) {
+  const auto m = nlohmann::json::parse(read_file_bytes(metrics));
+  return m["classes"]["vehicle"]["8s"]["min_fde_m"].get<double>();
+}
 
 TEST_F(PythonPredictor, TheNumpyConstantVelocityExampleScoresByteForByteAsTheBuiltInCv) {
   const ProcessResult builtin = eval("cv", dir / "cv");
@@ -124,13 +141,74 @@ TEST_F(PythonPredictor, ASweepRunsAPythonArmBesideTheBuiltInOnesAndReportsIt) {
   EXPECT_EQ(py, cv);
 }
 
+TEST_F(PythonPredictor, ThePyTorchExampleTrainsInPythonScoresBeyondCvAndDrivesTheEgo) {
+  // Trained in Python on one seed of grid_small with the module's reader, scored on another.
+  ASSERT_EQ(record("1", "160", dir / "train.h5").exit_code, 0);
+  ASSERT_EQ(record("2", "100", dir / "test.h5").exit_code, 0);
+  for (const char* weights : {"a.pt", "b.pt"}) {
+    const ProcessResult t = run_process(
+        with(python3(), {kTorchExample, "train", (dir / "train.h5").string(), "-o", (dir / weights).string(), "--epochs", "25"}),
+        {.check = false});
+    ASSERT_EQ(t.exit_code, 0) << t.stdout_text << t.stderr_text;
+  }
+  EXPECT_TRUE(read_file_bytes(dir / "a.pt") == read_file_bytes(dir / "b.pt")) << "same data and seed: the same weights";
+  const std::string model = "py:" + kTorchExample + ":TorchMlp:weights=" + (dir / "a.pt").string();
+  const ProcessResult mlp = eval_on(dir / "test.h5", model, dir / "mlp");
+  ASSERT_EQ(mlp.exit_code, 0) << mlp.stderr_text;
+  ASSERT_EQ(eval_on(dir / "test.h5", "cv", dir / "cv").exit_code, 0);
+  // Six learnt modes end nearer the truth than one straight line (on held-out data).
+  EXPECT_LT(vehicle_min_fde_8s(dir / "mlp/metrics.json"), vehicle_min_fde_8s(dir / "cv/metrics.json"));
+  // Driven in closed loop: the ego plans on its predictions.
+  const ProcessResult drive = run_process({INTENTLOOP_CLI, "drive", std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml",
+                                           "--predictor", model, "--duration", "60", "-q", "--cache", (dir / "cache").string(), "-o",
+                                           (dir / "drive").string()},
+                                          {.check = false});
+  ASSERT_EQ(drive.exit_code, 0) << drive.stderr_text;
+  const auto loop = nlohmann::json::parse(read_file_bytes(dir / "drive/closed_loop.json"));
+  EXPECT_EQ(loop["predictor"], model);
+  EXPECT_GT(loop["ego"]["distance_m"].get<double>(), 50.0) << "the ego drove on the model's predictions";
+  // A missing weights file is the constructor's error, named.
+  const ProcessResult missing = eval_on(dir / "test.h5", "py:" + kTorchExample + ":TorchMlp:weights=/no/such.pt", dir / "missing");
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.stderr_text.find("weights=/no/such.pt: no such file"), std::string::npos) << missing.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "missing"));
+  const ProcessResult bad_option = eval_on(dir / "test.h5", "py:" + kTorchExample + ":TorchMlp:weights", dir / "bad");
+  EXPECT_NE(bad_option.exit_code, 0);
+  EXPECT_NE(bad_option.stderr_text.find("option 'weights' is not KEY=VALUE"), std::string::npos) << bad_option.stderr_text;
+}
+
+TEST_F(PythonPredictor, RunAndAServedNodeTakeAPythonPredictorAsTheyTakeCv) {
+  // `run` in process, and over DDS with a spawned `predictor serve` running the numpy example.
+  const std::string domain = std::to_string(test::dds_test_domain() + 1);
+  auto run = [&](const std::string& predictor, const std::string& out, std::vector<std::string> extra) {
+    std::vector<std::string> args = {INTENTLOOP_CLI, "run", kGridSmall, "--predictor", predictor, "--duration", "30", "--tick", "0.5",
+                                     "--cache", (dir / "cache").string(), "-q", "-o", (dir / out).string()};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return run_process(args, {.check = false});
+  };
+  const std::string py = "py:" + kExample + ":ConstantVelocity";
+  const ProcessResult cv = run("cv", "cv", {});
+  ASSERT_EQ(cv.exit_code, 0) << cv.stderr_text;
+  const ProcessResult inproc = run(py, "inproc", {});
+  ASSERT_EQ(inproc.exit_code, 0) << inproc.stderr_text;
+  const ProcessResult served = run(py, "dds", {"--transport", "dds", "--spawn", "--domain", domain});
+  ASSERT_EQ(served.exit_code, 0) << served.stderr_text;
+  const std::string want = without_name(read_file_bytes(dir / "cv/metrics.json"));
+  EXPECT_GT(want.size(), 100u);
+  EXPECT_EQ(without_name(read_file_bytes(dir / "inproc/metrics.json")), want);
+  EXPECT_EQ(without_name(read_file_bytes(dir / "dds/metrics.json")), want);
+  EXPECT_EQ(read_file_bytes(dir / "dds/samples.csv"), read_file_bytes(dir / "cv/samples.csv"));
+}
+
 TEST_F(PythonPredictor, TheImportableModuleReadsEverySampleAsH5pyDoes) {
   // build/python/intentloop*.so from plain python3; tests/tools/check_python_reader.py rebuilds every
   // sample's past and future from /agents, /tracks and /states with h5py and compares.
   const ProcessResult r =
       run_process(with(python3(), {std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_python_reader.py", kDataset}), {.check = false});
   EXPECT_EQ(r.exit_code, 0) << r.stdout_text << r.stderr_text;
-  EXPECT_NE(r.stdout_text.find("36 samples, 0 differ"), std::string::npos) << r.stdout_text;
+  EXPECT_NE(r.stdout_text.find("36 samples, "), std::string::npos) << r.stdout_text;
+  EXPECT_NE(r.stdout_text.find(" neighbour rows, 0 differ"), std::string::npos) << r.stdout_text;
+  EXPECT_EQ(r.stdout_text.find(" 0 neighbour rows"), std::string::npos) << "the recording's targets have neighbours: " << r.stdout_text;
   // A damaged file is a Python RuntimeError naming it.
   const ProcessResult bad =
       run_process(with(python3(), {"-c", "import intentloop; intentloop.read_samples('/no/such.h5')"}), {.check = false});
