@@ -2,6 +2,7 @@
 add_library(sim
   scenario/scenario.cpp
   scenario/net_fillet.cpp
+  scenario/net_turnarounds.cpp
   traffic/corner_speed.cpp
   traffic/maneuver.cpp
   traffic/violations/injector.cpp

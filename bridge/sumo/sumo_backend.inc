@@ -23,6 +23,7 @@
 #include <unordered_map>
 
 #include "bridge/sumo/body_follower.hpp"
+#include "bridge/sumo/front_correction.hpp"
 #include "bridge/sumo/heading.hpp"
 #include "bridge/sumo/process.hpp"
 #include "bridge/sumo/sumo_session.hpp"
@@ -75,6 +76,9 @@ constexpr double kFullPullSpeed_mps = 1.5;
 // Below this, and with a front that moves no faster, a vehicle stands, and its
 // body turns to SUMO's angle at up to the largest heading step.
 constexpr double kStandingSpeed_mps = 0.1;
+// A step of a SUMO vehicle's front this far beyond its speed's is a move, not
+// a lane change's bookkeeping (bridge/sumo/front_correction.hpp): the body starts afresh.
+constexpr double kLargestBookkeepingJump_m = 20.0;
 const HeadingLimits kStandingLimits{.min_turn_radius_m = 0.0};
 
 // SUMO's navigational degrees (0 = north, clockwise) -> radians, math convention.
@@ -388,6 +392,7 @@ class Session final : public SumoSession {
     double heading_rad = 0.0;  // as reported last step (bridge/sumo/heading.hpp)
     Eigen::Vector2d front_m = Eigen::Vector2d::Zero();
     BodyFollower body;  // a vehicle's centre, pulled by its front (bridge/sumo/body_follower.hpp)
+    FrontCorrection correction;  // SUMO's jumps of the front taken out (bridge/sumo/front_correction.hpp)
   };
 
   // An id list among the simulation's subscription results, by reference (read
@@ -434,7 +439,9 @@ class Session final : public SumoSession {
   // Every agent in the scene, sorted by id.
   void read_agents(Frame& frame, const std::vector<std::string>& teleported) {
     frame.agents.reserve(known_.size());
+    teleported_now_ = &teleported;
     add_agents<api::Vehicle>(frame);
+    teleported_now_ = nullptr;
     for (const std::string& id : teleported) {
       const auto it = std::lower_bound(frame.agents.begin(), frame.agents.end(), id,
                                        [](const AgentState& a, const std::string& b) { return a.id < b; });
@@ -527,7 +534,10 @@ class Session final : public SumoSession {
   void place_body(Known& k, AgentState& s, double sumo_heading, const Eigen::Vector2d& front, bool person, bool placed_by_us) {
     const double dt = step_length();
     const double front_speed = k.seen ? (front - k.front_m).norm() / dt : 0.0;
-    const bool teleported = front_speed > std::max(2.0 * s.speed_mps, s.speed_mps + 20.0);
+    // SUMO's teleports, and jumps no lane bookkeeping explains; smaller ones are corrected below.
+    const bool teleported = (teleported_now_ && std::find(teleported_now_->begin(), teleported_now_->end(), s.id) != teleported_now_->end()) ||
+                            front_speed * dt > s.speed_mps * dt + kLargestBookkeepingJump_m;
+    const Eigen::Vector2d last_front = k.front_m;
     k.front_m = front;
     if (person) {
       s.heading_rad = sumo_heading;
@@ -536,17 +546,20 @@ class Session final : public SumoSession {
     }
     if (placed_by_us || !k.seen || teleported) {
       s.heading_rad = sumo_heading;
+      k.correction.reset();
       k.body.reset(front, s.heading_rad, k.length_m);
     } else if (s.speed_mps < kStandingSpeed_mps && front_speed < kStandingSpeed_mps) {
       // Standing still: the body turns on the spot to SUMO's angle, the
       // footprint SUMO gives it (a lane change ended across the lane leaves it
       // at an angle, and SUMO lets a follower drive up beside the old lane).
       s.heading_rad = follow_heading_rad(k.heading_rad, sumo_heading, 0.0, k.length_m, dt, 0.0, kStandingLimits);
-      k.body.hold(front);
+      k.body.hold(front + k.correction.offset_m());
     } else {
-      k.body.pull(front, k.length_m, std::clamp(1.0 - s.speed_mps / kFullPullSpeed_mps, 0.0, 1.0));
+      const double travel_m = 0.5 * (s.speed_mps + k.last_speed_mps) * dt;
+      const Eigen::Vector2d smooth_front = k.correction.correct(front, last_front, k.heading_rad, travel_m, dt);
+      k.body.pull(smooth_front, k.length_m, std::clamp(1.0 - s.speed_mps / kFullPullSpeed_mps, 0.0, 1.0));
       const double speed = std::max({front_speed, s.speed_mps, k.last_speed_mps});
-      s.heading_rad = follow_heading_rad(k.heading_rad, k.body.heading_rad(front), speed, k.length_m, dt, s.speed_mps);
+      s.heading_rad = follow_heading_rad(k.heading_rad, k.body.heading_rad(smooth_front), speed, k.length_m, dt, s.speed_mps);
     }
     s.centre_m = k.body.centre_m();
     k.heading_rad = s.heading_rad;
@@ -664,6 +677,7 @@ class Session final : public SumoSession {
   double step_length_s_ = 0.0;
   std::vector<std::string> traffic_lights_;  // sorted
   std::unordered_map<std::string, Known> known_;
+  const std::vector<std::string>* teleported_now_ = nullptr;  // SUMO's teleports of the step being read
   std::unordered_map<std::string, double> placed_speed_;  // vehicles placed for the coming step
 };
 

@@ -18,6 +18,7 @@
 #include "common/time_base.hpp"
 #include "common/yaml_fields.hpp"
 #include "sim/scenario/net_fillet.hpp"
+#include "sim/scenario/net_turnarounds.hpp"
 
 namespace intentloop {
 
@@ -144,6 +145,11 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
       in = rounded;
     }
     std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
+    const std::filesystem::path deletions(out.string() + ".turnarounds.con.xml");
+    if (n.generate.empty() && !n.turnarounds) {
+      write_turnaround_deletions(in, deletions);
+      argv.insert(argv.end(), {"--connection-files", deletions.string()});
+    }
     if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
     if (n.enrich_crossings) argv.push_back("--crossings.guess");
     if (n.enrich_opposites) argv.push_back("--opposites.guess");
@@ -151,6 +157,7 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
     if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
+    std::filesystem::remove(deletions);
   }
 }
 

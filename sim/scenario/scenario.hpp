@@ -31,7 +31,10 @@ struct NetworkSpec {
   bool bike_lanes = false;
   bool crossings = false;
   int turn_lanes = 0;
-  bool turnarounds = true;
+  /// U-turn connections at junctions (dead ends keep theirs on a shipped net:
+  /// sim/scenario/net_turnarounds.hpp). Off by default: SUMO drives them on
+  /// the spot, a car's body sweeps through the lanes beside it.
+  bool turnarounds = false;
   double speed_mps = 13.89;
   // ... or a .net.xml (resolved against the scenario's folder, $SUMO_HOME expanded).
   std::filesystem::path file;

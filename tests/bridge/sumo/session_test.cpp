@@ -124,9 +124,11 @@ TEST_F(Bridge, LaneChangesAreContinuous) {
   const auto instant = run_samples(build_scenario(load_scenario(scenario_file(busy + "lane_change_duration: 0\n")), 7, cache()),
                                    SumoBackend::libsumo);
   ASSERT_GT(continuous.size(), 200u);
-  // SUMO's own lane changes move a whole lane (3.2 m) within one step.
-  EXPECT_GT(largest_sideways_step_m(instant), 2.5);
   EXPECT_LE(largest_sideways_step_m(continuous), 1.0);
+  // SUMO's instant lane changes move the front a whole lane (3.2 m) within one
+  // step; the bridge works that off at 1 m/s (bridge/sumo/front_correction.hpp).
+  EXPECT_GT(largest_sideways_step_m(instant), 0.05) << "the instant changes happened";
+  EXPECT_LE(largest_sideways_step_m(instant), 1.0);
 }
 
 TEST_F(Bridge, FutureIsInvalidAfterTheVehicleArrives) {

@@ -442,14 +442,19 @@ TEST_F(Violations, OnTheBerlinNetEveryTypeInjectsWithinItsLimits) {
     if (spec.type != ViolationType::illegal_uturn && spec.type != ViolationType::lane_cut && spec.type != ViolationType::offroad) continue;
     for (const ViolationRecord* v : records) expect_kinematic_bounds(r, *v, spec.limits, s.step_length_s);
   }
+  std::size_t finished_uturns = 0;
   for (const ViolationRecord* v : r.of_type(ViolationType::illegal_uturn)) {
+    // A U-turn the run's end cut short has not turned yet.
+    if (v->end_s >= s.duration_s - s.step_length_s) continue;
+    ++finished_uturns;
     const auto track = r.track_between(v->agent, v->start_s, v->end_s);
     ASSERT_FALSE(track.empty());
     EXPECT_GE(std::abs(angle_difference_rad(track.back().state.heading_rad, track.front().state.heading_rad)),
               150.0 * std::numbers::pi / 180.0)
-        << v->agent << " (" << v->detail << ")";
+        << v->agent << " (" << v->detail << ") " << v->start_s << "-" << v->end_s << " s";
     EXPECT_FALSE(connected(*r.net, edge_of(track.front().state.lane_id), edge_of(track.back().state.lane_id))) << v->detail;
   }
+  EXPECT_GE(finished_uturns, 1u);
   EXPECT_EQ(r.red_light_misses, 0u);
 }
 
