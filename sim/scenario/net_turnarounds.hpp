@@ -1,6 +1,6 @@
 #pragma once
 // No U-turns on the spot for a shipped net's drivers (scenario key
-// `turnarounds: false`, the default).
+// `turnarounds: false`; the default keeps them).
 //
 // netconvert gives most junctions of an OpenStreetMap net a turnaround: a
 // connection from an edge straight back onto its reverse edge, a half circle
@@ -8,7 +8,9 @@
 // spot; the body we report (bridge/sumo/body_follower.hpp), like a real car's
 // (a turning circle of about 10 m), sweeps across the opposite lane and the
 // lane it came from, through the cars that follow it there. On Berlin these
-// U-turns were most of SUMO's own collisions at speed. netconvert's
+// U-turns were most of SUMO's own collisions at speed; but without them its
+// drivers loop round blocks instead, and Berlin jams (results/README.md,
+// "Smoothness"), so the default keeps them. netconvert's
 // --no-turnarounds only acts when it computes connections, not on a net it
 // loads, so the turnarounds are deleted by name, in a connection file. Dead
 // ends keep theirs: there a U-turn is the only way on.

@@ -31,10 +31,10 @@ struct NetworkSpec {
   bool bike_lanes = false;
   bool crossings = false;
   int turn_lanes = 0;
-  /// U-turn connections at junctions (dead ends keep theirs on a shipped net:
-  /// sim/scenario/net_turnarounds.hpp). Off by default: SUMO drives them on
-  /// the spot, a car's body sweeps through the lanes beside it.
-  bool turnarounds = false;
+  /// U-turn connections at junctions. false: none (a shipped net's are
+  /// deleted, but at dead ends: sim/scenario/net_turnarounds.hpp). On by
+  /// default: without them Berlin's drivers loop round blocks and jam.
+  bool turnarounds = true;
   double speed_mps = 13.89;
   // ... or a .net.xml (resolved against the scenario's folder, $SUMO_HOME expanded).
   std::filesystem::path file;

@@ -85,7 +85,7 @@ TEST(BodyFollower, AStandingCarWhoseFrontSlidesSidewaysSlidesWithItAndDoesNotSpi
 }
 
 TEST(FrontCorrection, SumosJumpOfTheFrontIsWorkedOffAtARecoveryPaceAndSteadyMotionPassesUnchanged) {
-  // 10 m/s along +x; at step 20 SUMO's front jumps 2.4 m back (a lane change
+  // 10 m/s along +x; at step 20 SUMO's front jumps 3 m back (a lane change
   // on a curved edge whose lanes differ in length), at step 60 2 m forward.
   FrontCorrection c;
   const double v = 10.0;
@@ -93,21 +93,22 @@ TEST(FrontCorrection, SumosJumpOfTheFrontIsWorkedOffAtARecoveryPaceAndSteadyMoti
   double largest_excess_m = 0.0;
   for (int i = 1; i <= 120; ++i) {
     raw.x() += v * kDt;
-    if (i == 20) raw.x() -= 2.4;
+    if (i == 20) raw.x() -= 3.0;
     if (i == 60) raw.x() += 2.0;
     const Eigen::Vector2d reported = c.correct(raw, last, 0.0, v * kDt, kDt);
     if (i < 20) EXPECT_EQ(reported, raw) << "no jump, no correction";
     // The reported front moves as the speed says, give or take the recovery pace (1 m/s).
     largest_excess_m = std::max(largest_excess_m, (reported - reported_last - Eigen::Vector2d(v * kDt, 0.0)).norm());
-    if (i == 20) EXPECT_NEAR(c.offset_m().norm(), 2.4 - 0.1, 1e-9);
+    if (i == 20) EXPECT_NEAR(c.offset_m().norm(), 3.0 - 0.1, 1e-9);
     last = raw, reported_last = reported;
   }
   EXPECT_LE(largest_excess_m, 0.1 + 1e-9);
-  EXPECT_EQ(c.offset_m(), Eigen::Vector2d::Zero()) << "back on SUMO's lane: 2.4 m and 2 m at 1 m/s";
-  // A step within the bound is motion, not a jump; so is one that turns at a corner, however sharply.
+  EXPECT_EQ(c.offset_m(), Eigen::Vector2d::Zero()) << "back on SUMO's lane: 3 m and 2 m at 1 m/s";
+  // A step within the bound is motion, not a jump; so is one that turns, however sharply (a U-turn's).
   FrontCorrection d;
   EXPECT_EQ(d.correct({1.4, 0.0}, {0.0, 0.0}, 0.0, 1.0, kDt), Eigen::Vector2d(1.4, 0.0));
   EXPECT_EQ(d.correct({0.0, 1.3}, {0.0, 0.0}, 0.0, 1.3, kDt), Eigen::Vector2d(0.0, 1.3));
+  EXPECT_EQ(d.correct({-0.3, 0.0}, {0.0, 0.0}, 0.0, 0.3, kDt), Eigen::Vector2d(-0.3, 0.0));
 }
 
 }  // namespace

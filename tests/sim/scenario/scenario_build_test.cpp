@@ -79,7 +79,7 @@ Turnarounds turnarounds_of(const std::filesystem::path& net_file) {
   return t;
 }
 
-TEST(ScenarioBuild, AShippedNetLosesItsTurnaroundsButAtDeadEndsUnlessAsked) {
+TEST(ScenarioBuild, AShippedNetKeepsItsTurnaroundsUnlessAskedAndThenAtDeadEndsOnly) {
   // Bologna acosta: OpenStreetMap's turnarounds at junctions, and dead ends.
   ScratchDir dir("turnarounds");
   const std::string net = test::shipped_net("tools/sumolib/scenario/scenarios/RealWorld/acosta/acosta_buslanes.net.xml").string();
@@ -91,10 +91,10 @@ TEST(ScenarioBuild, AShippedNetLosesItsTurnaroundsButAtDeadEndsUnlessAsked) {
                                        "duration: 20\nwarmup: 0\nseed: 1\n");
     return turnarounds_of(build_scenario(load_scenario(file), 1, dir / "cache").net_file);
   };
-  const Turnarounds off = compiled("off", "");
+  const Turnarounds off = compiled("off", ", turnarounds: false");
   EXPECT_EQ(off.elsewhere, 0u);
   EXPECT_GT(off.at_dead_ends, 0u) << "dead ends keep their way on";
-  const Turnarounds on = compiled("on", ", turnarounds: true");
+  const Turnarounds on = compiled("on", "");
   EXPECT_GT(on.elsewhere, 0u);
 }
 
