@@ -86,9 +86,15 @@ py::dict read_samples(const std::string& path, bool neighbours) {
   auto contact = zeros<bool>({n});
   auto time_s = zeros<double>({n}), deviation_m = zeros<double>({n}), length_m = zeros<double>({n}), width_m = zeros<double>({n});
   auto seed = zeros<std::uint64_t>({n});
+  auto scene = zeros<std::int64_t>({n});
   py::list ids, vclass, lane_id;
   for (py::ssize_t i = 0; i < n; ++i) {
     const Sample& s = ds.samples[static_cast<std::size_t>(i)];
+    // Samples come a run and a time at a time (DATASET.md): a new scene where either changes.
+    if (i > 0) {
+      const Sample& before = ds.samples[static_cast<std::size_t>(i - 1)];
+      scene.mutable_at(i) = scene.at(i - 1) + (before.seed != s.seed || before.time_s != s.time_s ? 1 : 0);
+    }
     ids.append(s.agent_id);
     vclass.append(s.vclass);
     lane_id.append(s.lane_id);
@@ -107,6 +113,7 @@ py::dict read_samples(const std::string& path, bool neighbours) {
   for (int v = 0; v < kViolationTypeCount; ++v) violation_names[static_cast<std::size_t>(v)] = std::string(to_string(static_cast<ViolationType>(v)));
   py::dict out;
   out["agent_id"] = ids, out["agent_class"] = agent_class, out["vclass"] = vclass, out["time_s"] = time_s, out["seed"] = seed;
+  out["scene"] = scene;
   out["lane_id"] = lane_id, out["length_m"] = length_m, out["width_m"] = width_m;
   out["past_xy"] = past_xy, out["past_heading_rad"] = past_heading, out["past_speed_mps"] = past_speed, out["past_valid"] = past_valid;
   out["future_xy"] = future_xy, out["future_heading_rad"] = future_heading, out["future_speed_mps"] = future_speed;
@@ -128,17 +135,29 @@ class PyMap {
     const auto L = static_cast<py::ssize_t>(lanes.size());
     auto first = zeros<std::int64_t>({L}), count = zeros<std::int64_t>({L});
     auto limit = zeros<double>({L}), width = zeros<double>({L});
-    py::list ids, successors;
+    auto left = zeros<std::int64_t>({L}), right = zeros<std::int64_t>({L});
+    auto left_vehicle = zeros<bool>({L}), right_vehicle = zeros<bool>({L}), internal = zeros<bool>({L});
+    py::list ids, successors, predecessors, opposites;
+    auto as_list = [](const std::vector<LaneId>& v) { return py::cast(std::vector<std::int64_t>(v.begin(), v.end())); };
+    auto neighbour = [](const LaneChange& c) { return c.lane == kNoId ? std::int64_t{-1} : std::int64_t{c.lane}; };
     for (py::ssize_t i = 0; i < L; ++i) {
       const Lane& l = lanes[static_cast<std::size_t>(i)];
       ids.append(l.id);
-      successors.append(py::cast(std::vector<std::int64_t>(l.successors.begin(), l.successors.end())));
+      successors.append(as_list(l.successors));
+      predecessors.append(as_list(l.predecessors));
+      opposites.append(as_list(l.opposites));
       first.mutable_at(i) = l.first_node, count.mutable_at(i) = l.node_count;
       limit.mutable_at(i) = l.speed_limit_mps, width.mutable_at(i) = l.width_m;
+      internal.mutable_at(i) = l.function != LaneFunction::normal;
+      left.mutable_at(i) = neighbour(l.left), right.mutable_at(i) = neighbour(l.right);
+      left_vehicle.mutable_at(i) = l.left.permitted.contains(AgentClass::vehicle);
+      right_vehicle.mutable_at(i) = l.right.permitted.contains(AgentClass::vehicle);
     }
     py::dict out;
     out["id"] = ids, out["first_node"] = first, out["node_count"] = count, out["speed_limit_mps"] = limit;
-    out["width_m"] = width, out["successors"] = successors;
+    out["width_m"] = width, out["successors"] = successors, out["predecessors"] = predecessors, out["opposites"] = opposites;
+    out["internal"] = internal, out["left"] = left, out["right"] = right;
+    out["left_change_vehicle"] = left_vehicle, out["right_change_vehicle"] = right_vehicle;
     return out;
   }
 
@@ -192,7 +211,10 @@ PYBIND11_MODULE(intentloop, m) {
   py::class_<intentloop::PyMap>(m, "Map", "A SUMO net as intentloop's lane graph, and intention points on it (INTENTS.md).")
       .def(py::init<const std::string&, double, const std::string&>(), py::arg("net"), py::arg("node_spacing_m") = 1.0,
            py::arg("static_intents") = std::string(INTENTLOOP_SOURCE_DIR) + "/results/intents/static_64.json")
-      .def("lanes", &intentloop::PyMap::lanes, "Per lane: id, first_node, node_count, speed_limit_mps, width_m, successors")
+      .def("lanes", &intentloop::PyMap::lanes,
+           "Per lane: id, first_node, node_count, speed_limit_mps, width_m, internal (a junction's lane), the links: "
+           "successors, predecessors, opposites (lists of lane rows), left and right neighbours (-1: none) and whether "
+           "a vehicle may change to them (left_change_vehicle, right_change_vehicle)")
       .def("nodes", &intentloop::PyMap::nodes, "Per lane node: xy (N, 2), heading_rad, lane")
       .def("intention_points", &intentloop::PyMap::intention_points, py::arg("x_m"), py::arg("y_m"), py::arg("heading_rad"),
            py::arg("speed_mps"), py::arg("agent_class") = 0, py::arg("vclass") = "passenger", py::arg("mode") = "dynamic",

@@ -28,6 +28,12 @@ assert len(mine['time_s']) == n, (len(mine['time_s']), n)
 assert np.array_equal(mine['time_s'], f['samples/time_s'][:])
 assert np.array_equal(mine['violation'], f['samples/violation'][:].astype(np.int8))
 assert [a.decode() for a in f['samples/agent_id'][:]] == mine['agent_id']
+# Scenes: the samples of one run and time share one id, numbered in order.
+runs_times = list(zip(f['samples/run'][:], f['samples/time_s'][:]))
+want_scene = np.cumsum([0] + [int(a != b) for a, b in zip(runs_times[:-1], runs_times[1:])])
+assert np.array_equal(mine['scene'], want_scene), 'scene ids differ'
+assert mine['scene'][-1] + 1 == len(set(runs_times)), 'a scene split in two'
+
 for i in range(n):
     for name, offsets in (('past', range(-10, 1)), ('future', range(1, 81))):
         xy = np.zeros((len(offsets), 2))

@@ -223,6 +223,10 @@ TEST_F(PythonPredictor, TheModulesIntentionPointsAreTheCommandLines) {
   const std::string script =
       "import intentloop, json, math, sys\n"
       "m = intentloop.Map(sys.argv[1])\nL, N = m.lanes(), m.nodes()\n"
+      // The links agree with each other: successors and predecessors, left and right neighbours.
+      "assert all(i in L['predecessors'][j] for i, s in enumerate(L['successors']) for j in s)\n"
+      "assert all(L['right'][j] == i for i, j in enumerate(L['left']) if j >= 0)\n"
+      "assert any(j >= 0 for j in L['left']) and any(L['internal'])\n"
       "i = next(k for k, l in enumerate(L['id']) if not l.startswith(':') and L['node_count'][k] > 20)\n"
       "n = L['first_node'][i] + 5\nx, y = N['xy'][n]\nh = N['heading_rad'][n]\nout = {'x': x, 'y': y, 'deg': math.degrees(h)}\n"
       "for mode in ('dynamic', 'mixed'):\n"
