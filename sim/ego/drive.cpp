@@ -856,7 +856,15 @@ DriveSummary drive_closed_loop(const Scenario& scenario, std::uint64_t seed, con
     if (injector) injector->act(frame, *session);
     driver.govern_corners(frame);
     store.push(frame);
-    if (driver.log().arrived || !driver.step(frame, progress, static_cast<double>(step))) ++steps_after_arrival;
+    bool driving = false;
+    try {
+      driving = !driver.log().arrived && driver.step(frame, progress, static_cast<double>(step));
+    } catch (const SumoError&) {
+      throw;  // names SUMO's configuration already
+    } catch (const std::exception& e) {  // a predictor's failure, named by the run it broke
+      throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(seed) + ": " + e.what());
+    }
+    if (!driving) ++steps_after_arrival;
     scorer.take(store.take_ready());
   }
   const RunLog& log = driver.log();

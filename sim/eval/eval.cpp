@@ -208,7 +208,14 @@ Scored predict_and_score(const Dataset& ds, const std::vector<RunContext*>& cont
   std::size_t done = 0;
   for (const std::vector<std::size_t>& members : scene_groups(ds)) {
     const RunContext& ctx = *context_of_run[ds.sample_run[members.front()]];
-    const std::vector<TargetPrediction> predictions = ctx.predictor->predict(scene_of_group(ds, members, ctx.net->graph));
+    std::vector<TargetPrediction> predictions;
+    try {
+      predictions = ctx.predictor->predict(scene_of_group(ds, members, ctx.net->graph));
+    } catch (const std::exception& e) {
+      // The predictor names itself and the scene's time; the run is ours to name.
+      const DatasetRun& run = ds.runs.at(ds.sample_run[members.front()]);
+      throw std::runtime_error("run " + run.scenario + " seed " + std::to_string(run.seed) + ": " + e.what());
+    }
     for (std::size_t k = 0; k < members.size(); ++k) {
       const std::size_t i = members[k];
       out.objects[i] = object_of(ds.samples[i], predictions.at(k));

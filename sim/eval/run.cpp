@@ -175,7 +175,12 @@ void run_live(const Scenario& scenario, std::uint64_t seed, const RunOptions& op
       const std::vector<Sample> now = store.samples_at(frame.step);
       if (!now.empty()) {
         const std::int64_t tick = tick_index(frame.time_s);
-        std::vector<TargetPrediction> answers = predictor->predict(scene_of_tick(now, frame, net), static_cast<std::uint64_t>(frame.step));
+        std::vector<TargetPrediction> answers;
+        try {
+          answers = predictor->predict(scene_of_tick(now, frame, net), static_cast<std::uint64_t>(frame.step));
+        } catch (const std::exception& e) {  // the predictor names itself; the run is ours to name
+          throw std::runtime_error(scenario.source.string() + " seed " + std::to_string(compiled.seed) + ": " + e.what());
+        }
         for (TargetPrediction& p : answers) scorer.expect(tick, now.at(p.agent).agent_id, std::move(p));
       }
     }

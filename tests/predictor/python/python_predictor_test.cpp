@@ -110,6 +110,11 @@ TEST_F(PythonPredictor, BadPythonIsRefusedNamingTheFileTheClassAndTheField) {
     EXPECT_NE(r.stderr_text.find("class Model"), std::string::npos) << r.stderr_text;
     EXPECT_NE(r.stderr_text.find(cases[i].second), std::string::npos) << name << ": " << r.stderr_text;
     EXPECT_FALSE(std::filesystem::exists(out)) << name;
+    if (cases[i].second.rfind("raised", 0) == 0) {
+      EXPECT_NE(r.stderr_text.find("run "), std::string::npos) << "the run is named: " << r.stderr_text;
+      EXPECT_NE(r.stderr_text.find(" seed "), std::string::npos) << r.stderr_text;
+      EXPECT_NE(r.stderr_text.find("at t = "), std::string::npos) << "and the tick: " << r.stderr_text;
+    }
   }
   // A name without its class, and a file that is not there.
   const ProcessResult bare = eval("py:" + kExample, dir / "bare");
