@@ -96,10 +96,14 @@ TEST(FrontCorrection, SumosJumpOfTheFrontIsWorkedOffAtARecoveryPaceAndSteadyMoti
     if (i == 20) raw.x() -= 3.0;
     if (i == 60) raw.x() += 2.0;
     const Eigen::Vector2d reported = c.correct(raw, last, 0.0, v * kDt, kDt);
-    if (i < 20) EXPECT_EQ(reported, raw) << "no jump, no correction";
+    if (i < 20) {
+      EXPECT_EQ(reported, raw) << "no jump, no correction";
+    }
     // The reported front moves as the speed says, give or take the recovery pace (1 m/s).
     largest_excess_m = std::max(largest_excess_m, (reported - reported_last - Eigen::Vector2d(v * kDt, 0.0)).norm());
-    if (i == 20) EXPECT_NEAR(c.offset_m().norm(), 3.0 - 0.1, 1e-9);
+    if (i == 20) {
+      EXPECT_NEAR(c.offset_m().norm(), 3.0 - 0.1, 1e-9);
+    }
     last = raw, reported_last = reported;
   }
   EXPECT_LE(largest_excess_m, 0.1 + 1e-9);
