@@ -9,6 +9,14 @@ string(STRIP "${INTENTLOOP_LOOPBACK_XML}" INTENTLOOP_LOOPBACK_XML)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS dds/loopback.xml)
 configure_file(dds/loopback_config.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/loopback_config.hpp @ONLY)
 
+# WOMD's Scenario (bridge/womd/womd.proto: our interface with WOMD's names and
+# field numbers), compiled by protoc; its generated code is not ours to warn about.
+find_package(Protobuf REQUIRED)
+protobuf_generate_cpp(WOMD_PROTO_SOURCES WOMD_PROTO_HEADERS womd/womd.proto)
+add_library(womd_proto STATIC ${WOMD_PROTO_SOURCES})
+target_include_directories(womd_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(womd_proto PUBLIC protobuf::libprotobuf)
+
 add_library(bridge
   sumo/sumo_net.cpp
   sumo/process.cpp
@@ -61,3 +69,8 @@ target_link_libraries(intentloop_module PRIVATE predictor hdf5::hdf5 pugixml::pu
 target_compile_definitions(intentloop_module PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_source_files_properties(python/module.cpp ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
   PROPERTIES COMPILE_OPTIONS "-Wno-shadow;-Wno-old-style-cast;-Wno-conversion")
+
+# WOMD in and out (bridge/womd/WOMD.md), apart from bridge: the CLI's front
+# links bridge and must not load libprotobuf to print --help.
+add_library(bridge_womd STATIC womd/tfrecord.cpp womd/womd_export.cpp)
+target_link_libraries(bridge_womd PUBLIC bridge PRIVATE womd_proto nlohmann_json::nlohmann_json intentloop_warnings)

@@ -28,6 +28,8 @@ packages=(
   pybind11-dev python3-dev
   # The PyTorch example predictor (predictor/python/examples/torch_mlp.py).
   python3-torch
+  # WOMD's Scenario protos (bridge/womd/): protoc and the C++ runtime; the tests read them back in Python.
+  protobuf-compiler libprotobuf-dev python3-protobuf
 )
 
 missing=()

@@ -54,13 +54,14 @@ add_executable(intentloop-core
   cli/drive_command.cpp
   cli/sweep_commands.cpp
   cli/train_command.cpp
+  cli/womd_commands.cpp
   cli/eval_commands.cpp
   cli/intents_commands.cpp
   cli/map_commands.cpp
   cli/predictor_commands.cpp
   cli/sumo_commands.cpp
 )
-target_link_libraries(intentloop-core PRIVATE sim CLI11::CLI11 intentloop_warnings)
+target_link_libraries(intentloop-core PRIVATE sim bridge_womd CLI11::CLI11 intentloop_warnings)
 target_compile_definitions(intentloop-core PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The model library is loaded at run time, not linked: build it with the core.
 add_dependencies(intentloop-core intentloop_mtr intentloop_python)

@@ -39,6 +39,7 @@ inline constexpr CommandInfo kCommands[] = {
     {"sweep",
      "Run a matrix of closed-loop runs (scenarios x predictors x violation scales x seeds), resumable (sim/sweep/SWEEP.md)"},
     {"train", "Train the MTR-style model on recorded datasets (resumes from OUTPUT's checkpoint)"},
+    {"export", "Write a recorded dataset in another format: WOMD Scenario protos in TFRecord files"},
 };
 
 /// The description of a top-level command; throws std::logic_error for a name not in kCommands.

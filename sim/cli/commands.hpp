@@ -24,6 +24,7 @@ void register_run_command(CLI::App& app);
 void register_drive_command(CLI::App& app);
 void register_sweep_commands(CLI::App& app);
 void register_train_command(CLI::App& app);
+void register_womd_commands(CLI::App& app);
 
 /// The static intention points every command uses unless told otherwise: fit
 /// from recorded endpoints, shipped in results/intents/ (see results/README.md).

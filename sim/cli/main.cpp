@@ -23,5 +23,6 @@ int main(int argc, char** argv) {
   intentloop::cli::register_drive_command(app);
   intentloop::cli::register_sweep_commands(app);
   intentloop::cli::register_train_command(app);
+  intentloop::cli::register_womd_commands(app);
   return intentloop::cli::run_app(app, argc, argv);
 }

@@ -259,5 +259,36 @@ TEST_F(PythonPredictor, TheModulesIntentionPointsAreTheCommandLines) {
   }
 }
 
+TEST_F(PythonPredictor, WomdExportIsReadBackByProtobufsOwnPythonClassesWithEveryCrcChecked) {
+  // `export womd` on a 20 s recording; tests/tools/check_womd.py compiles bridge/womd/womd.proto with protoc,
+  // reads the TFRecord frames in plain Python and compares every scenario with h5py's reading of the dataset.
+  const auto out = dir / "womd";
+  const ProcessResult e = run_process({INTENTLOOP_CLI, "export", "womd", kDataset, "-o", out.string(), "--shard-size", "2", "-q"}, {.check = false});
+  ASSERT_EQ(e.exit_code, 0) << e.stderr_text;
+  EXPECT_NE(e.stdout_text.find("3 scenarios"), std::string::npos) << e.stdout_text;
+  EXPECT_TRUE(std::filesystem::exists(out / "womd.tfrecord-00000-of-00002"));
+  EXPECT_TRUE(std::filesystem::exists(out / "womd.tfrecord-00001-of-00002"));
+  const std::string check = std::string(INTENTLOOP_SOURCE_DIR) + "/tests/tools/check_womd.py";
+  const ProcessResult ok = run_process({"/usr/bin/python3", check, kDataset, out.string()}, {.check = false});
+  EXPECT_EQ(ok.exit_code, 0) << ok.stdout_text << ok.stderr_text;
+  EXPECT_NE(ok.stdout_text.find("3 scenarios in 2 files, every CRC checked, 0 problems"), std::string::npos) << ok.stdout_text;
+  // The same bytes again; and one flipped byte is a CRC the reader names.
+  const auto again = dir / "womd_again";
+  ASSERT_EQ(run_process({INTENTLOOP_CLI, "export", "womd", kDataset, "-o", again.string(), "--shard-size", "2", "-q"}, {.check = false}).exit_code, 0);
+  const std::string shard = read_file_bytes(out / "womd.tfrecord-00000-of-00002");
+  EXPECT_TRUE(shard == read_file_bytes(again / "womd.tfrecord-00000-of-00002")) << "same dataset, same bytes";
+  std::string flipped = shard;
+  flipped[20] = static_cast<char>(flipped[20] ^ 0x40);  // inside the first record's data, past its 12-byte header
+  test::write_text(again, "womd.tfrecord-00000-of-00002", flipped);
+  const ProcessResult bad = run_process({"/usr/bin/python3", check, kDataset, again.string()}, {.check = false});
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.stderr_text.find("record 0: data CRC mismatch"), std::string::npos) << bad.stderr_text;
+  // Bad input: no such dataset, no output.
+  const ProcessResult missing = run_process({INTENTLOOP_CLI, "export", "womd", "/no/such.h5", "-o", (dir / "none").string()}, {.check = false});
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.stderr_text.find("/no/such.h5"), std::string::npos) << missing.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "none"));
+}
+
 }  // namespace
 }  // namespace intentloop

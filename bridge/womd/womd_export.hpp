@@ -1,0 +1,31 @@
+#pragma once
+// `intentloop export womd`: a recording as Waymo Open Motion Dataset
+// Scenario protos in TFRecord files (bridge/womd/WOMD.md), one scenario per
+// (run, sample time), so a WOMD-trained model runs on our labelled
+// violations; the labels go in a side file keyed by scenario_id.
+
+#include <cstddef>
+#include <filesystem>
+#include <string>
+
+namespace intentloop::womd {
+
+struct ExportOptions {
+  std::size_t shard_size = 1000;  ///< Scenarios per TFRecord file.
+  double map_radius_m = 150.0;    ///< Lanes with a node this close to a track's position at t are exported.
+  bool progress = true;
+};
+
+struct ExportStats {
+  std::size_t scenarios = 0, tracks = 0, targets = 0, map_features = 0, shards = 0;
+};
+
+/// Writes DIR/womd.tfrecord-NNNNN-of-MMMMM and DIR/labels.json from the
+/// dataset. Throws std::runtime_error naming the file on bad input; writes
+/// each file whole or not at all.
+ExportStats export_womd(const std::filesystem::path& dataset, const std::filesystem::path& out_dir, const ExportOptions& options = {});
+
+/// The scenario_id of a run's scene at `time_s`: "<scenario>-seed<seed>-t<time in tenths of a second>".
+std::string scenario_id(const std::string& scenario, std::uint64_t seed, double time_s);
+
+}  // namespace intentloop::womd
