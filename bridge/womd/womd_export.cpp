@@ -6,6 +6,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <unordered_map>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -136,20 +137,50 @@ void add_lane(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<L
   if (lane.right.lane != kNoId && kept.contains(lane.right.lane) && lane.right.permitted.contains(AgentClass::vehicle)) neighbour(lane.right, c->add_right_neighbors());
 }
 
+// Positions in square cells as wide as the radius: a point's neighbours within
+// the radius are in its own cell and the eight around it.
+class PositionGrid {
+ public:
+  PositionGrid(const std::vector<Eigen::Vector2d>& positions, double cell_m) : cell_m_(cell_m) {
+    for (const Eigen::Vector2d& p : positions) cells_[key(cell_of(p.x()), cell_of(p.y()))].push_back(p);
+  }
+  /// Whether a position lies within `radius_m` (at most the cell size) of `q`.
+  bool near(const Eigen::Vector2d& q, double radius_m) const {
+    const std::int64_t cx = cell_of(q.x()), cy = cell_of(q.y());
+    for (std::int64_t dx = -1; dx <= 1; ++dx) {
+      for (std::int64_t dy = -1; dy <= 1; ++dy) {
+        const auto it = cells_.find(key(cx + dx, cy + dy));
+        if (it == cells_.end()) continue;
+        for (const Eigen::Vector2d& p : it->second) {
+          if ((p - q).squaredNorm() <= radius_m * radius_m) return true;
+        }
+      }
+    }
+    return false;
+  }
+
+ private:
+  std::int64_t cell_of(double v) const { return static_cast<std::int64_t>(std::floor(v / cell_m_)); }
+  static std::uint64_t key(std::int64_t x, std::int64_t y) {
+    return (static_cast<std::uint64_t>(x) << 32) ^ (static_cast<std::uint64_t>(y) & 0xFFFFFFFFULL);
+  }
+  double cell_m_;
+  std::unordered_map<std::uint64_t, std::vector<Eigen::Vector2d>> cells_;
+};
+
 // The road lanes and crossings with a node within the radius of any track's position at t.
 std::set<LaneId> lanes_near(const LaneGraph& g, const std::vector<Eigen::Vector2d>& positions, double radius_m) {
   std::set<LaneId> kept;
+  const PositionGrid grid(positions, radius_m);
   const auto& lanes = g.lanes();
   for (LaneId id = 0; id < lanes.size(); ++id) {
     const Lane& l = lanes[id];
     if (l.function == LaneFunction::walkingarea) continue;
     if (l.function != LaneFunction::crossing && !l.permitted.contains(AgentClass::vehicle) && !l.permitted.contains(AgentClass::cyclist)) continue;
-    for (NodeId n = l.first_node; n <= l.last_node() && !kept.contains(id); ++n) {
-      for (const Eigen::Vector2d& p : positions) {
-        if ((g.node(n).position - p).squaredNorm() <= radius_m * radius_m) {
-          kept.insert(id);
-          break;
-        }
+    for (NodeId n = l.first_node; n <= l.last_node(); ++n) {
+      if (grid.near(g.node(n).position, radius_m)) {
+        kept.insert(id);
+        break;
       }
     }
   }
