@@ -15,8 +15,8 @@ std::array<std::uint32_t, 256> crc_table() {
   return table;
 }
 
-void put_le(std::ostream& out, std::uint64_t value, int bytes) {
-  for (int i = 0; i < bytes; ++i) out.put(static_cast<char>((value >> (8 * i)) & 0xFFU));
+void put_le(std::string& out, std::uint64_t value, int bytes) {
+  for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((value >> (8 * i)) & 0xFFU));
 }
 
 }  // namespace
@@ -30,12 +30,11 @@ std::uint32_t crc32c(std::string_view bytes) {
 
 std::uint32_t masked_crc(std::uint32_t crc) { return ((crc >> 15) | (crc << 17)) + 0xA282EAD8U; }
 
-void write_record(std::ostream& out, std::string_view bytes) {
-  std::string length(8, '\0');
-  for (int i = 0; i < 8; ++i) length[static_cast<std::size_t>(i)] = static_cast<char>((bytes.size() >> (8 * i)) & 0xFFU);
-  out.write(length.data(), 8);
-  put_le(out, masked_crc(crc32c(length)), 4);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+void append_record(std::string& out, std::string_view bytes) {
+  const std::size_t head = out.size();
+  put_le(out, bytes.size(), 8);
+  put_le(out, masked_crc(crc32c(std::string_view(out).substr(head, 8))), 4);
+  out.append(bytes);
   put_le(out, masked_crc(crc32c(bytes)), 4);
 }
 

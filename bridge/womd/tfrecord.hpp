@@ -5,7 +5,7 @@
 // little-endian; a CRC is masked as ((crc >> 15) | (crc << 17)) + 0xa282ead8.
 
 #include <cstdint>
-#include <ostream>
+#include <string>
 #include <string_view>
 
 namespace intentloop::womd {
@@ -16,6 +16,6 @@ std::uint32_t crc32c(std::string_view bytes);
 std::uint32_t masked_crc(std::uint32_t crc);
 
 /// Appends one record holding `bytes` to `out`.
-void write_record(std::ostream& out, std::string_view bytes);
+void append_record(std::string& out, std::string_view bytes);
 
 }  // namespace intentloop::womd

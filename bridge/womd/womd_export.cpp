@@ -5,8 +5,9 @@
 #include <cstdio>
 #include <map>
 #include <set>
-#include <sstream>
 #include <unordered_map>
+
+#include <unistd.h>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -18,6 +19,8 @@
 #include "common/atomic_file.hpp"
 #include "common/progress.hpp"
 #include "womd.pb.h"
+
+#include <google/protobuf/arena.h>
 
 namespace intentloop::womd {
 namespace {
@@ -46,7 +49,7 @@ void add_state(pb::Track& track, const StateRow& s, bool valid, AgentClass c) {
   pb::ObjectState* o = track.add_states();
   o->set_valid(valid);
   if (!valid) return;
-  o->set_center_x(s.x_m), o->set_center_y(s.y_m), o->set_center_z(0.0);
+  o->set_center_x(s.x_m), o->set_center_y(s.y_m);  // z unset: SUMO's agents are on the ground (reads as 0)
   o->set_length(s.length_m), o->set_width(s.width_m), o->set_height(static_cast<float>(height_m(c)));
   o->set_heading(s.heading_rad), o->set_velocity_x(s.vx_mps), o->set_velocity_y(s.vy_mps);
 }
@@ -113,7 +116,7 @@ void add_lane(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<L
     const Eigen::Vector2d side = 0.5 * lane.width_m * Eigen::Vector2d(-along.y(), along.x());
     for (const Eigen::Vector2d& p : {Eigen::Vector2d(a + side), Eigen::Vector2d(b + side), Eigen::Vector2d(b - side), Eigen::Vector2d(a - side)}) {
       pb::MapPoint* q = f->mutable_crosswalk()->add_polygon();
-      q->set_x(p.x()), q->set_y(p.y()), q->set_z(0.0);
+      q->set_x(p.x()), q->set_y(p.y());
     }
     return;
   }
@@ -124,7 +127,7 @@ void add_lane(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<L
   c->set_interpolating(lane.function == LaneFunction::internal);  // WOMD's flag for a lane through an intersection
   for (const Eigen::Vector2d& p : lane.shape) {
     pb::MapPoint* q = c->add_polyline();
-    q->set_x(p.x()), q->set_y(p.y()), q->set_z(0.0);
+    q->set_x(p.x()), q->set_y(p.y());
   }
   for (LaneId e : lane.predecessors) if (kept.contains(e)) c->add_entry_lanes(e);
   for (LaneId e : lane.successors) if (kept.contains(e)) c->add_exit_lanes(e);
@@ -187,7 +190,8 @@ std::set<LaneId> lanes_near(const LaneGraph& g, const std::vector<Eigen::Vector2
   return kept;
 }
 
-void add_signals(pb::Scenario& out, const RunMap& m, const DatasetSignals* sig, double time_s, double step_s) {
+// The signals of the exported lanes, every step.
+void add_signals(pb::Scenario& out, const RunMap& m, const DatasetSignals* sig, double time_s, double step_s, const std::set<LaneId>& kept) {
   for (int k = 0; k < kSteps; ++k) {
     pb::DynamicMapState* d = out.add_dynamic_map_states();
     if (!sig || sig->times_s.empty()) continue;
@@ -197,10 +201,11 @@ void add_signals(pb::Scenario& out, const RunMap& m, const DatasetSignals* sig, 
     if (after == sig->times_s.begin()) continue;
     const auto row = static_cast<std::size_t>(after - sig->times_s.begin() - 1);
     for (const RunMap::Signal& s : m.signals) {
+      if (!kept.contains(s.lane)) continue;
       pb::TrafficSignalLaneState* ls = d->add_lane_states();
       ls->set_lane(s.lane);
       ls->set_state(lane_state(sig->states[row * sig->links.size() + s.link]));
-      ls->mutable_stop_point()->set_x(s.stop_m.x()), ls->mutable_stop_point()->set_y(s.stop_m.y()), ls->mutable_stop_point()->set_z(0.0);
+      ls->mutable_stop_point()->set_x(s.stop_m.x()), ls->mutable_stop_point()->set_y(s.stop_m.y());
     }
   }
 }
@@ -213,13 +218,14 @@ nlohmann::ordered_json target_label(const Sample& s, int track_index) {
 }
 
 struct Built {
-  pb::Scenario scenario;
+  pb::Scenario& scenario;  // on the caller's arena: millions of small messages, freed at once
   nlohmann::ordered_json labels;
 };
 
 // One scene: its targets first (the tracks to predict), then their neighbours, then the map and the signals.
-Built build_scenario(const Dataset& ds, const std::vector<std::size_t>& members, const RunMap& m, const ExportOptions& o) {
-  Built b;
+Built build_scenario(const Dataset& ds, const std::vector<std::size_t>& members, const RunMap& m, const ExportOptions& o,
+                     pb::Scenario& scenario) {
+  Built b{scenario, {}};
   const Sample& first = ds.samples[members.front()];
   const std::size_t run = ds.sample_run[members.front()];
   const DatasetRun& r = ds.runs[run];
@@ -253,7 +259,7 @@ Built build_scenario(const Dataset& ds, const std::vector<std::size_t>& members,
   b.scenario.set_sdc_track_index(ego != index_of.end() ? ego->second : 0);
   const std::set<LaneId> kept = lanes_near(m.net.graph, positions, o.map_radius_m);
   for (LaneId id : kept) add_lane(b.scenario, m.net.graph, id, kept);
-  add_signals(b.scenario, m, run < ds.signals.size() ? &ds.signals[run] : nullptr, first.time_s, step_s);
+  add_signals(b.scenario, m, run < ds.signals.size() ? &ds.signals[run] : nullptr, first.time_s, step_s, kept);
   b.labels = {{"run", r.scenario}, {"seed", r.seed}, {"time_s", first.time_s}, {"track_ids", ids}, {"targets", targets}};
   return b;
 }
@@ -270,6 +276,33 @@ std::string scenario_id(const std::string& scenario, std::uint64_t seed, double 
   return scenario + "-seed" + std::to_string(seed) + "-t" + std::to_string(std::llround(time_s * 10.0));
 }
 
+// The files of an export, written into a folder beside the output and moved
+// into it only once every scenario was built: a failure leaves nothing.
+class StagedFiles {
+ public:
+  explicit StagedFiles(const std::filesystem::path& out_dir)
+      : out_dir_(out_dir), stage_(out_dir.parent_path() / ("." + out_dir.filename().string() + ".womd-" + std::to_string(::getpid()))) {
+    std::filesystem::remove_all(stage_);
+    std::filesystem::create_directories(stage_);
+  }
+  ~StagedFiles() {
+    std::error_code ignored;
+    std::filesystem::remove_all(stage_, ignored);
+  }
+  void write(const std::string& name, std::string_view bytes) {
+    write_file_atomically(stage_ / name, bytes);
+    names_.push_back(name);
+  }
+  void commit() {
+    std::filesystem::create_directories(out_dir_);
+    for (const std::string& name : names_) std::filesystem::rename(stage_ / name, out_dir_ / name);
+  }
+
+ private:
+  std::filesystem::path out_dir_, stage_;
+  std::vector<std::string> names_;
+};
+
 ExportStats export_womd(const std::filesystem::path& dataset, const std::filesystem::path& out_dir, const ExportOptions& options) {
   if (options.shard_size == 0) throw std::invalid_argument("--shard-size must be at least 1");
   const Dataset ds = read_dataset(dataset, true);
@@ -280,28 +313,28 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
   stats.shards = (groups.size() + options.shard_size - 1) / options.shard_size;
   nlohmann::ordered_json labels = {{"format", "intentloop-womd-labels"}, {"dataset", dataset.string()}, {"scenarios", nlohmann::ordered_json::object()}};
   Progress progress("export womd", static_cast<double>(groups.size()), options.progress);
-  std::ostringstream shard;
-  std::vector<std::pair<std::filesystem::path, std::string>> files;  // written once every scenario was built
+  StagedFiles files(std::filesystem::absolute(out_dir).lexically_normal());
+  std::string shard;
   for (std::size_t g = 0; g < groups.size(); ++g) {
     const std::size_t run = ds.sample_run[groups[g].front()];
     if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run));
-    Built b = build_scenario(ds, groups[g], maps.at(run), options);
+    google::protobuf::Arena arena;
+    Built b = build_scenario(ds, groups[g], maps.at(run), options, *google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena));
     stats.tracks += static_cast<std::size_t>(b.scenario.tracks_size());
     stats.targets += static_cast<std::size_t>(b.scenario.tracks_to_predict_size());
     stats.map_features += static_cast<std::size_t>(b.scenario.map_features_size());
     labels["scenarios"][b.scenario.scenario_id()] = std::move(b.labels);
-    write_record(shard, b.scenario.SerializeAsString());
+    append_record(shard, b.scenario.SerializeAsString());
     if ((g + 1) % options.shard_size == 0 || g + 1 == groups.size()) {
-      files.emplace_back(out_dir / shard_name(g / options.shard_size, stats.shards), shard.str());
-      shard.str({});
+      files.write(shard_name(g / options.shard_size, stats.shards), shard);
+      shard.clear();
     }
     ++stats.scenarios;
     progress.update(static_cast<double>(g + 1), std::to_string(g + 1) + " scenarios");
   }
   progress.finish(std::to_string(stats.scenarios) + " scenarios");
-  std::filesystem::create_directories(out_dir);
-  for (const auto& [path, bytes] : files) write_file_atomically(path, bytes);
-  write_file_atomically(out_dir / "labels.json", labels.dump(1) + "\n");
+  files.write("labels.json", labels.dump(1) + "\n");
+  files.commit();
   return stats;
 }
 

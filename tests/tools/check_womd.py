@@ -15,6 +15,7 @@ import glob
 import importlib
 import json
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -80,7 +81,10 @@ def proto_module():
     out = tempfile.mkdtemp(prefix="womd-proto-")
     subprocess.run(["protoc", f"--proto_path={ROOT}/bridge/womd", f"--python_out={out}", "womd.proto"], check=True)
     sys.path.insert(0, out)
-    return importlib.import_module("womd_pb2")
+    module = importlib.import_module("womd_pb2")
+    sys.path.remove(out)
+    shutil.rmtree(out)  # imported: the generated file is no longer needed
+    return module
 
 
 def main():
