@@ -442,11 +442,6 @@ class Session final : public SumoSession {
     teleported_now_ = &teleported;
     add_agents<api::Vehicle>(frame);
     teleported_now_ = nullptr;
-    for (const std::string& id : teleported) {
-      const auto it = std::lower_bound(frame.agents.begin(), frame.agents.end(), id,
-                                       [](const AgentState& a, const std::string& b) { return a.id < b; });
-      if (it != frame.agents.end() && it->id == id) it->teleported = true;
-    }
     const auto vehicles_end = static_cast<std::ptrdiff_t>(frame.agents.size());
     add_agents<api::Person>(frame);
     // Both come sorted by id: merged, not sorted afresh.
@@ -535,8 +530,8 @@ class Session final : public SumoSession {
     const double dt = step_length();
     const double front_speed = k.seen ? (front - k.front_m).norm() / dt : 0.0;
     // SUMO's teleports, and jumps no lane bookkeeping explains; smaller ones are corrected below.
-    const bool teleported = (teleported_now_ && std::find(teleported_now_->begin(), teleported_now_->end(), s.id) != teleported_now_->end()) ||
-                            front_speed * dt > s.speed_mps * dt + kLargestBookkeepingJump_m;
+    s.teleported = teleported_now_ && std::find(teleported_now_->begin(), teleported_now_->end(), s.id) != teleported_now_->end();
+    const bool teleported = s.teleported || front_speed * dt > s.speed_mps * dt + kLargestBookkeepingJump_m;
     const Eigen::Vector2d last_front = k.front_m;
     k.front_m = front;
     if (person) {
