@@ -72,5 +72,5 @@ set_source_files_properties(python/module.cpp ${PROJECT_SOURCE_DIR}/predictor/py
 
 # WOMD in and out (bridge/womd/WOMD.md), apart from bridge: the CLI's front
 # links bridge and must not load libprotobuf to print --help.
-add_library(bridge_womd STATIC womd/tfrecord.cpp womd/womd_export.cpp)
+add_library(bridge_womd STATIC womd/tfrecord.cpp womd/womd_export.cpp womd/womd_import.cpp womd/womd_predictions.cpp)
 target_link_libraries(bridge_womd PUBLIC bridge PRIVATE womd_proto nlohmann_json::nlohmann_json intentloop_warnings)

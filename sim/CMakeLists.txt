@@ -37,7 +37,7 @@ add_library(sim
 )
 target_include_directories(sim PUBLIC ${PROJECT_SOURCE_DIR})
 find_package(Threads REQUIRED)
-target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::CAIRO yaml-cpp pugixml::pugixml intentloop_warnings)
+target_link_libraries(sim PUBLIC bridge predictor nlohmann_json::nlohmann_json Threads::Threads PRIVATE bridge_womd PkgConfig::CAIRO yaml-cpp pugixml::pugixml intentloop_warnings)
 
 # The CLI in two programs (sim/cli/command_table.hpp): the core runs every
 # command and links everything; the front, build/intentloop, is what users

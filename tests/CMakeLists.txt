@@ -63,6 +63,7 @@ intentloop_tests(sumo_tests sumo
   bridge/sumo/session_test.cpp
   bridge/sumo/paths_test.cpp
   bridge/data/dataset_test.cpp
+  bridge/womd/womd_test.cpp
   sim/scenario/scenario_build_test.cpp
   sim/traffic/corner_speed_in_sumo_test.cpp
   sim/traffic/violations_test.cpp
@@ -91,7 +92,7 @@ if(INTENTLOOP_SANITIZE)
 endif()
 
 # bumper_test.cpp drives libsumo directly.
-target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml)
+target_link_libraries(sumo_tests PRIVATE SUMO::libsumocpp pugixml::pugixml bridge_womd womd_proto)
 set_source_files_properties(bridge/sumo/bumper_test.cpp PROPERTIES COMPILE_OPTIONS "-Wno-old-style-cast;-Wno-shadow;-Wno-conversion;-Wno-pedantic;-Wno-overloaded-virtual")
 
 intentloop_tests(model_tests "model;sumo"

@@ -275,7 +275,7 @@ class NetReader {
   void read_connections(const pugi::xml_node& net) {
     for (pugi::xml_node conn = net.child("connection"); conn; conn = conn.next_sibling("connection")) {
       SumoConnection c;
-      pugi::xml_attribute from, to, from_lane, to_lane, via_attr, dir_attr, tl_attr, link_attr;
+      pugi::xml_attribute from, to, from_lane, to_lane, via_attr, dir_attr, tl_attr, link_attr, state_attr;
       for (pugi::xml_attribute a = conn.first_attribute(); a; a = a.next_attribute()) {
         const std::string_view name = a.name();
         if (name == "from") from = a;
@@ -286,6 +286,7 @@ class NetReader {
         else if (name == "dir") dir_attr = a;
         else if (name == "tl") tl_attr = a;
         else if (name == "linkIndex") link_attr = a;
+        else if (name == "state") state_attr = a;
       }
       c.from = lane_of(conn, from, from_lane, "from/fromLane");
       c.to = lane_of(conn, to, to_lane, "to/toLane");
@@ -295,6 +296,7 @@ class NetReader {
       }
       const char* dir = dir_attr.value();
       c.direction = *dir != '\0' ? dir[0] : 's';
+      if (const char* state = state_attr.value(); *state != '\0') c.state = state[0];
       c.traffic_light = tl_attr.value();
       c.link_index = link_attr.as_int(-1);
       // The lane graph links a lane to the first lane it enters: the internal lane

@@ -20,6 +20,7 @@ struct SumoConnection {
   char direction = 's';  ///< SUMO dir: s, t, l, r, L, R, T.
   std::string traffic_light;  ///< tlLogic id controlling the link, "" if uncontrolled.
   int link_index = -1;        ///< Index into that tlLogic's state string, -1 if uncontrolled.
+  char state = 'M';           ///< SUMO's link state: M major, m minor, s stop sign, w all-way stop, = equal, o/O off, …
 };
 
 struct SumoNet {

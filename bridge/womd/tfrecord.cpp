@@ -1,6 +1,7 @@
 #include "bridge/womd/tfrecord.hpp"
 
 #include <array>
+#include <stdexcept>
 
 namespace intentloop::womd {
 namespace {
@@ -36,6 +37,43 @@ void append_record(std::string& out, std::string_view bytes) {
   put_le(out, masked_crc(crc32c(std::string_view(out).substr(head, 8))), 4);
   out.append(bytes);
   put_le(out, masked_crc(crc32c(bytes)), 4);
+}
+
+}  // namespace intentloop::womd
+
+namespace intentloop::womd {
+namespace {
+
+std::uint64_t get_le(std::string_view bytes, std::size_t at, int count) {
+  std::uint64_t v = 0;
+  for (int i = count - 1; i >= 0; --i) v = (v << 8) | static_cast<std::uint8_t>(bytes[at + static_cast<std::size_t>(i)]);
+  return v;
+}
+
+}  // namespace
+
+std::vector<std::string_view> split_records(std::string_view bytes, const std::string& file) {
+  constexpr std::size_t kHead = 12, kTail = 4;  // length and its CRC; the data's CRC
+  std::vector<std::string_view> records;
+  std::size_t at = 0;
+  while (at < bytes.size()) {
+    const std::string where = file + ": record " + std::to_string(records.size()) + " at byte " + std::to_string(at) + ": ";
+    if (bytes.size() - at < kHead) {
+      throw std::runtime_error(where + "truncated: " + std::to_string(bytes.size() - at) + " bytes left of its 12-byte header");
+    }
+    if (masked_crc(crc32c(bytes.substr(at, 8))) != get_le(bytes, at + 8, 4)) throw std::runtime_error(where + "length CRC mismatch");
+    const std::uint64_t length = get_le(bytes, at, 8);
+    const std::size_t left = bytes.size() - at - kHead;
+    if (length > left || left - length < kTail) {
+      throw std::runtime_error(where + "truncated: its length says " + std::to_string(length) + " bytes, " +
+                               std::to_string(left) + " are left with the 4-byte CRC");
+    }
+    const std::string_view data = bytes.substr(at + kHead, length);
+    if (masked_crc(crc32c(data)) != get_le(bytes, at + kHead + length, 4)) throw std::runtime_error(where + "data CRC mismatch");
+    records.push_back(data);
+    at += kHead + length + kTail;
+  }
+  return records;
 }
 
 }  // namespace intentloop::womd

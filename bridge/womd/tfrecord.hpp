@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace intentloop::womd {
 
@@ -17,5 +18,10 @@ std::uint32_t masked_crc(std::uint32_t crc);
 
 /// Appends one record holding `bytes` to `out`.
 void append_record(std::string& out, std::string_view bytes);
+
+/// The records of a TFRecord file's bytes, in order, each checked against
+/// both of its CRCs. Throws std::runtime_error naming `file`, the record's
+/// number and byte offset for a truncated frame or a CRC mismatch.
+std::vector<std::string_view> split_records(std::string_view bytes, const std::string& file);
 
 }  // namespace intentloop::womd

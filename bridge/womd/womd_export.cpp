@@ -1,6 +1,7 @@
 #include "bridge/womd/womd_export.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -105,6 +106,108 @@ RunMap run_map(const std::filesystem::path& dataset, const Dataset& ds, std::siz
   return m;
 }
 
+// Feature ids past the lanes' rows (WOMD.md): a lane's right and left side lines, then its stop sign.
+struct FeatureIds {
+  std::int64_t lanes = 0;
+  std::int64_t side(LaneId lane, bool left) const { return lanes + 2 * std::int64_t(lane) + (left ? 1 : 0); }
+  std::int64_t stop_sign(LaneId lane) const { return 3 * lanes + std::int64_t(lane); }
+};
+
+// The centreline moved half the lane's width to one side.
+std::vector<Eigen::Vector2d> side_line(const Lane& l, bool left) {
+  std::vector<Eigen::Vector2d> out;
+  const std::size_t n = l.shape.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector2d along = l.shape[std::min(i + 1, n - 1)] - l.shape[i == 0 ? 0 : i - 1];
+    const Eigen::Vector2d normal = Eigen::Vector2d(-along.y(), along.x()).normalized();
+    out.push_back(l.shape[i] + (left ? 0.5 : -0.5) * l.width_m * normal);
+  }
+  return out;
+}
+
+// An oncoming road lane right beside the lane's left side (a two-way road's other half), or kNoId.
+LaneId oncoming_beside(const LaneGraph& g, LaneId id) {
+  const Lane& l = g.lane(id);
+  const LaneNode& mid = g.node(l.first_node + l.node_count / 2);
+  const Eigen::Vector2d left(-std::sin(mid.heading_rad), std::cos(mid.heading_rad));
+  const Eigen::Vector2d probe = mid.position + (0.5 * l.width_m + 1.0) * left;  // a metre into the neighbouring lane
+  for (const NodeHit& h : g.nearest_nodes(probe, 4, AgentClass::vehicle)) {
+    const LaneNode& n = g.node(h.node);
+    const Lane& other = g.lane(n.lane);
+    const double turn = std::abs(std::remainder(n.heading_rad - mid.heading_rad, 2 * M_PI));
+    if (other.function == LaneFunction::normal && other.edge_id != l.edge_id && turn > 2.6 && h.distance_m < 0.5 * other.width_m) return n.lane;
+  }
+  return kNoId;
+}
+
+template <class Feature>
+void set_polyline(Feature& f, const std::vector<Eigen::Vector2d>& line) {
+  for (const Eigen::Vector2d& p : line) {
+    pb::MapPoint* q = f.add_polyline();
+    q->set_x(p.x()), q->set_y(p.y());
+  }
+}
+
+void add_boundary(pb::LaneCenter& c, const Lane& l, bool left, std::int64_t feature, pb::RoadLine::RoadLineType type) {
+  pb::BoundarySegment* b = left ? c.add_left_boundaries() : c.add_right_boundaries();
+  b->set_lane_start_index(0), b->set_lane_end_index(static_cast<int>(l.shape.size()) - 1);
+  b->set_boundary_feature_id(feature), b->set_boundary_type(type);
+}
+
+// A road lane's side lines (WOMD.md): a road edge right of lane 0; between lanes of an edge a
+// white line, broken where vehicles may change; left of the last lane a double yellow centre line
+// where an oncoming lane runs beside it, else a road edge. Each line is written once.
+void add_sides(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<LaneId>& kept, const FeatureIds& ids, pb::LaneCenter& c) {
+  const Lane& l = g.lane(id);
+  if (l.function != LaneFunction::normal) return;
+  const auto road = [&](LaneId n) {  // a sidewalk beside a road is its edge
+    return n != kNoId && (g.lane(n).permitted.contains(AgentClass::vehicle) || g.lane(n).permitted.contains(AgentClass::cyclist));
+  };
+  if (!road(l.right.lane)) {
+    pb::MapFeature* f = out.add_map_features();
+    f->set_id(ids.side(id, false));
+    f->mutable_road_edge()->set_type(pb::RoadEdge::TYPE_ROAD_EDGE_BOUNDARY);
+    set_polyline(*f->mutable_road_edge(), side_line(l, false));
+    add_boundary(c, l, false, ids.side(id, false), pb::RoadLine::TYPE_UNKNOWN);
+  } else if (kept.contains(l.right.lane)) {
+    add_boundary(c, l, false, ids.side(l.right.lane, true), pb::RoadLine::TYPE_UNKNOWN);  // the right neighbour's left line
+  }
+  std::int64_t feature = ids.side(id, true);
+  pb::RoadLine::RoadLineType type = pb::RoadLine::TYPE_SOLID_DOUBLE_YELLOW;
+  if (road(l.left.lane)) {
+    const bool change = l.left.permitted.contains(AgentClass::vehicle) || g.lane(l.left.lane).right.permitted.contains(AgentClass::vehicle);
+    type = change ? pb::RoadLine::TYPE_BROKEN_SINGLE_WHITE : pb::RoadLine::TYPE_SOLID_SINGLE_WHITE;
+  } else if (const LaneId other = oncoming_beside(g, id); other == kNoId) {
+    pb::MapFeature* f = out.add_map_features();
+    f->set_id(feature);
+    f->mutable_road_edge()->set_type(pb::RoadEdge::TYPE_ROAD_EDGE_BOUNDARY);
+    set_polyline(*f->mutable_road_edge(), side_line(l, true));
+    add_boundary(c, l, true, feature, pb::RoadLine::TYPE_UNKNOWN);
+    return;
+  } else if (other < id && kept.contains(other)) {
+    add_boundary(c, l, true, ids.side(other, true), type);  // the oncoming lane wrote the centre line
+    return;
+  }
+  pb::MapFeature* f = out.add_map_features();
+  f->set_id(feature);
+  f->mutable_road_line()->set_type(type);
+  set_polyline(*f->mutable_road_line(), side_line(l, true));
+  add_boundary(c, l, true, feature, type);
+}
+
+// Stop signs where a connection from an exported lane has SUMO's stop state (s: stop sign, w: all-way stop).
+void add_stop_signs(pb::Scenario& out, const SumoNet& net, const std::set<LaneId>& kept, const FeatureIds& ids) {
+  std::set<LaneId> done;
+  for (const SumoConnection& c : net.connections) {
+    if ((c.state != 's' && c.state != 'w') || !kept.contains(c.from) || !done.insert(c.from).second) continue;
+    pb::MapFeature* f = out.add_map_features();
+    f->set_id(ids.stop_sign(c.from));
+    f->mutable_stop_sign()->add_lane(c.from);
+    const Eigen::Vector2d at = net.graph.lane(c.from).shape.back();
+    f->mutable_stop_sign()->mutable_position()->set_x(at.x()), f->mutable_stop_sign()->mutable_position()->set_y(at.y());
+  }
+}
+
 void add_lane(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<LaneId>& kept) {
   const Lane& lane = g.lane(id);
   pb::MapFeature* f = out.add_map_features();
@@ -138,6 +241,7 @@ void add_lane(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<L
   };
   if (lane.left.lane != kNoId && kept.contains(lane.left.lane) && lane.left.permitted.contains(AgentClass::vehicle)) neighbour(lane.left, c->add_left_neighbors());
   if (lane.right.lane != kNoId && kept.contains(lane.right.lane) && lane.right.permitted.contains(AgentClass::vehicle)) neighbour(lane.right, c->add_right_neighbors());
+  add_sides(out, g, id, kept, FeatureIds{static_cast<std::int64_t>(g.lanes().size())}, *c);
 }
 
 // Positions in square cells as wide as the radius: a point's neighbours within
@@ -212,55 +316,72 @@ void add_signals(pb::Scenario& out, const RunMap& m, const DatasetSignals* sig, 
 
 nlohmann::ordered_json target_label(const Sample& s, int track_index) {
   auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); };
-  return {{"track_index", track_index}, {"agent_id", s.agent_id}, {"violation", std::string(to_string(s.violation))},
-          {"violation_phase", std::string(to_string(s.violation_phase))}, {"deviation_m", num(s.deviation_m)},
-          {"sumo_contact", s.sumo_contact}};
+  return {{"track_index", track_index}, {"agent_id", s.agent_id}, {"vclass", s.vclass}, {"lane_id", s.lane_id},
+          {"violation", std::string(to_string(s.violation))}, {"violation_phase", std::string(to_string(s.violation_phase))},
+          {"violation_start_s", num(s.violation_start_s)}, {"deviation_m", num(s.deviation_m)}, {"sumo_contact", s.sumo_contact}};
+}
+
+// What WOMD's lanes do not say of ours, for an exact import (WOMD.md): one row per exported lane.
+nlohmann::ordered_json lane_rows(const LaneGraph& g, const std::set<LaneId>& lanes) {
+  nlohmann::ordered_json rows = nlohmann::ordered_json::array();
+  for (LaneId id : lanes) {
+    const Lane& l = g.lane(id);
+    rows.push_back({id, l.id, l.width_m, l.length_m, permission_list(l.vclasses), permission_list(l.left.vclasses),
+                    permission_list(l.right.vclasses)});
+  }
+  return rows;
 }
 
 struct Built {
   pb::Scenario& scenario;  // on the caller's arena: millions of small messages, freed at once
   nlohmann::ordered_json labels;
+  std::set<LaneId> lanes;  // the map features' lanes
 };
 
 // One scene: its targets first (the tracks to predict), then their neighbours, then the map and the signals.
-Built build_scenario(const Dataset& ds, const std::vector<std::size_t>& members, const RunMap& m, const ExportOptions& o,
-                     pb::Scenario& scenario) {
-  Built b{scenario, {}};
+Built build_scenario(const Dataset& ds, const std::vector<std::size_t>& members, const RunMap& m, const ObjectIds& object_id,
+                     const ExportOptions& o, pb::Scenario& scenario) {
+  Built b{scenario, {}, {}};
   const Sample& first = ds.samples[members.front()];
   const std::size_t run = ds.sample_run[members.front()];
   const DatasetRun& r = ds.runs[run];
-  b.scenario.set_scenario_id(scenario_id(r.scenario, r.seed, first.time_s));
+  b.scenario.set_scenario_id(scenario_id(r, first.time_s));
   const double step_s = ds.meta.step_length_s;
   for (int k = 0; k < kSteps; ++k) b.scenario.add_timestamps_seconds(first.time_s + (k - (kHistorySteps - 1)) * step_s);
   b.scenario.set_current_time_index(kHistorySteps - 1);
   std::map<std::string, int> index_of;
   std::vector<Eigen::Vector2d> positions;
-  nlohmann::ordered_json ids = nlohmann::ordered_json::array(), targets = nlohmann::ordered_json::array();
+  nlohmann::ordered_json ids = nlohmann::ordered_json::array(), vclasses = nlohmann::ordered_json::array(),
+                         targets = nlohmann::ordered_json::array();
   for (std::size_t i : members) {
     const Sample& s = ds.samples[i];
     const int index = static_cast<int>(index_of.size());
     index_of.emplace(s.agent_id, index);
-    add_track(b.scenario, index, s.agent_class, s.past, s.future, s.future_valid);
+    add_track(b.scenario, object_id.at(s.agent_id), s.agent_class, s.past, s.future, s.future_valid);
     b.scenario.add_tracks_to_predict()->set_track_index(index);
     targets.push_back(target_label(s, index));
     ids.push_back(s.agent_id);
+    vclasses.push_back(s.vclass);
     positions.emplace_back(s.past.states.back().x_m, s.past.states.back().y_m);
   }
   for (std::size_t i : members) {
     for (const Neighbour& nb : ds.samples[i].neighbours) {
       if (!index_of.emplace(nb.id, static_cast<int>(index_of.size())).second) continue;
-      add_track(b.scenario, index_of.at(nb.id), nb.agent_class, nb.past(), nb.future().states, nb.future().valid);
+      add_track(b.scenario, object_id.at(nb.id), nb.agent_class, nb.past(), nb.future().states, nb.future().valid);
       ids.push_back(nb.id);
+      vclasses.push_back(nb.vclass);
       if (nb.past().valid.back()) positions.emplace_back(nb.past().states.back().x_m, nb.past().states.back().y_m);
     }
   }
   // No SDC in an open-loop recording: the ego when there is one, else the first target (WOMD.md).
   const auto ego = index_of.find("ego");
   b.scenario.set_sdc_track_index(ego != index_of.end() ? ego->second : 0);
-  const std::set<LaneId> kept = lanes_near(m.net.graph, positions, o.map_radius_m);
-  for (LaneId id : kept) add_lane(b.scenario, m.net.graph, id, kept);
-  add_signals(b.scenario, m, run < ds.signals.size() ? &ds.signals[run] : nullptr, first.time_s, step_s, kept);
-  b.labels = {{"run", r.scenario}, {"seed", r.seed}, {"time_s", first.time_s}, {"track_ids", ids}, {"targets", targets}};
+  b.lanes = lanes_near(m.net.graph, positions, o.map_radius_m);
+  for (LaneId id : b.lanes) add_lane(b.scenario, m.net.graph, id, b.lanes);
+  add_stop_signs(b.scenario, m.net, b.lanes, FeatureIds{static_cast<std::int64_t>(m.net.graph.lanes().size())});
+  add_signals(b.scenario, m, run < ds.signals.size() ? &ds.signals[run] : nullptr, first.time_s, step_s, b.lanes);
+  b.labels = {{"run", r.scenario}, {"seed", r.seed}, {"time_s", first.time_s}, {"net", r.net_hash},
+              {"track_ids", ids}, {"track_vclasses", vclasses}, {"targets", targets}};
   return b;
 }
 
@@ -272,8 +393,33 @@ std::string shard_name(std::size_t shard, std::size_t shards) {
 
 }  // namespace
 
-std::string scenario_id(const std::string& scenario, std::uint64_t seed, double time_s) {
-  return scenario + "-seed" + std::to_string(seed) + "-t" + std::to_string(std::llround(time_s * 10.0));
+bool is_womd_run(const DatasetRun& run) { return run.scenario.starts_with(kWomdRunPrefix); }
+
+std::string scenario_id(const DatasetRun& run, double time_s) {
+  if (is_womd_run(run)) return run.scenario.substr(kWomdRunPrefix.size());
+  return run.scenario + "-seed" + std::to_string(run.seed) + "-t" + std::to_string(std::llround(time_s * 10.0));
+}
+
+ObjectIds object_ids(const Dataset& ds, std::size_t run) {
+  std::set<std::string> agents;
+  for (std::size_t i = 0; i < ds.samples.size(); ++i) {
+    if (ds.sample_run[i] != run) continue;
+    agents.insert(ds.samples[i].agent_id);
+    for (const Neighbour& nb : ds.samples[i].neighbours) agents.insert(nb.id);
+  }
+  ObjectIds ids;
+  const bool womd = is_womd_run(ds.runs.at(run));
+  for (const std::string& a : agents) {
+    int id = static_cast<int>(ids.size());
+    if (womd) {
+      const auto [end, ec] = std::from_chars(a.data(), a.data() + a.size(), id);
+      if (ec != std::errc() || end != a.data() + a.size()) {
+        throw std::runtime_error("run " + ds.runs[run].scenario + ": agent '" + a + "' of a run imported from WOMD is not a WOMD object id");
+      }
+    }
+    ids.emplace(a, id);
+  }
+  return ids;
 }
 
 // The files of an export, written into a folder beside the output and moved
@@ -315,11 +461,14 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
   Progress progress("export womd", static_cast<double>(groups.size()), options.progress);
   StagedFiles files(std::filesystem::absolute(out_dir).lexically_normal());
   std::string shard;
+  std::map<std::size_t, ObjectIds> ids;
+  std::map<std::string, std::set<LaneId>> lanes_of_net;
   for (std::size_t g = 0; g < groups.size(); ++g) {
     const std::size_t run = ds.sample_run[groups[g].front()];
-    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run));
+    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run)), ids.emplace(run, object_ids(ds, run));
     google::protobuf::Arena arena;
-    Built b = build_scenario(ds, groups[g], maps.at(run), options, *google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena));
+    Built b = build_scenario(ds, groups[g], maps.at(run), ids.at(run), options, *google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena));
+    lanes_of_net[ds.runs[run].net_hash].insert(b.lanes.begin(), b.lanes.end());
     stats.tracks += static_cast<std::size_t>(b.scenario.tracks_size());
     stats.targets += static_cast<std::size_t>(b.scenario.tracks_to_predict_size());
     stats.map_features += static_cast<std::size_t>(b.scenario.map_features_size());
@@ -333,6 +482,11 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
     progress.update(static_cast<double>(g + 1), std::to_string(g + 1) + " scenarios");
   }
   progress.finish(std::to_string(stats.scenarios) + " scenarios");
+  labels["nets"] = nlohmann::ordered_json::object();
+  for (const auto& [run, m] : maps) {
+    const std::string& hash = ds.runs[run].net_hash;
+    if (!labels["nets"].contains(hash)) labels["nets"][hash] = {{"lanes", lane_rows(m.net.graph, lanes_of_net.at(hash))}};
+  }
   files.write("labels.json", labels.dump(1) + "\n");
   files.commit();
   return stats;

@@ -6,7 +6,14 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <map>
 #include <string>
+#include <string_view>
+
+namespace intentloop {
+struct Dataset;
+struct DatasetRun;
+}  // namespace intentloop
 
 namespace intentloop::womd {
 
@@ -25,7 +32,20 @@ struct ExportStats {
 /// each file whole or not at all.
 ExportStats export_womd(const std::filesystem::path& dataset, const std::filesystem::path& out_dir, const ExportOptions& options = {});
 
-/// The scenario_id of a run's scene at `time_s`: "<scenario>-seed<seed>-t<time in tenths of a second>".
-std::string scenario_id(const std::string& scenario, std::uint64_t seed, double time_s);
+/// A run imported from WOMD files without our labels is named "womd:" and
+/// its scenario_id; its agents are named by their WOMD object ids.
+inline constexpr std::string_view kWomdRunPrefix = "womd:";
+bool is_womd_run(const DatasetRun& run);
+
+/// The scenario_id of a run's scene at `time_s`: "<scenario>-seed<seed>-t<time
+/// in tenths of a second>", or the WOMD scenario_id of an imported run.
+std::string scenario_id(const DatasetRun& run, double time_s);
+
+/// Each agent of a run by its WOMD object id (Track.id): its rank among the
+/// run's agent ids, so an agent keeps its id in every scene; an imported
+/// run's agents keep theirs. Throws naming the run and the agent when an
+/// imported run's agent id is not a number.
+using ObjectIds = std::map<std::string, int>;
+ObjectIds object_ids(const Dataset& ds, std::size_t run);
 
 }  // namespace intentloop::womd

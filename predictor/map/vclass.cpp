@@ -55,4 +55,16 @@ VClassSet vclasses_from_permissions(const char* allow, const char* disallow) {
   return ~listed(disallow);
 }
 
+std::string permission_list(VClassSet set) {
+  if (set == VClassSet::all()) return "all";
+  std::string out;
+  for (int i = 0; i < kVClassCount; ++i) {
+    const auto v = static_cast<VClass>(i);
+    if (!set.contains(v)) continue;
+    if (!out.empty()) out += ' ';
+    out += to_string(v);
+  }
+  return out;
+}
+
 }  // namespace intentloop

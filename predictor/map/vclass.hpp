@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <string_view>
 
 #include "predictor/agent_class.hpp"
@@ -79,5 +80,9 @@ class VClassSet {
 /// everything is allowed. Both are space-separated vClass lists, "all" allowed;
 /// unknown names are ignored.
 VClassSet vclasses_from_permissions(const char* allow, const char* disallow);
+
+/// The set as an `allow` list vclasses_from_permissions reads back: "all",
+/// or the names in enum order, space-separated ("" for none).
+std::string permission_list(VClassSet set);
 
 }  // namespace intentloop

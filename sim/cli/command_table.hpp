@@ -26,7 +26,7 @@ inline constexpr CommandInfo kCommands[] = {
     {"scenario", "Scenario files: compile them into SUMO inputs"},
     {"record", "Run a scenario in SUMO and record samples (HDF5, bridge/data/DATASET.md)"},
     {"dataset", "Inspect recorded datasets"},
-    {"eval", "Score a predictor under an intent mode on a recorded dataset (WOMD metrics)"},
+    {"eval", "Score a predictor under an intent mode, or a WOMD submission's predictions, on a recorded dataset (WOMD metrics)"},
     {"report",
      "Compare eval folders side by side (-o a markdown file), or merge sweep folders and their shards into one "
      "comparison with 95% CIs and a figure per metric (-o a folder)"},
@@ -40,6 +40,7 @@ inline constexpr CommandInfo kCommands[] = {
      "Run a matrix of closed-loop runs (scenarios x predictors x violation scales x seeds), resumable (sim/sweep/SWEEP.md)"},
     {"train", "Train the MTR-style model on recorded datasets (resumes from OUTPUT's checkpoint)"},
     {"export", "Write a recorded dataset in another format: WOMD Scenario protos in TFRecord files"},
+    {"import", "Read another format into a dataset: WOMD Scenario protos in TFRecord files"},
 };
 
 /// The description of a top-level command; throws std::logic_error for a name not in kCommands.

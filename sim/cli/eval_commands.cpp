@@ -14,6 +14,7 @@ namespace intentloop::cli {
 void register_eval_commands(CLI::App& app) {
   struct EvalArgs {
     std::string dataset, output, predictor = "intent-kinematic", intents = "mixed", static_file;
+    std::vector<std::string> predictions;
     bool dump = false, no_plots = false, quiet = false, keep_sumo_contact = false;
     std::size_t window = 0;
     std::string buckets = "2024";
@@ -25,6 +26,10 @@ void register_eval_commands(CLI::App& app) {
   eval->add_option("-o,--output", a->output, "Output folder")->required();
   eval->add_option("--predictor", a->predictor, "cv | ctra | intent-kinematic | a trained model (folder or model.pt) | py:FILE.py:CLASS (predictor/python/PYTHON.md)")
       ->capture_default_str()->check(predictor_validator());
+  eval->add_option("--predictions", a->predictions,
+                   "Score a foreign model's predictions instead: WOMD MotionChallengeSubmission files, for a dataset exported with "
+                   "`export womd` or imported with `import womd` (bridge/womd/WOMD.md)")
+      ->check(CLI::ExistingFile)->excludes("--predictor");
   eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
       ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
   eval->add_option("--static", a->static_file, kStaticOptionHelp);
@@ -58,6 +63,7 @@ void register_eval_commands(CLI::App& app) {
     o.scene_stride = a->scene_stride;
     o.bootstrap = a->bootstrap;
     o.keep_sumo_contact = a->keep_sumo_contact;
+    o.predictions.assign(a->predictions.begin(), a->predictions.end());
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
   });

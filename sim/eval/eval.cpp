@@ -15,6 +15,7 @@
 #include "bridge/sumo/process.hpp"
 #include "bridge/metrics/scoring.hpp"
 #include "bridge/sumo/sumo_net.hpp"
+#include "bridge/womd/womd_predictions.hpp"
 #include "common/atomic_file.hpp"
 #include "sim/viz/intents_view.hpp"
 #include "common/progress.hpp"
@@ -390,23 +391,35 @@ void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPredic
   write_file_atomically(out_dir / "report.md", report_markdown(metrics));
 }
 
+// A submission's predictor for each run, made before any sample is left out (the samples fix the WOMD object ids).
+std::vector<std::unique_ptr<Predictor>> submission_predictors(const Dataset& ds, const EvalOptions& options) {
+  std::vector<std::unique_ptr<Predictor>> out;
+  if (options.predictions.empty()) return out;
+  auto submission = std::make_shared<const womd::Submission>(womd::read_submission(options.predictions));
+  for (std::size_t r = 0; r < ds.runs.size(); ++r) out.push_back(womd::make_submission_predictor(submission, ds, r));
+  return out;
+}
+
 void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
   // With the neighbours: scenes carry them, and the overlap rate checks every agent.
   Dataset ds = read_dataset(dataset_path);
+  std::vector<std::unique_ptr<Predictor>> submitted = submission_predictors(ds, options);
   if (options.scene_stride > 1) keep_every_nth_scene(ds, options.scene_stride);
   const std::size_t sumo_contact_left_out = options.keep_sumo_contact ? 0 : leave_out_sumo_contact(ds);
   if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
   const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
-  std::map<std::string, RunContext> contexts;  // by net content hash
+  std::map<std::string, RunContext> contexts;  // by net content hash; by run for a submission (its predictor knows the run)
   std::vector<RunContext*> context_of_run;
-  for (const DatasetRun& run : ds.runs) {
-    RunContext& ctx = contexts[run.net_hash];
+  for (std::size_t r = 0; r < ds.runs.size(); ++r) {
+    const DatasetRun& run = ds.runs[r];
+    RunContext& ctx = contexts[submitted.empty() ? run.net_hash : std::to_string(r)];
     if (!ctx.net) {
       // The dataset's own copy of the net: it evaluates without the scenario cache.
       ctx.net = std::make_unique<SumoNet>(
           parse_sumo_net(read_embedded_net(dataset_path, run), dataset_path.string() + ":/nets/" + run.net_hash));
       ctx.generator = std::make_unique<IntentGenerator>(ctx.net->graph, statics);
-      ctx.predictor = make_predictor(options.predictor, *ctx.generator, options.intents, options.threads);
+      ctx.predictor = submitted.empty() ? make_predictor(options.predictor, *ctx.generator, options.intents, options.threads)
+                                        : std::move(submitted[r]);
     }
     context_of_run.push_back(&ctx);
   }
@@ -414,7 +427,8 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
   const std::vector<ObjectPrediction>& objects = scored.objects;
   const std::vector<SampleScore>& scores = scored.scores;
   const std::vector<std::size_t>& scene_candidates = scored.example_scenes;
-  EvalHeader header{options.predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets, options.bootstrap,
+  const std::string predictor = options.predictions.empty() ? options.predictor : "predictions:" + options.predictions.front().string();
+  EvalHeader header{predictor, options.intents, dataset_path.string(), ds.samples.size(), options.buckets, options.bootstrap,
                     sumo_contact_left_out};
   write_eval_outputs(header, objects, scores, out_dir);
   if (options.dump_predictions) dump_predictions(out_dir / "predictions.h5", objects);
@@ -431,7 +445,10 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
     fig.agent_width_m = history.width_m;
     for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) fig.intents.push_back(ctx.generator->generate(fig.agent, m));
     fig.ground_truth = ground_truth_path(s);
-    for (const Trajectory& t : predict_alone(*ctx.predictor, history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
+    // A submission answers for its scenes only, not for an agent alone.
+    if (options.predictions.empty()) {
+      for (const Trajectory& t : predict_alone(*ctx.predictor, history).modes) fig.predictions.emplace_back(t.xy.begin(), t.xy.end());
+    }
     render_intents(ctx.net->graph, fig, out_dir / ("scene_" + std::to_string(n + 1) + ".png"), 900);
   }
   const std::size_t window = options.deviation_window > 0 ? options.deviation_window

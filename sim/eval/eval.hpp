@@ -30,6 +30,8 @@ struct EvalOptions {
   int scene_stride = 1;                        ///< Score every n-th scene (run and sample time) only.
   int bootstrap = kBootstrapResamples;         ///< Resamples of scenes for the 95% intervals (0: none).
   bool keep_sumo_contact = false;              ///< Also score samples flagged sumo_contact (bridge/data/DATASET.md).
+  /// A foreign model's predictions in WOMD's submission layout (bridge/womd/WOMD.md), scored instead of `predictor`.
+  std::vector<std::filesystem::path> predictions;
 };
 
 /// Writes metrics.json, samples.csv, report.md, (predictions.h5) and the plots

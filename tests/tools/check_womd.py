@@ -6,11 +6,13 @@ CRC-32Cs of every record), parses each record with classes that protoc
 generates from bridge/womd/womd.proto (Debian's python3-protobuf), and compares
 every scenario with the dataset read by h5py: one scenario per (run, sample
 time), its 91 timestamps, each target's 91 states and validity, the labels of
-labels.json, the map's lane links and the signal steps.
+labels.json, each agent's object id (the same in every scene of its run), the
+map's lane links and the signal steps.
 
     /usr/bin/python3 tests/tools/check_womd.py DATA.h5 DIR
 Prints a summary; exits 1 when anything differs.
 """
+import collections
 import glob
 import importlib
 import json
@@ -77,6 +79,25 @@ def records(path):
         n += 1
 
 
+def side_problems(scenario, lane, side, width_m):
+    """A lane's boundary is a road line or edge half the lane's width from its middle point."""
+    if side is None or side.WhichOneof("feature_data") not in ("road_line", "road_edge"):
+        return [f"{scenario}: lane {lane.id} names a boundary that is no road line or edge"]
+    line = side.road_line.polyline if side.HasField("road_line") else side.road_edge.polyline
+    mid = lane.lane.polyline[len(lane.lane.polyline) // 2]
+    best = min(segment_distance(mid, a, b) for a, b in zip(line, line[1:]))
+    if abs(best - width_m / 2) > 0.1 * width_m:
+        return [f"{scenario}: lane {lane.id}'s boundary {side.id} is {best:.2f} m from it, half its width is {width_m / 2:.2f} m"]
+    return []
+
+
+def segment_distance(p, a, b):
+    ax, ay, bx, by = a.x, a.y, b.x, b.y
+    dx, dy = bx - ax, by - ay
+    t = 0.0 if dx == dy == 0 else max(0.0, min(1.0, ((p.x - ax) * dx + (p.y - ay) * dy) / (dx * dx + dy * dy)))
+    return ((p.x - ax - t * dx) ** 2 + (p.y - ay - t * dy) ** 2) ** 0.5
+
+
 def proto_module():
     out = tempfile.mkdtemp(prefix="womd-proto-")
     subprocess.run(["protoc", f"--proto_path={ROOT}/bridge/womd", f"--python_out={out}", "womd.proto"], check=True)
@@ -91,7 +112,9 @@ def main():
     dataset, folder = sys.argv[1], sys.argv[2]
     pb = proto_module()
     f = h5py.File(dataset, "r")
-    labels = json.load(open(os.path.join(folder, "labels.json")))["scenarios"]
+    everything = json.load(open(os.path.join(folder, "labels.json")))
+    labels, nets = everything["scenarios"], everything["nets"]
+    stats = collections.Counter()
     runs, times = f["samples/run"][:], f["samples/time_s"][:]
     ids = [a.decode() for a in f["samples/agent_id"][:]]
     states, valid = sample_windows(f)
@@ -102,7 +125,7 @@ def main():
     for i, (r, t) in enumerate(zip(runs, times)):
         key = f"{scen[r]}-seed{seeds[r]}-t{int(round(t * 10))}"
         scenes.setdefault(key, []).append(i)
-    problems, count = [], 0
+    problems, count, object_ids = [], 0, {}
     files = sorted(glob.glob(os.path.join(folder, "womd.tfrecord-*")))
     for path in files:
         for body in records(path):
@@ -121,6 +144,13 @@ def main():
             lab = labels[s.scenario_id]
             if [x["agent_id"] for x in lab["targets"]] != [ids[i] for i in members]:
                 problems.append(f"{s.scenario_id}: labels' targets")
+            # A track's id is its agent's rank among the run's agents: the same agent, the same id, in every scene.
+            run = (lab["run"], lab["seed"])
+            for tr, sumo_id in zip(s.tracks, lab["track_ids"]):
+                if object_ids.setdefault((run, sumo_id), tr.id) != tr.id:
+                    problems.append(f"{s.scenario_id}: {sumo_id} is object {tr.id} here, {object_ids[(run, sumo_id)]} before")
+            if len({tr.id for tr in s.tracks}) != len(s.tracks):
+                problems.append(f"{s.scenario_id}: two tracks share an id")
             for k, i in enumerate(members):
                 tr = s.tracks[k]
                 ok = np.array([st.valid for st in tr.states])
@@ -131,11 +161,18 @@ def main():
                 if not np.array_equal(xy[ok], states[i][ok][:, :2].astype(np.float64)):
                     problems.append(f"{s.scenario_id}: positions of {ids[i]}")
             features = {m.id: m for m in s.map_features}
+            widths = {row[0]: row[2] for row in nets[lab["net"]]["lanes"]}
             for m in s.map_features:
-                if m.WhichOneof("feature_data") == "lane":
+                kind = m.WhichOneof("feature_data")
+                if kind == "lane":
                     for e in list(m.lane.entry_lanes) + list(m.lane.exit_lanes):
                         if e not in features:
                             problems.append(f"{s.scenario_id}: lane {m.id} links to {e}, not exported")
+                    for b in list(m.lane.left_boundaries) + list(m.lane.right_boundaries):
+                        problems += side_problems(s.scenario_id, m, features.get(b.boundary_feature_id), widths[m.id])
+                elif kind == "stop_sign" and not all(features.get(x) and features[x].HasField("lane") for x in m.stop_sign.lane):
+                    problems.append(f"{s.scenario_id}: stop sign {m.id} names a lane not exported")
+                stats[kind] += 1
             if len(s.dynamic_map_states) != 91:
                 problems.append(f"{s.scenario_id}: {len(s.dynamic_map_states)} signal steps")
             if not 0 <= s.sdc_track_index < len(s.tracks):
@@ -144,7 +181,8 @@ def main():
         problems.append(f"{count} scenarios for {len(scenes)} scenes")
     for p in problems[:20]:
         print(p, file=sys.stderr)
-    print(f"{count} scenarios in {len(files)} files, every CRC checked, {len(problems)} problems")
+    kinds = ", ".join(f"{stats[k]} {k}" for k in ("lane", "road_line", "road_edge", "crosswalk", "stop_sign"))
+    print(f"{count} scenarios in {len(files)} files, every CRC checked, {len(problems)} problems; map features: {kinds}")
     sys.exit(1 if problems else 0)
 
 
