@@ -1,6 +1,7 @@
 #include "bridge/womd/tfrecord.hpp"
 
 #include <array>
+#include <cstring>
 #include <stdexcept>
 
 namespace intentloop::womd {
@@ -22,11 +23,37 @@ void put_le(std::string& out, std::uint64_t value, int bytes) {
 
 }  // namespace
 
-std::uint32_t crc32c(std::string_view bytes) {
+namespace {
+
+std::uint32_t crc32c_table(std::string_view bytes, std::uint32_t c) {
   static const std::array<std::uint32_t, 256> table = crc_table();
-  std::uint32_t c = 0xFFFFFFFFU;
   for (const char ch : bytes) c = table[(c ^ static_cast<std::uint8_t>(ch)) & 0xFFU] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFU;
+  return c;
+}
+
+#if defined(__x86_64__)
+// SSE 4.2's crc32 instruction computes CRC-32C: 8 bytes a step where the table takes one.
+__attribute__((target("sse4.2"))) std::uint32_t crc32c_sse42(std::string_view bytes, std::uint32_t c) {
+  const char* p = bytes.data();
+  std::size_t n = bytes.size();
+  std::uint64_t wide = c;
+  for (; n >= 8; p += 8, n -= 8) {
+    std::uint64_t word = 0;
+    std::memcpy(&word, p, 8);
+    wide = __builtin_ia32_crc32di(wide, word);
+  }
+  return crc32c_table(std::string_view(p, n), static_cast<std::uint32_t>(wide));
+}
+#endif
+
+}  // namespace
+
+std::uint32_t crc32c(std::string_view bytes) {
+#if defined(__x86_64__)
+  static const bool sse42 = __builtin_cpu_supports("sse4.2");
+  if (sse42) return crc32c_sse42(bytes, 0xFFFFFFFFU) ^ 0xFFFFFFFFU;
+#endif
+  return crc32c_table(bytes, 0xFFFFFFFFU) ^ 0xFFFFFFFFU;
 }
 
 std::uint32_t masked_crc(std::uint32_t crc) { return ((crc >> 15) | (crc << 17)) + 0xA282EAD8U; }

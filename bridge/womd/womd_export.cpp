@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 #include <unordered_map>
+#include <fstream>
 
 #include <unistd.h>
 #include <stdexcept>
@@ -18,6 +19,7 @@
 #include "bridge/sumo/sumo_net.hpp"
 #include "bridge/womd/tfrecord.hpp"
 #include "common/atomic_file.hpp"
+#include "common/parallel.hpp"
 #include "common/progress.hpp"
 #include "womd.pb.h"
 
@@ -439,7 +441,25 @@ class StagedFiles {
     write_file_atomically(stage_ / name, bytes);
     names_.push_back(name);
   }
+  /// Appends to a staged file, opened on first use (a shard is streamed, not held whole).
+  void append(const std::string& name, std::string_view bytes) {
+    if (open_name_ != name) {
+      close();
+      open_.open(stage_ / name, std::ios::binary | std::ios::trunc);
+      open_name_ = name;
+      names_.push_back(name);
+    }
+    open_.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!open_) throw std::runtime_error((stage_ / name).string() + ": cannot write");
+  }
+  void close() {
+    if (!open_.is_open()) return;
+    open_.close();
+    if (!open_) throw std::runtime_error((stage_ / open_name_).string() + ": cannot write");
+    open_name_.clear();
+  }
   void commit() {
+    close();
     std::filesystem::create_directories(out_dir_);
     for (const std::string& name : names_) std::filesystem::rename(stage_ / name, out_dir_ / name);
   }
@@ -447,7 +467,27 @@ class StagedFiles {
  private:
   std::filesystem::path out_dir_, stage_;
   std::vector<std::string> names_;
+  std::ofstream open_;
+  std::string open_name_;
 };
+
+// One scene built and serialised, with what the run's tables need of it.
+struct Encoded {
+  std::string record;  // TFRecord-framed
+  std::string id;
+  nlohmann::ordered_json labels;
+  std::set<LaneId> lanes;
+  std::size_t tracks = 0, targets = 0, map_features = 0;
+};
+
+Encoded encode(const Dataset& ds, const std::vector<std::size_t>& members, const RunMap& m, const ObjectIds& ids, const ExportOptions& o) {
+  google::protobuf::Arena arena;  // millions of small messages, freed at once
+  Built b = build_scenario(ds, members, m, ids, o, *google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena));
+  Encoded e{{}, b.scenario.scenario_id(), std::move(b.labels), std::move(b.lanes), static_cast<std::size_t>(b.scenario.tracks_size()),
+            static_cast<std::size_t>(b.scenario.tracks_to_predict_size()), static_cast<std::size_t>(b.scenario.map_features_size())};
+  append_record(e.record, b.scenario.SerializeAsString());
+  return e;
+}
 
 ExportStats export_womd(const std::filesystem::path& dataset, const std::filesystem::path& out_dir, const ExportOptions& options) {
   if (options.shard_size == 0) throw std::invalid_argument("--shard-size must be at least 1");
@@ -455,31 +495,38 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
   const std::vector<std::vector<std::size_t>> groups = scene_groups(ds);
   if (groups.empty()) throw std::runtime_error(dataset.string() + ": no samples, so no scenario to export");
   std::map<std::size_t, RunMap> maps;
+  std::map<std::size_t, ObjectIds> ids;
+  for (const auto& g : groups) {
+    const std::size_t run = ds.sample_run[g.front()];
+    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run)), ids.emplace(run, object_ids(ds, run));
+  }
   ExportStats stats;
   stats.shards = (groups.size() + options.shard_size - 1) / options.shard_size;
   nlohmann::ordered_json labels = {{"format", "intentloop-womd-labels"}, {"dataset", dataset.string()}, {"scenarios", nlohmann::ordered_json::object()}};
   Progress progress("export womd", static_cast<double>(groups.size()), options.progress);
   StagedFiles files(std::filesystem::absolute(out_dir).lexically_normal());
-  std::string shard;
-  std::map<std::size_t, ObjectIds> ids;
   std::map<std::string, std::set<LaneId>> lanes_of_net;
-  for (std::size_t g = 0; g < groups.size(); ++g) {
-    const std::size_t run = ds.sample_run[groups[g].front()];
-    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run)), ids.emplace(run, object_ids(ds, run));
-    google::protobuf::Arena arena;
-    Built b = build_scenario(ds, groups[g], maps.at(run), ids.at(run), options, *google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena));
-    lanes_of_net[ds.runs[run].net_hash].insert(b.lanes.begin(), b.lanes.end());
-    stats.tracks += static_cast<std::size_t>(b.scenario.tracks_size());
-    stats.targets += static_cast<std::size_t>(b.scenario.tracks_to_predict_size());
-    stats.map_features += static_cast<std::size_t>(b.scenario.map_features_size());
-    labels["scenarios"][b.scenario.scenario_id()] = std::move(b.labels);
-    append_record(shard, b.scenario.SerializeAsString());
-    if ((g + 1) % options.shard_size == 0 || g + 1 == groups.size()) {
-      files.write(shard_name(g / options.shard_size, stats.shards), shard);
-      shard.clear();
+  // Scenes are built by the threads a batch at a time and written in order: the same bytes as one thread.
+  const std::size_t batch = 8 * static_cast<std::size_t>(std::max(1, options.threads));
+  std::vector<Encoded> built;
+  for (std::size_t first = 0; first < groups.size(); first += batch) {
+    built.assign(std::min(batch, groups.size() - first), {});
+    parallel_slices(built.size(), options.threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t k = begin; k < end; ++k) {
+        const std::size_t run = ds.sample_run[groups[first + k].front()];
+        built[k] = encode(ds, groups[first + k], maps.at(run), ids.at(run), options);
+      }
+    });
+    for (std::size_t k = 0; k < built.size(); ++k) {
+      Encoded& e = built[k];
+      const std::size_t g = first + k;
+      lanes_of_net[ds.runs[ds.sample_run[groups[g].front()]].net_hash].insert(e.lanes.begin(), e.lanes.end());
+      stats.tracks += e.tracks, stats.targets += e.targets, stats.map_features += e.map_features;
+      labels["scenarios"][e.id] = std::move(e.labels);
+      files.append(shard_name(g / options.shard_size, stats.shards), e.record);
+      ++stats.scenarios;
     }
-    ++stats.scenarios;
-    progress.update(static_cast<double>(g + 1), std::to_string(g + 1) + " scenarios");
+    progress.update(static_cast<double>(stats.scenarios), std::to_string(stats.scenarios) + " scenarios");
   }
   progress.finish(std::to_string(stats.scenarios) + " scenarios");
   labels["nets"] = nlohmann::ordered_json::object();
@@ -487,6 +534,7 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
     const std::string& hash = ds.runs[run].net_hash;
     if (!labels["nets"].contains(hash)) labels["nets"][hash] = {{"lanes", lane_rows(m.net.graph, lanes_of_net.at(hash))}};
   }
+  files.close();
   files.write("labels.json", labels.dump(1) + "\n");
   files.commit();
   return stats;

@@ -21,6 +21,7 @@ struct ExportOptions {
   std::size_t shard_size = 1000;  ///< Scenarios per TFRecord file.
   double map_radius_m = 150.0;    ///< Lanes with a node this close to a track's position at t are exported.
   bool progress = true;
+  int threads = 2;                ///< Scenes built at once (the output is the same for any number).
 };
 
 struct ExportStats {

@@ -1,6 +1,14 @@
 #include "bridge/womd/womd_import.hpp"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <memory>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -88,6 +96,7 @@ struct MapLane {
 
 struct Scene {
   std::string where;  // "FILE: record N (scenario ID)"
+  std::string_view record;  // its bytes, in the mapped file: read again to write it
   std::string scenario_id;
   double time_s = 0;
   std::vector<Track> tracks;
@@ -203,6 +212,7 @@ Scene read_scene(std::string_view bytes, const std::string& where, const Labels*
   auto* s = google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena);
   if (!s->ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) fail(where, "not a waymo.open_dataset.Scenario (protobuf cannot parse it)");
   Scene scene;
+  scene.record = bytes;
   scene.where = where + " (scenario " + (s->scenario_id().empty() ? "without id" : s->scenario_id()) + ")";
   check_fields(*s, scene.where);
   scene.scenario_id = s->scenario_id();
@@ -431,7 +441,8 @@ std::vector<Sample> scene_samples(const Scene& sc, std::uint64_t seed, double ra
 struct Run {
   DatasetRun run;
   std::string net_hash;  // the exported run's net, with labels
-  std::vector<Scene> scenes;
+  std::map<std::int64_t, MapLane> lanes;  // the union of its scenes' lanes (an exported run's scenes hold excerpts of one net)
+  std::vector<Scene> scenes;              // checked, without their tracks and lanes: they are read again to be written
 };
 
 std::string run_key(const Scene& sc) {
@@ -450,17 +461,40 @@ void add_scene(std::vector<Run>& runs, std::map<std::string, std::size_t>& run_o
     r.run.net_file = r.run.scenario_file;
     r.net_hash = sc.label ? sc.label->value("net", "") : "";
   }
-  runs[it->second].scenes.push_back(std::move(sc));
+  Run& r = runs[it->second];
+  for (auto& [id, l] : sc.lanes) r.lanes.try_emplace(id, std::move(l));
+  sc.lanes.clear();
+  sc.tracks = {};  // a scene's tracks are megabytes: held once, while it is written
+  r.scenes.push_back(std::move(sc));
 }
 
-// The union of a run's scenes' lanes (an exported run's scenes hold excerpts of one net).
-std::map<std::int64_t, MapLane> run_lanes(const Run& r) {
-  std::map<std::int64_t, MapLane> lanes;
-  for (const Scene& sc : r.scenes) {
-    for (const auto& [id, l] : sc.lanes) lanes.try_emplace(id, l);
+// A file's bytes, mapped: records are views into it, and the page cache holds it, not our heap.
+class MappedFile {
+ public:
+  explicit MappedFile(const std::filesystem::path& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) fail(path.string(), std::string("cannot open: ") + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+      ::close(fd);
+      fail(path.string(), "not a regular file");
+    }
+    size_ = static_cast<std::size_t>(st.st_size);
+    if (size_ > 0) data_ = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    ::close(fd);
+    if (data_ == MAP_FAILED) fail(path.string(), std::string("cannot map: ") + std::strerror(errno));
   }
-  return lanes;
-}
+  ~MappedFile() {
+    if (data_ != nullptr && data_ != MAP_FAILED) ::munmap(data_, size_);
+  }
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  std::string_view bytes() const { return size_ == 0 ? std::string_view() : std::string_view(static_cast<const char*>(data_), size_); }
+
+ private:
+  void* data_ = nullptr;
+  std::size_t size_ = 0;
+};
 
 std::vector<std::filesystem::path> labels_candidates(const std::vector<std::filesystem::path>& files, const ImportOptions& o) {
   if (!o.use_labels) return {};
@@ -482,8 +516,9 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
   std::vector<Run> runs;
   std::map<std::string, std::size_t> run_of;
   Progress progress("import womd", static_cast<double>(files.size()), options.progress);
+  std::vector<std::unique_ptr<MappedFile>> mapped;
   for (std::size_t f = 0; f < files.size(); ++f) {
-    const std::string bytes = read_file_bytes(files[f]);
+    const std::string_view bytes = mapped.emplace_back(std::make_unique<MappedFile>(files[f]))->bytes();
     const std::vector<std::string_view> records = split_records(bytes, files[f].string());
     if (records.empty()) fail(files[f].string(), "no records");
     for (std::size_t r = 0; r < records.size(); ++r) {
@@ -495,7 +530,7 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
   DatasetWriter writer(output, {.step_length_s = kStep_s, .sample_every_s = options.sample_every_s, .neighbour_radius_m = options.neighbour_radius_m});
   for (Run& r : runs) {
     const std::string& where = r.scenes.front().where;
-    const std::map<std::int64_t, MapLane> lanes = run_lanes(r);
+    const std::map<std::int64_t, MapLane>& lanes = r.lanes;
     const std::map<std::int64_t, LaneRow>* rows = nullptr;
     if (labels) {
       const auto it = labels->lanes_of_net.find(r.net_hash);
@@ -511,7 +546,9 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
     stats.lanes += lanes.size();
     const std::uint16_t run = writer.add_run(r.run, std::move(net));
     std::stable_sort(r.scenes.begin(), r.scenes.end(), [](const Scene& a, const Scene& b) { return a.time_s < b.time_s; });
-    for (const Scene& sc : r.scenes) {
+    for (const Scene& header : r.scenes) {
+      Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr);  // checked in the first pass
+      sc.where = header.where;
       const std::vector<Sample> samples = scene_samples(sc, r.run.seed, options.neighbour_radius_m);
       stats.samples += samples.size();
       writer.write(samples, run);

@@ -28,6 +28,7 @@ void register_womd_commands(CLI::App& app) {
   w->add_option("--shard-size", a->options.shard_size, "Scenarios per TFRecord file")->capture_default_str()->check(CLI::PositiveNumber);
   w->add_option("--map-radius", a->options.map_radius_m, "Lanes within this many metres of a track at t are exported")
       ->capture_default_str()->check(CLI::PositiveNumber);
+  w->add_option("--threads", a->options.threads, "Scenes built at once (the same bytes for any number)")->capture_default_str()->check(CLI::Range(1, 64));
   w->add_flag("-q,--quiet", a->quiet, "No progress bar");
   w->callback([a] {
     a->options.progress = !a->quiet;

@@ -45,3 +45,7 @@ target_link_libraries(bench_python PRIVATE predictor intentloop_warnings)
 target_compile_definitions(bench_python PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(bench_python intentloop_python)
 set_target_properties(bench_python PROPERTIES BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+add_executable(bench_womd bench_womd.cpp)
+target_link_libraries(bench_womd PRIVATE bridge intentloop_warnings)
+target_compile_definitions(bench_womd PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" INTENTLOOP_CLI="$<TARGET_FILE:intentloop>")
