@@ -77,7 +77,7 @@ Labels read_labels(const std::filesystem::path& file) {
   return l;
 }
 
-struct Track {
+struct WomdTrack {  // one of a Scenario's tracks, read
   int id = 0;
   AgentClass agent_class = AgentClass::vehicle;
   std::array<StateRow, kSteps> states{};
@@ -99,7 +99,7 @@ struct Scene {
   std::string_view record;  // its bytes, in the mapped file: read again to write it
   std::string scenario_id;
   double time_s = 0;
-  std::vector<Track> tracks;
+  std::vector<WomdTrack> tracks;
   std::vector<int> targets;  // track indices
   std::map<std::int64_t, MapLane> lanes;
   const Json* label = nullptr;
@@ -134,8 +134,8 @@ void check_fields(const pb::Scenario& s, const std::string& where) {
   if (s.tracks_to_predict_size() == 0) fail(where, "tracks_to_predict is empty: nothing to predict");
 }
 
-Track read_track(const pb::Track& t, const std::string& where) {
-  Track out;
+WomdTrack read_track(const pb::Track& t, const std::string& where) {
+  WomdTrack out;
   out.id = t.id();
   switch (t.object_type()) {
     case pb::Track::TYPE_VEHICLE: out.agent_class = AgentClass::vehicle; break;
@@ -367,14 +367,14 @@ const char* default_vclass(AgentClass c) {
 
 struct Agent {
   std::string id, vclass;
-  const Track* track = nullptr;
+  const WomdTrack* track = nullptr;
   std::shared_ptr<Neighbour::States> states;
 };
 
 std::vector<Agent> agents_of(const Scene& sc) {
   std::vector<Agent> agents;
   for (std::size_t k = 0; k < sc.tracks.size(); ++k) {
-    const Track& t = sc.tracks[k];
+    const WomdTrack& t = sc.tracks[k];
     Agent a{std::to_string(t.id), default_vclass(t.agent_class), &t, std::make_shared<Neighbour::States>()};
     if (sc.label) {
       a.id = sc.label->at("track_ids").at(k).get<std::string>();
