@@ -237,6 +237,9 @@ MetricCell MotionMetrics::class_mean(AgentClass c) const {
   m.map = mean_of(row, &MetricCell::map, &MetricCell::mr_count);
   m.soft_map = mean_of(row, &MetricCell::soft_map, &MetricCell::mr_count);
   m.overlap_rate = mean_of(row, &MetricCell::overlap_rate, &MetricCell::overlap_count);
+  m.top_mode_hit_rate = mean_of(row, &MetricCell::top_mode_hit_rate, &MetricCell::mr_count);
+  m.top_mode_confidence = mean_of(row, &MetricCell::top_mode_confidence, &MetricCell::mr_count);
+  m.top_mode_ece = mean_of(row, &MetricCell::top_mode_ece, &MetricCell::mr_count);
   for (const MetricCell& cell : row) {
     m.ade_count += cell.ade_count;
     m.fde_count += cell.fde_count;
@@ -254,7 +257,30 @@ struct Accumulator {
   std::size_t ade_n = 0, fde_n = 0, mr_n = 0, overlap_n = 0;
   std::array<std::vector<PrEntry>, kBucketCount> pr, soft_pr;
   std::array<std::size_t, kBucketCount> gt{};
+  // The top mode's score and whether it matched, binned by score.
+  std::array<std::size_t, kCalibrationBins> bin_n{};
+  std::array<double, kCalibrationBins> bin_score{}, bin_hits{};
 };
+
+void add_top_mode(double score, bool hit, Accumulator& a) {
+  const auto bin = static_cast<std::size_t>(std::clamp(static_cast<int>(score * kCalibrationBins), 0, kCalibrationBins - 1));
+  ++a.bin_n[bin];
+  a.bin_score[bin] += score;
+  a.bin_hits[bin] += hit ? 1.0 : 0.0;
+}
+
+// Expected calibration error: the bins' |hit rate - mean score|, weighted by their share of objects.
+void set_calibration(const Accumulator& a, MetricCell& cell) {
+  double n = 0, hits = 0, score = 0, ece = 0;
+  for (int b = 0; b < kCalibrationBins; ++b) {
+    const auto bi = static_cast<std::size_t>(b);
+    n += static_cast<double>(a.bin_n[bi]), hits += a.bin_hits[bi], score += a.bin_score[bi];
+    ece += std::abs(a.bin_hits[bi] - a.bin_score[bi]);  // n_b |hits_b / n_b - score_b / n_b|
+  }
+  cell.top_mode_hit_rate = n > 0 ? hits / n : kNan;
+  cell.top_mode_confidence = n > 0 ? score / n : kNan;
+  cell.top_mode_ece = n > 0 ? ece / n : kNan;
+}
 
 // minADE over the 2 Hz steps 0..p with valid ground truth; infinity if none.
 double min_ade_m(const ObjectPrediction& obj, std::size_t modes, const Horizon& horizon) {
@@ -288,6 +314,11 @@ void add_endpoint_metrics(const ObjectPrediction& obj, const ScoredObject& o, co
   ++a.fde_n;
   a.miss_sum += matched ? 0.0 : 1.0;
   ++a.mr_n;
+  if (o.modes > 0) {
+    const std::size_t top = o.by_score[0];
+    const Eigen::Vector2d& end = obj.predictions[top].xy[static_cast<std::size_t>(horizon.prediction_step)];
+    add_top_mode(o.score[top], is_match(end, gt, horizon.lateral_threshold_m, horizon.longitudinal_threshold_m, o.scale), a);
+  }
   if (!o.bucketed) return;
   const auto b = static_cast<std::size_t>(o.bucket);
   map_entries(obj, o, horizon, [&](double score, bool true_positive, bool later_match) {
@@ -320,6 +351,7 @@ MetricCell cell_of(const Accumulator& a) {
   }
   cell.map = buckets > 0 ? map_sum / buckets : kNan;
   cell.soft_map = buckets > 0 ? soft_sum / buckets : kNan;
+  set_calibration(a, cell);
   return cell;
 }
 

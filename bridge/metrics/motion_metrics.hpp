@@ -99,9 +99,16 @@ struct PrEntry {
 /// positives first on ties, precision made monotone from the right.
 double average_precision(std::vector<PrEntry> entries, std::size_t ground_truths);
 
+/// Bins of [0, 1] the top mode's calibration is measured in.
+inline constexpr int kCalibrationBins = 10;
+
 /// One (class, horizon) cell.
 struct MetricCell {
   double min_ade_m = 0, min_fde_m = 0, miss_rate = 0, map = 0, soft_map = 0, overlap_rate = 0;
+  /// The top mode's calibration (METRICS.md): how often the highest-scored
+  /// mode matches (WOMD's miss thresholds), its mean normalised score, and
+  /// the expected calibration error of that score in kCalibrationBins bins.
+  double top_mode_hit_rate = 0, top_mode_confidence = 0, top_mode_ece = 0;
   std::size_t ade_count = 0, fde_count = 0, mr_count = 0, overlap_count = 0;
   std::array<double, kBucketCount> bucket_ap{};       ///< NaN for empty buckets.
   std::array<std::size_t, kBucketCount> bucket_count{};

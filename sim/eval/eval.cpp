@@ -29,16 +29,19 @@ Json cell_json(const MetricCell& c) {
   auto num = [](double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); };
   return {{"min_ade_m", num(c.min_ade_m)}, {"min_fde_m", num(c.min_fde_m)}, {"miss_rate", num(c.miss_rate)},
           {"map", num(c.map)},             {"soft_map", num(c.soft_map)},   {"overlap_rate", num(c.overlap_rate)},
-          {"objects", c.fde_count}};
+          {"top_mode_hit_rate", num(c.top_mode_hit_rate)}, {"top_mode_confidence", num(c.top_mode_confidence)},
+          {"top_mode_ece", num(c.top_mode_ece)}, {"objects", c.fde_count}};
 }
 
 // The leaderboard's aggregation: per class the mean over horizons, then the mean over classes with data.
 MetricCell overall_of(const MotionMetrics& m) {
   MetricCell out;
-  double* fields[] = {&out.min_ade_m, &out.min_fde_m, &out.miss_rate, &out.map, &out.soft_map, &out.overlap_rate};
+  double* fields[] = {&out.min_ade_m, &out.min_fde_m, &out.miss_rate, &out.map, &out.soft_map, &out.overlap_rate,
+                      &out.top_mode_hit_rate, &out.top_mode_confidence, &out.top_mode_ece};
   double MetricCell::*members[] = {&MetricCell::min_ade_m, &MetricCell::min_fde_m, &MetricCell::miss_rate, &MetricCell::map,
-                                   &MetricCell::soft_map, &MetricCell::overlap_rate};
-  for (int f = 0; f < 6; ++f) {
+                                   &MetricCell::soft_map, &MetricCell::overlap_rate, &MetricCell::top_mode_hit_rate,
+                                   &MetricCell::top_mode_confidence, &MetricCell::top_mode_ece};
+  for (std::size_t f = 0; f < std::size(fields); ++f) {
     double sum = 0.0;
     int n = 0;
     for (AgentClass c : kAgentClasses) {
@@ -87,11 +90,12 @@ std::string fmt(const Json& v, int digits = 3) {
 void table_row(std::ostringstream& md, const std::string& label, const Json& c) {
   md << "| " << label << " | " << fmt(c["min_ade_m"]) << " | " << fmt(c["min_fde_m"]) << " | " << fmt(c["miss_rate"])
      << " | " << fmt(c["map"]) << " | " << fmt(c["soft_map"]) << " | " << fmt(c["overlap_rate"]) << " | "
-     << c["objects"].get<std::size_t>() << " |\n";
+     << fmt(c.value("top_mode_ece", Json())) << " | " << c["objects"].get<std::size_t>() << " |\n";
 }
 
 constexpr const char* kTableHead =
-    "| | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | overlap rate | objects |\n|---|---|---|---|---|---|---|---|\n";
+    "| | minADE (m) | minFDE (m) | miss rate | mAP | soft mAP | overlap rate | top-mode ECE | objects |\n"
+    "|---|---|---|---|---|---|---|---|---|\n";
 
 std::string report_markdown(const Json& metrics) {
   std::ostringstream md;

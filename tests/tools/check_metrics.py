@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Independent cross-check of minADE, minFDE, miss rate and overlap rate:
+"""Independent cross-check of minADE, minFDE, miss rate, overlap rate and the
+top mode's calibration (hit rate, mean score, expected calibration error):
 recomputes them with numpy from an eval's predictions.h5 and compares with its
 metrics.json. Rows without predictions are scene context: never scored, but
 the others' top predictions overlap them. Exit 0 when every (class, horizon)
@@ -54,6 +55,16 @@ def first_overlap_step(i, top, pred, scene_rows, gt, valid, heading, size):
     return 99
 
 
+def calibration(tops):
+    """The top mode's hit rate, mean score and expected calibration error in ten score bins."""
+    if not tops:
+        return {"top_mode_hit_rate": None, "top_mode_confidence": None, "top_mode_ece": None}
+    conf, hit = np.array(tops).T
+    bins = np.minimum((conf * 10).astype(int), 9)
+    ece = sum(abs(hit[bins == b].sum() - conf[bins == b].sum()) for b in range(10)) / len(conf)
+    return {"top_mode_hit_rate": float(hit.mean()), "top_mode_confidence": float(conf.mean()), "top_mode_ece": float(ece)}
+
+
 def main(pred_path, metrics_path):
     f = h5py.File(pred_path, "r")
     cls = f["class"][:]
@@ -83,7 +94,7 @@ def main(pred_path, metrics_path):
     bad = 0
     for c, name in enumerate(CLASSES):
         for h, (p, lat_t, lon_t) in HORIZONS.items():
-            ades, fdes, misses, overlapped = [], [], [], []
+            ades, fdes, misses, overlapped, tops = [], [], [], [], []
             for i in np.where(cls == c)[0]:
                 k = count[i]
                 if k == 0:
@@ -101,11 +112,17 @@ def main(pred_path, metrics_path):
                 lon = d[:, 0] * ch + d[:, 1] * sh
                 lat = -d[:, 0] * sh + d[:, 1] * ch
                 fdes.append(np.linalg.norm(d, axis=-1).min())
-                hit = ((np.abs(lat) / scale[i] <= lat_t) & (np.abs(lon) / scale[i] <= lon_t)).any()
-                misses.append(0.0 if hit else 1.0)
+                match = (np.abs(lat) / scale[i] <= lat_t) & (np.abs(lon) / scale[i] <= lon_t)
+                misses.append(0.0 if match.any() else 1.0)
+                raw = score[i, :k]
+                norm = raw / raw.sum() if raw.sum() > 0 else np.full(k, 1.0 / k)
+                top = int(np.argmax(norm))  # the first of equal scores, as a stable sort ranks them
+                tops.append((norm[top], 1.0 if match[top] else 0.0))
             ours = metrics["classes"][name][h]
-            for key, values in (("min_ade_m", ades), ("min_fde_m", fdes), ("miss_rate", misses), ("overlap_rate", overlapped)):
-                expected = float(np.mean(values)) if values else None
+            expected_of = {key: float(np.mean(values)) if values else None for key, values in (
+                ("min_ade_m", ades), ("min_fde_m", fdes), ("miss_rate", misses), ("overlap_rate", overlapped))}
+            expected_of.update(calibration(tops))
+            for key, expected in expected_of.items():
                 got = ours[key]
                 if (expected is None) != (got is None) or (expected is not None and abs(expected - got) > 1e-6):
                     print("mismatch %s %s %s: numpy %s, intentloop %s" % (name, h, key, expected, got))

@@ -209,6 +209,27 @@ TEST(MotionMetrics, MapCountsDuplicateMatchesAsFalsePositivesSoftMapIgnoresThem)
   EXPECT_EQ(two.cells[0][2].bucket_count[static_cast<int>(TrajectoryBucket::straight)], 2u);
 }
 
+TEST(MotionMetrics, TopModeCalibrationByHand) {
+  // Four vehicles. Top scores (normalised) and whether that mode matches at 8 s:
+  //   a: 0.75, hit; b: 0.75, miss (its second mode hits); c: 0.25 (uniform over 4), hit; d: 0.95, hit.
+  auto object = [](std::vector<std::pair<double, double>> offsets_and_scores) {
+    ObjectPrediction o = straight_object(10.0);
+    for (const auto& [offset, score] : offsets_and_scores) o.predictions.push_back(offset_prediction(o, {0, offset}, score));
+    return o;
+  };
+  const std::vector<ObjectPrediction> objects = {object({{0.1, 3.0}, {40.0, 1.0}}), object({{40.0, 0.75}, {0.1, 0.25}}),
+                                                 object({{0.1, 0}, {40.0, 0}, {41.0, 0}, {42.0, 0}}), object({{0.1, 0.95}, {40.0, 0.05}})};
+  const MotionMetrics m = evaluate_motion(objects);
+  const MetricCell& c = m.cells[0][2];
+  EXPECT_NEAR(c.top_mode_hit_rate, 0.75, 1e-12);
+  EXPECT_NEAR(c.top_mode_confidence, (0.75 + 0.75 + 0.25 + 0.95) / 4, 1e-12);
+  // Bins: [0.2, 0.3): c, hit rate 1, score 0.25 -> 0.75; [0.7, 0.8): a and b, hit rate 0.5, score 0.75 -> 0.25;
+  // [0.9, 1.0]: d, 1 against 0.95 -> 0.05. ECE = (1 * 0.75 + 2 * 0.25 + 1 * 0.05) / 4.
+  EXPECT_NEAR(c.top_mode_ece, (0.75 + 0.5 + 0.05) / 4, 1e-12);
+  // Perfectly calibrated: a score of 1 that always hits.
+  EXPECT_NEAR(evaluate_motion({object({{0.1, 1.0}})}).cells[0][2].top_mode_ece, 0.0, 1e-12);
+}
+
 TEST(MotionMetrics, InvariantToRotatingAndTranslatingTheScene) {
   std::vector<ObjectPrediction> scene;
   for (int i = 0; i < 5; ++i) {
