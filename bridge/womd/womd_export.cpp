@@ -98,10 +98,19 @@ RunMap run_map(const std::filesystem::path& dataset, const Dataset& ds, std::siz
   for (std::size_t l = 0; l < sig.links.size(); ++l) {
     const auto from = m.lane_of.find(sig.links[l].from_lane), to = m.lane_of.find(sig.links[l].to_lane);
     if (from == m.lane_of.end() || to == m.lane_of.end()) continue;
+    // The connection's first internal lane: the one whose chain of internal lanes (a left turn has two) reaches `to`.
+    const auto reaches_to = [&](LaneId via) {
+      for (int hops = 0; hops < 8 && lanes[via].function == LaneFunction::internal; ++hops) {
+        const auto& next = lanes[via].successors;
+        if (std::find(next.begin(), next.end(), to->second) != next.end()) return true;
+        if (next.empty()) return false;
+        via = next.front();
+      }
+      return false;
+    };
     LaneId lane = from->second;
     for (LaneId via : lanes[from->second].successors) {
-      const auto& next = lanes[via].successors;
-      if (lanes[via].function == LaneFunction::internal && std::find(next.begin(), next.end(), to->second) != next.end()) lane = via;
+      if (reaches_to(via)) lane = via;
     }
     m.signals.push_back({lane, lanes[from->second].shape.back(), l});
   }

@@ -102,6 +102,7 @@ struct Scene {
   std::vector<WomdTrack> tracks;
   std::vector<int> targets;  // track indices
   std::map<std::int64_t, MapLane> lanes;
+  std::vector<std::pair<std::int64_t, char>> signals;  // lane-state lane at t, SUMO's letter for its state
   const Json* label = nullptr;
 };
 
@@ -207,6 +208,21 @@ void read_map(const pb::Scenario& s, Scene& scene) {
   }
 }
 
+// SUMO's letter for a WOMD lane state: what the dataset's signal states hold.
+char signal_letter(pb::TrafficSignalLaneState::State state) {
+  switch (state) {
+    case pb::TrafficSignalLaneState::LANE_STATE_STOP:
+    case pb::TrafficSignalLaneState::LANE_STATE_ARROW_STOP:
+    case pb::TrafficSignalLaneState::LANE_STATE_FLASHING_STOP: return 'r';
+    case pb::TrafficSignalLaneState::LANE_STATE_CAUTION:
+    case pb::TrafficSignalLaneState::LANE_STATE_ARROW_CAUTION:
+    case pb::TrafficSignalLaneState::LANE_STATE_FLASHING_CAUTION: return 'y';
+    case pb::TrafficSignalLaneState::LANE_STATE_GO:
+    case pb::TrafficSignalLaneState::LANE_STATE_ARROW_GO: return 'G';
+    default: return 'O';
+  }
+}
+
 Scene read_scene(std::string_view bytes, const std::string& where, const Labels* labels) {
   google::protobuf::Arena arena;
   auto* s = google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena);
@@ -227,6 +243,11 @@ Scene read_scene(std::string_view bytes, const std::string& where, const Labels*
     scene.targets.push_back(i);
   }
   read_map(*s, scene);
+  if (s->dynamic_map_states_size() > kHistorySteps - 1) {
+    for (const pb::TrafficSignalLaneState& ls : s->dynamic_map_states(kHistorySteps - 1).lane_states()) {
+      scene.signals.emplace_back(ls.lane(), signal_letter(ls.state()));
+    }
+  }
   if (labels) {
     const auto it = labels->scenarios.find(scene.scenario_id);
     if (it == labels->scenarios.end()) fail(scene.where, "not in " + labels->file.string());
@@ -332,8 +353,8 @@ const char* function_name(LaneFunction f) {
 }
 
 // The run's net.
-std::string net_xml(const std::map<std::int64_t, MapLane>& lanes, const std::map<std::int64_t, LaneRow>* rows, const std::string& where) {
-  const std::map<std::int64_t, Placed> placed = rows ? place_with_labels(lanes, *rows, where) : place_without_labels(lanes);
+std::string net_xml(const std::map<std::int64_t, Placed>& placed, const std::map<std::int64_t, MapLane>& lanes,
+                    const std::map<std::int64_t, LaneRow>* rows, const std::string& where) {
   std::map<std::string, std::map<int, std::int64_t>> edges;  // edge -> index -> feature
   std::vector<std::string> edge_order;                       // by their lanes' lowest feature id
   for (const auto& [id, at] : placed) {
@@ -468,6 +489,47 @@ void add_scene(std::vector<Run>& runs, std::map<std::string, std::size_t>& run_o
   r.scenes.push_back(std::move(sc));
 }
 
+// The normal lane a junction's internal lane comes from (forwards: goes to), or kNoId.
+LaneId normal_end(const LaneGraph& g, LaneId lane, bool forwards) {
+  for (int hops = 0; lane != kNoId && g.lane(lane).function != LaneFunction::normal && hops < 8; ++hops) {
+    const auto& next = forwards ? g.lane(lane).successors : g.lane(lane).predecessors;
+    lane = next.empty() ? kNoId : next.front();
+  }
+  return lane;
+}
+
+// The run's signals (bridge/data/DATASET.md) from its scenes' lane states at t: a link per
+// signalled lane, from the lane before its junction to the lane after it; 'O' (off) where a
+// scene does not list the lane.
+DatasetSignals run_signals(const Run& r, const std::map<std::int64_t, Placed>& placed, const LaneGraph& g) {
+  DatasetSignals out;
+  std::map<std::int64_t, std::size_t> link_of;
+  for (const Scene& sc : r.scenes) {
+    for (const auto& [feature, letter] : sc.signals) {
+      const auto at = placed.find(feature);
+      if (at == placed.end() || link_of.contains(feature)) continue;
+      const auto lane = g.find_lane(at->second.edge + "_" + std::to_string(at->second.index));
+      if (!lane) continue;
+      const bool junction = g.lane(*lane).function != LaneFunction::normal;
+      const LaneId from = junction ? normal_end(g, *lane, false) : *lane;
+      const LaneId to = normal_end(g, g.lane(*lane).successors.empty() ? kNoId : g.lane(*lane).successors.front(), true);
+      if (from == kNoId || to == kNoId) continue;
+      link_of.emplace(feature, out.links.size());
+      out.links.push_back({g.lane(from).id, g.lane(to).id, "womd", static_cast<int>(out.links.size())});
+    }
+  }
+  if (out.links.empty()) return out;
+  for (const Scene& sc : r.scenes) {
+    out.times_s.push_back(sc.time_s);
+    const std::size_t row = out.states.size();
+    out.states.resize(row + out.links.size(), 'O');
+    for (const auto& [feature, letter] : sc.signals) {
+      if (const auto l = link_of.find(feature); l != link_of.end()) out.states[row + l->second] = letter;
+    }
+  }
+  return out;
+}
+
 // A file's bytes, mapped: records are views into it, and the page cache holds it, not our heap.
 class MappedFile {
  public:
@@ -537,15 +599,18 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
       if (it == labels->lanes_of_net.end()) fail(where, "the labels have no lanes of net " + r.net_hash);
       rows = &it->second;
     }
-    std::string net = net_xml(lanes, rows, where);
+    const std::map<std::int64_t, Placed> placed = rows ? place_with_labels(lanes, *rows, where) : place_without_labels(lanes);
+    std::string net = net_xml(placed, lanes, rows, where);
+    std::optional<SumoNet> parsed;
     try {
-      parse_sumo_net(net, "the map of " + r.run.scenario);  // refused here, not by eval later
+      parsed = parse_sumo_net(net, "the map of " + r.run.scenario);  // refused here, not by eval later
     } catch (const MapError& e) {
       fail(where, std::string("map_features: ") + e.what());
     }
     stats.lanes += lanes.size();
     const std::uint16_t run = writer.add_run(r.run, std::move(net));
     std::stable_sort(r.scenes.begin(), r.scenes.end(), [](const Scene& a, const Scene& b) { return a.time_s < b.time_s; });
+    writer.add_signals(run_signals(r, placed, parsed->graph), run);
     for (const Scene& header : r.scenes) {
       Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr);  // checked in the first pass
       sc.where = header.where;

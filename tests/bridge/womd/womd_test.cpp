@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -57,8 +58,9 @@ class Womd : public ::testing::Test {
   std::filesystem::path dir;
 };
 
-// Every number of two metrics.json alike: minADE and minFDE within `tolerance_m`
-// (speeds come back as |velocity| in float, so they may differ in the last bits), the rest exactly.
+// Every number of two metrics.json alike: minADE, minFDE and the top mode's mean score and ECE within
+// `tolerance_m` (speeds come back as |velocity| in float, so they and the scores that follow them may
+// differ in the last bits), the rest exactly.
 void expect_same_metrics(const Json& a, const Json& b, double tolerance_m, const std::string& at = "") {
   if (a.is_object()) {
     for (const auto& [key, value] : a.items()) {
@@ -69,7 +71,8 @@ void expect_same_metrics(const Json& a, const Json& b, double tolerance_m, const
   } else if (a.is_array()) {
     ASSERT_EQ(a.size(), b.size()) << at;
     for (std::size_t i = 0; i < a.size(); ++i) expect_same_metrics(a[i], b[i], tolerance_m, at + "[" + std::to_string(i) + "]");
-  } else if (a.is_number_float() && (at.find("min_ade_m") != std::string::npos || at.find("min_fde_m") != std::string::npos)) {
+  } else if (a.is_number_float() && (at.find("min_ade_m") != std::string::npos || at.find("min_fde_m") != std::string::npos ||
+                                     at.find("top_mode_confidence") != std::string::npos || at.find("top_mode_ece") != std::string::npos)) {
     EXPECT_NEAR(a.get<double>(), b.get<double>(), tolerance_m) << at;
   } else {
     EXPECT_EQ(a, b) << at;
@@ -110,6 +113,22 @@ TEST_F(Womd, ExportThenImportGivesTheSameSamplesAndTheSameEvalMetrics) {
     for (std::size_t f = 0; f < s.future.size(); ++f) EXPECT_TRUE(s.future[f].x_m == t.future[f].x_m && s.future[f].y_m == t.future[f].y_m);
     ASSERT_EQ(s.neighbours.size(), t.neighbours.size()) << s.agent_id;
     for (std::size_t n = 0; n < s.neighbours.size(); ++n) EXPECT_EQ(s.neighbours[n].id, t.neighbours[n].id);
+  }
+  // The signals come back for every exported link, WOMD's GO standing for SUMO's minor green too.
+  ASSERT_EQ(a.signals.size(), 1u);
+  ASSERT_EQ(b.signals.size(), 1u);
+  const DatasetSignals &sa = a.signals[0], &sb = b.signals[0];
+  EXPECT_EQ(sa.times_s, sb.times_s);
+  std::map<std::pair<std::string, std::string>, std::size_t> original;
+  for (std::size_t l = 0; l < sa.links.size(); ++l) original.emplace(std::pair(sa.links[l].from_lane, sa.links[l].to_lane), l);
+  EXPECT_GT(sb.links.size(), sa.links.size() / 2);
+  for (std::size_t l = 0; l < sb.links.size(); ++l) {
+    const auto it = original.find({sb.links[l].from_lane, sb.links[l].to_lane});
+    ASSERT_NE(it, original.end()) << sb.links[l].from_lane << " -> " << sb.links[l].to_lane;
+    for (std::size_t t = 0; t < sb.times_s.size(); ++t) {
+      const char was = sa.states[t * sa.links.size() + it->second], is = sb.states[t * sb.links.size() + l];
+      EXPECT_EQ(was == 'g' ? 'G' : was, is) << sb.links[l].from_lane << " at " << sb.times_s[t];
+    }
   }
   for (const std::string p : {"cv", "intent-kinematic"}) {
     expect_same_metrics(eval(kDataset, {"--predictor", p}, "a_" + p), eval(back.string(), {"--predictor", p}, "b_" + p), 1e-5);
