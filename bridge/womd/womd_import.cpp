@@ -589,6 +589,10 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
     }
     progress.update(static_cast<double>(f + 1), std::to_string(stats.scenarios) + " scenarios");
   }
+  if (runs.size() > 65535) {
+    throw std::runtime_error(files.front().string() + " ...: " + std::to_string(runs.size()) +
+                             " runs (a scenario is a run without labels); a dataset holds at most 65,535: import the files in parts");
+  }
   DatasetWriter writer(output, {.step_length_s = kStep_s, .sample_every_s = options.sample_every_s, .neighbour_radius_m = options.neighbour_radius_m});
   for (Run& r : runs) {
     const std::string& where = r.scenes.front().where;
