@@ -67,12 +67,16 @@ Labels read_labels(const std::filesystem::path& file) {
     fail(file.string(), std::string("not a labels file: ") + e.what());
   }
   if (j.value("format", "") != "intentloop-womd-labels") fail(file.string(), "format is not \"intentloop-womd-labels\"");
-  l.scenarios = j.at("scenarios");
-  const Json nets = j.value("nets", Json::object());
-  for (const auto& [hash, net] : nets.items()) {
-    for (const Json& r : net.at("lanes")) {
-      l.lanes_of_net[hash][r.at(0).get<std::int64_t>()] = {r.at(1), r.at(2), r.at(3), r.at(4), r.at(5), r.at(6)};
+  try {
+    l.scenarios = j.at("scenarios");
+    const Json nets = j.value("nets", Json::object());
+    for (const auto& [hash, net] : nets.items()) {
+      for (const Json& r : net.at("lanes")) {
+        l.lanes_of_net[hash][r.at(0).get<std::int64_t>()] = {r.at(1), r.at(2), r.at(3), r.at(4), r.at(5), r.at(6)};
+      }
     }
+  } catch (const Json::exception& e) {
+    fail(file.string(), std::string("malformed labels: ") + e.what());
   }
   return l;
 }
@@ -566,6 +570,16 @@ std::vector<std::filesystem::path> labels_candidates(const std::vector<std::file
   return {};
 }
 
+// Runs `step`, naming the scene and the labels file when the labels lack what it reads of them.
+template <class Step>
+void with_labels(const std::string& where, const std::optional<Labels>& labels, Step&& step) {
+  try {
+    step();
+  } catch (const Json::exception& e) {
+    fail(where, "its entry in " + (labels ? labels->file.string() : std::string("the labels")) + ": " + e.what());
+  }
+}
+
 }  // namespace
 
 ImportStats import_womd(const std::vector<std::filesystem::path>& files, const std::filesystem::path& output, const ImportOptions& options) {
@@ -584,7 +598,9 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
     const std::vector<std::string_view> records = split_records(bytes, files[f].string());
     if (records.empty()) fail(files[f].string(), "no records");
     for (std::size_t r = 0; r < records.size(); ++r) {
-      add_scene(runs, run_of, read_scene(records[r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr), files[f]);
+      Scene sc = read_scene(records[r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr);
+      const std::string where = sc.where;
+      with_labels(where, labels, [&] { add_scene(runs, run_of, std::move(sc), files[f]); });
       ++stats.scenarios;
     }
     progress.update(static_cast<double>(f + 1), std::to_string(stats.scenarios) + " scenarios");
@@ -618,7 +634,8 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
     for (const Scene& header : r.scenes) {
       Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr);  // checked in the first pass
       sc.where = header.where;
-      const std::vector<Sample> samples = scene_samples(sc, r.run.seed, options.neighbour_radius_m);
+      std::vector<Sample> samples;
+      with_labels(sc.where, labels, [&] { samples = scene_samples(sc, r.run.seed, options.neighbour_radius_m); });
       stats.samples += samples.size();
       writer.write(samples, run);
     }

@@ -208,6 +208,15 @@ TEST_F(Womd, BadInputIsNamedByFileRecordAndFieldAndWritesNothing) {
   std::string cut;
   womd::append_record(cut, s.SerializeAsString());
   expect_refused("cut", cut, "record 0 (scenario grid_small-seed1-t100): tracks[2]: has 90 states, not 91");
+  // Labels that do not fit the records: the scene and the labels file are named.
+  Json labels = Json::parse(read_file_bytes(out / "labels.json"));
+  labels["scenarios"]["grid_small-seed1-t100"]["track_ids"] = Json::array();
+  const auto bad_labels = test::write_text(dir, "bad_labels.json", labels.dump());
+  const ProcessResult l = cli({"import", "womd", (out / "womd.tfrecord-00000-of-00001").string(), "--labels", bad_labels.string(), "-o",
+                               (dir / "l.h5").string(), "-q"});
+  EXPECT_NE(l.exit_code, 0);
+  EXPECT_NE(l.stderr_text.find("record 0 (scenario grid_small-seed1-t100): its entry in " + bad_labels.string()), std::string::npos) << l.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(dir / "l.h5"));
   // A map with no lane: no lane graph for the intents.
   ASSERT_TRUE(s.ParseFromArray(records[0].data(), static_cast<int>(records[0].size())));
   s.clear_map_features();
