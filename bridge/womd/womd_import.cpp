@@ -582,6 +582,72 @@ void with_labels(const std::string& where, const std::optional<Labels>& labels, 
 
 }  // namespace
 
+namespace {
+
+// The first pass: every file mapped and split (both CRCs checked), every record read and checked,
+// its scene kept without its tracks in its run. `progress` counts records, both passes.
+struct FirstPass {
+  std::vector<std::unique_ptr<MappedFile>> mapped;
+  std::vector<Run> runs;
+  std::size_t scenarios = 0;
+};
+
+FirstPass read_all(const std::vector<std::filesystem::path>& files, const std::optional<Labels>& labels, bool show_progress,
+                   std::optional<Progress>& progress) {
+  FirstPass out;
+  std::vector<std::vector<std::string_view>> records;
+  std::size_t total = 0;
+  for (const auto& file : files) {
+    records.push_back(split_records(out.mapped.emplace_back(std::make_unique<MappedFile>(file))->bytes(), file.string()));
+    if (records.back().empty()) fail(file.string(), "no records");
+    total += records.back().size();
+  }
+  progress.emplace("import womd", 2.0 * static_cast<double>(total), show_progress);
+  std::map<std::string, std::size_t> run_of;
+  for (std::size_t f = 0; f < files.size(); ++f) {
+    for (std::size_t r = 0; r < records[f].size(); ++r) {
+      Scene sc = read_scene(records[f][r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr);
+      const std::string where = sc.where;
+      with_labels(where, labels, [&] { add_scene(out.runs, run_of, std::move(sc), files[f]); });
+      ++out.scenarios;
+      progress->update(static_cast<double>(out.scenarios), "read " + std::to_string(out.scenarios) + " of " + std::to_string(total) + " scenarios");
+    }
+  }
+  if (out.runs.size() > 65535) {
+    throw std::runtime_error(files.front().string() + " ...: " + std::to_string(out.runs.size()) +
+                             " runs (a scenario is a run without labels); a dataset holds at most 65,535: import the files in parts");
+  }
+  return out;
+}
+
+// A run's net as text and as our reader takes it (refused here, not by eval later), and where each lane went.
+struct RunNet {
+  std::map<std::int64_t, Placed> placed;
+  std::string text;
+  std::optional<SumoNet> net;
+};
+
+RunNet run_net(const Run& r, const std::optional<Labels>& labels) {
+  const std::string& where = r.scenes.front().where;
+  const std::map<std::int64_t, LaneRow>* rows = nullptr;
+  if (labels) {
+    const auto it = labels->lanes_of_net.find(r.net_hash);
+    if (it == labels->lanes_of_net.end()) fail(where, "the labels have no lanes of net " + r.net_hash);
+    rows = &it->second;
+  }
+  RunNet out;
+  out.placed = rows ? place_with_labels(r.lanes, *rows, where) : place_without_labels(r.lanes);
+  out.text = net_xml(out.placed, r.lanes, rows, where);
+  try {
+    out.net = parse_sumo_net(out.text, "the map of " + r.run.scenario);
+  } catch (const MapError& e) {
+    fail(where, std::string("map_features: ") + e.what());
+  }
+  return out;
+}
+
+}  // namespace
+
 ImportStats import_womd(const std::vector<std::filesystem::path>& files, const std::filesystem::path& output, const ImportOptions& options) {
   if (files.empty()) throw std::invalid_argument("import womd: no TFRecord file given");
   if (!(options.neighbour_radius_m > 0)) throw std::invalid_argument("--neighbour-radius must be positive");
@@ -589,48 +655,17 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
   for (const auto& f : labels_candidates(files, options)) labels = read_labels(f);
   ImportStats stats;
   if (labels) stats.labels = labels->file;
-  std::vector<Run> runs;
-  std::map<std::string, std::size_t> run_of;
-  Progress progress("import womd", static_cast<double>(files.size()), options.progress);
-  std::vector<std::unique_ptr<MappedFile>> mapped;
-  for (std::size_t f = 0; f < files.size(); ++f) {
-    const std::string_view bytes = mapped.emplace_back(std::make_unique<MappedFile>(files[f]))->bytes();
-    const std::vector<std::string_view> records = split_records(bytes, files[f].string());
-    if (records.empty()) fail(files[f].string(), "no records");
-    for (std::size_t r = 0; r < records.size(); ++r) {
-      Scene sc = read_scene(records[r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr);
-      const std::string where = sc.where;
-      with_labels(where, labels, [&] { add_scene(runs, run_of, std::move(sc), files[f]); });
-      ++stats.scenarios;
-    }
-    progress.update(static_cast<double>(f + 1), std::to_string(stats.scenarios) + " scenarios");
-  }
-  if (runs.size() > 65535) {
-    throw std::runtime_error(files.front().string() + " ...: " + std::to_string(runs.size()) +
-                             " runs (a scenario is a run without labels); a dataset holds at most 65,535: import the files in parts");
-  }
+  std::optional<Progress> progress;
+  FirstPass first = read_all(files, labels, options.progress, progress);
+  stats.scenarios = first.scenarios;
   DatasetWriter writer(output, {.step_length_s = kStep_s, .sample_every_s = options.sample_every_s, .neighbour_radius_m = options.neighbour_radius_m});
-  for (Run& r : runs) {
-    const std::string& where = r.scenes.front().where;
-    const std::map<std::int64_t, MapLane>& lanes = r.lanes;
-    const std::map<std::int64_t, LaneRow>* rows = nullptr;
-    if (labels) {
-      const auto it = labels->lanes_of_net.find(r.net_hash);
-      if (it == labels->lanes_of_net.end()) fail(where, "the labels have no lanes of net " + r.net_hash);
-      rows = &it->second;
-    }
-    const std::map<std::int64_t, Placed> placed = rows ? place_with_labels(lanes, *rows, where) : place_without_labels(lanes);
-    std::string net = net_xml(placed, lanes, rows, where);
-    std::optional<SumoNet> parsed;
-    try {
-      parsed = parse_sumo_net(net, "the map of " + r.run.scenario);  // refused here, not by eval later
-    } catch (const MapError& e) {
-      fail(where, std::string("map_features: ") + e.what());
-    }
-    stats.lanes += lanes.size();
-    const std::uint16_t run = writer.add_run(r.run, std::move(net));
+  std::size_t written = 0;
+  for (Run& r : first.runs) {
+    RunNet net = run_net(r, labels);
+    stats.lanes += r.lanes.size();
+    const std::uint16_t run = writer.add_run(r.run, std::move(net.text));
     std::stable_sort(r.scenes.begin(), r.scenes.end(), [](const Scene& a, const Scene& b) { return a.time_s < b.time_s; });
-    writer.add_signals(run_signals(r, placed, parsed->graph), run);
+    writer.add_signals(run_signals(r, net.placed, net.net->graph), run);
     for (const Scene& header : r.scenes) {
       Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr);  // checked in the first pass
       sc.where = header.where;
@@ -638,11 +673,13 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
       with_labels(sc.where, labels, [&] { samples = scene_samples(sc, r.run.seed, options.neighbour_radius_m); });
       stats.samples += samples.size();
       writer.write(samples, run);
+      ++written;
+      progress->update(static_cast<double>(stats.scenarios + written), "wrote " + std::to_string(written) + " scenarios");
     }
   }
   writer.commit();
-  stats.runs = runs.size();
-  progress.finish(std::to_string(stats.scenarios) + " scenarios, " + std::to_string(stats.samples) + " samples");
+  stats.runs = first.runs.size();
+  progress->finish(std::to_string(stats.scenarios) + " scenarios, " + std::to_string(stats.samples) + " samples");
   return stats;
 }
 
