@@ -111,7 +111,9 @@ ValidationResult Validator::operator()(const MtrModel& model) const {
   for (AgentClass c : kAgentClasses) {
     const MetricCell m = tables.overall.class_mean(c);
     j[std::string(to_string(c))] = {{"min_ade_m", m.min_ade_m}, {"min_fde_m", m.min_fde_m}, {"miss_rate", m.miss_rate}, {"map", m.map},
-                                    {"min_fde_8s_m", tables.overall.cells[static_cast<std::size_t>(c)][2].min_fde_m}};
+                                    {"min_fde_8s_m", tables.overall.cells[static_cast<std::size_t>(c)][2].min_fde_m},
+                                    // how far the 8 s top mode's probability can be trusted (METRICS.md), epoch by epoch
+                                    {"top_mode_ece_8s", tables.overall.cells[static_cast<std::size_t>(c)][2].top_mode_ece}};
     if (!std::isfinite(m.map)) continue;
     map += m.map;
     fde += m.min_fde_m;
