@@ -21,9 +21,11 @@ void put_le(std::string& out, std::uint64_t value, int bytes) {
   for (int i = 0; i < bytes; ++i) out.push_back(static_cast<char>((value >> (8 * i)) & 0xFFU));
 }
 
-}  // namespace
-
-namespace {
+std::uint64_t get_le(std::string_view bytes, std::size_t at, int count) {
+  std::uint64_t v = 0;
+  for (int i = count - 1; i >= 0; --i) v = (v << 8) | static_cast<std::uint8_t>(bytes[at + static_cast<std::size_t>(i)]);
+  return v;
+}
 
 std::uint32_t crc32c_table(std::string_view bytes, std::uint32_t c) {
   static const std::array<std::uint32_t, 256> table = crc_table();
@@ -65,19 +67,6 @@ void append_record(std::string& out, std::string_view bytes) {
   out.append(bytes);
   put_le(out, masked_crc(crc32c(bytes)), 4);
 }
-
-}  // namespace intentloop::womd
-
-namespace intentloop::womd {
-namespace {
-
-std::uint64_t get_le(std::string_view bytes, std::size_t at, int count) {
-  std::uint64_t v = 0;
-  for (int i = count - 1; i >= 0; --i) v = (v << 8) | static_cast<std::uint8_t>(bytes[at + static_cast<std::size_t>(i)]);
-  return v;
-}
-
-}  // namespace
 
 std::vector<std::string_view> split_records(std::string_view bytes, const std::string& file) {
   constexpr std::size_t kHead = 12, kTail = 4;  // length and its CRC; the data's CRC

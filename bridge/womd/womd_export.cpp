@@ -165,6 +165,15 @@ void add_boundary(pb::LaneCenter& c, const Lane& l, bool left, std::int64_t feat
   b->set_boundary_feature_id(feature), b->set_boundary_type(type);
 }
 
+// The lane's side as a road edge of its own, named as the lane's boundary there.
+void add_road_edge(pb::Scenario& out, pb::LaneCenter& c, const Lane& l, bool left, std::int64_t feature) {
+  pb::MapFeature* f = out.add_map_features();
+  f->set_id(feature);
+  f->mutable_road_edge()->set_type(pb::RoadEdge::TYPE_ROAD_EDGE_BOUNDARY);
+  set_polyline(*f->mutable_road_edge(), side_line(l, left));
+  add_boundary(c, l, left, feature, pb::RoadLine::TYPE_UNKNOWN);
+}
+
 // A road lane's side lines (WOMD.md): a road edge right of lane 0; between lanes of an edge a
 // white line, broken where vehicles may change; left of the last lane a double yellow centre line
 // where an oncoming lane runs beside it, else a road edge. Each line is written once.
@@ -175,11 +184,7 @@ void add_sides(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<
     return n != kNoId && (g.lane(n).permitted.contains(AgentClass::vehicle) || g.lane(n).permitted.contains(AgentClass::cyclist));
   };
   if (!road(l.right.lane)) {
-    pb::MapFeature* f = out.add_map_features();
-    f->set_id(ids.side(id, false));
-    f->mutable_road_edge()->set_type(pb::RoadEdge::TYPE_ROAD_EDGE_BOUNDARY);
-    set_polyline(*f->mutable_road_edge(), side_line(l, false));
-    add_boundary(c, l, false, ids.side(id, false), pb::RoadLine::TYPE_UNKNOWN);
+    add_road_edge(out, c, l, false, ids.side(id, false));
   } else if (kept.contains(l.right.lane)) {
     add_boundary(c, l, false, ids.side(l.right.lane, true), pb::RoadLine::TYPE_UNKNOWN);  // the right neighbour's left line
   }
@@ -189,11 +194,7 @@ void add_sides(pb::Scenario& out, const LaneGraph& g, LaneId id, const std::set<
     const bool change = l.left.permitted.contains(AgentClass::vehicle) || g.lane(l.left.lane).right.permitted.contains(AgentClass::vehicle);
     type = change ? pb::RoadLine::TYPE_BROKEN_SINGLE_WHITE : pb::RoadLine::TYPE_SOLID_SINGLE_WHITE;
   } else if (const LaneId other = oncoming_beside(g, id); other == kNoId) {
-    pb::MapFeature* f = out.add_map_features();
-    f->set_id(feature);
-    f->mutable_road_edge()->set_type(pb::RoadEdge::TYPE_ROAD_EDGE_BOUNDARY);
-    set_polyline(*f->mutable_road_edge(), side_line(l, true));
-    add_boundary(c, l, true, feature, pb::RoadLine::TYPE_UNKNOWN);
+    add_road_edge(out, c, l, true, feature);
     return;
   } else if (other < id && kept.contains(other)) {
     add_boundary(c, l, true, ids.side(other, true), type);  // the oncoming lane wrote the centre line
@@ -411,26 +412,28 @@ std::string scenario_id(const DatasetRun& run, double time_s) {
   return run.scenario + "-seed" + std::to_string(run.seed) + "-t" + std::to_string(std::llround(time_s * 10.0));
 }
 
-ObjectIds object_ids(const Dataset& ds, std::size_t run) {
-  std::set<std::string> agents;
+std::vector<ObjectIds> object_ids(const Dataset& ds) {
+  std::vector<std::set<std::string>> agents(ds.runs.size());  // one pass over the samples for every run
   for (std::size_t i = 0; i < ds.samples.size(); ++i) {
-    if (ds.sample_run[i] != run) continue;
-    agents.insert(ds.samples[i].agent_id);
-    for (const Neighbour& nb : ds.samples[i].neighbours) agents.insert(nb.id);
+    std::set<std::string>& of_run = agents.at(ds.sample_run[i]);
+    of_run.insert(ds.samples[i].agent_id);
+    for (const Neighbour& nb : ds.samples[i].neighbours) of_run.insert(nb.id);
   }
-  ObjectIds ids;
-  const bool womd = is_womd_run(ds.runs.at(run));
-  for (const std::string& a : agents) {
-    int id = static_cast<int>(ids.size());
-    if (womd) {
-      const auto [end, ec] = std::from_chars(a.data(), a.data() + a.size(), id);
-      if (ec != std::errc() || end != a.data() + a.size()) {
-        throw std::runtime_error("run " + ds.runs[run].scenario + ": agent '" + a + "' of a run imported from WOMD is not a WOMD object id");
+  std::vector<ObjectIds> out(ds.runs.size());
+  for (std::size_t run = 0; run < ds.runs.size(); ++run) {
+    const bool womd = is_womd_run(ds.runs[run]);
+    for (const std::string& a : agents[run]) {
+      int id = static_cast<int>(out[run].size());
+      if (womd) {
+        const auto [end, ec] = std::from_chars(a.data(), a.data() + a.size(), id);
+        if (ec != std::errc() || end != a.data() + a.size()) {
+          throw std::runtime_error("run " + ds.runs[run].scenario + ": agent '" + a + "' of a run imported from WOMD is not a WOMD object id");
+        }
       }
+      out[run].emplace(a, id);
     }
-    ids.emplace(a, id);
   }
-  return ids;
+  return out;
 }
 
 // The files of an export, written into a folder beside the output and moved
@@ -504,10 +507,10 @@ ExportStats export_womd(const std::filesystem::path& dataset, const std::filesys
   const std::vector<std::vector<std::size_t>> groups = scene_groups(ds);
   if (groups.empty()) throw std::runtime_error(dataset.string() + ": no samples, so no scenario to export");
   std::map<std::size_t, RunMap> maps;
-  std::map<std::size_t, ObjectIds> ids;
+  const std::vector<ObjectIds> ids = object_ids(ds);
   for (const auto& g : groups) {
     const std::size_t run = ds.sample_run[g.front()];
-    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run)), ids.emplace(run, object_ids(ds, run));
+    if (!maps.contains(run)) maps.emplace(run, run_map(dataset, ds, run));
   }
   ExportStats stats;
   stats.shards = (groups.size() + options.shard_size - 1) / options.shard_size;

@@ -9,6 +9,7 @@
 #include <map>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace intentloop {
 struct Dataset;
@@ -42,11 +43,11 @@ bool is_womd_run(const DatasetRun& run);
 /// in tenths of a second>", or the WOMD scenario_id of an imported run.
 std::string scenario_id(const DatasetRun& run, double time_s);
 
-/// Each agent of a run by its WOMD object id (Track.id): its rank among the
-/// run's agent ids, so an agent keeps its id in every scene; an imported
-/// run's agents keep theirs. Throws naming the run and the agent when an
-/// imported run's agent id is not a number.
+/// Each agent of each run by its WOMD object id (Track.id): its rank among
+/// the run's agent ids, so an agent keeps its id in every scene; an imported
+/// run's agents keep theirs. By run, from one pass over the samples. Throws
+/// naming the run and the agent when an imported run's agent id is not a number.
 using ObjectIds = std::map<std::string, int>;
-ObjectIds object_ids(const Dataset& ds, std::size_t run);
+std::vector<ObjectIds> object_ids(const Dataset& ds);
 
 }  // namespace intentloop::womd

@@ -11,7 +11,6 @@
 #include <memory>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -227,7 +226,8 @@ char signal_letter(pb::TrafficSignalLaneState::State state) {
   }
 }
 
-Scene read_scene(std::string_view bytes, const std::string& where, const Labels* labels) {
+// `with_map`: also its lanes and lane states (the first pass; the second reads the tracks again, not the map).
+Scene read_scene(std::string_view bytes, const std::string& where, const Labels* labels, bool with_map) {
   google::protobuf::Arena arena;
   auto* s = google::protobuf::Arena::CreateMessage<pb::Scenario>(&arena);
   if (!s->ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) fail(where, "not a waymo.open_dataset.Scenario (protobuf cannot parse it)");
@@ -246,8 +246,8 @@ Scene read_scene(std::string_view bytes, const std::string& where, const Labels*
     }
     scene.targets.push_back(i);
   }
-  read_map(*s, scene);
-  if (s->dynamic_map_states_size() > kHistorySteps - 1) {
+  if (with_map) read_map(*s, scene);
+  if (with_map && s->dynamic_map_states_size() > kHistorySteps - 1) {
     for (const pb::TrafficSignalLaneState& ls : s->dynamic_map_states(kHistorySteps - 1).lane_states()) {
       scene.signals.emplace_back(ls.lane(), signal_letter(ls.state()));
     }
@@ -299,10 +299,12 @@ std::map<std::int64_t, Placed> place_without_labels(const std::map<std::int64_t,
     const MapLane& other = lanes.at(l.left[0]);
     if (other.right.size() == 1 && other.right[0] == id && other.function == l.function) left_of[id] = other.id, right_of[other.id] = id;
   }
+  // An edge is named after its rightmost lane; a junction's edges start with ':' as SUMO's do.
+  const auto edge_of = [](std::int64_t id, const MapLane& l) { return (l.function == LaneFunction::internal ? ":w" : "w") + std::to_string(id); };
   std::map<std::int64_t, Placed> placed;
   for (const auto& [id, l] : lanes) {
     if (right_of.contains(id)) continue;  // not the rightmost of its edge
-    const std::string edge = (l.function == LaneFunction::internal ? ":w" : "w") + std::to_string(id);
+    const std::string edge = edge_of(id, l);
     int index = 0;
     for (std::int64_t at = id;; at = left_of.at(at)) {
       placed[at] = {edge, index++};
@@ -310,7 +312,7 @@ std::map<std::int64_t, Placed> place_without_labels(const std::map<std::int64_t,
     }
   }
   for (const auto& [id, l] : lanes) {
-    if (!placed.contains(id)) placed[id] = {(l.function == LaneFunction::internal ? ":w" : "w") + std::to_string(id), 0};  // a ring of neighbours
+    if (!placed.contains(id)) placed[id] = {edge_of(id, l), 0};  // a ring of neighbours
   }
   return placed;
 }
@@ -606,7 +608,7 @@ FirstPass read_all(const std::vector<std::filesystem::path>& files, const std::o
   std::map<std::string, std::size_t> run_of;
   for (std::size_t f = 0; f < files.size(); ++f) {
     for (std::size_t r = 0; r < records[f].size(); ++r) {
-      Scene sc = read_scene(records[f][r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr);
+      Scene sc = read_scene(records[f][r], files[f].string() + ": record " + std::to_string(r), labels ? &*labels : nullptr, true);
       const std::string where = sc.where;
       with_labels(where, labels, [&] { add_scene(out.runs, run_of, std::move(sc), files[f]); });
       ++out.scenarios;
@@ -667,7 +669,7 @@ ImportStats import_womd(const std::vector<std::filesystem::path>& files, const s
     std::stable_sort(r.scenes.begin(), r.scenes.end(), [](const Scene& a, const Scene& b) { return a.time_s < b.time_s; });
     writer.add_signals(run_signals(r, net.placed, net.net->graph), run);
     for (const Scene& header : r.scenes) {
-      Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr);  // checked in the first pass
+      Scene sc = read_scene(header.record, "", labels ? &*labels : nullptr, false);  // checked in the first pass
       sc.where = header.where;
       std::vector<Sample> samples;
       with_labels(sc.where, labels, [&] { samples = scene_samples(sc, r.run.seed, options.neighbour_radius_m); });

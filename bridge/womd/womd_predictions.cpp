@@ -42,7 +42,6 @@ void read_file(const std::filesystem::path& file, Submission& out) {
   if (sub.submission_type() == pb::MotionChallengeSubmission::INTERACTION_PREDICTION) {
     throw std::runtime_error(file.string() + ": an interaction (joint) submission; eval scores motion predictions");
   }
-  if (out.method.empty()) out.method = sub.unique_method_name();
   for (const pb::ChallengeScenarioPredictions& s : sub.scenario_predictions()) {
     const std::string where = file.string() + ": scenario " + s.scenario_id();
     if (!s.has_single_predictions()) throw std::runtime_error(where + ": no single_predictions (joint predictions are not scored)");
@@ -129,8 +128,9 @@ Submission read_submission(const std::vector<std::filesystem::path>& files) {
   return out;
 }
 
-std::unique_ptr<Predictor> make_submission_predictor(std::shared_ptr<const Submission> submission, const Dataset& ds, std::size_t run) {
-  return std::make_unique<SubmissionPredictor>(std::move(submission), ds.runs.at(run), object_ids(ds, run));
+std::unique_ptr<Predictor> make_submission_predictor(std::shared_ptr<const Submission> submission, const DatasetRun& run,
+                                                     std::map<std::string, int> object_ids) {
+  return std::make_unique<SubmissionPredictor>(std::move(submission), run, std::move(object_ids));
 }
 
 }  // namespace intentloop::womd

@@ -12,7 +12,6 @@
 #include "predictor/predictor.hpp"
 
 namespace intentloop {
-struct Dataset;
 struct DatasetRun;
 }  // namespace intentloop
 
@@ -25,7 +24,6 @@ struct SubmittedMode {
 
 struct Submission {
   std::string source;       ///< The files, for messages.
-  std::string method;       ///< unique_method_name, when given.
   /// scenario_id -> object_id -> up to six modes, as submitted.
   std::map<std::string, std::map<int, std::vector<SubmittedMode>>> scenarios;
 };
@@ -36,11 +34,13 @@ struct Submission {
 /// object or scenario given twice, or joint (interaction) predictions.
 Submission read_submission(const std::vector<std::filesystem::path>& files);
 
-/// The submission's predictions for the scenes of `run` of `ds` (read with
-/// its neighbours, before any sample is left out: they fix the object ids).
-/// Modes come best first, their confidences normalised to probabilities;
-/// 2 Hz points are joined linearly (from the target's position at t) to
-/// 10 Hz. predict() throws naming the scenario and object it lacks.
-std::unique_ptr<Predictor> make_submission_predictor(std::shared_ptr<const Submission> submission, const Dataset& ds, std::size_t run);
+/// The submission's predictions for the scenes of `run`, its agents' object
+/// ids from object_ids (womd_export.hpp) of the dataset read with its
+/// neighbours, before any sample is left out. Modes come best first, their
+/// confidences normalised to probabilities; 2 Hz points are joined linearly
+/// (from the target's position at t) to 10 Hz. predict() throws naming the
+/// scenario and object it lacks.
+std::unique_ptr<Predictor> make_submission_predictor(std::shared_ptr<const Submission> submission, const DatasetRun& run,
+                                                     std::map<std::string, int> object_ids);
 
 }  // namespace intentloop::womd

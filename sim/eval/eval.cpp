@@ -15,6 +15,7 @@
 #include "bridge/sumo/process.hpp"
 #include "bridge/metrics/scoring.hpp"
 #include "bridge/sumo/sumo_net.hpp"
+#include "bridge/womd/womd_export.hpp"
 #include "bridge/womd/womd_predictions.hpp"
 #include "common/atomic_file.hpp"
 #include "sim/viz/intents_view.hpp"
@@ -400,7 +401,8 @@ std::vector<std::unique_ptr<Predictor>> submission_predictors(const Dataset& ds,
   std::vector<std::unique_ptr<Predictor>> out;
   if (options.predictions.empty()) return out;
   auto submission = std::make_shared<const womd::Submission>(womd::read_submission(options.predictions));
-  for (std::size_t r = 0; r < ds.runs.size(); ++r) out.push_back(womd::make_submission_predictor(submission, ds, r));
+  std::vector<womd::ObjectIds> ids = womd::object_ids(ds);
+  for (std::size_t r = 0; r < ds.runs.size(); ++r) out.push_back(womd::make_submission_predictor(submission, ds.runs[r], std::move(ids[r])));
   return out;
 }
 
