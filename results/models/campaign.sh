@@ -44,14 +44,18 @@ train_one() {  # mode seed
   echo "campaign: $1 seed $2: $(tail -n 1 "train_$1_seed$2.log")"
 }
 
-# Two at a time, in JOBS order.
+# Two lanes, each a queue: JOBS dealt alternately to them, so a run that
+# stops early frees its core for the next in its lane at once.
+lane() {
+  for job in "$@"; do train_one "${job%%:*}" "${job##*:}"; done
+}
 set -- $JOBS
-while [ $# -gt 0 ]; do
-  a=$1; shift
-  train_one "${a%%:*}" "${a##*:}" &
-  if [ $# -gt 0 ]; then
-    b=$1; shift
-    train_one "${b%%:*}" "${b##*:}" &
-  fi
-  wait
+first="" second=""
+i=0
+for job in "$@"; do
+  if [ $((i % 2)) -eq 0 ]; then first="$first $job"; else second="$second $job"; fi
+  i=$((i + 1))
 done
+lane $first &
+lane $second &
+wait

@@ -186,6 +186,11 @@ void edit(hid_t f, const Base& base, FuzzedDataProvider& in) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const std::vector<Base> bases = [] {
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);  // the edits fail quietly on removed objects
+    // HDF5 keeps freed blocks for reuse without a limit: each open callocs a
+    // metadata cache of about a megabyte, which (handed back to the system at
+    // close, as by default) made fresh pages and their faults most of an
+    // execution's time.
+    H5set_free_list_limits(-1, -1, -1, -1, -1, -1);
     return load_bases();
   }();
   static const std::filesystem::path file =
