@@ -10,9 +10,13 @@ namespace intentloop::violations {
 namespace {
 
 constexpr int kDefaultSpeedMode = 31;
-// Bits 0-2 only: keep to the leader and the vehicle's acceleration limits, but
-// ignore right of way and red lights.
-constexpr int kIgnoreSignalsSpeedMode = 7;
+// Bits 0-2 and 5: keep to the leader and the vehicle's acceleration limits, but
+// ignore red lights and right of way, also against foes already inside the
+// junction (bit 5 set: disregarded). A runner that still yielded to those
+// stopped inside the junction, its nose in a crossing lane, waiting for the
+// vehicle it had cut off, while that one waited for it: a deadlock SUMO's
+// rules made, not the violation.
+constexpr int kIgnoreSignalsSpeedMode = 7 | 32;
 
 std::string edge_of(const std::string& lane_id) { return lane_id.substr(0, lane_id.rfind('_')); }
 

@@ -298,6 +298,21 @@ TEST_F(Violations, RedLightRunnersEnterTheJunctionOnRed) {
     EXPECT_EQ(*state_on_entry, 'r') << v->agent << " (" << v->detail << ")";
   }
   EXPECT_EQ(r.red_light_misses, 0u);
+  // Once in, a runner drives through: it does not stand inside the junction
+  // waiting for the cross traffic it cut off (which would wait for it).
+  for (const ViolationRecord* v : runners) {
+    double standing_since_s = -1.0, longest_s = 0.0;
+    for (const Frame& f : r.frames) {
+      if (f.time_s < v->start_s - 1e-6 || f.time_s > v->end_s + 1e-6) continue;
+      const auto a = std::find_if(f.agents.begin(), f.agents.end(), [&](const AgentState& x) { return x.id == v->agent; });
+      if (a == f.agents.end()) break;
+      const bool standing_inside = !a->lane_id.empty() && a->lane_id.front() == ':' && a->speed_mps < 0.5;
+      if (!standing_inside) standing_since_s = -1.0;
+      else if (standing_since_s < 0.0) standing_since_s = f.time_s;
+      else longest_s = std::max(longest_s, f.time_s - standing_since_s);
+    }
+    EXPECT_LT(longest_s, 2.0) << v->agent << " stood inside the junction (" << v->detail << ")";
+  }
 }
 
 // The paper's deviation: a U-turn's or an off-road stop's ground-truth endpoint
