@@ -27,6 +27,7 @@ add_library(bridge
   data/state_tracks.cpp
   data/sample_cutter.cpp
   data/violation_label.cpp
+  metrics/calibration.cpp
   metrics/motion_metrics.cpp
   metrics/scoring.cpp
   dds/endpoint.cpp

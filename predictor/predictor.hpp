@@ -5,7 +5,9 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <string>
@@ -54,6 +56,15 @@ struct Trajectory {
   std::array<Eigen::Vector2d, kFutureSteps> xy{};
   double score = 1.0;
 };
+
+/// Tempers a target's mode probabilities: s^(1/T), renormalised (T > 1
+/// flattens, T < 1 sharpens; the order of the modes is kept).
+inline void temper_scores(std::vector<Trajectory>& modes, double temperature) {
+  if (temperature == 1.0 || modes.empty()) return;
+  double total = 0.0;
+  for (Trajectory& m : modes) total += (m.score = std::pow(std::max(m.score, 0.0), 1.0 / temperature));
+  for (Trajectory& m : modes) m.score = total > 0.0 ? m.score / total : 1.0 / static_cast<double>(modes.size());
+}
 
 /// A target's prediction.
 struct TargetPrediction {

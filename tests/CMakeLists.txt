@@ -35,6 +35,7 @@ intentloop_tests(unit_tests unit
   predictor/intents/kmeans_test.cpp
   predictor/baselines_test.cpp
   bridge/metrics/motion_metrics_test.cpp
+  bridge/metrics/calibration_test.cpp
   bridge/sumo/body_follower_test.cpp
   bridge/sumo/heading_test.cpp
   bridge/data/state_tracks_test.cpp

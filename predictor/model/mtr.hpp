@@ -3,6 +3,7 @@
 // decoded per target with one query pair per intention point. Torch stays
 // behind this header: it names no torch type.
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -36,6 +37,8 @@ class MtrModel {
   const StaticIntents& statics() const;
   IntentMode trained_mode() const;
   std::size_t parameter_count() const;
+  /// The same weights with per-class score temperatures (MtrModelConfig::score_temperature), as `intentloop calibrate` fits them.
+  MtrModel with_score_temperature(const std::array<double, 3>& temperature) const;
 
   /// A predictor over `generator`'s lane graph; `threads` torch threads per call.
   std::unique_ptr<Predictor> predictor(const IntentGenerator& generator, IntentMode mode, int threads = 1) const;

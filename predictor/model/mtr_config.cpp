@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "common/read_file.hpp"
+#include "predictor/agent_class.hpp"
 #include "common/yaml_fields.hpp"
 
 namespace intentloop {
@@ -48,6 +49,14 @@ MtrModelConfig read_model(Fields f) {
   if (80 % m.output_every_steps != 0) f.fail(f.take("output_every_steps"), "'model.output_every_steps' must divide 80");
   m.modes = f.count("modes", m.modes, 1);
   m.nms_distance_m = f.positive("nms_distance_m", m.nms_distance_m, true);
+  if (f.has("score_temperature")) {
+    Fields t = f.child("score_temperature");
+    for (const AgentClass c : kAgentClasses) {
+      double& v = m.score_temperature[static_cast<std::size_t>(c)];
+      v = t.positive(std::string(to_string(c)), v);
+    }
+    t.finish();
+  }
   f.finish();
   return m;
 }
@@ -111,7 +120,16 @@ std::string to_yaml(const MtrConfig& c) {
     << "\n  target_polylines: " << m.target_polylines << "\n  map_center_offset_m: " << m.map_center_offset_m
     << "\n  query_polylines: " << m.query_polylines << "\n  position_scale_m: " << m.position_scale_m
     << "\n  speed_scale_mps: " << m.speed_scale_mps << "\n  anchored_output: " << (m.anchored_output ? "true" : "false")
-    << "\n  output_every_steps: " << m.output_every_steps << "\n  modes: " << m.modes << "\n  nms_distance_m: " << m.nms_distance_m << "\ntrain:\n"
+    << "\n  output_every_steps: " << m.output_every_steps << "\n  modes: " << m.modes << "\n  nms_distance_m: " << m.nms_distance_m;
+  // Only a calibrated model says so: an uncalibrated one keeps its bytes.
+  if (m.score_temperature != std::array<double, 3>{1.0, 1.0, 1.0}) {
+    o << "\n  score_temperature: {";
+    for (const AgentClass k : kAgentClasses) {
+      o << (k == AgentClass::vehicle ? "" : ", ") << to_string(k) << ": " << m.score_temperature[static_cast<std::size_t>(k)];
+    }
+    o << "}";
+  }
+  o << "\ntrain:\n"
     << "  epochs: " << t.epochs << "\n  targets_per_step: " << t.targets_per_step << "\n  learning_rate: " << t.learning_rate
     << "\n  weight_decay: " << t.weight_decay << "\n  decay_epochs: [";
   for (std::size_t i = 0; i < t.decay_epochs.size(); ++i) o << (i ? ", " : "") << t.decay_epochs[i];

@@ -2,6 +2,7 @@
 // Every size and constant of the MTR-style model and its training, by name.
 // Read from predictor/configs/*.yaml; predictor/model/MODEL.md says what each does.
 
+#include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -31,6 +32,11 @@ struct MtrModelConfig {
   int output_every_steps = 5;        ///< The head predicts every n-th 10 Hz step; the rest is interpolated (divides 80).
   int modes = 6;                     ///< After NMS.
   double nms_distance_m = 2.5;
+  /// Per class (AgentClass order: vehicle, cyclist, pedestrian), the
+  /// temperature on the chosen modes' scores: s^(1/T), renormalised. 1: as
+  /// trained; fitted on validation data by `intentloop calibrate`. Monotone
+  /// within an agent, so NMS and each agent's ranking are unchanged.
+  std::array<double, 3> score_temperature{1.0, 1.0, 1.0};
 };
 
 struct MtrTrainConfig {

@@ -20,6 +20,9 @@ const MtrConfig& MtrModel::config() const { return mtr_plugin().config(*impl_); 
 const StaticIntents& MtrModel::statics() const { return mtr_plugin().statics(*impl_); }
 IntentMode MtrModel::trained_mode() const { return mtr_plugin().trained_mode(*impl_); }
 std::size_t MtrModel::parameter_count() const { return mtr_plugin().parameter_count(*impl_); }
+MtrModel MtrModel::with_score_temperature(const std::array<double, 3>& temperature) const {
+  return MtrModel(mtr_plugin().with_score_temperature(*impl_, temperature));
+}
 std::unique_ptr<Predictor> MtrModel::predictor(const IntentGenerator& generator, IntentMode mode, int threads) const {
   return mtr_plugin().predictor(impl_, generator, mode, threads);
 }

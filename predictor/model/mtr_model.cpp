@@ -140,6 +140,7 @@ std::vector<TargetPrediction> decode_predictions(const mtr::Output& out, const S
       tp.modes.push_back(traj);
     }
     for (Trajectory& traj : tp.modes) traj.score = total > 0 ? traj.score / total : 1.0 / static_cast<double>(tp.modes.size());
+    temper_scores(tp.modes, config.score_temperature[static_cast<std::size_t>(scene.agents[targets[t]].agent_class)]);
   }
   return result;
 }
@@ -246,6 +247,11 @@ const MtrPluginApi kApi = [] {
     return std::make_unique<MtrPredictor>(std::move(model), generator, mode, threads);
   };
   api.train = &train_mtr_in_library;
+  api.with_score_temperature = [](const MtrModel::Impl& m, const std::array<double, 3>& temperature) {
+    auto copy = std::make_shared<MtrModel::Impl>(m);  // the same weights (a module holder shares them)
+    copy->config.model.score_temperature = temperature;
+    return copy;
+  };
   return api;
 }();
 

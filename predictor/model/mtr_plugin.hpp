@@ -16,7 +16,7 @@
 namespace intentloop {
 
 /// Bumped whenever a member changes: a stale library is refused by name.
-inline constexpr int kMtrPluginAbi = 1;
+inline constexpr int kMtrPluginAbi = 2;
 inline constexpr const char* kMtrPluginFile = "libintentloop_mtr.so";
 inline constexpr const char* kMtrPluginEntry = "intentloop_mtr_plugin";
 
@@ -31,6 +31,7 @@ struct MtrPluginApi {
   std::size_t (*parameter_count)(const MtrModel::Impl&) = nullptr;
   std::unique_ptr<Predictor> (*predictor)(std::shared_ptr<MtrModel::Impl>, const IntentGenerator&, IntentMode, int) = nullptr;
   TrainSummary (*train)(const std::vector<TrainingScene>&, const MtrModel&, const TrainOptions&) = nullptr;
+  std::shared_ptr<MtrModel::Impl> (*with_score_temperature)(const MtrModel::Impl&, const std::array<double, 3>&) = nullptr;
 };
 
 /// The table of the loaded library; loads it on first use. Throws

@@ -27,6 +27,7 @@ inline constexpr CommandInfo kCommands[] = {
     {"record", "Run a scenario in SUMO and record samples (HDF5, bridge/data/DATASET.md)"},
     {"dataset", "Inspect recorded datasets"},
     {"eval", "Score a predictor under an intent mode, or a WOMD submission's predictions, on a recorded dataset (WOMD metrics)"},
+    {"calibrate", "Fit a trained model's mode probabilities to a validation dataset (a temperature per class) and write the calibrated model"},
     {"report",
      "Compare eval folders side by side (-o a markdown file), or merge sweep folders and their shards into one "
      "comparison with 95% CIs and a figure per metric (-o a folder)"},

@@ -8,6 +8,7 @@
 #include "sim/cli/commands.hpp"
 #include "sim/sweep/report.hpp"
 #include "sim/eval/eval.hpp"
+#include "predictor/model/mtr.hpp"
 
 namespace intentloop::cli {
 
@@ -66,6 +67,42 @@ void register_eval_commands(CLI::App& app) {
     o.predictions.assign(a->predictions.begin(), a->predictions.end());
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
+  });
+
+  struct CalibrateArgs {
+    std::string model, dataset, output, intents, static_file;
+    int threads = 1;
+    bool quiet = false;
+  };
+  auto c = std::make_shared<CalibrateArgs>();
+  CLI::App* calibrate = app.add_subcommand("calibrate", describe("calibrate"));
+  calibrate->add_option("MODEL", c->model, "A trained model (folder or model.pt)")->required()->check([](const std::string& p) {
+    return is_model_path(p) ? std::string() : "no model file at '" + p + "'";
+  });
+  calibrate->add_option("--val", c->dataset, "Validation dataset (.h5), not the test data")->required()->check(CLI::ExistingFile);
+  calibrate->add_option("-o,--output", c->output, "Folder for the calibrated model (model.pt, config.yaml, calibration.json)")->required();
+  calibrate->add_option("--intents", c->intents, "static | dynamic | mixed (default: the mode the model was trained in)")
+      ->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  calibrate->add_option("--static", c->static_file, kStaticOptionHelp);
+  calibrate->add_option("--threads", c->threads, "Predictor threads")->capture_default_str()->check(CLI::Range(1, 64));
+  calibrate->add_flag("-q,--quiet", c->quiet, "No progress bar");
+  calibrate->callback([c] {
+    EvalOptions o;
+    o.intents = c->intents.empty() ? MtrModel::load(c->model).trained_mode() : *parse_intent_mode(c->intents);
+    o.static_intents = c->static_file == "builtin" ? std::filesystem::path() : static_intents_file(c->static_file);
+    o.progress = !c->quiet;
+    o.threads = c->threads;
+    o.bootstrap = 0;
+    const auto fits = calibrate_model(c->model, c->dataset, o, c->output);
+    std::printf("class        objects  temperature  hit rate  confidence before -> after  ECE before -> after  log loss before -> after\n");
+    for (const AgentClass k : kAgentClasses) {
+      const TemperatureFit& f = fits[static_cast<std::size_t>(k)];
+      std::printf("%-12s %7zu  %11.3f%s %8.3f  %17.3f -> %.3f  %10.3f -> %.3f  %15.3f -> %.3f\n", std::string(to_string(k)).c_str(),
+                  f.objects, f.temperature, f.fitted ? " " : "*", f.hit_rate, f.confidence_before, f.confidence_after, f.ece_before,
+                  f.ece_after, f.log_loss_before, f.log_loss_after);
+    }
+    std::printf("(* too few objects to fit: T stays 1; the 8 s horizon)\nwrote %s/model.pt, config.yaml, calibration.json\n",
+                c->output.c_str());
   });
 
   struct ReportArgs {

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -20,6 +21,7 @@
 #include "common/atomic_file.hpp"
 #include "sim/viz/intents_view.hpp"
 #include "common/progress.hpp"
+#include "predictor/model/mtr.hpp"
 
 namespace intentloop {
 namespace {
@@ -406,19 +408,26 @@ std::vector<std::unique_ptr<Predictor>> submission_predictors(const Dataset& ds,
   return out;
 }
 
-void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
-  // With the neighbours: scenes carry them, and the overlap rate checks every agent.
-  Dataset ds = read_dataset(dataset_path);
-  std::vector<std::unique_ptr<Predictor>> submitted = submission_predictors(ds, options);
-  if (options.scene_stride > 1) keep_every_nth_scene(ds, options.scene_stride);
-  const std::size_t sumo_contact_left_out = options.keep_sumo_contact ? 0 : leave_out_sumo_contact(ds);
-  if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
-  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
+// A dataset with the samples an eval scores, and a predictor for each run.
+struct Prepared {
+  Dataset ds;
+  std::size_t sumo_contact_left_out = 0;
   std::map<std::string, RunContext> contexts;  // by net content hash; by run for a submission (its predictor knows the run)
   std::vector<RunContext*> context_of_run;
+};
+
+std::unique_ptr<Prepared> prepare(const std::filesystem::path& dataset_path, const EvalOptions& options) {
+  auto out = std::make_unique<Prepared>();
+  // With the neighbours: scenes carry them, and the overlap rate checks every agent.
+  Dataset& ds = out->ds = read_dataset(dataset_path);
+  std::vector<std::unique_ptr<Predictor>> submitted = submission_predictors(ds, options);
+  if (options.scene_stride > 1) keep_every_nth_scene(ds, options.scene_stride);
+  out->sumo_contact_left_out = options.keep_sumo_contact ? 0 : leave_out_sumo_contact(ds);
+  if (ds.samples.empty()) throw std::runtime_error(dataset_path.string() + ": the dataset has no samples");
+  const StaticIntents statics = options.static_intents.empty() ? default_static_intents() : load_static_intents(options.static_intents);
   for (std::size_t r = 0; r < ds.runs.size(); ++r) {
     const DatasetRun& run = ds.runs[r];
-    RunContext& ctx = contexts[submitted.empty() ? run.net_hash : std::to_string(r)];
+    RunContext& ctx = out->contexts[submitted.empty() ? run.net_hash : std::to_string(r)];
     if (!ctx.net) {
       // The dataset's own copy of the net: it evaluates without the scenario cache.
       ctx.net = std::make_unique<SumoNet>(
@@ -427,8 +436,16 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
       ctx.predictor = submitted.empty() ? make_predictor(options.predictor, *ctx.generator, options.intents, options.threads)
                                         : std::move(submitted[r]);
     }
-    context_of_run.push_back(&ctx);
+    out->context_of_run.push_back(&ctx);
   }
+  return out;
+}
+
+void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& options, const std::filesystem::path& out_dir) {
+  const std::unique_ptr<Prepared> prepared = prepare(dataset_path, options);
+  const Dataset& ds = prepared->ds;
+  const std::vector<RunContext*>& context_of_run = prepared->context_of_run;
+  const std::size_t sumo_contact_left_out = prepared->sumo_contact_left_out;
   const Scored scored = predict_and_score(ds, context_of_run, options);
   const std::vector<ObjectPrediction>& objects = scored.objects;
   const std::vector<SampleScore>& scores = scored.scores;
@@ -461,6 +478,42 @@ void run_eval(const std::filesystem::path& dataset_path, const EvalOptions& opti
                                                           : std::clamp<std::size_t>(ds.samples.size() / 20, 10, 7500);
   const auto script = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "scripts/plot_eval.py";
   run_process({system_python(), script.string(), out_dir.string(), "--window", std::to_string(window)});
+}
+
+std::array<TemperatureFit, 3> calibrate_model(const std::filesystem::path& model, const std::filesystem::path& dataset,
+                                              const EvalOptions& options, const std::filesystem::path& out_dir) {
+  EvalOptions o = options;
+  o.predictor = model.string();
+  const MtrModel loaded = MtrModel::load(model);
+  const std::unique_ptr<Prepared> prepared = prepare(dataset, o);
+  const Scored scored = predict_and_score(prepared->ds, prepared->context_of_run, o);
+  const std::vector<ObjectPrediction> samples(scored.objects.begin(),
+                                              scored.objects.begin() + static_cast<std::ptrdiff_t>(scored.scores.size()));
+  std::array<TemperatureFit, 3> fits;
+  std::array<double, 3> temperature = loaded.config().model.score_temperature;
+  for (const AgentClass c : kAgentClasses) {
+    const auto i = static_cast<std::size_t>(c);
+    fits[i] = fit_top_mode_temperature(samples, c);
+    // The loaded model's own temperature already tempered what was fitted; the product stays in the searched range.
+    temperature[i] = std::clamp(temperature[i] * fits[i].temperature, kMinTemperature, kMaxTemperature);
+    fits[i].temperature = temperature[i];
+  }
+  std::filesystem::create_directories(out_dir);
+  const MtrModel calibrated = loaded.with_score_temperature(temperature);
+  calibrated.save(out_dir / kModelFileName);
+  write_file_atomically(out_dir / "config.yaml", to_yaml(calibrated.config()));
+  Json report = {{"model", model_file_of(model).string()}, {"dataset", dataset.string()}, {"intents", to_string(o.intents)},
+                 {"horizon_s", kHorizons[2].seconds}, {"samples", scored.scores.size()}};
+  for (const AgentClass c : kAgentClasses) {
+    const TemperatureFit& f = fits[static_cast<std::size_t>(c)];
+    report["classes"][std::string(to_string(c))] = {
+        {"temperature", temperature[static_cast<std::size_t>(c)]}, {"fitted", f.fitted}, {"objects", f.objects},
+        {"hit_rate", f.hit_rate}, {"confidence_before", f.confidence_before}, {"confidence_after", f.confidence_after},
+        {"log_loss_before", f.log_loss_before}, {"log_loss_after", f.log_loss_after}, {"ece_before", f.ece_before},
+        {"ece_after", f.ece_after}};
+  }
+  write_file_atomically(out_dir / "calibration.json", report.dump(2) + "\n");
+  return fits;
 }
 
 void write_comparison(const std::vector<std::filesystem::path>& dirs, const std::filesystem::path& output) {

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "bridge/metrics/calibration.hpp"
 #include "bridge/metrics/motion_metrics.hpp"
 #include "bridge/metrics/scoring.hpp"
 #include "predictor/intents/intent_generator.hpp"
@@ -53,6 +54,14 @@ struct EvalHeader {
 /// scores.size() objects are the samples, the rest scene context), atomically.
 void write_eval_outputs(const EvalHeader& header, const std::vector<ObjectPrediction>& objects, const std::vector<SampleScore>& scores,
                         const std::filesystem::path& out_dir);
+
+/// `intentloop calibrate`: the model's predictions on a validation dataset,
+/// a score temperature per class fitted to them (bridge/metrics/calibration.hpp),
+/// and the calibrated model written to out_dir (model.pt, config.yaml,
+/// calibration.json with the fit before and after). Returns the fits, each
+/// with the calibrated model's temperature (the loaded model's times the fit's).
+std::array<TemperatureFit, 3> calibrate_model(const std::filesystem::path& model, const std::filesystem::path& dataset,
+                                              const EvalOptions& options, const std::filesystem::path& out_dir);
 
 /// Side-by-side tables of several eval folders (their metrics.json).
 void write_comparison(const std::vector<std::filesystem::path>& eval_dirs, const std::filesystem::path& output);

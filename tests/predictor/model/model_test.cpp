@@ -315,6 +315,56 @@ TEST_F(Model, TrainAndEvalFromTheCommandLine) {
   EXPECT_FALSE(std::filesystem::exists(out / "bad" / "metrics.json"));
 }
 
+TEST_F(Model, CalibrateFitsATemperaturePerClassThatTheCalibratedModelPredictsWith) {
+  test::ScratchDir out("model_calibrate");
+  const MtrModel model(tiny(), default_static_intents(), IntentMode::dynamic);
+  std::filesystem::create_directories(out / "m");
+  model.save(out / "m" / "model.pt");
+  auto calibrate = [&](const std::filesystem::path& from, const std::filesystem::path& to) {
+    return run_process({INTENTLOOP_CLI, "calibrate", from.string(), "--val", dataset().string(), "--static", "builtin", "-q", "-o", to.string()},
+                       unchecked());
+  };
+  const ProcessResult c = calibrate(out / "m", out / "cal");
+  ASSERT_EQ(c.exit_code, 0) << c.stderr_text;
+  std::ifstream in(out / "cal" / "calibration.json");
+  const auto report = nlohmann::json::parse(in);
+  EXPECT_EQ(report["intents"], "dynamic");  // the mode the model was trained in
+  const MtrModel calibrated = MtrModel::load(out / "cal");
+  const auto& temperature = calibrated.config().model.score_temperature;
+  bool any_fitted = false;
+  for (const AgentClass k : kAgentClasses) {
+    const auto& f = report["classes"][std::string(to_string(k))];
+    EXPECT_DOUBLE_EQ(f["temperature"].get<double>(), temperature[static_cast<std::size_t>(k)]) << to_string(k);
+    if (!f["fitted"].get<bool>()) continue;
+    any_fitted = true;
+    EXPECT_LE(f["log_loss_after"].get<double>(), f["log_loss_before"].get<double>() + 1e-12) << to_string(k);
+  }
+  ASSERT_TRUE(any_fitted) << report.dump(2);
+  // The same paths in the same order; each target's scores tempered by its class's temperature.
+  const TrainingScene& ts = busiest();
+  const auto before = model.predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  const auto after = calibrated.predictor(*ts.generator, IntentMode::dynamic)->predict(ts.scene);
+  ASSERT_EQ(before.size(), after.size());
+  for (std::size_t t = 0; t < before.size(); ++t) {
+    std::vector<Trajectory> expected = before[t].modes;
+    temper_scores(expected, temperature[static_cast<std::size_t>(ts.scene.agents[before[t].agent].agent_class)]);
+    ASSERT_EQ(after[t].modes.size(), expected.size());
+    for (std::size_t m = 0; m < expected.size(); ++m) {
+      EXPECT_NEAR(after[t].modes[m].score, expected[m].score, 1e-12);
+      EXPECT_EQ(after[t].modes[m].xy.back(), before[t].modes[m].xy.back());
+    }
+  }
+  // Calibrated again on the same data: nothing left to fit, the temperatures compose to about the same.
+  ASSERT_EQ(calibrate(out / "cal", out / "cal2").exit_code, 0);
+  const auto& again = MtrModel::load(out / "cal2").config().model.score_temperature;
+  for (std::size_t k = 0; k < 3; ++k) EXPECT_NEAR(again[k] / temperature[k], 1.0, 0.01) << k;
+
+  const ProcessResult bad = calibrate(out / "nothing", out / "bad");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.stderr_text.find("nothing"), std::string::npos) << bad.stderr_text;
+  EXPECT_FALSE(std::filesystem::exists(out / "bad"));
+}
+
 TEST_F(Model, TrainingStopsWhenValidationStopsImprovingAndTakesItsSeedFromTheCommandLine) {
   // Issue 33's campaigns: a learning rate too small to change the validation
   // mAP, so epoch 1 stays the best and patience 2 stops the run after epoch 3
