@@ -72,9 +72,14 @@ std::string fmt(double v) {
 // nets ship with corner detail 0 and no turn-speed limit, so SUMO's drivers
 // take right angles at full speed). Turns get round corners and finely
 // sampled internal lanes, and drivers slow to 5.5 m/s2 of lateral
-// acceleration through them (netconvert's default).
+// acceleration through them (netconvert's default). A left-turner waits
+// inside the junction at its internal junction, placed for a crossing
+// vehicle 3 m wide instead of netconvert's 1.8: at 1.8 m the waiting car's
+// front corner reached into the oncoming through lane on the OSM nets, where
+// a car with a body (ours, and the ego) could not pass, and both waited for
+// each other for good (issue 37; Berlin seeds 2, 6 and 7).
 const std::vector<std::string> kJunctionGeometryArgs = {"--junctions.corner-detail", "5", "--junctions.internal-link-detail", "20",
-                                                        "--junctions.limit-turn-speed", "4.0"};
+                                                        "--junctions.limit-turn-speed", "4.0", "--internal-junctions.vehicle-width", "3.0"};
 
 std::string network_key(const NetworkSpec& n) {
   std::ostringstream k;

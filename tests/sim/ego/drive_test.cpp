@@ -231,6 +231,24 @@ TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConfli
   EXPECT_EQ(pdm["metrics"]["at_fault_collisions"], 0);
 }
 
+// Berlin, seed 2: an oncoming left-turner inside a junction waits for the ego
+// with its box's corner in the ego's path when netconvert places internal
+// junctions for 1.8 m of vehicle width (its default); ego and turner then
+// waited for each other from 108 s to the end (issue 37). Nets are compiled
+// with room for 3 m (sim/scenario/scenario.cpp), so the turner waits clear.
+TEST_F(Drive, OnBerlinAnOncomingLeftTurnerWaitsClearOfTheEgosPathAndTheEgoArrives) {
+  const std::string berlin = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/berlin_ego.yaml";
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", berlin, "--predictor", "cv", "--seeds", "2", "-q", "--cache",
+                                       (dir / "cache").string(), "-o", (dir / "berlin").string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  const auto run = nlohmann::json::parse(read_file_bytes(dir / "berlin" / "closed_loop.json"));
+  EXPECT_TRUE(run["liveness"]["deadlocks"].empty()) << run["liveness"].dump();
+  EXPECT_LT(run["liveness"]["longest_junction_standstill_s"].get<double>(), 10.0) << run["liveness"].dump();
+  EXPECT_TRUE(run["ego"]["arrived"].get<bool>()) << run["ego"].dump();
+  EXPECT_EQ(run["metrics"]["at_fault_collisions"], 0);
+}
+
 // Frame `n` of a video below its text line, as raw RGB (ffmpeg decodes it).
 std::string frame_pixels(const std::filesystem::path& video, int n) {
   const ProcessResult r = run_process({"ffmpeg", "-v", "error", "-i", video.string(), "-vf", "select=eq(n\\," + std::to_string(n) + "),crop=iw:ih-40:0:40",
