@@ -73,17 +73,34 @@ std::string fmt(double v) {
 // take right angles at full speed). Turns get round corners and finely
 // sampled internal lanes, and drivers slow to 5.5 m/s2 of lateral
 // acceleration through them (netconvert's default). A left-turner waits
-// inside the junction at its internal junction, placed for a crossing
-// vehicle 3 m wide instead of netconvert's 1.8: at 1.8 m the waiting car's
+// inside the junction at its internal junction, placed by default for a
+// crossing vehicle 3 m wide instead of netconvert's 1.8
+// (`network.internal_junction_vehicle_width`): at 1.8 m the waiting car's
 // front corner reached into the oncoming through lane on the OSM nets, where
 // a car with a body (ours, and the ego) could not pass, and both waited for
 // each other for good (issue 37; Berlin seeds 2, 6 and 7).
-const std::vector<std::string> kJunctionGeometryArgs = {"--junctions.corner-detail", "5", "--junctions.internal-link-detail", "20",
-                                                        "--junctions.limit-turn-speed", "4.0", "--internal-junctions.vehicle-width", "3.0"};
+// One decimal where it is exact ("3.0", as the nets compiled before this key
+// had in their headers), else every digit.
+std::string option_value(double v) {
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(1) << v;
+  return std::stod(out.str()) == v ? out.str() : fmt(v);
+}
+
+std::vector<std::string> junction_geometry_args(const NetworkSpec& n) {
+  return {"--junctions.corner-detail",
+          "5",
+          "--junctions.internal-link-detail",
+          "20",
+          "--junctions.limit-turn-speed",
+          "4.0",
+          "--internal-junctions.vehicle-width",
+          option_value(n.internal_junction_vehicle_width_m)};
+}
 
 std::string network_key(const NetworkSpec& n) {
   std::ostringstream k;
-  for (const std::string& arg : kJunctionGeometryArgs) k << arg << ' ';
+  for (const std::string& arg : junction_geometry_args(n)) k << arg << ' ';
   k << "gen=" << n.generate << ";size=" << n.size << ";len=" << fmt(n.block_length_m) << ";circles=" << n.circles
     << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
     << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
@@ -135,7 +152,8 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     if (n.crossings) argv.push_back("--crossings.guess");
     if (n.turn_lanes > 0) argv.insert(argv.end(), {"--turn-lanes", std::to_string(n.turn_lanes)});
     if (!n.turnarounds) argv.push_back("--no-turnarounds");
-    argv.insert(argv.end(), kJunctionGeometryArgs.begin(), kJunctionGeometryArgs.end());
+    const std::vector<std::string> geometry = junction_geometry_args(n);
+    argv.insert(argv.end(), geometry.begin(), geometry.end());
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
     net = out;
@@ -158,7 +176,8 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
     if (n.enrich_crossings) argv.push_back("--crossings.guess");
     if (n.enrich_opposites) argv.push_back("--opposites.guess");
-    argv.insert(argv.end(), kJunctionGeometryArgs.begin(), kJunctionGeometryArgs.end());
+    const std::vector<std::string> geometry = junction_geometry_args(n);
+    argv.insert(argv.end(), geometry.begin(), geometry.end());
     argv.insert(argv.end(), {"--output-file", out.string()});
     run_process(argv, {.environment = tool_env()});
     if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
@@ -574,6 +593,7 @@ NetworkSpec read_network(Fields& top, const YAML::Node& root, const std::filesys
   n.turnarounds = net.get<bool>("turnarounds", n.turnarounds);
   n.speed_mps = net.positive("speed", n.speed_mps);
   n.fillet_corners = net.get<bool>("fillet_corners", n.fillet_corners);
+  n.internal_junction_vehicle_width_m = net.positive("internal_junction_vehicle_width", n.internal_junction_vehicle_width_m);
   if (net.has("enrich")) {
     Fields e = net.child("enrich");
     n.enrich_sidewalks = e.get<bool>("sidewalks", false);

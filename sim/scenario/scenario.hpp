@@ -45,6 +45,9 @@ struct NetworkSpec {
   // Edge geometry's polyline vertices rounded into arcs before netconvert
   // builds the lanes (sim/scenario/net_fillet.hpp).
   bool fillet_corners = true;
+  // Width of the crossing vehicle netconvert places internal junctions (a
+  // left-turner's waiting point) for; netconvert's default is 1.8 m.
+  double internal_junction_vehicle_width_m = 3.0;
 };
 
 struct ClassDemand {

@@ -87,6 +87,10 @@ std::optional<std::vector<double>> step_speeds(const PathGeometry& g, const std:
   return out;
 }
 
+// Steps a stop may take to brake off the speed its smoothing left over.
+constexpr int kMaxStopSteps = 100;
+constexpr double kStoppedSpeed_mps = 1e-3;
+
 // The step speeds with their accelerations averaged over a window long enough
 // that a change from full deceleration to full acceleration keeps to the jerk
 // limit; the acceleration before the start is `start_accel_mps2`.
@@ -112,8 +116,24 @@ std::vector<double> jerk_limited(const std::vector<double>& v, double start_acce
     accel += std::clamp(sum / window - accel, -max_change, max_change);
     out.push_back(std::max(0.0, out.back() + accel * step_s));
   }
+  // A stop whose rate-limited braking left speed over: brake on so that
+  // speed and deceleration reach zero together, the speed after the step
+  // being the one that braking ramped off at the jerk limit stops from
+  // (v + a dt = a^2 / 2j).
+  if (v.back() <= 1e-9) {
+    const double ramp = k.max_jerk_mps3 * step_s;
+    for (int j = 0; j < kMaxStopSteps && out.back() > kStoppedSpeed_mps; ++j) {
+      const double wanted = ramp - std::sqrt(ramp * ramp + 2.0 * k.max_jerk_mps3 * out.back());
+      accel += std::clamp(wanted - accel, -max_change, max_change);
+      out.push_back(std::max(0.0, out.back() + accel * step_s));
+    }
+    if (out.back() > 0.0) out.push_back(0.0);
+  }
   return out;
 }
+
+// How far a stop may roll past its path's end while the smoothed braking ends.
+constexpr double kStopOverrun_m = 1.0;
 
 // Poses along the path at the given step speeds, until the path's end (or a
 // stop within 1 m of it); nullopt when a speed exceeds its cap, the end is
@@ -143,11 +163,19 @@ std::optional<std::vector<Pose>> poses_at(const std::vector<Eigen::Vector2d>& pa
     p.speed_mps = v[k];
     poses.push_back(p);
     if (s >= g.s[n - 1] - 1e-9) {
+      // A stop: the smoothing spreads the last braking past the end, so the
+      // vehicle rolls on along the final segment until it stands, rather than
+      // being held at the end with speed left (a jolt of jerk).
+      if (end_mps <= 0.0 && v[k] > 1e-6) {
+        if (s - g.s[n - 1] > kStopOverrun_m) return std::nullopt;
+        continue;
+      }
       if (v[k] > end_mps + 0.3) return std::nullopt;
       return poses;
     }
     if (v[k] <= 1e-6 && g.s[n - 1] - s < 1.0) return poses;  // stopped at the end, near enough
   }
+  if (end_mps <= 0.0 && s >= g.s[n - 1] - 1e-9 && poses.back().speed_mps <= 0.3) return poses;  // the profile's last speed
   return std::nullopt;  // stopped short of the end
 }
 

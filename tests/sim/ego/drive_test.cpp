@@ -194,7 +194,10 @@ TEST_F(Drive, TheExpertIsSumosOwnDriverOnTheSameEgoWithNoPlannerAndNoPredictions
 // waits inside it; the ego, braking for the turn it saw coming, stands in the
 // junction too. Under conflict-stop both wait for each other: a deadlock,
 // named in closed_loop.json. The proposal planner takes the waiting turner
-// for one that yields and drives on.
+// for one that yields and drives on. The junction is compiled as netconvert
+// places it by default (internal junctions for a 1.8 m crossing vehicle),
+// where the waiting turner's corner reaches into the ego's lane; with the
+// 3 m our scenarios default to it waits clear and nobody deadlocks.
 TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConflictStopAndNotUnderPdm) {
   std::string edges = "<edges>";
   for (const auto& [id, from, to, priority] : {std::tuple{"WC", "W", "C", 3}, {"CW", "C", "W", 3}, {"CE", "C", "E", 3}, {"EC", "E", "C", 3},
@@ -207,7 +210,8 @@ TEST_F(Drive, AnEgoThatStopsInAJunctionForACarThatYieldsToItDeadlocksUnderConfli
       "<nodes><node id=\"W\" x=\"-200\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"200\" y=\"0\"/>"
       "<node id=\"S\" x=\"0\" y=\"-200\"/><node id=\"N\" x=\"0\" y=\"200\"/></nodes>",
       edges + "</edges>",
-      "<routes><vehicle id=\"turner\" depart=\"1\" departSpeed=\"max\"><route edges=\"EC CS\"/></vehicle></routes>", 60);
+      "<routes><vehicle id=\"turner\" depart=\"1\" departSpeed=\"max\"><route edges=\"EC CS\"/></vehicle></routes>", 60,
+      ", internal_junction_vehicle_width: 1.8");
   const std::string text = read_file_bytes(scenario);
   std::map<std::string, nlohmann::json> runs;
   for (const char* kind : {"conflict-stop", "pdm"}) {

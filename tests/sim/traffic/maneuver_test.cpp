@@ -89,5 +89,34 @@ TEST(Maneuver, StopsAtTheEndOfAnOffsetPath) {
   expect_within(derive(all, 0.1), k);
   EXPECT_TRUE(offset_path(reference, 0.0, {{250.0, -10.0}}).empty());  // longer than the reference
 }
+
+// The smoothed braking of a stop can leave speed over at the path's end; the
+// vehicle, parked there afterwards, must not stop with a jolt (offroad
+// violators did, at up to 22 m/s3 of jerk on Berlin).
+TEST(Maneuver, AStopEndsStandingWithinTheJerkLimitFromAnySpeed) {
+  const std::vector<Eigen::Vector2d> reference = {{0.0, 0.0}, {300.0, 0.0}};
+  const KinematicLimits k;
+  int stops = 0;
+  for (double speed_mps = 2.0; speed_mps <= 16.0; speed_mps += 0.7) {
+    // As the offroad violation sizes its pull-off: braking room, or the offset's.
+    const double braking_m = speed_mps * speed_mps / (2.0 * 0.6 * k.max_decel_mps2) + 5.0;
+    const double pull_m = std::max(offset_stretch_length_m(-9.0, speed_mps, k.max_lateral_accel_mps2), braking_m);
+    for (double start_accel_mps2 : {-0.5, 0.0, 0.3, 0.55}) {
+      const auto path = offset_path(reference, 0.0, {{pull_m, -9.0}, {6.0, -9.0}});
+      const auto poses = drive_path(path, speed_mps, speed_mps, 0.0, k, 0.1, start_accel_mps2);
+      if (!poses) continue;
+      ++stops;
+      SCOPED_TRACE("from " + std::to_string(speed_mps) + " m/s at " + std::to_string(start_accel_mps2) + " m/s2");
+      EXPECT_NEAR(poses->back().speed_mps, 0.0, 1e-9);
+      EXPECT_LT((poses->back().centre_m - path.back()).norm(), 1.0);
+      std::vector<Pose> all = {Pose{{0.0, 0.0}, 0.0, speed_mps}};
+      all.insert(all.end(), poses->begin(), poses->end());
+      for (int parked = 0; parked < 5; ++parked) all.push_back(poses->back());
+      const test::DerivedKinematics d = derive(all, 0.1);
+      EXPECT_LE(d.max_jerk, k.max_jerk_mps3 * 1.1 + 0.5);  // the start's own acceleration aside, which derive() cannot see
+    }
+  }
+  EXPECT_GT(stops, 40);
+}
 }  // namespace
 }  // namespace intentloop
