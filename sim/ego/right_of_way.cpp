@@ -79,9 +79,22 @@ const std::vector<std::string>& JunctionRules::yields_to(const JunctionLink& lin
   return it->second;
 }
 
+bool JunctionRules::waits_off_the_carriageway(const AgentState& a) const {
+  if (a.agent_class != AgentClass::pedestrian || a.speed_mps >= kWaitingSpeed_mps) return false;
+  const auto lane = net_.graph.find_lane(a.lane_id);
+  if (!lane) return false;
+  const Lane& on = net_.graph.lane(*lane);
+  if (on.function == LaneFunction::walkingarea) return true;
+  return on.function == LaneFunction::normal && !on.permitted.contains(AgentClass::vehicle) && !on.permitted.contains(AgentClass::cyclist);
+}
+
 RatedAgent JunctionRules::rate(PredictedAgent agent, const AgentState& state, const std::optional<JunctionLink>& ego,
                                const PlannerParams& p) {
   RatedAgent r{std::move(agent), RightOfWay::unrelated, false};
+  if (waits_off_the_carriageway(state)) {
+    r.right_of_way = RightOfWay::agent_yields;
+    return r;
+  }
   if (!ego) return r;
   const std::optional<JunctionLink> theirs = link_of(state);
   if (!theirs || theirs->junction != ego->junction) return r;

@@ -50,8 +50,14 @@ class JunctionRules {
   /// The vehicle's link ahead (within its next links) or the one it is in; nullopt off the lanes or with none ahead.
   std::optional<JunctionLink> link_of(const AgentState& a);
 
-  /// `agent` rated against the ego's link (pedestrians and agents without a link are unrelated).
+  /// `agent` rated against the ego's link (agents without a link are
+  /// unrelated). A pedestrian standing off the carriageway (on a walking area
+  /// or a lane no vehicle or bicycle may use) waits to cross: it yields to the
+  /// ego until it steps onto a crossing or a road, where it is unrelated.
   RatedAgent rate(PredictedAgent agent, const AgentState& state, const std::optional<JunctionLink>& ego, const PlannerParams& p);
+
+  /// Whether `a` is a pedestrian standing (below kWaitingSpeed_mps) on a walking area or a footway.
+  bool waits_off_the_carriageway(const AgentState& a) const;
 
  private:
   const std::vector<std::string>& yields_to(const JunctionLink& link);

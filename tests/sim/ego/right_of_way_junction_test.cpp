@@ -60,5 +60,57 @@ TEST(RightOfWay, OnABuiltPriorityJunctionTheMinorRoadsCarYieldsToTheMajorRoadsAn
   }
   EXPECT_TRUE(checked) << "the two cars never approached the junction together";
 }
+
+// A pedestrian standing on a walking area or a footway waits to cross (at an
+// unprioritised crossing SUMO's pedestrians wait for a gap; at a signal, for
+// green): it yields to the ego. Walking, or standing on a crossing or a road,
+// it does not. (On Bologna a waiting pedestrian beside the ego's path held the
+// ego at a green light for 20-50 s in 3 of 10 seeds.)
+TEST(RightOfWay, APedestrianStandingOffTheCarriagewayYieldsAndOneOnACrossingOrWalkingDoesNot) {
+  test::ScratchDir dir("right_of_way_pedestrian");
+  const auto scenario = test::plain_road_scenario(
+      dir.path(),
+      "<nodes><node id=\"W\" x=\"-150\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"150\" y=\"0\"/>"
+      "<node id=\"S\" x=\"0\" y=\"-150\"/></nodes>",
+      "<edges><edge id=\"WC\" from=\"W\" to=\"C\" priority=\"3\" numLanes=\"1\" speed=\"11.1\"/>"
+      "<edge id=\"CE\" from=\"C\" to=\"E\" priority=\"3\" numLanes=\"1\" speed=\"11.1\"/>"
+      "<edge id=\"SC\" from=\"S\" to=\"C\" priority=\"1\" numLanes=\"1\" speed=\"11.1\"/></edges>",
+      "<routes><vehicle id=\"car\" depart=\"0\"><route edges=\"WC CE\"/></vehicle></routes>", 20,
+      ", enrich: {sidewalks: true, crossings: true}");  // netconvert guesses both on roads up to 13.89 m/s
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
+  const SumoNet net = load_sumo_net(c.net_file);
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  JunctionRules rules(net, *session);
+  const LaneGraph& g = net.graph;
+  std::string walkingarea, crossing, footway, road;
+  for (const Lane& l : g.lanes()) {
+    const bool vehicles = l.permitted.contains(AgentClass::vehicle);
+    if (l.function == LaneFunction::walkingarea && walkingarea.empty()) walkingarea = l.id;
+    if (l.function == LaneFunction::crossing && crossing.empty()) crossing = l.id;
+    if (l.function == LaneFunction::normal && !vehicles && l.permitted.contains(AgentClass::pedestrian) && footway.empty()) footway = l.id;
+    if (l.function == LaneFunction::normal && vehicles && road.empty()) road = l.id;
+  }
+  ASSERT_FALSE(walkingarea.empty() || crossing.empty() || footway.empty() || road.empty()) << walkingarea << crossing << footway << road;
+  const auto rated = [&](const std::string& lane, double speed_mps) {
+    AgentState a;
+    a.id = "ped";
+    a.agent_class = AgentClass::pedestrian;
+    a.lane_id = lane;
+    a.speed_mps = speed_mps;
+    PredictedAgent as_agent;
+    as_agent.id = a.id;
+    return rules.rate(as_agent, a, std::nullopt, PlannerParams{});
+  };
+  EXPECT_EQ(rated(walkingarea, 0.0).right_of_way, RightOfWay::agent_yields) << walkingarea;
+  EXPECT_FALSE(rated(walkingarea, 0.0).committed);
+  EXPECT_EQ(rated(footway, 0.1).right_of_way, RightOfWay::agent_yields) << footway;
+  EXPECT_EQ(rated(walkingarea, 1.2).right_of_way, RightOfWay::unrelated) << "walking";
+  EXPECT_EQ(rated(crossing, 0.0).right_of_way, RightOfWay::unrelated) << crossing;
+  EXPECT_EQ(rated(road, 0.0).right_of_way, RightOfWay::unrelated) << road;
+  AgentState car;
+  car.id = "car";
+  car.lane_id = walkingarea;
+  EXPECT_FALSE(rules.waits_off_the_carriageway(car)) << "only pedestrians";
+}
 }  // namespace
 }  // namespace intentloop
