@@ -5,6 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
 #include <numbers>
 
 #include "bridge/sumo/sumo_net.hpp"
@@ -16,21 +19,32 @@
 
 namespace intentloop {
 namespace {
+// A priority junction C: the major road W-C-E (priority 3) and the given
+// minor edges to and from S and N (priority 1), one lane each.
+std::filesystem::path priority_junction(const std::filesystem::path& dir, const std::vector<std::string>& minor_edges, double speed_mps,
+                                        const std::string& routes_xml, int duration_s, const std::string& network_keys = "") {
+  std::string edges = "<edges>";
+  auto add = [&](const std::string& id, int priority) {
+    edges += "<edge id=\"" + id + "\" from=\"" + id.substr(0, 1) + "\" to=\"" + id.substr(1, 1) + "\" priority=\"" +
+             std::to_string(priority) + "\" numLanes=\"1\" speed=\"" + std::to_string(speed_mps) + "\"/>";
+  };
+  add("WC", 3);
+  add("CE", 3);
+  for (const std::string& id : minor_edges) add(id, 1);
+  return test::plain_road_scenario(dir,
+                                   "<nodes><node id=\"W\" x=\"-150\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/>"
+                                   "<node id=\"E\" x=\"150\" y=\"0\"/><node id=\"S\" x=\"0\" y=\"-150\"/><node id=\"N\" x=\"0\" y=\"150\"/></nodes>",
+                                   edges + "</edges>", routes_xml, duration_s, network_keys);
+}
+
 // A priority road W-E across a minor road S-N, one car on each, both
 // approaching the junction: SUMO's request bits make the minor car yield.
 TEST(RightOfWay, OnABuiltPriorityJunctionTheMinorRoadsCarYieldsToTheMajorRoadsAndViceVersa) {
   test::ScratchDir dir("right_of_way");
-  const auto scenario = test::plain_road_scenario(
-      dir.path(),
-      "<nodes><node id=\"W\" x=\"-150\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"150\" y=\"0\"/>"
-      "<node id=\"S\" x=\"0\" y=\"-150\"/><node id=\"N\" x=\"0\" y=\"150\"/></nodes>",
-      "<edges><edge id=\"WC\" from=\"W\" to=\"C\" priority=\"3\" numLanes=\"1\" speed=\"13.9\"/>"
-      "<edge id=\"CE\" from=\"C\" to=\"E\" priority=\"3\" numLanes=\"1\" speed=\"13.9\"/>"
-      "<edge id=\"SC\" from=\"S\" to=\"C\" priority=\"1\" numLanes=\"1\" speed=\"13.9\"/>"
-      "<edge id=\"CN\" from=\"C\" to=\"N\" priority=\"1\" numLanes=\"1\" speed=\"13.9\"/></edges>",
-      "<routes><vehicle id=\"major\" depart=\"0\"><route edges=\"WC CE\"/></vehicle>"
-      "<vehicle id=\"minor\" depart=\"0\"><route edges=\"SC CN\"/></vehicle></routes>",
-      60);
+  const auto scenario = priority_junction(dir.path(), {"SC", "CN"}, 13.9,
+                                          "<routes><vehicle id=\"major\" depart=\"0\"><route edges=\"WC CE\"/></vehicle>"
+                                          "<vehicle id=\"minor\" depart=\"0\"><route edges=\"SC CN\"/></vehicle></routes>",
+                                          60);
   const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
@@ -68,15 +82,10 @@ TEST(RightOfWay, OnABuiltPriorityJunctionTheMinorRoadsCarYieldsToTheMajorRoadsAn
 // ego at a green light for 20-50 s in 3 of 10 seeds.)
 TEST(RightOfWay, APedestrianStandingOffTheCarriagewayYieldsAndOneOnACrossingOrWalkingDoesNot) {
   test::ScratchDir dir("right_of_way_pedestrian");
-  const auto scenario = test::plain_road_scenario(
-      dir.path(),
-      "<nodes><node id=\"W\" x=\"-150\" y=\"0\"/><node id=\"C\" x=\"0\" y=\"0\" type=\"priority\"/><node id=\"E\" x=\"150\" y=\"0\"/>"
-      "<node id=\"S\" x=\"0\" y=\"-150\"/></nodes>",
-      "<edges><edge id=\"WC\" from=\"W\" to=\"C\" priority=\"3\" numLanes=\"1\" speed=\"11.1\"/>"
-      "<edge id=\"CE\" from=\"C\" to=\"E\" priority=\"3\" numLanes=\"1\" speed=\"11.1\"/>"
-      "<edge id=\"SC\" from=\"S\" to=\"C\" priority=\"1\" numLanes=\"1\" speed=\"11.1\"/></edges>",
-      "<routes><vehicle id=\"car\" depart=\"0\"><route edges=\"WC CE\"/></vehicle></routes>", 20,
-      ", enrich: {sidewalks: true, crossings: true}");  // netconvert guesses both on roads up to 13.89 m/s
+  // netconvert guesses sidewalks and crossings on roads up to 13.89 m/s.
+  const auto scenario = priority_junction(dir.path(), {"SC"}, 11.1,
+                                          "<routes><vehicle id=\"car\" depart=\"0\"><route edges=\"WC CE\"/></vehicle></routes>", 20,
+                                          ", enrich: {sidewalks: true, crossings: true}");
   const CompiledScenario c = build_scenario(load_scenario(scenario), 1, dir / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
