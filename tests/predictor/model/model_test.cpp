@@ -356,7 +356,7 @@ TEST_F(Model, CalibrateFitsATemperaturePerClassThatTheCalibratedModelPredictsWit
   }
   // Calibrated again on the same data: nothing left to fit, the temperatures compose to about the same.
   ASSERT_EQ(calibrate(out / "cal", out / "cal2").exit_code, 0);
-  const auto& again = MtrModel::load(out / "cal2").config().model.score_temperature;
+  const auto again = MtrModel::load(out / "cal2").config().model.score_temperature;  // a copy: the model is a temporary
   for (std::size_t k = 0; k < 3; ++k) EXPECT_NEAR(again[k] / temperature[k], 1.0, 0.01) << k;
 
   const ProcessResult bad = calibrate(out / "nothing", out / "bad");
