@@ -4,7 +4,7 @@ arrivals, runs with a deadlock, runs with a standstill inside one junction
 over 10 s, and the longest stretch the ego stood braking for one agent.
 
 The junction standstill is recomputed from the ego's speeds and lanes alone
-(standing: below 0.05 m/s; a junction: an internal lane, ':J_i_j'); the
+(standing: below 0.1 m/s; a junction: an internal lane, ':J_i_j'); the
 deadlocks need the braked-for agent's speed, which ego.csv does not hold, so
 they are read from closed_loop.json, and the csv's longest standing brake for
 one agent bounds them from above (a deadlock needs that stretch >= 10 s).
@@ -21,7 +21,7 @@ import json
 import os
 import sys
 
-STANDING_MPS = 0.05
+STANDING_MPS = 0.1  # ClosedLoopThresholds::standing_speed_mps
 STEP_S = 0.1
 
 
