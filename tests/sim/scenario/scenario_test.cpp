@@ -63,6 +63,8 @@ TEST_F(Bridge, UnknownKeysAndBadValuesNameTheKeyAndLine) {
   expect_error(coarse, {"scenario.yaml:15", "'step_length' must be 0.1 s", "got 0.2"});
   std::string lane_change = kSmallScenario + std::string("lane_change_duration: -1\n");
   expect_error(lane_change, {"scenario.yaml:18", "'lane_change_duration' must be non-negative"});
+  expect_error("network: {generate: grid, internal_junction_vehicle_width: 0}\ndemand: {vehicle: {period: 1}}\n",
+               {"'network.internal_junction_vehicle_width'"});
   expect_error("[1, 2", {"malformed YAML"});
   EXPECT_THROW(load_scenario(dir / "missing.yaml"), ScenarioError);
 }
