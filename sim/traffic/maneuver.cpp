@@ -175,7 +175,6 @@ std::optional<std::vector<Pose>> poses_at(const std::vector<Eigen::Vector2d>& pa
     }
     if (v[k] <= 1e-6 && g.s[n - 1] - s < 1.0) return poses;  // stopped at the end, near enough
   }
-  if (end_mps <= 0.0 && s >= g.s[n - 1] - 1e-9 && poses.back().speed_mps <= 0.3) return poses;  // the profile's last speed
   return std::nullopt;  // stopped short of the end
 }
 
