@@ -15,6 +15,7 @@ add_library(predictor SHARED
   intents/intent_generator.cpp
   intents/kmeans.cpp
   intents/static_intents.cpp
+  adaptive/adaptive.cpp
   model/mtr_config.cpp
   model/scene_inputs.cpp
   model/mtr_loader.cpp

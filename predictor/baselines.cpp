@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "predictor/predictor.hpp"
+#include "predictor/adaptive/adaptive.hpp"
 #include "common/parallel.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/python/python_plugin.hpp"
@@ -231,21 +232,39 @@ void check_predictor_name(const std::string& name) {
     if (!std::filesystem::is_regular_file(py->file)) throw std::invalid_argument("predictor '" + name + "': no such Python file " + py->file);
     return;
   }
-  if (!is_builtin_predictor(name) && !is_model_path(name)) {
+  if (!is_builtin_predictor(name) && !is_model_path(name) && !is_adaptive_bundle(name)) {
     throw std::invalid_argument("unknown predictor '" + name + "' (" + kPredictorNames + ", a trained model's folder or " +
-                                kModelFileName + ", or py:FILE.py:CLASS)");
+                                kModelFileName + ", an adaptive bundle's folder, or py:FILE.py:CLASS)");
+  }
+}
+
+void check_predictor_intents(const std::string& name, IntentMode mode) {
+  if (is_adaptive_bundle(name) && mode != IntentMode::adaptive) {
+    throw std::invalid_argument("predictor '" + name + "' is an adaptive bundle (" + kAdaptiveFileName + "): run it with --intents adaptive");
+  }
+  if (mode == IntentMode::adaptive && is_model_path(name) && !is_adaptive_bundle(name)) {
+    throw std::invalid_argument("predictor '" + name + "': --intents adaptive needs two models, an adaptive bundle's folder (" +
+                                kAdaptiveFileName + ", written by intentloop fit-adaptive), not one model");
   }
 }
 
 std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode, int threads) {
   check_predictor_name(name);
+  check_predictor_intents(name, mode);
   if (name == "cv") return make_constant_velocity();
   if (name == "ctra") return make_ctra();
+  if (name == "intent-kinematic" && mode == IntentMode::adaptive) {
+    return make_adaptive(make_intent_kinematic(generator, IntentMode::dynamic, {}, threads),
+                         make_intent_kinematic(generator, IntentMode::mixed, {}, threads), generator, {});
+  }
   if (name == "intent-kinematic") return make_intent_kinematic(generator, mode, {}, threads);
   if (const auto py = python_predictor_name(name)) return python_plugin().make(py->file, py->class_name, py->options);
+  if (is_adaptive_bundle(name)) return make_adaptive_predictor(load_adaptive_bundle(name), generator, threads);
   return MtrModel::load(name).predictor(generator, mode, threads);
 }
 
-bool uses_intention_points(const std::string& name) { return name == "intent-kinematic" || is_model_path(name); }
+bool uses_intention_points(const std::string& name) {
+  return name == "intent-kinematic" || is_model_path(name) || is_adaptive_bundle(name);
+}
 
 }  // namespace intentloop

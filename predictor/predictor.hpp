@@ -117,7 +117,13 @@ inline constexpr const char* kPredictorNames = "cv, ctra, intent-kinematic";
 bool is_builtin_predictor(const std::string& name);
 /// Throws std::invalid_argument unless make_predictor knows `name`.
 void check_predictor_name(const std::string& name);
+/// Throws std::invalid_argument when `mode` does not suit the named predictor:
+/// an adaptive bundle runs only adaptive, a single trained model never.
+void check_predictor_intents(const std::string& name, IntentMode mode);
 /// A predictor by name; `generator` (and its lane graph) must outlive it.
+/// IntentMode::adaptive: intent-kinematic as dynamic where a target follows
+/// the road graph and mixed elsewhere (ConformityParams' default tolerance),
+/// or an adaptive bundle's two models (predictor/adaptive/adaptive.hpp).
 /// Throws std::invalid_argument naming the unknown name. `threads`: see
 /// make_intent_kinematic (cv and ctra, a few microseconds per target, use one).
 std::unique_ptr<Predictor> make_predictor(const std::string& name, const IntentGenerator& generator, IntentMode mode,

@@ -16,6 +16,8 @@ add_library(sim
   record/run_sampler.cpp
   record/safety_checks.cpp
   eval/eval.cpp
+  eval/scored_dataset.cpp
+  eval/fit_adaptive.cpp
   eval/train.cpp
   eval/live_scoring.cpp
   eval/run.cpp

@@ -58,6 +58,7 @@ target_link_options(unit_tests PRIVATE -Wl,--as-needed)
 intentloop_tests(sumo_tests sumo
   predictor/intents/intents_test.cpp
   predictor/baselines_on_nets_test.cpp
+  predictor/adaptive_test.cpp
   bridge/sumo/sumo_net_test.cpp
   bridge/sumo/sumo_net_real_test.cpp
   bridge/sumo/bumper_test.cpp

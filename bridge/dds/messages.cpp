@@ -367,10 +367,12 @@ ReceivedPredictions predictions_from(const intentloop_msg_Predictions& msg, std:
     }
     first_mode += k;
     if (msg.intent_mode_used._buffer[j] != 255) {
-      if (msg.intent_mode_used._buffer[j] > 2 || msg.intent_mode_requested._buffer[j] > 2) {
-        bad(where + ": intent_mode_used or intent_mode_requested[" + std::to_string(j) + "] is not 0 to 2");
+      // Used: the points of static, dynamic or mixed; requested: also adaptive.
+      if (msg.intent_mode_used._buffer[j] > static_cast<std::uint8_t>(IntentMode::mixed) ||
+          msg.intent_mode_requested._buffer[j] > static_cast<std::uint8_t>(IntentMode::adaptive)) {
+        bad(where + ": intent_mode_used[" + std::to_string(j) + "] is not 0 to 2 or intent_mode_requested not 0 to 3");
       }
-      if (msg.fallback._buffer[j] > static_cast<std::uint8_t>(FallbackReason::invalid_state)) {
+      if (msg.fallback._buffer[j] > static_cast<std::uint8_t>(FallbackReason::history_off_road_graph)) {
         bad(where + ": fallback[" + std::to_string(j) + "] is no fallback reason");
       }
       const std::size_t begin = msg.intent_begin._buffer[j], count = msg.intent_count._buffer[j];

@@ -180,7 +180,7 @@ class PyMap {
   py::tuple intention_points(double x_m, double y_m, double heading_rad, double speed_mps, int agent_class, const std::string& vclass,
                              const std::string& mode) const {
     const std::optional<IntentMode> m = parse_intent_mode(mode);
-    if (!m) throw std::invalid_argument("mode '" + mode + "': static, dynamic or mixed");
+    if (!m || *m == IntentMode::adaptive) throw std::invalid_argument("mode '" + mode + "': static, dynamic or mixed");
     if (agent_class < 0 || agent_class > 2) throw std::invalid_argument("agent_class " + std::to_string(agent_class) + ": 0, 1 or 2");
     const std::optional<VClass> v = parse_vclass(vclass);
     if (!v) throw std::invalid_argument("vclass '" + vclass + "' is not one of SUMO's vehicle classes");

@@ -18,12 +18,13 @@ std::string_view to_string(IntentMode mode) {
     case IntentMode::static_points: return "static";
     case IntentMode::dynamic: return "dynamic";
     case IntentMode::mixed: return "mixed";
+    case IntentMode::adaptive: return "adaptive";
   }
   return "unknown";
 }
 
 std::optional<IntentMode> parse_intent_mode(std::string_view name) {
-  for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed}) {
+  for (IntentMode m : {IntentMode::static_points, IntentMode::dynamic, IntentMode::mixed, IntentMode::adaptive}) {
     if (name == to_string(m)) return m;
   }
   return std::nullopt;
@@ -54,6 +55,9 @@ IntentGenerator::IntentGenerator(const LaneGraph& graph, StaticIntents statics, 
 }
 
 Intents IntentGenerator::generate(const AgentPose& agent, IntentMode mode) const {
+  if (mode == IntentMode::adaptive) {
+    throw std::invalid_argument("adaptive intents are chosen per target from its history by the adaptive predictor, not a set of points");
+  }
   Intents out;
   out.mode_requested = mode;
   out.mode_used = IntentMode::static_points;

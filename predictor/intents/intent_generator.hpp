@@ -13,8 +13,11 @@
 
 namespace intentloop {
 
-enum class IntentMode : std::uint8_t { static_points, dynamic, mixed };
-std::string_view to_string(IntentMode mode);  ///< "static", "dynamic", "mixed"
+/// adaptive is no set of points: per target, the dynamic model where the
+/// target's last second followed the road graph and another model where it did
+/// not (predictor/adaptive/adaptive.hpp). The generator refuses it.
+enum class IntentMode : std::uint8_t { static_points, dynamic, mixed, adaptive };
+std::string_view to_string(IntentMode mode);  ///< "static", "dynamic", "mixed", "adaptive"
 std::optional<IntentMode> parse_intent_mode(std::string_view name);
 
 struct IntentParams {
@@ -54,7 +57,8 @@ class IntentGenerator {
   IntentGenerator(const LaneGraph& graph, StaticIntents statics, IntentParams params = {});
 
   /// Exactly params.k points. Dynamic and mixed fall back to static for
-  /// non-vehicles and for vehicles without a lane association.
+  /// non-vehicles and for vehicles without a lane association. Throws
+  /// std::invalid_argument for IntentMode::adaptive.
   Intents generate(const AgentPose& agent, IntentMode mode) const;
 
   const IntentParams& params() const { return params_; }

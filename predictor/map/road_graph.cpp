@@ -16,6 +16,7 @@ std::string_view to_string(FallbackReason reason) {
     case FallbackReason::no_lane_within_limit: return "no_lane_within_5m";
     case FallbackReason::heading_misaligned: return "heading_misaligned";
     case FallbackReason::invalid_state: return "invalid_state";
+    case FallbackReason::history_off_road_graph: return "history_off_road_graph";
   }
   return "unknown";
 }

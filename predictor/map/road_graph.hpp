@@ -27,6 +27,9 @@ enum class FallbackReason : std::uint8_t {
   no_lane_within_limit,  ///< The nearest vehicle-lane node is beyond the proximity limit.
   heading_misaligned,  ///< The nearest node's lane heading differs by more than the limit.
   invalid_state,       ///< Non-finite position or heading.
+  /// Adaptive intents only: the last second left the road graph by more than
+  /// the tolerance, so the other model answered (predictor/adaptive/adaptive.hpp).
+  history_off_road_graph,
 };
 /// "none", "not_vehicle", "no_lane_within_5m" (with the default limit), …
 std::string_view to_string(FallbackReason reason);

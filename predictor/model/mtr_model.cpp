@@ -97,7 +97,9 @@ std::shared_ptr<MtrModel::Impl> load_model(const std::filesystem::path& path) {
     throw std::runtime_error(file.string() + ": not an intentloop MTR model (format intentloop-mtr-1)");
   }
   const auto trained = parse_intent_mode(mode.toStringRef());
-  if (!trained) throw std::runtime_error(file.string() + ": unknown intent mode '" + mode.toStringRef() + "'");
+  if (!trained || *trained == IntentMode::adaptive) {
+    throw std::runtime_error(file.string() + ": unknown intent mode '" + mode.toStringRef() + "'");
+  }
   auto impl = std::make_shared<MtrModel::Impl>(parse_mtr_config(config.toStringRef(), file.string() + ":intentloop_config"),
                                      statics_of(statics, provenance.toStringRef()), *trained);
   try {

@@ -28,6 +28,9 @@ inline constexpr CommandInfo kCommands[] = {
     {"dataset", "Inspect recorded datasets"},
     {"eval", "Score a predictor under an intent mode, or a WOMD submission's predictions, on a recorded dataset (WOMD metrics)"},
     {"calibrate", "Fit a trained model's mode probabilities to a validation dataset (a temperature per class) and write the calibrated model"},
+    {"fit-adaptive",
+     "Fit adaptive intents on a validation dataset: the dynamic model where a target's last second followed the road graph, "
+     "another model elsewhere; writes the bundle that --intents adaptive runs"},
     {"report",
      "Compare eval folders side by side (-o a markdown file), or merge sweep folders and their shards into one "
      "comparison with 95% CIs and a figure per metric (-o a folder)"},

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "predictor/predictor.hpp"
+#include "predictor/adaptive/adaptive.hpp"
 #include "predictor/intents/static_intents.hpp"
 
 namespace intentloop::cli {
@@ -52,6 +53,18 @@ inline CLI::Validator predictor_validator() {
         }
       },
       "PREDICTOR");
+}
+/// The --intents of eval, run, drive and predictor serve (train and calibrate take the first three only).
+inline constexpr const char* kIntentsHelp =
+    "static | dynamic | mixed | adaptive (for predictors that use intention points; adaptive: dynamic where a target's last second "
+    "followed the road graph, mixed elsewhere, or an adaptive bundle's two models; default adaptive for a bundle)";
+inline CLI::Validator intents_validator() { return CLI::IsMember({"static", "dynamic", "mixed", "adaptive"}); }
+/// The intent mode a command runs `predictor` in: an adaptive bundle's folder
+/// runs adaptive unless --intents was given; bad pairs are refused by name.
+inline IntentMode intents_for(const std::string& predictor, const CLI::Option* intents_option, const std::string& intents) {
+  const IntentMode mode = intents_option->count() == 0 && is_adaptive_bundle(predictor) ? IntentMode::adaptive : *parse_intent_mode(intents);
+  check_predictor_intents(predictor, mode);
+  return mode;
 }
 inline StaticIntents static_intents_of(const std::string& option) {
   return option == "builtin" ? default_static_intents() : load_static_intents(static_intents_file(option));

@@ -78,7 +78,7 @@ void register_drive_command(CLI::App& app) {
   drive->add_option("SCENARIO", a->scenario, "Scenario YAML with an 'ego:' section")->required();
   drive->add_option("-o,--output", a->output, "Output folder (one per seed: DIR/seed-N with several seeds)")->required();
   drive->add_option("--predictor", a->predictor, kDrivePredictorNames)->capture_default_str();
-  drive->add_option("--intents", a->intents, "static | dynamic | mixed")->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  CLI::Option* intents = drive->add_option("--intents", a->intents, kIntentsHelp)->capture_default_str()->check(intents_validator());
   drive->add_option("--static", a->statics, kStaticOptionHelp);
   drive->add_option("--seeds", a->seeds, "Seeds, e.g. 1-3 (default: the scenario's)");
   drive->add_option("--duration", a->duration_s, "Simulated seconds, instead of the scenario's")->check(CLI::PositiveNumber);
@@ -88,14 +88,14 @@ void register_drive_command(CLI::App& app) {
   drive->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
   drive->add_flag("-q,--quiet", a->quiet, "No progress bar");
   drive->add_flag("--replay", a->replay, "Also write each run as a video, DIR/replay.mp4 (sim/ego/EGO.md)");
-  drive->callback([a] {
+  drive->callback([a, intents] {
     Scenario s = load_scenario(a->scenario);
     if (a->duration_s > 0.0) s.duration_s = a->duration_s;
     s.violations = scaled(s.violations, a->violation_scale);
     DriveOptions o;
     o.predictor = a->predictor;
     if (!is_reference_arm(o.predictor)) check_predictor_name(o.predictor);
-    o.intents = *parse_intent_mode(a->intents);
+    o.intents = is_reference_arm(o.predictor) ? *parse_intent_mode(a->intents) : intents_for(o.predictor, intents, a->intents);
     o.static_intents = a->statics == "builtin" ? std::filesystem::path() : static_intents_file(a->statics);
     o.session.backend = a->backend == "libtraci" ? SumoBackend::libtraci : SumoBackend::libsumo;
     o.cache_dir = a->cache;

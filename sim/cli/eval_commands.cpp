@@ -1,6 +1,7 @@
 // intentloop eval | report
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 
@@ -8,9 +9,56 @@
 #include "sim/cli/commands.hpp"
 #include "sim/sweep/report.hpp"
 #include "sim/eval/eval.hpp"
+#include "sim/eval/fit_adaptive.hpp"
 #include "predictor/model/mtr.hpp"
 
 namespace intentloop::cli {
+namespace {
+
+// fit-adaptive: both models on the validation data once, then every candidate tolerance.
+void register_fit_adaptive_command(CLI::App& app) {
+  struct FitArgs {
+    std::string conforming, otherwise, dataset, output, static_file;
+    int threads = 1, scene_stride = 1;
+    bool quiet = false;
+  };
+  auto f = std::make_shared<FitArgs>();
+  CLI::App* cmd = app.add_subcommand("fit-adaptive", describe("fit-adaptive"));
+  auto model_check = [](const std::string& p) { return is_model_path(p) ? std::string() : "no model file at '" + p + "'"; };
+  cmd->add_option("--dynamic", f->conforming, "The model for targets that follow the road graph, run with dynamic points (trained dynamic)")
+      ->required()->check(model_check);
+  cmd->add_option("--otherwise", f->otherwise, "The model for the rest, run in the mode it was trained in (mixed or static)")
+      ->required()->check(model_check);
+  cmd->add_option("--val", f->dataset, "Validation dataset (.h5), not the test data")->required()->check(CLI::ExistingFile);
+  cmd->add_option("-o,--output", f->output, "Folder for the bundle (adaptive.yaml, fit.json); use it as --predictor")->required();
+  cmd->add_option("--static", f->static_file, kStaticOptionHelp);
+  cmd->add_option("--threads", f->threads, "Predictor threads")->capture_default_str()->check(CLI::Range(1, 64));
+  cmd->add_option("--scene-stride", f->scene_stride, "Use every n-th scene only")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_flag("-q,--quiet", f->quiet, "No progress bar");
+  cmd->callback([f] {
+    EvalOptions o;
+    o.static_intents = f->static_file == "builtin" ? std::filesystem::path() : static_intents_file(f->static_file);
+    o.progress = !f->quiet;
+    o.threads = f->threads;
+    o.scene_stride = f->scene_stride;
+    o.bootstrap = 0;
+    const AdaptiveFit fit = fit_adaptive(f->conforming, f->otherwise, f->dataset, o, f->output);
+    std::printf("max deviation  dynamic share  mean mAP  vehicle mAP 8 s  vehicle minFDE 8 s\n");
+    auto line = [](const char* label, const AdaptiveFitRow& r, const char* mark) {
+      std::printf("%13s  %13.3f  %8.4f  %15.4f  %16.3f m%s\n", label, r.conforming_share, r.mean_map, r.vehicle_map_8s,
+                  r.vehicle_min_fde_8s_m, mark);
+    };
+    for (std::size_t i = 0; i < fit.rows.size(); ++i) {
+      const std::string label = std::isinf(fit.rows[i].max_deviation_m) ? "inf" : std::to_string(fit.rows[i].max_deviation_m).substr(0, 4) + " m";
+      line(label.c_str(), fit.rows[i], i == fit.chosen ? "  <- chosen" : "");
+    }
+    line("dynamic only", fit.conforming_only, "");
+    line("other only", fit.otherwise_only, "");
+    std::printf("(%zu vehicle samples)\nwrote %s/adaptive.yaml, fit.json\n", fit.vehicle_samples, f->output.c_str());
+  });
+}
+
+}  // namespace
 
 void register_eval_commands(CLI::App& app) {
   struct EvalArgs {
@@ -31,8 +79,7 @@ void register_eval_commands(CLI::App& app) {
                    "Score a foreign model's predictions instead: WOMD MotionChallengeSubmission files, for a dataset exported with "
                    "`export womd` or imported with `import womd` (bridge/womd/WOMD.md)")
       ->check(CLI::ExistingFile)->excludes("--predictor");
-  eval->add_option("--intents", a->intents, "static | dynamic | mixed (for predictors that use intention points)")
-      ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  CLI::Option* intents = eval->add_option("--intents", a->intents, kIntentsHelp)->capture_default_str()->check(intents_validator());
   eval->add_option("--static", a->static_file, kStaticOptionHelp);
   eval->add_flag("--dump-predictions", a->dump, "Also write predictions.h5 (every prediction and the ground truth)");
   eval->add_flag("--no-plots", a->no_plots, "Skip the PNG plots");
@@ -49,10 +96,10 @@ void register_eval_commands(CLI::App& app) {
   eval->add_option("--buckets", a->buckets,
                    "mAP trajectory buckets: 2024 (WOMD since March 2024) or mtr (2021-2024 rules, used by MTR's published numbers and the paper)")
       ->capture_default_str()->check(CLI::IsMember({"2024", "mtr"}));
-  eval->callback([a] {
+  eval->callback([a, intents] {
     EvalOptions o;
     o.predictor = a->predictor;
-    o.intents = *parse_intent_mode(a->intents);
+    o.intents = a->predictions.empty() ? intents_for(o.predictor, intents, a->intents) : *parse_intent_mode(a->intents);
     // The library reads an empty path as the built-in prior.
     o.static_intents = a->static_file == "builtin" ? std::filesystem::path() : static_intents_file(a->static_file);
     o.dump_predictions = a->dump;
@@ -104,6 +151,8 @@ void register_eval_commands(CLI::App& app) {
     std::printf("(* too few objects to fit: T stays 1; the 8 s horizon)\nwrote %s/model.pt, config.yaml, calibration.json\n",
                 c->output.c_str());
   });
+
+  register_fit_adaptive_command(app);
 
   struct ReportArgs {
     std::vector<std::string> dirs;

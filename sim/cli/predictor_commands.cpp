@@ -73,16 +73,15 @@ void register_predictor_commands(CLI::App& app) {
   CLI::App* serve = group->add_subcommand(
       "serve", "Answer every Scene with Predictions until SIGINT or SIGTERM; the lane graph comes from the LaneMap topic alone");
   serve->add_option("--predictor", args->predictor, kPredictorNames)->capture_default_str();
-  serve->add_option("--intents", args->intents, "static | dynamic | mixed (for predictors that use intention points)")
-      ->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  CLI::Option* serve_intents = serve->add_option("--intents", args->intents, kIntentsHelp)->capture_default_str()->check(intents_validator());
   serve->add_option("--static", args->statics, kStaticOptionHelp);
   serve->add_option("--threads", args->threads, "Threads for the predictor: intent-kinematic splits a scene's targets over them (cv and ctra use one)")
       ->capture_default_str()->check(CLI::Range(1, 64));
   add_dds_options(serve, args->dds);
-  serve->callback([args] {
+  serve->callback([args, serve_intents] {
     dds::PredictorNodeOptions options;
     options.predictor = args->predictor;
-    options.intents = *parse_intent_mode(args->intents);
+    options.intents = intents_for(args->predictor, serve_intents, args->intents);
     options.static_intents = static_intents_of(args->statics);
     options.threads = args->threads;
     options.domain = domain_options(args->dds, dds::Identity::predictor);
@@ -107,7 +106,7 @@ void register_run_command(CLI::App& app) {
   run->add_option("SCENARIO", a->scenario, "Scenario YAML")->required();
   run->add_option("-o,--output", a->output, "Output folder (one per seed: DIR/seed-N with several seeds)")->required();
   run->add_option("--predictor", a->predictor, kPredictorNames)->capture_default_str();
-  run->add_option("--intents", a->intents, "static | dynamic | mixed")->capture_default_str()->check(CLI::IsMember({"static", "dynamic", "mixed"}));
+  CLI::Option* intents = run->add_option("--intents", a->intents, kIntentsHelp)->capture_default_str()->check(intents_validator());
   run->add_option("--static", a->statics, kStaticOptionHelp);
   run->add_option("--threads", a->threads, "Predictor threads (a trained model's; intent-kinematic splits the targets), in process or in the spawned node")
       ->capture_default_str()->check(CLI::Range(1, 64));
@@ -123,7 +122,7 @@ void register_run_command(CLI::App& app) {
   run->add_option("--cache", a->cache, "Cache folder for compiled scenarios")->capture_default_str();
   run->add_flag("--dump", a->dump, "Also write data.h5 and predictions.h5 (eval on them gives the same numbers)");
   run->add_flag("-q,--quiet", a->quiet, "No progress bar");
-  run->callback([a] {
+  run->callback([a, intents] {
     Scenario s = load_scenario(a->scenario);
     if (a->duration_s > 0.0) {
       if (a->duration_s <= s.warmup_s) throw std::invalid_argument("--duration must be longer than the scenario's warm-up");
@@ -132,7 +131,7 @@ void register_run_command(CLI::App& app) {
     RunOptions o;
     o.predictor = a->predictor;
     check_predictor_name(o.predictor);
-    o.intents = *parse_intent_mode(a->intents);
+    o.intents = intents_for(o.predictor, intents, a->intents);
     o.threads = a->threads;
     o.static_intents = a->statics == "builtin" ? std::filesystem::path() : static_intents_file(a->statics);
     o.transport = a->transport == "dds" ? Transport::dds : Transport::inproc;

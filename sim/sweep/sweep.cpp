@@ -18,6 +18,7 @@
 #include "predictor/intents/intent_generator.hpp"
 #include "predictor/model/mtr.hpp"
 #include "predictor/predictor.hpp"
+#include "predictor/adaptive/adaptive.hpp"
 #include "sim/ego/drive.hpp"
 #include "sim/scenario/scenario.hpp"
 #include "common/yaml_fields.hpp"
@@ -77,6 +78,14 @@ SweepArm arm_of(Fields& top, const YAML::Node& at, const std::string& name, cons
     return {py->spec(), "mixed"};
   }
   const std::filesystem::path folder = std::filesystem::absolute(base / name).lexically_normal();
+  if (is_adaptive_bundle(folder.string())) {
+    try {
+      load_adaptive_bundle(folder);  // its models must be there before any run starts
+    } catch (const std::exception& e) {
+      top.fail(at, "'predictors' names '" + name + "': " + e.what());
+    }
+    return {folder.string(), "adaptive", true};
+  }
   if (!is_model_path(folder.string())) {
     top.fail(at, "'predictors' names '" + name + "' (" + kPredictorNames + ", none, oracle, expert, py:FILE.py:CLASS, or a trained model's folder: no " +
                      (folder / kModelFileName).string() + ")");
@@ -105,8 +114,13 @@ std::vector<SweepArm> read_arms(Fields& top, const YAML::Node& list, const std::
     if (!modes.IsSequence() || modes.size() == 0) top.fail(modes, "'predictors." + name + "' must list intent modes");
     for (const auto& m : modes) {
       const std::string mode = m.as<std::string>();
-      if (mode != "static" && mode != "dynamic" && mode != "mixed") {
-        top.fail(m, "'predictors." + name + "' has intent mode '" + mode + "' (static, dynamic or mixed)");
+      if (mode != "static" && mode != "dynamic" && mode != "mixed" && mode != "adaptive") {
+        top.fail(m, "'predictors." + name + "' has intent mode '" + mode + "' (static, dynamic, mixed or adaptive)");
+      }
+      try {
+        check_predictor_intents(arm.predictor, *parse_intent_mode(mode));
+      } catch (const std::invalid_argument& e) {
+        top.fail(m, "'predictors." + name + "': " + e.what());
       }
       arms.push_back({arm.predictor, mode, arm.model});
     }

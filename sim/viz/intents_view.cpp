@@ -13,6 +13,7 @@ Rgba mode_colour(IntentMode mode) {
     case IntentMode::static_points: return {0.15, 0.65, 0.20, 1.0};
     case IntentMode::dynamic: return {0.15, 0.35, 0.90, 1.0};
     case IntentMode::mixed: return {1.00, 0.55, 0.00, 1.0};
+    case IntentMode::adaptive: return {0.55, 0.20, 0.70, 1.0};
   }
   return {0, 0, 0, 1};
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -384,6 +385,68 @@ TEST_F(Model, TrainingStopsWhenValidationStopsImprovingAndTakesItsSeedFromTheCom
   const std::string saved = test::read_bytes(out / "m" / "config.yaml");
   EXPECT_NE(saved.find("seed: 7\n"), std::string::npos) << saved;
   EXPECT_NE(saved.find("patience: 2\n"), std::string::npos) << saved;
+}
+
+TEST_F(Model, FitAdaptiveChoosesTheBestToleranceAndEvalRunsTheBundleAsFitted) {
+  test::ScratchDir out("model_adaptive");
+  MtrConfig other = tiny();
+  other.train.seed += 1;  // other weights: the two answers differ
+  std::filesystem::create_directories(out / "dyn");
+  std::filesystem::create_directories(out / "mix");
+  MtrModel(tiny(), default_static_intents(), IntentMode::dynamic).save(out / "dyn" / "model.pt");
+  MtrModel(other, default_static_intents(), IntentMode::mixed).save(out / "mix" / "model.pt");
+  const ProcessResult f = run_process({INTENTLOOP_CLI, "fit-adaptive", "--dynamic", (out / "dyn").string(), "--otherwise",
+                                       (out / "mix").string(), "--val", dataset().string(), "--static", "builtin", "-q", "-o",
+                                       (out / "bundle").string()},
+                                      unchecked());
+  ASSERT_EQ(f.exit_code, 0) << f.stderr_text;
+  std::ifstream in(out / "bundle" / "fit.json");
+  const auto fit = nlohmann::json::parse(in);
+  const auto& rows = fit["rows"];
+  ASSERT_EQ(rows.size(), 10u);
+  std::size_t best = 0;
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    if (rows[r]["mean_map"].get<double>() > rows[best]["mean_map"].get<double>()) best = r;
+    // A looser tolerance sends at least as many vehicles to the dynamic model.
+    if (r > 0) {
+      EXPECT_GE(rows[r]["conforming_share"].get<double>(), rows[r - 1]["conforming_share"].get<double>());
+    }
+  }
+  EXPECT_EQ(fit["chosen"], rows[best]);
+  EXPECT_GT(rows.back()["conforming_share"].get<double>(), 0.5);  // most of grid_small's vehicles follow their lanes
+  EXPECT_LT(rows.front()["conforming_share"].get<double>(), rows.back()["conforming_share"].get<double>());
+
+  const ProcessResult e = run_process({INTENTLOOP_CLI, "eval", dataset().string(), "--predictor", (out / "bundle").string(), "--static",
+                                       "builtin", "--no-plots", "-q", "--bootstrap", "0", "-o", (out / "eval").string()},
+                                      unchecked());
+  ASSERT_EQ(e.exit_code, 0) << e.stderr_text;
+  std::ifstream m(out / "eval" / "metrics.json");
+  const auto metrics = nlohmann::json::parse(m);
+  EXPECT_EQ(metrics["intents"], "adaptive");
+  EXPECT_NEAR(metrics["overall"]["map"].get<double>(), fit["chosen"]["mean_map"].get<double>(), 1e-6);
+  // The share the fit counted is the share of vehicle rows the dynamic model answered.
+  std::ifstream csv(out / "eval" / "samples.csv");
+  std::string line;
+  std::getline(csv, line);
+  double vehicles = 0, dynamic = 0;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> cells;
+    std::stringstream row(line);
+    for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
+    if (cells.at(2) != "vehicle") continue;
+    ++vehicles;
+    dynamic += cells.at(7) == "dynamic";
+  }
+  EXPECT_NEAR(dynamic / vehicles, fit["chosen"]["conforming_share"].get<double>(), 1e-12);
+
+  for (const auto& [predictor, intents] : {std::pair{out / "bundle", "mixed"}, std::pair{out / "dyn", "adaptive"}}) {
+    const ProcessResult bad = run_process({INTENTLOOP_CLI, "eval", dataset().string(), "--predictor", predictor.string(), "--intents", intents,
+                                           "--no-plots", "-q", "-o", (out / "bad").string()},
+                                          unchecked());
+    EXPECT_NE(bad.exit_code, 0);
+    EXPECT_NE(bad.stderr_text.find("adaptive bundle"), std::string::npos) << bad.stderr_text;
+    EXPECT_FALSE(std::filesystem::exists(out / "bad"));
+  }
 }
 
 }  // namespace

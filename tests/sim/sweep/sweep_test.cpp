@@ -18,6 +18,7 @@
 
 #include "bridge/sumo/process.hpp"
 #include "predictor/model/mtr.hpp"
+#include "predictor/adaptive/adaptive.hpp"
 #include "predictor/intents/static_intents.hpp"
 #include "sim/scenario/scenario.hpp"
 #include "sim/sweep/report.hpp"
@@ -141,22 +142,27 @@ TEST_F(Sweep, ATrainedModelIsAnArmInItsTrainedModeOrTheListedOnes) {
   const MtrConfig tiny = load_mtr_config(std::string(INTENTLOOP_SOURCE_DIR) + "/predictor/configs/tiny.yaml");
   std::filesystem::create_directories(dir / "models/mixed");
   MtrModel(tiny, default_static_intents(), IntentMode::mixed).save(dir / "models/mixed" / kModelFileName);
+  // An adaptive bundle is an arm too, run adaptive (the same model on both sides will do here).
+  save_adaptive_bundle({dir / "models/mixed", dir / "models/mixed", {}}, dir / "models/adaptive", "test");
   const std::string scenario = std::string(INTENTLOOP_SOURCE_DIR) + "/scenarios/closed_loop/grid_small_ego.yaml";
   const auto file = test::write_text(dir.path(), "m.yaml",
-                                     "scenarios: [" + scenario + "]\npredictors:\n  - models/mixed\n  - models/mixed: [static]\nseeds: 1\n");
+                                     "scenarios: [" + scenario +
+                                         "]\npredictors:\n  - models/mixed\n  - models/mixed: [static]\n  - models/adaptive\nseeds: 1\n");
   const SweepSpec spec = load_sweep(file);
-  ASSERT_EQ(spec.arms.size(), 3u);
+  ASSERT_EQ(spec.arms.size(), 4u);
   EXPECT_EQ(spec.arms[0].label(), "mtr-mixed");
   EXPECT_EQ(spec.arms[0].intents, "mixed");
   EXPECT_EQ(spec.arms[1].label(), "mtr-mixed-static");
-  EXPECT_EQ(spec.arms[2].label(), "expert") << "SUMO's own driver, beside every sweep by default";
+  EXPECT_EQ(spec.arms[2].label(), "mtr-adaptive");
+  EXPECT_EQ(spec.arms[2].intents, "adaptive");
+  EXPECT_EQ(spec.arms[3].label(), "expert") << "SUMO's own driver, beside every sweep by default";
   EXPECT_EQ(spec.arms[0].predictor, (dir / "models/mixed").string());
   // Both drive the ego to the end.
   const ProcessResult r = run_process({INTENTLOOP_CLI, "sweep", file.string(), "--cache", (dir / "cache").string(), "-j", "2", "-o",
                                        (dir / "out").string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
-  for (const char* arm : {"mtr-mixed", "mtr-mixed-static", "expert"}) {
+  for (const char* arm : {"mtr-mixed", "mtr-mixed-static", "mtr-adaptive", "expert"}) {
     EXPECT_TRUE(std::filesystem::exists(dir / "out/runs/grid_small_ego" / arm / "violations-1/seed-1/closed_loop.json")) << arm;
   }
   // Progress is weighed against the expert: its own is 1.
@@ -169,6 +175,16 @@ TEST_F(Sweep, ATrainedModelIsAnArmInItsTrainedModeOrTheListedOnes) {
     ADD_FAILURE() << "a folder without a model was accepted";
   } catch (const ScenarioError& e) {
     EXPECT_NE(std::string(e.what()).find("models/none_here/model.pt"), std::string::npos) << e.what();
+  }
+  // A bundle runs adaptive only, one model never.
+  for (const char* entry : {"models/adaptive: [mixed]", "models/mixed: [adaptive]"}) {
+    const auto wrong = test::write_text(dir.path(), "w.yaml", "scenarios: [" + scenario + "]\npredictors:\n  - " + entry + "\n");
+    try {
+      load_sweep(wrong);
+      ADD_FAILURE() << entry << " was accepted";
+    } catch (const ScenarioError& e) {
+      EXPECT_NE(std::string(e.what()).find("adaptive bundle"), std::string::npos) << e.what();
+    }
   }
 }
 
