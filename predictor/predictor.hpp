@@ -47,6 +47,11 @@ struct Scene {
   double time_s = 0.0;
   std::vector<AgentHistory> agents;   ///< Every agent present, targets or not.
   std::vector<std::size_t> targets;   ///< Indices into `agents` to predict.
+  /// Whose surroundings a predictor that crops the scene around its targets
+  /// sees (the MTR model): a superset of `targets`; empty, the targets. A
+  /// caller that splits one scene's targets over predictors sets it to all of
+  /// them, so that each target's answer does not depend on the split.
+  std::vector<std::size_t> context;
   std::optional<std::size_t> ego;     ///< Index into `agents`, when there is an ego.
   std::vector<SignalLinkState> signals;
 };

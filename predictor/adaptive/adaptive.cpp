@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "common/atomic_file.hpp"
+#include "common/content_hash.hpp"
 #include "common/yaml_fields.hpp"
 #include "predictor/model/mtr.hpp"
 
@@ -41,6 +42,8 @@ class Adaptive final : public Predictor {
     Scene conforming = scene, otherwise = scene;
     conforming.targets.clear();
     otherwise.targets.clear();
+    // Both see the whole scene's surroundings: each answer as in a call for every target.
+    if (scene.context.empty()) conforming.context = otherwise.context = scene.targets;
     std::vector<bool> to_conforming(scene.targets.size());
     for (std::size_t j = 0; j < scene.targets.size(); ++j) {
       to_conforming[j] = conforms_to_road_graph(generator_, scene.agents.at(scene.targets[j]), params_);
@@ -86,11 +89,18 @@ double tolerance_of(YamlFields<std::runtime_error>& f) {
   return d;
 }
 
+// A model named by `key`, whose weights must hash to `key`_hash.
 std::filesystem::path model_of(YamlFields<std::runtime_error>& f, const std::string& key, const std::filesystem::path& folder) {
   const YAML::Node v = f.take(key);
   if (!v || !v.IsScalar()) f.fail(v, "'" + key + "' must name a trained model's folder");
   const std::filesystem::path p = (folder / v.Scalar()).lexically_normal();
   if (!is_model_path(p.string())) f.fail(v, "'" + key + "' names " + p.string() + ", which holds no " + kModelFileName);
+  const std::string fitted = f.get<std::string>(key + "_hash", "");
+  if (fitted.empty()) f.fail(v, "'" + key + "_hash' is missing");
+  if (const std::string now = model_weights_hash(p); now != fitted) {
+    f.fail(v, "'" + key + "' names " + p.string() + ", whose weights (hash " + now + ") are not those fitted (" + fitted +
+                  "): refit with intentloop fit-adaptive");
+  }
   return p;
 }
 
@@ -128,6 +138,12 @@ std::unique_ptr<Predictor> make_adaptive(std::unique_ptr<Predictor> conforming, 
   return std::make_unique<Adaptive>(std::move(conforming), std::move(otherwise), generator, params);
 }
 
+std::string model_weights_hash(const std::filesystem::path& model) {
+  ContentHasher h;
+  h.add_file(model_file_of(model));
+  return h.hex();
+}
+
 bool is_adaptive_bundle(const std::string& name) {
   std::error_code ec;
   return std::filesystem::is_regular_file(std::filesystem::path(name) / kAdaptiveFileName, ec);
@@ -163,7 +179,10 @@ void save_adaptive_bundle(const AdaptiveBundle& b, const std::filesystem::path& 
   for (std::string line; std::getline(lines, line);) y << "# " << line << "\n";
   y << "format: intentloop-adaptive-1\n"
     << "conforming: " << relative(b.conforming) << "   # run with dynamic points where the last second followed the road graph\n"
+    << "conforming_hash: \"" << (b.conforming_hash.empty() ? model_weights_hash(b.conforming) : b.conforming_hash)
+    << "\"   # its model.pt's content hash at the fit\n"
     << "otherwise: " << relative(b.otherwise) << "   # run in the mode it was trained in, everywhere else\n"
+    << "otherwise_hash: \"" << (b.otherwise_hash.empty() ? model_weights_hash(b.otherwise) : b.otherwise_hash) << "\"\n"
     << "max_deviation_m: ";
   if (std::isinf(b.conformity.max_deviation_m)) y << ".inf";
   else y << b.conformity.max_deviation_m;

@@ -44,19 +44,27 @@ bool conforms_to_road_graph(const IntentGenerator& generator, const AgentHistory
 std::unique_ptr<Predictor> make_adaptive(std::unique_ptr<Predictor> conforming, std::unique_ptr<Predictor> otherwise,
                                          const IntentGenerator& generator, ConformityParams params);
 
-/// What adaptive.yaml holds: the two trained models (absolute paths) and the tolerance.
+/// What adaptive.yaml holds: the two trained models (absolute paths) and the
+/// tolerance. The file also holds each model file's content hash, so that a
+/// bundle whose models were retrained since the fit is refused, not run.
 struct AdaptiveBundle {
   std::filesystem::path conforming;  ///< A model trained with dynamic points; run with dynamic points.
   std::filesystem::path otherwise;   ///< A model run in the mode it was trained in.
   ConformityParams conformity;
+  /// Content hashes of the two model files as fitted (model_weights_hash); empty: hashed when saved.
+  std::string conforming_hash, otherwise_hash;
 };
+
+/// The content hash of a model folder's (or file's) weights.
+std::string model_weights_hash(const std::filesystem::path& model);
 
 /// Whether `name` is a folder holding adaptive.yaml.
 bool is_adaptive_bundle(const std::string& name);
 /// Reads `folder`/adaptive.yaml (model paths relative to the folder). Throws
-/// std::runtime_error naming the file and key on bad content.
+/// std::runtime_error naming the file and key on bad content, and naming the
+/// model when its weights are not those the bundle was fitted with.
 AdaptiveBundle load_adaptive_bundle(const std::filesystem::path& folder);
-/// Writes `folder`/adaptive.yaml atomically, the models relative to the folder.
+/// Writes `folder`/adaptive.yaml atomically, the models relative to the folder, with their hashes.
 void save_adaptive_bundle(const AdaptiveBundle& bundle, const std::filesystem::path& folder, const std::string& comment);
 
 /// The bundle's two models as one adaptive predictor over `generator`.

@@ -191,8 +191,9 @@ void write_future(const AgentFuture& fu, const Eigen::Vector2d& p0, double h0, f
 namespace {
 
 // Agent tokens: every agent valid at t (targets always), in scene order; with
-// `crop`, only those near a target.
-std::vector<std::size_t> agent_tokens(const Scene& scene, const std::vector<std::size_t>& targets, double radius_m, bool crop) {
+// `crop`, only those near one of `around`.
+std::vector<std::size_t> agent_tokens(const Scene& scene, const std::vector<std::size_t>& targets, const std::vector<std::size_t>& around,
+                                      double radius_m, bool crop) {
   std::vector<std::uint8_t> is_target(scene.agents.size(), 0);
   for (std::size_t t : targets) is_target[t] = 1;
   std::vector<std::size_t> out;
@@ -200,8 +201,8 @@ std::vector<std::size_t> agent_tokens(const Scene& scene, const std::vector<std:
     const AgentHistory& h = scene.agents[a];
     if (!h.valid[kHistorySteps - 1]) continue;
     bool keep = is_target[a] || !crop;
-    for (std::size_t t = 0; !keep && t < targets.size(); ++t) {
-      keep = (h.xy.back() - scene.agents[targets[t]].xy.back()).norm() <= radius_m;
+    for (std::size_t t = 0; !keep && t < around.size(); ++t) {
+      keep = (h.xy.back() - scene.agents[around[t]].xy.back()).norm() <= radius_m;
     }
     if (keep) out.push_back(a);
   }
@@ -282,18 +283,27 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
   in.neighbours = c.encoder_neighbours;
   in.target_agents = c.target_agents;
   in.target_polylines = c.target_polylines;
-  std::vector<Eigen::Vector2d> target_xy;
   for (std::size_t t : targets) {
     const AgentHistory& a = scene.agents.at(t);
     if (!a.valid[kHistorySteps - 1] || !a.xy.back().allFinite()) {
       throw std::invalid_argument("build_scene_inputs: target '" + a.id + "' has no valid, finite state at t");
     }
+  }
+  // The frame, the crop and the map come from the scene's context (default:
+  // the targets), so that a target's inputs do not depend on its co-targets.
+  const std::vector<std::size_t>& around = scene.context.empty() ? targets : scene.context;
+  std::vector<Eigen::Vector2d> target_xy;
+  for (std::size_t t : around) {
+    const AgentHistory& a = scene.agents.at(t);
+    if (!a.valid[kHistorySteps - 1] || !a.xy.back().allFinite()) {
+      throw std::invalid_argument("build_scene_inputs: context agent '" + a.id + "' has no valid, finite state at t");
+    }
     target_xy.push_back(a.xy.back());
     in.origin += a.xy.back();
   }
-  in.origin /= static_cast<double>(targets.size());
+  in.origin /= static_cast<double>(around.size());
 
-  in.scene_agent = agent_tokens(scene, targets, c.agent_radius_m, crop);
+  in.scene_agent = agent_tokens(scene, targets, around, c.agent_radius_m, crop);
   in.agents = static_cast<int>(in.scene_agent.size());
   const std::vector<std::uint32_t> polys = map.near(target_xy, c.map_radius_m);
   in.polylines = static_cast<int>(polys.size());

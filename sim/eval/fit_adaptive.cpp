@@ -49,26 +49,29 @@ std::vector<double> deviations_of(const Prepared& p) {
   return out;
 }
 
-void write_fit(const AdaptiveFit& fit, const std::filesystem::path& conforming, const std::filesystem::path& otherwise,
-               const std::filesystem::path& dataset, const std::filesystem::path& out_dir) {
-  Json j = {{"format", "intentloop-adaptive-fit"}, {"version", 1}, {"conforming", conforming.string()}, {"otherwise", otherwise.string()},
+// fit.json, then the bundle: `models`' paths and hashes with the chosen tolerance.
+void write_fit(const AdaptiveFit& fit, AdaptiveBundle models, const std::filesystem::path& dataset, const std::filesystem::path& out_dir) {
+  Json j = {{"format", "intentloop-adaptive-fit"}, {"version", 1}, {"conforming", models.conforming.string()},
+            {"conforming_hash", models.conforming_hash}, {"otherwise", models.otherwise.string()}, {"otherwise_hash", models.otherwise_hash},
             {"dataset", dataset.string()}, {"vehicle_samples", fit.vehicle_samples}, {"selection", "mean_map"}};
   for (const AdaptiveFitRow& r : fit.rows) j["rows"].push_back(row_json(r));
   j["chosen"] = row_json(fit.rows[fit.chosen]);
   j["conforming_only"] = row_json(fit.conforming_only);
   j["otherwise_only"] = row_json(fit.otherwise_only);
   write_file_atomically(out_dir / "fit.json", j.dump(2) + "\n");
-  AdaptiveBundle bundle{conforming, otherwise, {.max_deviation_m = fit.rows[fit.chosen].max_deviation_m}};
+  models.conformity.max_deviation_m = fit.rows[fit.chosen].max_deviation_m;
   std::ostringstream note;
   note << "Adaptive intents, fitted by `intentloop fit-adaptive` on " << dataset.string() << " (fit.json): the tolerance\n"
        << "with the best validation mean mAP, " << fit.rows[fit.chosen].mean_map << ".";
-  save_adaptive_bundle(bundle, out_dir, note.str());
+  save_adaptive_bundle(models, out_dir, note.str());
 }
 
 }  // namespace
 
 AdaptiveFit fit_adaptive(const std::filesystem::path& conforming_model, const std::filesystem::path& otherwise_model,
                          const std::filesystem::path& dataset, const EvalOptions& options, const std::filesystem::path& out_dir) {
+  // Hashed before they are read: a campaign may write a new best meanwhile.
+  const std::string conforming_hash = model_weights_hash(conforming_model), otherwise_hash = model_weights_hash(otherwise_model);
   const IntentMode otherwise_mode = MtrModel::load(otherwise_model).trained_mode();
   EvalOptions o = options;
   o.predictor = conforming_model.string();
@@ -94,7 +97,7 @@ AdaptiveFit fit_adaptive(const std::filesystem::path& conforming_model, const st
   fit.conforming_only = row_of(a, std::nan(""), 1.0);
   fit.otherwise_only = row_of(b, std::nan(""), 0.0);
   std::filesystem::create_directories(out_dir);
-  write_fit(fit, conforming_model, otherwise_model, dataset, out_dir);
+  write_fit(fit, {conforming_model, otherwise_model, {}, conforming_hash, otherwise_hash}, dataset, out_dir);
   return fit;
 }
 

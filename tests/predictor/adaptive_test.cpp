@@ -8,6 +8,7 @@
 
 #include "bridge/sumo/sumo_net.hpp"
 #include "predictor/adaptive/adaptive.hpp"
+#include "predictor/model/mtr.hpp"
 #include "tests/support/nets.hpp"
 
 namespace intentloop {
@@ -98,7 +99,12 @@ TEST_F(Adaptive, EachTargetIsAnsweredByItsPredictorAsIfAlone) {
 }
 
 TEST_F(Adaptive, ABundleNamesTwoModelsAndATolerance) {
-  const std::filesystem::path models = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "results/models";
+  // Copies of two shipped models, so that one can be replaced below.
+  const std::filesystem::path shipped = std::filesystem::path(INTENTLOOP_SOURCE_DIR) / "results/models", models = dir_->path() / "m";
+  for (const char* m : {"dynamic", "mixed"}) {
+    std::filesystem::create_directories(models / m);
+    std::filesystem::copy_file(shipped / m / kModelFileName, models / m / kModelFileName, std::filesystem::copy_options::overwrite_existing);
+  }
   const std::filesystem::path folder = dir_->path() / "bundle";
   const AdaptiveBundle written{models / "dynamic", models / "mixed", {.max_deviation_m = 1.5}};
   save_adaptive_bundle(written, folder, "a test");
@@ -137,6 +143,19 @@ TEST_F(Adaptive, ABundleNamesTwoModelsAndATolerance) {
   EXPECT_NE(missing.find("nothing"), std::string::npos) << missing;
   EXPECT_NE(refused("intentloop-adaptive-1", "intentloop-adaptive-9").find("format"), std::string::npos);
   EXPECT_EQ(refused("max_deviation_m: 1.5", "max_deviation_m: .inf"), "accepted");
+  EXPECT_NE(refused("conforming_hash: \"", "conforming_hash: \"0").find("refit"), std::string::npos);
+  // A model retrained since the fit: the bundle is refused, naming the model.
+  test::write_text(folder, kAdaptiveFileName, good);
+  std::filesystem::copy_file(models / "mixed" / kModelFileName, models / "dynamic" / kModelFileName,
+                             std::filesystem::copy_options::overwrite_existing);
+  try {
+    load_adaptive_bundle(folder);
+    ADD_FAILURE() << "a bundle with other weights was accepted";
+  } catch (const std::runtime_error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("conforming"), std::string::npos) << what;
+    EXPECT_NE(what.find("refit"), std::string::npos) << what;
+  }
 }
 
 }  // namespace

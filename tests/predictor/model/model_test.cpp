@@ -7,6 +7,7 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -161,6 +162,45 @@ TEST_F(Model, ThreadsDoNotChangeAPrediction) {
   const auto one = model.predictor(*ts.generator, IntentMode::mixed, 1)->predict(ts.scene);
   EXPECT_TRUE(same_predictions(one, model.predictor(*ts.generator, IntentMode::mixed, 2)->predict(ts.scene)));
   EXPECT_TRUE(same_predictions(one, model.predictor(*ts.generator, IntentMode::mixed, 3)->predict(ts.scene)));
+}
+
+// The largest differences between two predictions of the same targets: in score, and in position (m).
+std::pair<double, double> worst_differences(const std::vector<TargetPrediction>& a, const std::vector<TargetPrediction>& b) {
+  double score = 0, xy = 0;
+  for (std::size_t t = 0; t < a.size(); ++t) {
+    for (std::size_t m = 0; m < a[t].modes.size(); ++m) {
+      score = std::max(score, std::abs(a[t].modes[m].score - b[t].modes[m].score));
+      for (std::size_t k = 0; k < kFutureSteps; ++k) xy = std::max(xy, (a[t].modes[m].xy[k] - b[t].modes[m].xy[k]).norm());
+    }
+  }
+  return {score, xy};
+}
+
+TEST_F(Model, WithTheSceneAsContextATargetsAnswerDoesNotDependOnItsCoTargets) {
+  // Adaptive intents split a scene's targets over two models; the model crops
+  // the scene around its targets, so without the context the answers change.
+  // With it only float rounding remains (the decoder's batches are smaller).
+  const MtrModel model(tiny(), default_static_intents(), IntentMode::mixed);
+  const TrainingScene& ts = busiest();
+  const auto predictor = model.predictor(*ts.generator, IntentMode::mixed, 1);
+  const auto all = predictor->predict(ts.scene);
+  // The two targets farthest apart, alone: the crop around them leaves most of the scene out.
+  std::size_t first = 0, second = 1;
+  auto at = [&](std::size_t j) { return ts.scene.agents[ts.scene.targets[j]].xy.back(); };
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    for (std::size_t j = i + 1; j < all.size(); ++j) {
+      if ((at(i) - at(j)).norm() > (at(first) - at(second)).norm()) first = i, second = j;
+    }
+  }
+  Scene two = ts.scene;
+  two.targets = {ts.scene.targets[first], ts.scene.targets[second]};
+  const std::vector<TargetPrediction> expected = {all[first], all[second]};
+  const auto [score_cropped, xy_cropped] = worst_differences(expected, predictor->predict(two));
+  two.context = ts.scene.targets;
+  const auto [score, xy] = worst_differences(expected, predictor->predict(two));
+  EXPECT_GT(xy_cropped, 1e-3) << "the crop did not change: the test shows nothing";
+  EXPECT_LT(score, 1e-6) << "cropped: " << score_cropped;
+  EXPECT_LT(xy, 1e-4) << "cropped: " << xy_cropped;
 }
 
 TEST_F(Model, ASmallModelOverfitsOneSceneOf32Targets) {
