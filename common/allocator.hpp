@@ -41,12 +41,16 @@ inline void share_one_malloc_arena() {
   std::call_once(once, [] { mallopt(M_ARENA_MAX, 1); });
 }
 
+/// Linux 6.1's MADV_COLLAPSE, which glibc 2.36's headers do not name yet; an
+/// older kernel refuses it, and nothing changes but the speed.
+constexpr int kMadvCollapse = 25;
+
 /// For a command that builds one large structure and exits (`map info`): on
 /// this VM its time goes to first touches of fresh 4 KiB pages (Berlin: 9,300
-/// faults for 39 MB). Grows the heap by `bytes` at once and asks for
-/// transparent huge pages on it (THP is "madvise" on Debian), so the same
-/// memory comes in a few 2 MiB faults. A hint: if the kernel says no, nothing
-/// changes but the speed.
+/// faults for 39 MB, ~8 us each). Grows the heap by `bytes` at once and asks
+/// for transparent huge pages on it (THP is "madvise" on Debian), so the same
+/// memory comes in a few 2 MiB faults. A hint: if the kernel says no (or a
+/// sanitizer's malloc does not use the heap), nothing changes but the speed.
 inline void prefer_huge_pages(std::size_t bytes) {
   keep_freed_memory();
   mallopt(M_TOP_PAD, static_cast<int>(bytes));
@@ -54,10 +58,24 @@ inline void prefer_huge_pages(std::size_t bytes) {
   void* block = std::malloc(bytes / 4);
   if (block == nullptr) return;
   constexpr std::uintptr_t kHuge = 2u << 20;
-  const auto from = (reinterpret_cast<std::uintptr_t>(block) + kHuge - 1) & ~(kHuge - 1);
+  const auto begin = reinterpret_cast<std::uintptr_t>(block);
+  const auto from = (begin + kHuge - 1) & ~(kHuge - 1);
   const auto to = reinterpret_cast<std::uintptr_t>(sbrk(0)) & ~(kHuge - 1);
-  if (to > from) madvise(reinterpret_cast<void*>(from), to - from, MADV_HUGEPAGE);
+  if (to > from) {
+    madvise(reinterpret_cast<void*>(from), to - from, MADV_HUGEPAGE);
+    // malloc wrote its next header just past `block`, before the advice, in a
+    // 4 KiB page: the 2 MiB around it would come in 511 more small faults.
+    const auto header = (begin + bytes / 4) & ~(kHuge - 1);
+    if (header >= from && header + kHuge <= to) madvise(reinterpret_cast<void*>(header), kHuge, kMadvCollapse);
+  }
   std::free(block);  // stays in the heap: the trim threshold keeps it
+  // The next blocks would start where `block` did, below the first huge page:
+  // up to 2 MiB of small faults (~4 ms, most of what is left). A block over
+  // that gap, never touched nor freed, makes them start at the huge pages.
+  constexpr std::uintptr_t kChunkHeader = 16;  // glibc's, before each block
+  if (to > from && from - begin > 4 * kChunkHeader) {
+    [[maybe_unused]] static void* const gap = std::malloc(from - begin - kChunkHeader);
+  }
   mallopt(M_TOP_PAD, 128 * 1024);  // glibc's default again
 }
 

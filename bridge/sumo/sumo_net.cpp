@@ -9,6 +9,9 @@
 #include <charconv>
 #include <cstring>
 #include <fstream>
+#include <functional>
+#include <memory>
+#include <span>
 #include <sstream>
 #include <string_view>
 #include <unordered_map>
@@ -43,7 +46,8 @@ class NetReader {
   /// Parses `text`; path_ only names it in errors.
   SumoNet read(std::string text) {
     if (text.empty()) throw MapError(path_.string() + ": net is empty");
-    text_ = std::move(text);
+    given_text_ = std::move(text);
+    text_ = {given_text_.data(), given_text_.size()};
     return parse();
   }
 
@@ -54,9 +58,11 @@ class NetReader {
     if (std::strcmp(net.name(), "net") != 0) {
       fail(net, std::string("not a SUMO network: the root element is <") + net.name() + ">, expected <net>");
     }
-    read_lanes(net);
-    read_connections(net);
-    read_junctions(net);
+    sort_elements(net);
+    read_lanes();
+    read_connections();
+    read_junctions();
+    release_text();
     bool has_vehicle_lane = std::any_of(specs_.begin(), specs_.end(),
                                         [](const LaneSpec& s) { return s.permitted.contains(AgentClass::vehicle); });
     if (!has_vehicle_lane) {
@@ -67,6 +73,24 @@ class NetReader {
     return SumoNet{path_, std::move(graph), std::move(connections_), std::move(junction_shapes_)};
   }
 
+  // Everything the graph needs is copied out of the text by now. Freed before
+  // the graph is built, the text's and the DOM's memory (Berlin: 15 MB) holds
+  // its nodes, instead of fresh pages the kernel must zero: what a city net's
+  // conversion mostly waits for.
+  void release_text() {
+    lanes_of_edge_ = {};  // their keys point into the text
+    allowed_ = {};
+    disallowed_ = {};
+    neigh_nodes_ = {};
+    edge_elements_ = {};
+    junction_elements_ = {};
+    connection_elements_ = {};
+    doc_.reset();
+    owned_text_.reset();
+    given_text_ = {};
+    text_ = {};
+  }
+
   [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) {
     std::ostringstream out;
     out << path_.string();
@@ -75,7 +99,8 @@ class NetReader {
     throw MapError(out.str());
   }
 
-  int line_of(const pugi::xml_node& node) const { return line_at(text_, node.offset_debug()); }
+  int line_of(const pugi::xml_node& node) const { return line_at(text(), node.offset_debug()); }
+  std::string_view text() const { return {text_.data(), text_.size()}; }
 
   void load_text() {
     std::error_code ec;
@@ -84,60 +109,117 @@ class NetReader {
     if (!in) throw MapError(path_.string() + ": cannot open net file: " + std::strerror(errno));
     const auto size = static_cast<std::size_t>(in.tellg());
     if (size == 0) throw MapError(path_.string() + ": net file is empty");
-    text_.resize(size);
+    // Uninitialised: std::string's resize would write 5 MB of zeros (city
+    // nets) only for the read to overwrite them.
+    owned_text_.reset(new char[size]);
     in.seekg(0);
-    if (!in.read(text_.data(), static_cast<std::streamsize>(size))) {
+    if (!in.read(owned_text_.get(), static_cast<std::streamsize>(size))) {
       throw MapError(path_.string() + ": cannot read net file: " + std::strerror(errno));
     }
+    text_ = {owned_text_.get(), size};
   }
 
   void parse_xml() {
     const pugi::xml_parse_result result =
         doc_.load_buffer_inplace(text_.data(), text_.size(), kParseFlags, pugi::encoding_utf8);
     if (!result) {
-      throw MapError(path_.string() + ":" + std::to_string(line_at(text_, result.offset)) +
+      throw MapError(path_.string() + ":" + std::to_string(line_at(text(), result.offset)) +
                      ": malformed XML: " + result.description());
     }
   }
 
+  // A bound for parsing a value: parsed in place, every value ends in a NUL
+  // inside the text, which stops a number as any other character does, so
+  // the text's end serves and the value need not be measured first.
+  const char* value_end(const char* value) const {
+    const char* text_end = text_.data() + text_.size();
+    const std::less<const char*> before;  // a total order for any two pointers
+    if (!before(value, text_.data()) && before(value, text_end)) return text_end;
+    return value + std::strlen(value);  // pugixml's "" for a missing value
+  }
+
+  // What an error names ("lane 'a_0'"), spelled out only on an error: making
+  // the string for every lane was a measurable part of reading a city net.
+  struct Owner {
+    const char* before;
+    std::string_view id;
+    const char* after;
+    std::string str() const { return before + std::string(id) + after; }
+  };
+
   double number(const pugi::xml_node& node, const pugi::xml_attribute& attr, const char* attribute,
-                const std::string& owner, bool required, double fallback) {
+                const Owner& owner, bool required, double fallback) {
     if (!attr) {
-      if (required) fail(node, owner + " has no '" + attribute + "' attribute");
+      if (required) fail(node, owner.str() + " has no '" + attribute + "' attribute");
       return fallback;
     }
     const char* text = attr.value();
     double value = 0.0;
-    const auto [end, ec] = std::from_chars(text, text + std::strlen(text), value);
+    const auto [end, ec] = std::from_chars(text, value_end(text), value);
     if (ec != std::errc() || *end != '\0' || !std::isfinite(value)) {
-      fail(node, owner + " has a bad '" + attribute + "' value '" + text + "'");
+      fail(node, owner.str() + " has a bad '" + attribute + "' value '" + text + "'");
     }
     return value;
   }
 
+  // A lane's permissions, parsed once per distinct list: a city net's lanes
+  // share a handful of long allow/disallow lists.
+  VClassSet permissions(const char* allow, const char* disallow) {
+    auto cached = [](auto& sets, const char* list, auto parse) {
+      auto [it, fresh] = sets.try_emplace(std::string_view(list));
+      if (fresh) it->second = parse();
+      return it->second;
+    };
+    if (allow != nullptr) return cached(allowed_, allow, [&] { return vclasses_from_permissions(allow, nullptr); });
+    if (disallow == nullptr) return VClassSet::all();
+    return cached(disallowed_, disallow, [&] { return vclasses_from_permissions(nullptr, disallow); });
+  }
+
   std::vector<Eigen::Vector2d> parse_shape(const pugi::xml_node& node, const pugi::xml_attribute& attr,
-                                           const std::string& owner) {
-    if (!attr) fail(node, owner + " has no 'shape' attribute");
+                                           const Owner& owner) {
+    if (!attr) fail(node, owner.str() + " has no 'shape' attribute");
     std::vector<Eigen::Vector2d> points;
     const char* p = attr.value();
-    const char* end = p + std::strlen(p);
-    while (p < end) {
-      while (p < end && *p == ' ') ++p;
-      if (p >= end) break;
+    const char* end = value_end(p);
+    while (*p != '\0') {
+      while (*p == ' ') ++p;
+      if (*p == '\0') break;
       double xyz[3] = {0, 0, 0};
       int dims = 0;
       while (dims < 3) {
         const auto [next, ec] = std::from_chars(p, end, xyz[dims]);
-        if (ec != std::errc()) fail(node, owner + " has a malformed shape near '" + std::string(p, std::min<std::size_t>(20, static_cast<std::size_t>(end - p))) + "'");
+        if (ec != std::errc()) fail(node, owner.str() + " has a malformed shape near '" + std::string(p, strnlen(p, 20)) + "'");
         ++dims;
         p = next;
-        if (p < end && *p == ',') ++p;
+        if (*p == ',') ++p;
         else break;
       }
-      if (dims < 2) fail(node, owner + " has a shape point with fewer than two coordinates");
+      if (dims < 2) fail(node, owner.str() + " has a shape point with fewer than two coordinates");
       points.emplace_back(xyz[0], xyz[1]);
     }
     return points;
+  }
+
+  // One pass over <net>'s children sorts out the elements read and sizes the
+  // tables: growing them lane by lane moved every spec several times and
+  // touched twice the memory.
+  void sort_elements(const pugi::xml_node& net) {
+    std::size_t lanes = 0;
+    for (pugi::xml_node child = net.first_child(); child; child = child.next_sibling()) {
+      const std::string_view name = child.name();
+      if (name == "connection") {
+        connection_elements_.push_back(child);
+      } else if (name == "junction") {
+        junction_elements_.push_back(child);
+      } else if (name == "edge") {
+        edge_elements_.push_back(child);
+        for (pugi::xml_node lane = child.child("lane"); lane; lane = lane.next_sibling("lane")) ++lanes;
+      }
+    }
+    specs_.reserve(lanes);
+    lanes_of_edge_.reserve(edge_elements_.size());
+    successor_links_.reserve(connection_elements_.size());
+    connections_.reserve(connection_elements_.size());
   }
 
   static LaneFunction edge_function(std::string_view name, bool& ok) {
@@ -150,9 +232,9 @@ class NetReader {
     return LaneFunction::normal;
   }
 
-  void read_lanes(const pugi::xml_node& net) {
+  void read_lanes() {
     std::vector<std::pair<LaneId, std::string>> neighbours;  // lane -> <neigh lane=...>
-    for (pugi::xml_node edge = net.child("edge"); edge; edge = edge.next_sibling("edge")) {
+    for (const pugi::xml_node& edge : edge_elements_) {
       const std::string edge_id = edge.attribute("id").value();
       if (edge_id.empty()) fail(edge, "<edge> without an 'id'");
       bool ok = true;
@@ -180,39 +262,39 @@ class NetReader {
           else if (name == "shape") shape_attr = a;
           else if (name == "allow") allow = a.value();
           else if (name == "disallow") disallow = a.value();
-          else if (name == "changeLeft") spec.change_left_vclasses = vclasses_from_permissions(a.value(), nullptr);
-          else if (name == "changeRight") spec.change_right_vclasses = vclasses_from_permissions(a.value(), nullptr);
+          else if (name == "changeLeft") spec.change_left_vclasses = permissions(a.value(), nullptr);
+          else if (name == "changeRight") spec.change_right_vclasses = permissions(a.value(), nullptr);
         }
         spec.id = id_attr.value();
         if (spec.id.empty()) fail(lane, "a <lane> of edge '" + edge_id + "' has no 'id'");
-        const std::string owner = "lane '" + spec.id + "'";
+        const Owner owner{"lane '", spec.id, "'"};
         spec.edge_id = edge_id;
         spec.function = function;
         const double index = number(lane, index_attr, "index", owner, true, 0);
         // A lane's index on its edge; anything else (fuzz_net found 8.9e61) is not one, and
         // converting it to int would be undefined.
         if (!(index >= 0.0 && index <= kMaxLaneIndex && index == std::floor(index))) {
-          fail(lane, owner + " has index '" + std::string(index_attr.value()) + "', not a lane index (0 to " +
+          fail(lane, owner.str() + " has index '" + std::string(index_attr.value()) + "', not a lane index (0 to " +
                          std::to_string(kMaxLaneIndex) + ")");
         }
         spec.index = static_cast<int>(index);
         spec.speed_limit_mps = number(lane, speed_attr, "speed", owner, true, 0);
         spec.length_m = number(lane, length_attr, "length", owner, true, 0);
         spec.width_m = number(lane, width_attr, "width", owner, false, 3.2);  // SUMO's default lane width
-        if (!(spec.width_m > 0.0)) fail(lane, owner + " has a non-positive width " + width_attr.value());
-        if (spec.speed_limit_mps < 0.0) fail(lane, owner + " has a negative speed " + speed_attr.value());
+        if (!(spec.width_m > 0.0)) fail(lane, owner.str() + " has a non-positive width " + width_attr.value());
+        if (spec.speed_limit_mps < 0.0) fail(lane, owner.str() + " has a negative speed " + speed_attr.value());
         spec.shape = parse_shape(lane, shape_attr, owner);
         if (spec.shape.size() < 2) {
-          fail(lane, owner + " has a shape of " + std::to_string(spec.shape.size()) + " point(s); a lane needs at least 2");
+          fail(lane, owner.str() + " has a shape of " + std::to_string(spec.shape.size()) + " point(s); a lane needs at least 2");
         }
         if (function != LaneFunction::internal &&
             std::all_of(spec.shape.begin(), spec.shape.end(), [&](const Eigen::Vector2d& p) { return p == spec.shape[0]; })) {
-          fail(lane, owner + " has a shape of length zero");
+          fail(lane, owner.str() + " has a shape of length zero");
         }
-        spec.vclasses = vclasses_from_permissions(allow, disallow);
+        spec.vclasses = permissions(allow, disallow);
         spec.permitted = spec.vclasses->agent_classes();
         const auto id = static_cast<LaneId>(specs_.size());
-        if (spec.index < 0) fail(lane, owner + " has a negative index");
+        if (spec.index < 0) fail(lane, owner.str() + " has a negative index");
         ++edge_lanes.count;
         for (pugi::xml_node neigh = lane.child("neigh"); neigh; neigh = neigh.next_sibling("neigh")) {
           neighbours.emplace_back(id, neigh.attribute("lane").value());
@@ -262,18 +344,18 @@ class NetReader {
     return lane;
   }
 
-  void read_junctions(const pugi::xml_node& net) {
-    for (pugi::xml_node j = net.child("junction"); j; j = j.next_sibling("junction")) {
+  void read_junctions() {
+    for (const pugi::xml_node& j : junction_elements_) {
       const std::string_view type = j.attribute("type").value();
       const pugi::xml_attribute shape = j.attribute("shape");
       if (type == "internal" || type == "dead_end" || !shape) continue;
-      std::vector<Eigen::Vector2d> outline = parse_shape(j, shape, std::string("<junction id=\"") + j.attribute("id").value() + "\">");
+      std::vector<Eigen::Vector2d> outline = parse_shape(j, shape, Owner{"<junction id=\"", j.attribute("id").value(), "\">"});
       if (outline.size() >= 3) junction_shapes_.push_back(std::move(outline));
     }
   }
 
-  void read_connections(const pugi::xml_node& net) {
-    for (pugi::xml_node conn = net.child("connection"); conn; conn = conn.next_sibling("connection")) {
+  void read_connections() {
+    for (const pugi::xml_node& conn : connection_elements_) {
       SumoConnection c;
       pugi::xml_attribute from, to, from_lane, to_lane, via_attr, dir_attr, tl_attr, link_attr, state_attr;
       for (pugi::xml_attribute a = conn.first_attribute(); a; a = a.next_attribute()) {
@@ -308,7 +390,9 @@ class NetReader {
 
   std::filesystem::path path_;
   LaneGraphOptions options_;
-  std::string text_;
+  std::unique_ptr<char[]> owned_text_;  // the file read() parses, or
+  std::string given_text_;              // the text parse_sumo_net was given;
+  std::span<char> text_;                // either, parsed in place
   pugi::xml_document doc_;
   std::vector<LaneSpec> specs_;
   struct EdgeLanes {
@@ -316,9 +400,11 @@ class NetReader {
     std::uint32_t count = 0;
   };
   std::unordered_map<std::string_view, EdgeLanes> lanes_of_edge_;
+  std::unordered_map<std::string_view, VClassSet> allowed_, disallowed_;  // by the list's text
   std::vector<LaneLink> successor_links_;
   std::vector<LaneLink> opposite_links_;
   std::vector<pugi::xml_node> neigh_nodes_;
+  std::vector<pugi::xml_node> edge_elements_, junction_elements_, connection_elements_;
   std::vector<SumoConnection> connections_;
   std::vector<std::vector<Eigen::Vector2d>> junction_shapes_;
 };

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <numbers>
 #include <sstream>
+#include <string_view>
 #include <unordered_map>
 
 #include "common/math_util.hpp"
@@ -251,7 +252,9 @@ void LaneGraph::add_links(const std::vector<LaneLink>& successor_links, const st
 // Neighbours: lanes of the same edge one index apart. Specs are grouped by edge
 // through the id map so that input order does not matter.
 void LaneGraph::add_lane_changes(const std::vector<LaneSpec>& specs) {
-  std::unordered_map<std::string, std::vector<LaneId>> lanes_by_edge;
+  // Keys view the lanes' own edge ids (lanes_ is not resized here): no copies.
+  std::unordered_map<std::string_view, std::vector<LaneId>> lanes_by_edge;
+  lanes_by_edge.reserve(lanes_.size());
   for (LaneId id = 0; id < lanes_.size(); ++id) lanes_by_edge[lanes_[id].edge_id].push_back(id);
   for (auto& [edge, ids] : lanes_by_edge) {
     for (LaneId a : ids) {
