@@ -130,7 +130,7 @@ double history_road_graph_deviation_m(const IntentGenerator& generator, const Ag
 
 bool conforms_to_road_graph(const IntentGenerator& generator, const AgentHistory& agent, const ConformityParams& params) {
   const double deviation_m = history_road_graph_deviation_m(generator, agent, params.history_s);
-  return std::isfinite(deviation_m) && deviation_m <= params.max_deviation_m;
+  return deviation_conforms(deviation_m, params.max_deviation_m);
 }
 
 std::unique_ptr<Predictor> make_adaptive(std::unique_ptr<Predictor> conforming, std::unique_ptr<Predictor> otherwise,

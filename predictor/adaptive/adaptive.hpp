@@ -12,6 +12,7 @@
 // leaving the lanes, a wrong-way or U-turn start all move it off that graph.
 // The tolerance is fitted on validation data (`intentloop fit-adaptive`).
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -35,7 +36,14 @@ struct ConformityParams {
 /// end of that second has no lane association (the generator's rules).
 double history_road_graph_deviation_m(const IntentGenerator& generator, const AgentHistory& agent, double history_s = 1.0);
 
-/// Whether the dynamic predictor answers for `agent`: a finite deviation within the tolerance.
+/// The rule itself, for a deviation already measured: finite and within the
+/// tolerance. fit-adaptive scores candidate tolerances with it, so the fit and
+/// a run cannot disagree.
+inline bool deviation_conforms(double deviation_m, double max_deviation_m) {
+  return std::isfinite(deviation_m) && deviation_m <= max_deviation_m;
+}
+
+/// Whether the dynamic predictor answers for `agent`: deviation_conforms of its history's deviation.
 bool conforms_to_road_graph(const IntentGenerator& generator, const AgentHistory& agent, const ConformityParams& params);
 
 /// Each target to `conforming` or `otherwise`; the outputs say

@@ -89,7 +89,7 @@ AdaptiveFit fit_adaptive(const std::filesystem::path& conforming_model, const st
   for (const double tolerance : kAdaptiveTolerances_m) {
     std::vector<bool> use_a(deviation.size());
     std::size_t conforming = 0;
-    for (std::size_t i = 0; i < deviation.size(); ++i) conforming += (use_a[i] = std::isfinite(deviation[i]) && deviation[i] <= tolerance);
+    for (std::size_t i = 0; i < deviation.size(); ++i) conforming += (use_a[i] = deviation_conforms(deviation[i], tolerance));
     const double share = fit.vehicle_samples > 0 ? static_cast<double>(conforming) / static_cast<double>(fit.vehicle_samples) : 0.0;
     fit.rows.push_back(row_of(compose(a, b, use_a), tolerance, share));
     if (fit.rows.back().mean_map > fit.rows[fit.chosen].mean_map) fit.chosen = fit.rows.size() - 1;
