@@ -274,44 +274,23 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
   return in;
 }
 
-SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
-                               const MtrModelConfig& c, bool crop, const std::vector<AgentFuture>* futures) {
-  if (targets.empty()) throw std::invalid_argument("build_scene_inputs: no targets");
-  SceneInputs in;
-  in.targets = static_cast<int>(targets.size());
-  in.points_per_polyline = c.map_points_per_polyline;
-  in.neighbours = c.encoder_neighbours;
-  in.target_agents = c.target_agents;
-  in.target_polylines = c.target_polylines;
-  for (std::size_t t : targets) {
+namespace {
+
+// The frame and a token start at an agent's state at t: it must be there.
+void check_present(const Scene& scene, const std::vector<std::size_t>& agents, const char* role) {
+  for (std::size_t t : agents) {
     const AgentHistory& a = scene.agents.at(t);
     if (!a.valid[kHistorySteps - 1] || !a.xy.back().allFinite()) {
-      throw std::invalid_argument("build_scene_inputs: target '" + a.id + "' has no valid, finite state at t");
+      throw std::invalid_argument(std::string("build_scene_inputs: ") + role + " '" + a.id + "' has no valid, finite state at t");
     }
   }
-  // The frame, the crop and the map come from the scene's context (default:
-  // the targets), so that a target's inputs do not depend on its co-targets.
-  const std::vector<std::size_t>& around = scene.context.empty() ? targets : scene.context;
-  std::vector<Eigen::Vector2d> target_xy;
-  for (std::size_t t : around) {
-    const AgentHistory& a = scene.agents.at(t);
-    if (!a.valid[kHistorySteps - 1] || !a.xy.back().allFinite()) {
-      throw std::invalid_argument("build_scene_inputs: context agent '" + a.id + "' has no valid, finite state at t");
-    }
-    target_xy.push_back(a.xy.back());
-    in.origin += a.xy.back();
-  }
-  in.origin /= static_cast<double>(around.size());
+}
 
-  in.scene_agent = agent_tokens(scene, targets, around, c.agent_radius_m, crop);
-  in.agents = static_cast<int>(in.scene_agent.size());
-  const std::vector<std::uint32_t> polys = map.near(target_xy, c.map_radius_m);
-  in.polylines = static_cast<int>(polys.size());
-
-  const std::size_t H = kHistorySteps, L = static_cast<std::size_t>(in.points_per_polyline);
+// The agents' tokens: each history in the scene frame, and its pose at t.
+std::vector<std::int64_t> write_agent_tokens(const Scene& scene, const MtrModelConfig& c, SceneInputs& in) {
+  const std::size_t H = kHistorySteps;
   in.agent_points.assign(in.scene_agent.size() * H * kAgentFeatures, 0.0f);
   in.agent_valid.assign(in.scene_agent.size() * H, 0);
-  in.token_pose.reserve(3 * static_cast<std::size_t>(in.tokens()));
   std::vector<std::int64_t> token_of_agent(scene.agents.size(), -1);
   for (std::size_t i = 0; i < in.scene_agent.size(); ++i) {
     const AgentHistory& a = scene.agents[in.scene_agent[i]];
@@ -320,6 +299,13 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
     const Eigen::Vector2d p = a.xy.back() - in.origin;
     in.token_pose.insert(in.token_pose.end(), {float(p.x()), float(p.y()), float(a.heading_rad.back())});
   }
+  return token_of_agent;
+}
+
+// The map's tokens: the polylines `polys`, with their lanes' signals, and their poses.
+void write_map_tokens(const MapPolylines& map, const Scene& scene, const std::vector<std::uint32_t>& polys,
+                      const MtrModelConfig& c, SceneInputs& in) {
+  const std::size_t L = static_cast<std::size_t>(in.points_per_polyline);
   const auto signals = signal_flags(scene);
   in.map_points.assign(polys.size() * L * kMapFeatures, 0.0f);
   in.map_valid.assign(polys.size() * L, 0);
@@ -331,31 +317,60 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
     const Eigen::Vector2d q = p.centre - in.origin;
     in.token_pose.insert(in.token_pose.end(), {float(q.x()), float(q.y()), float(p.heading_rad)});
   }
+}
+
+// Training only: the ground-truth futures of the targets and of every agent token.
+void write_futures(const Scene& scene, const std::vector<std::size_t>& targets, const std::vector<AgentFuture>& futures,
+                   SceneInputs& in) {
+  auto write = [&](const std::vector<std::size_t>& agents, std::vector<float>& out, std::vector<std::uint8_t>& valid) {
+    out.assign(agents.size() * kFutureSteps * kFutureFeatures, 0.0f);
+    valid.assign(agents.size() * kFutureSteps, 0);
+    for (std::size_t i = 0; i < agents.size(); ++i) {
+      const AgentHistory& a = scene.agents[agents[i]];
+      write_future(futures.at(agents[i]), a.xy.back(), a.heading_rad.back(), &out[i * kFutureSteps * kFutureFeatures],
+                   &valid[i * kFutureSteps]);
+    }
+  };
+  write(targets, in.target_future, in.target_future_valid);
+  write(in.scene_agent, in.agent_future, in.agent_future_valid);
+}
+
+}  // namespace
+
+SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, const std::vector<std::size_t>& targets,
+                               const MtrModelConfig& c, bool crop, const std::vector<AgentFuture>* futures) {
+  if (targets.empty()) throw std::invalid_argument("build_scene_inputs: no targets");
+  SceneInputs in;
+  in.targets = static_cast<int>(targets.size());
+  in.points_per_polyline = c.map_points_per_polyline;
+  in.neighbours = c.encoder_neighbours;
+  in.target_agents = c.target_agents;
+  in.target_polylines = c.target_polylines;
+  check_present(scene, targets, "target");
+  // The frame, the crop and the map come from the scene's context (default:
+  // the targets), so that a target's inputs do not depend on its co-targets.
+  const std::vector<std::size_t>& around = scene.context.empty() ? targets : scene.context;
+  check_present(scene, around, "context agent");
+  std::vector<Eigen::Vector2d> around_xy;
+  for (std::size_t t : around) around_xy.push_back(scene.agents[t].xy.back());
+  for (const Eigen::Vector2d& xy : around_xy) in.origin += xy;
+  in.origin /= static_cast<double>(around.size());
+
+  in.scene_agent = agent_tokens(scene, targets, around, c.agent_radius_m, crop);
+  in.agents = static_cast<int>(in.scene_agent.size());
+  const std::vector<std::uint32_t> polys = map.near(around_xy, c.map_radius_m);
+  in.polylines = static_cast<int>(polys.size());
+  in.token_pose.reserve(3 * static_cast<std::size_t>(in.tokens()));
+  const std::vector<std::int64_t> token_of_agent = write_agent_tokens(scene, c, in);
+  write_map_tokens(map, scene, polys, c, in);
   fill_neighbours(in);
 
   for (std::size_t t = 0; t < targets.size(); ++t) {
-    const AgentHistory& a = scene.agents[targets[t]];
     in.target_token.push_back(token_of_agent[targets[t]]);
-    in.target_speed_mps.push_back(float(a.speed_mps.back()));
+    in.target_speed_mps.push_back(float(scene.agents[targets[t]].speed_mps.back()));
   }
   fill_target_context(in, c);
-
-  if (futures) {
-    in.target_future.assign(targets.size() * kFutureSteps * kFutureFeatures, 0.0f);
-    in.target_future_valid.assign(targets.size() * kFutureSteps, 0);
-    for (std::size_t t = 0; t < targets.size(); ++t) {
-      const AgentHistory& a = scene.agents[targets[t]];
-      write_future(futures->at(targets[t]), a.xy.back(), a.heading_rad.back(), &in.target_future[t * kFutureSteps * kFutureFeatures],
-                   &in.target_future_valid[t * kFutureSteps]);
-    }
-    in.agent_future.assign(in.scene_agent.size() * kFutureSteps * kFutureFeatures, 0.0f);
-    in.agent_future_valid.assign(in.scene_agent.size() * kFutureSteps, 0);
-    for (std::size_t i = 0; i < in.scene_agent.size(); ++i) {
-      const AgentHistory& a = scene.agents[in.scene_agent[i]];
-      write_future(futures->at(in.scene_agent[i]), a.xy.back(), a.heading_rad.back(), &in.agent_future[i * kFutureSteps * kFutureFeatures],
-                   &in.agent_future_valid[i * kFutureSteps]);
-    }
-  }
+  if (futures) write_futures(scene, targets, *futures, in);
   return in;
 }
 

@@ -15,6 +15,10 @@
 namespace intentloop::cli {
 namespace {
 
+std::string model_file_check(const std::string& path) {
+  return is_model_path(path) ? std::string() : "no model file at '" + path + "'";
+}
+
 // fit-adaptive: both models on the validation data once, then every candidate tolerance.
 void register_fit_adaptive_command(CLI::App& app) {
   struct FitArgs {
@@ -24,11 +28,10 @@ void register_fit_adaptive_command(CLI::App& app) {
   };
   auto f = std::make_shared<FitArgs>();
   CLI::App* cmd = app.add_subcommand("fit-adaptive", describe("fit-adaptive"));
-  auto model_check = [](const std::string& p) { return is_model_path(p) ? std::string() : "no model file at '" + p + "'"; };
   cmd->add_option("--dynamic", f->conforming, "The model for targets that follow the road graph, run with dynamic points (trained dynamic)")
-      ->required()->check(model_check);
+      ->required()->check(model_file_check);
   cmd->add_option("--otherwise", f->otherwise, "The model for the rest, run in the mode it was trained in (mixed or static)")
-      ->required()->check(model_check);
+      ->required()->check(model_file_check);
   cmd->add_option("--val", f->dataset, "Validation dataset (.h5), not the test data")->required()->check(CLI::ExistingFile);
   cmd->add_option("-o,--output", f->output, "Folder for the bundle (adaptive.yaml, fit.json); use it as --predictor")->required();
   cmd->add_option("--static", f->static_file, kStaticOptionHelp);
@@ -58,9 +61,7 @@ void register_fit_adaptive_command(CLI::App& app) {
   });
 }
 
-}  // namespace
-
-void register_eval_commands(CLI::App& app) {
+void register_eval_command(CLI::App& app) {
   struct EvalArgs {
     std::string dataset, output, predictor = "intent-kinematic", intents = "mixed", static_file;
     std::vector<std::string> predictions;
@@ -115,7 +116,10 @@ void register_eval_commands(CLI::App& app) {
     run_eval(a->dataset, o, a->output);
     std::printf("wrote %s/metrics.json, samples.csv, report.md%s\n", a->output.c_str(), a->dump ? ", predictions.h5" : "");
   });
+}
 
+// calibrate: a temperature per class, fitted on validation data.
+void register_calibrate_command(CLI::App& app) {
   struct CalibrateArgs {
     std::string model, dataset, output, intents, static_file;
     int threads = 1;
@@ -123,9 +127,7 @@ void register_eval_commands(CLI::App& app) {
   };
   auto c = std::make_shared<CalibrateArgs>();
   CLI::App* calibrate = app.add_subcommand("calibrate", describe("calibrate"));
-  calibrate->add_option("MODEL", c->model, "A trained model (folder or model.pt)")->required()->check([](const std::string& p) {
-    return is_model_path(p) ? std::string() : "no model file at '" + p + "'";
-  });
+  calibrate->add_option("MODEL", c->model, "A trained model (folder or model.pt)")->required()->check(model_file_check);
   calibrate->add_option("--val", c->dataset, "Validation dataset (.h5), not the test data")->required()->check(CLI::ExistingFile);
   calibrate->add_option("-o,--output", c->output, "Folder for the calibrated model (model.pt, config.yaml, calibration.json)")->required();
   calibrate->add_option("--intents", c->intents, "static | dynamic | mixed (default: the mode the model was trained in)")
@@ -151,9 +153,9 @@ void register_eval_commands(CLI::App& app) {
     std::printf("(* too few objects to fit: T stays 1; the 8 s horizon)\nwrote %s/model.pt, config.yaml, calibration.json\n",
                 c->output.c_str());
   });
+}
 
-  register_fit_adaptive_command(app);
-
+void register_report_command(CLI::App& app) {
   struct ReportArgs {
     std::vector<std::string> dirs;
     std::string output;
@@ -175,6 +177,15 @@ void register_eval_commands(CLI::App& app) {
     write_comparison(dirs, r->output);
     std::printf("wrote %s\n", r->output.c_str());
   });
+}
+
+}  // namespace
+
+void register_eval_commands(CLI::App& app) {
+  register_eval_command(app);
+  register_calibrate_command(app);
+  register_fit_adaptive_command(app);
+  register_report_command(app);
 }
 
 }  // namespace intentloop::cli
