@@ -73,15 +73,31 @@ set_target_properties(intentloop-core PROPERTIES
   BUILD_RPATH_USE_ORIGIN ON
   BUILD_RPATH "$ORIGIN/../lib")
 
-add_executable(intentloop cli/front_main.cpp ${INTENTLOOP_CLI_COMMANDS})
-target_link_libraries(intentloop PRIVATE bridge predictor CLI11::CLI11 intentloop_warnings)
-# Only what the front's own objects use is kept (bridge's static archive names SUMO, DDS and HDF5).
-target_link_options(intentloop PRIVATE -Wl,--as-needed)
+add_library(intentloop_front_objects OBJECT cli/front_main.cpp ${INTENTLOOP_CLI_COMMANDS})
+# Linked only for their headers and definitions: an object library links nothing.
+target_link_libraries(intentloop_front_objects PRIVATE bridge predictor CLI11::CLI11 intentloop_warnings)
+target_compile_definitions(intentloop_front_objects PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_executable(intentloop $<TARGET_OBJECTS:intentloop_front_objects>)
 add_dependencies(intentloop intentloop-core)
 # The brief promises build/intentloop.
-set_target_properties(intentloop PROPERTIES
-  RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
-  BUILD_RPATH_USE_ORIGIN ON
-  BUILD_RPATH "$ORIGIN/lib")
-target_compile_definitions(intentloop PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(intentloop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+if(INTENTLOOP_SANITIZE)
+  # ASan needs its shared runtime: the sanitizer build's front stays dynamic.
+  target_link_libraries(intentloop PRIVATE bridge predictor)
+  # Only what the front's own objects use is kept (bridge's archive names SUMO, DDS and HDF5).
+  target_link_options(intentloop PRIVATE -Wl,--as-needed)
+  set_target_properties(intentloop PROPERTIES BUILD_RPATH_USE_ORIGIN ON BUILD_RPATH "$ORIGIN/lib")
+else()
+  # Static (static-pie, so still address-randomised): loading libstdc++ and our
+  # shared libraries took 2.5 of --help's 4 ms and 4 of map info's 23 ms on
+  # Berlin (tests/bench/BENCHMARKS.md). The archive holds the objects the
+  # shared libraries are made of, compiled once; the linker takes from it only
+  # what the front calls (the net reader and the lane graph), so SUMO, DDS and
+  # HDF5 stay out.
+  add_library(intentloop_front_archive STATIC
+    $<TARGET_OBJECTS:bridge> $<TARGET_OBJECTS:predictor> $<TARGET_OBJECTS:common>)
+  find_library(PUGIXML_STATIC_LIBRARY NAMES libpugixml.a REQUIRED)
+  target_link_libraries(intentloop PRIVATE intentloop_front_archive ${PUGIXML_STATIC_LIBRARY})
+  target_link_options(intentloop PRIVATE -static-pie)
+endif()
 target_compile_definitions(sim PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -31,6 +31,8 @@ endfunction()
 
 intentloop_tests(unit_tests unit
   common/parallel_test.cpp
+  common/parse_double_test.cpp
+  common/flat_string_map_test.cpp
   predictor/map/lane_graph_test.cpp
   predictor/intents/kmeans_test.cpp
   predictor/baselines_test.cpp

@@ -16,11 +16,25 @@
 #include <string_view>
 #include <unordered_map>
 
+#include "common/flat_string_map.hpp"
+#include "common/parse_double.hpp"
+
 namespace intentloop {
 namespace {
 
 // Edges with more lanes than this are not roads.
 constexpr int kMaxLaneIndex = 1000;
+
+// Whether NUL-terminated `name` is `literal`: compared inline, a character at a
+// time, stopping at the first difference (so never past name's end); no
+// strlen per attribute, which was a few percent of reading a city net.
+template <std::size_t N>
+bool name_is(const char* name, const char (&literal)[N]) {
+  for (std::size_t i = 0; i < N; ++i) {
+    if (name[i] != literal[i]) return false;
+  }
+  return true;
+}
 
 // 1-based line of a byte offset; only computed on errors.
 int line_at(std::string_view text, std::ptrdiff_t offset) {
@@ -155,7 +169,7 @@ class NetReader {
     }
     const char* text = attr.value();
     double value = 0.0;
-    const auto [end, ec] = std::from_chars(text, value_end(text), value);
+    const auto [end, ec] = parse_double(text, value_end(text), value);
     if (ec != std::errc() || *end != '\0' || !std::isfinite(value)) {
       fail(node, owner.str() + " has a bad '" + attribute + "' value '" + text + "'");
     }
@@ -187,7 +201,7 @@ class NetReader {
       double xyz[3] = {0, 0, 0};
       int dims = 0;
       while (dims < 3) {
-        const auto [next, ec] = std::from_chars(p, end, xyz[dims]);
+        const auto [next, ec] = parse_double(p, end, xyz[dims]);
         if (ec != std::errc()) fail(node, owner.str() + " has a malformed shape near '" + std::string(p, strnlen(p, 20)) + "'");
         ++dims;
         p = next;
@@ -235,16 +249,24 @@ class NetReader {
   void read_lanes() {
     std::vector<std::pair<LaneId, std::string>> neighbours;  // lane -> <neigh lane=...>
     for (const pugi::xml_node& edge : edge_elements_) {
-      const std::string edge_id = edge.attribute("id").value();
+      const char* id_value = nullptr;  // the first of each, as attribute() finds them
+      const char* function_name = nullptr;
+      for (pugi::xml_attribute a = edge.first_attribute(); a; a = a.next_attribute()) {
+        if (id_value == nullptr && name_is(a.name(), "id")) id_value = a.value();
+        else if (function_name == nullptr && name_is(a.name(), "function")) function_name = a.value();
+      }
+      if (id_value == nullptr) id_value = "";
+      if (function_name == nullptr) function_name = "";
+      const std::string edge_id = id_value;
       if (edge_id.empty()) fail(edge, "<edge> without an 'id'");
       bool ok = true;
-      const LaneFunction function = edge_function(edge.attribute("function").value(), ok);
+      const LaneFunction function = edge_function(function_name, ok);
       // Edge ids point into the parsed buffer, which outlives the map.
-      auto [slot, fresh] = lanes_of_edge_.try_emplace(std::string_view(edge.attribute("id").value()),
+      auto [slot, fresh] = lanes_of_edge_.try_emplace(std::string_view(id_value, edge_id.size()),
                                                       EdgeLanes{static_cast<LaneId>(specs_.size()), 0});
       if (!fresh) fail(edge, "edge '" + edge_id + "' is defined twice");
-      EdgeLanes& edge_lanes = slot->second;
-      if (!ok) fail(edge, "edge '" + edge_id + "' has an unknown function '" + edge.attribute("function").value() + "'");
+      EdgeLanes& edge_lanes = *slot;
+      if (!ok) fail(edge, "edge '" + edge_id + "' has an unknown function '" + function_name + "'");
       for (pugi::xml_node lane = edge.child("lane"); lane; lane = lane.next_sibling("lane")) {
         // One pass over the attributes instead of a lookup per name: this loop
         // dominates conversion time on city-sized nets.
@@ -253,17 +275,17 @@ class NetReader {
         const char* disallow = nullptr;
         LaneSpec spec;
         for (pugi::xml_attribute a = lane.first_attribute(); a; a = a.next_attribute()) {
-          const std::string_view name = a.name();
-          if (name == "id") id_attr = a;
-          else if (name == "index") index_attr = a;
-          else if (name == "speed") speed_attr = a;
-          else if (name == "length") length_attr = a;
-          else if (name == "width") width_attr = a;
-          else if (name == "shape") shape_attr = a;
-          else if (name == "allow") allow = a.value();
-          else if (name == "disallow") disallow = a.value();
-          else if (name == "changeLeft") spec.change_left_vclasses = permissions(a.value(), nullptr);
-          else if (name == "changeRight") spec.change_right_vclasses = permissions(a.value(), nullptr);
+          const char* name = a.name();
+          if (name_is(name, "id")) id_attr = a;
+          else if (name_is(name, "index")) index_attr = a;
+          else if (name_is(name, "speed")) speed_attr = a;
+          else if (name_is(name, "length")) length_attr = a;
+          else if (name_is(name, "width")) width_attr = a;
+          else if (name_is(name, "shape")) shape_attr = a;
+          else if (name_is(name, "allow")) allow = a.value();
+          else if (name_is(name, "disallow")) disallow = a.value();
+          else if (name_is(name, "changeLeft")) spec.change_left_vclasses = permissions(a.value(), nullptr);
+          else if (name_is(name, "changeRight")) spec.change_right_vclasses = permissions(a.value(), nullptr);
         }
         spec.id = id_attr.value();
         if (spec.id.empty()) fail(lane, "a <lane> of edge '" + edge_id + "' has no 'id'");
@@ -313,9 +335,9 @@ class NetReader {
   // The lane with `index` on `edge`, or kNoId. An edge's lanes are consecutive in
   // specs_, normally in index order; the scan covers files that list them otherwise.
   LaneId lane_at(std::string_view edge, int index) const {
-    auto it = lanes_of_edge_.find(edge);
-    if (it == lanes_of_edge_.end() || index < 0) return kNoId;
-    const auto [first, count] = it->second;
+    const EdgeLanes* lanes = lanes_of_edge_.find(edge);
+    if (lanes == nullptr || index < 0) return kNoId;
+    const auto [first, count] = *lanes;
     if (static_cast<std::uint32_t>(index) < count && specs_[first + static_cast<LaneId>(index)].index == index) {
       return first + static_cast<LaneId>(index);
     }
@@ -359,16 +381,16 @@ class NetReader {
       SumoConnection c;
       pugi::xml_attribute from, to, from_lane, to_lane, via_attr, dir_attr, tl_attr, link_attr, state_attr;
       for (pugi::xml_attribute a = conn.first_attribute(); a; a = a.next_attribute()) {
-        const std::string_view name = a.name();
-        if (name == "from") from = a;
-        else if (name == "to") to = a;
-        else if (name == "fromLane") from_lane = a;
-        else if (name == "toLane") to_lane = a;
-        else if (name == "via") via_attr = a;
-        else if (name == "dir") dir_attr = a;
-        else if (name == "tl") tl_attr = a;
-        else if (name == "linkIndex") link_attr = a;
-        else if (name == "state") state_attr = a;
+        const char* name = a.name();
+        if (name_is(name, "from")) from = a;
+        else if (name_is(name, "to")) to = a;
+        else if (name_is(name, "fromLane")) from_lane = a;
+        else if (name_is(name, "toLane")) to_lane = a;
+        else if (name_is(name, "via")) via_attr = a;
+        else if (name_is(name, "dir")) dir_attr = a;
+        else if (name_is(name, "tl")) tl_attr = a;
+        else if (name_is(name, "linkIndex")) link_attr = a;
+        else if (name_is(name, "state")) state_attr = a;
       }
       c.from = lane_of(conn, from, from_lane, "from/fromLane");
       c.to = lane_of(conn, to, to_lane, "to/toLane");
@@ -399,7 +421,7 @@ class NetReader {
     LaneId first = 0;
     std::uint32_t count = 0;
   };
-  std::unordered_map<std::string_view, EdgeLanes> lanes_of_edge_;
+  FlatStringMap<EdgeLanes> lanes_of_edge_;
   std::unordered_map<std::string_view, VClassSet> allowed_, disallowed_;  // by the list's text
   std::vector<LaneLink> successor_links_;
   std::vector<LaneLink> opposite_links_;

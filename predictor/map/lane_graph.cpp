@@ -11,6 +11,7 @@
 #include <string_view>
 #include <unordered_map>
 
+#include "common/flat_string_map.hpp"
 #include "common/math_util.hpp"
 
 namespace intentloop {
@@ -99,7 +100,9 @@ struct LaneGraph::SpatialIndex {
     std::unique_ptr<NodeTree> tree;
   };
   ClassTree classes[3];
-  std::unordered_map<std::string, LaneId> lane_by_id;
+  // Keys view the lanes' own ids: lanes_ is reserved before the first lane is
+  // added and never grows after (LaneGraph::add_lane), so they stay put.
+  FlatStringMap<LaneId> lane_by_id;
   // Where a lane change from a node lands, per node and side (left, right):
   // each entry computed on first use. Threads may compute one twice, with the
   // same result.
@@ -206,7 +209,8 @@ void drop_repeated_points(const std::string& source, LaneSpec& spec) {
 }  // namespace
 
 void LaneGraph::add_lane(LaneSpec& spec, LaneId id) {
-  if (!index_->lane_by_id.emplace(spec.id, id).second) throw MapError(where(source_, spec) + " is defined twice");
+  if (index_->lane_by_id.find(spec.id) != nullptr) throw MapError(where(source_, spec) + " is defined twice");
+  if (lanes_.size() == lanes_.capacity()) throw std::logic_error("LaneGraph::add_lane: lanes not reserved");
   check_spec(source_, spec);
   drop_repeated_points(source_, spec);
   Lane lane;
@@ -224,6 +228,7 @@ void LaneGraph::add_lane(LaneSpec& spec, LaneId id) {
   lane.node_count = static_cast<std::uint32_t>(nodes_.size() - lane.first_node);
   lane.shape = std::move(spec.shape);
   lanes_.push_back(std::move(lane));
+  index_->lane_by_id.try_emplace(lanes_.back().id, id);
   if (nodes_.size() >= kNoId) throw MapError(source_ + ": too many lane nodes");
 }
 
@@ -288,9 +293,9 @@ void LaneGraph::compute_extent() {
 }
 
 std::optional<LaneId> LaneGraph::find_lane(const std::string& id) const {
-  auto it = index_->lane_by_id.find(id);
-  if (it == index_->lane_by_id.end()) return std::nullopt;
-  return it->second;
+  const LaneId* lane = index_->lane_by_id.find(id);
+  if (lane == nullptr) return std::nullopt;
+  return *lane;
 }
 
 NodeId LaneGraph::node_at(LaneId lane_id, double arc_length_m) const {
