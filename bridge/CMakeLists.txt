@@ -19,6 +19,7 @@ target_link_libraries(womd_proto PUBLIC protobuf::libprotobuf)
 
 add_library(bridge
   sumo/sumo_net.cpp
+  sumo/xml_scanner.cpp
   sumo/process.cpp
   sumo/sumo_session.cpp
   sumo/libsumo_session.cpp
@@ -56,6 +57,7 @@ pybind11_add_module(intentloop_module MODULE
   python/module.cpp
   ${PROJECT_SOURCE_DIR}/predictor/python/scene_arrays.cpp
   sumo/sumo_net.cpp
+  sumo/xml_scanner.cpp
   data/dataset.cpp
   data/state_tracks.cpp
   data/violation_label.cpp

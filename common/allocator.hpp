@@ -45,6 +45,39 @@ inline void share_one_malloc_arena() {
 /// older kernel refuses it, and nothing changes but the speed.
 constexpr int kMadvCollapse = 25;
 
+namespace detail {
+
+// Grows the heap by a block of bytes / 4 (and the pad M_TOP_PAD asks for),
+// advises huge pages on it, and frees the block into the heap's top.
+inline void grow_heap_in_huge_pages(std::size_t bytes) {
+  // From the heap (below the mmap threshold): it grows by the block and the pad.
+  void* block = std::malloc(bytes / 4);
+  if (block == nullptr) return;
+  constexpr std::uintptr_t kHuge = 2u << 20;
+  const auto begin = reinterpret_cast<std::uintptr_t>(block);
+  const auto from = (begin + kHuge - 1) & ~(kHuge - 1);
+  const auto to = reinterpret_cast<std::uintptr_t>(sbrk(0)) & ~(kHuge - 1);
+  if (to <= from) {  // not a whole huge page: nothing to advise
+    std::free(block);
+    return;
+  }
+  madvise(reinterpret_cast<void*>(from), to - from, MADV_HUGEPAGE);
+  // malloc wrote its next header just past `block`, before the advice, in a
+  // 4 KiB page: the 2 MiB around it would come in 511 more small faults.
+  const auto header = (begin + bytes / 4) & ~(kHuge - 1);
+  if (header >= from && header + kHuge <= to) madvise(reinterpret_cast<void*>(header), kHuge, kMadvCollapse);
+  std::free(block);  // stays in the heap: the trim threshold keeps it
+  // The next blocks would start where `block` did, below the first huge page:
+  // up to 2 MiB of small faults (~4 ms, most of what is left). A block over
+  // that gap, never touched nor freed, makes them start at the huge pages.
+  constexpr std::uintptr_t kChunkHeader = 16;  // glibc's, before each block
+  if (from - begin > 4 * kChunkHeader) {
+    [[maybe_unused]] static void* const gap = std::malloc(from - begin - kChunkHeader);
+  }
+}
+
+}  // namespace detail
+
 /// For a command that builds one large structure and exits (`map info`): on
 /// this VM its time goes to first touches of fresh 4 KiB pages (Berlin: 9,300
 /// faults for 39 MB, ~8 us each). Grows the heap by `bytes` at once and asks
@@ -54,28 +87,7 @@ constexpr int kMadvCollapse = 25;
 inline void prefer_huge_pages(std::size_t bytes) {
   keep_freed_memory();
   mallopt(M_TOP_PAD, static_cast<int>(bytes));
-  // From the heap (below the mmap threshold): it grows by the block and the pad.
-  void* block = std::malloc(bytes / 4);
-  if (block == nullptr) return;
-  constexpr std::uintptr_t kHuge = 2u << 20;
-  const auto begin = reinterpret_cast<std::uintptr_t>(block);
-  const auto from = (begin + kHuge - 1) & ~(kHuge - 1);
-  const auto to = reinterpret_cast<std::uintptr_t>(sbrk(0)) & ~(kHuge - 1);
-  if (to > from) {
-    madvise(reinterpret_cast<void*>(from), to - from, MADV_HUGEPAGE);
-    // malloc wrote its next header just past `block`, before the advice, in a
-    // 4 KiB page: the 2 MiB around it would come in 511 more small faults.
-    const auto header = (begin + bytes / 4) & ~(kHuge - 1);
-    if (header >= from && header + kHuge <= to) madvise(reinterpret_cast<void*>(header), kHuge, kMadvCollapse);
-  }
-  std::free(block);  // stays in the heap: the trim threshold keeps it
-  // The next blocks would start where `block` did, below the first huge page:
-  // up to 2 MiB of small faults (~4 ms, most of what is left). A block over
-  // that gap, never touched nor freed, makes them start at the huge pages.
-  constexpr std::uintptr_t kChunkHeader = 16;  // glibc's, before each block
-  if (to > from && from - begin > 4 * kChunkHeader) {
-    [[maybe_unused]] static void* const gap = std::malloc(from - begin - kChunkHeader);
-  }
+  detail::grow_heap_in_huge_pages(bytes);
   mallopt(M_TOP_PAD, 128 * 1024);  // glibc's default again
 }
 

@@ -96,8 +96,7 @@ else()
   # HDF5 stay out.
   add_library(intentloop_front_archive STATIC
     $<TARGET_OBJECTS:bridge> $<TARGET_OBJECTS:predictor> $<TARGET_OBJECTS:common>)
-  find_library(PUGIXML_STATIC_LIBRARY NAMES libpugixml.a REQUIRED)
-  target_link_libraries(intentloop PRIVATE intentloop_front_archive ${PUGIXML_STATIC_LIBRARY})
+  target_link_libraries(intentloop PRIVATE intentloop_front_archive)
   target_link_options(intentloop PRIVATE -static-pie)
 endif()
 target_compile_definitions(sim PRIVATE INTENTLOOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -40,6 +40,7 @@ intentloop_tests(unit_tests unit
   bridge/metrics/calibration_test.cpp
   bridge/sumo/body_follower_test.cpp
   bridge/sumo/heading_test.cpp
+  bridge/sumo/xml_scanner_test.cpp
   bridge/data/state_tracks_test.cpp
   bridge/data/sample_cutter_test.cpp
   sim/scenario/scenario_test.cpp

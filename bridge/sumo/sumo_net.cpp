@@ -1,13 +1,12 @@
 #include "bridge/sumo/sumo_net.hpp"
 
-#include <pugixml.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <array>
 #include <cerrno>
 #include <charconv>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <functional>
 #include <memory>
@@ -18,6 +17,7 @@
 
 #include "common/flat_string_map.hpp"
 #include "common/parse_double.hpp"
+#include "bridge/sumo/xml_scanner.hpp"
 
 namespace intentloop {
 namespace {
@@ -43,10 +43,6 @@ int line_at(std::string_view text, std::ptrdiff_t offset) {
   return 1 + static_cast<int>(std::count(text.begin(), end, '\n'));
 }
 
-// Entities are decoded (ids may carry them); line-ending and attribute-whitespace
-// normalisation are skipped: SUMO writes neither, and they cost a pass over 5 MB.
-constexpr unsigned kParseFlags = pugi::parse_escapes | pugi::parse_cdata;
-
 class NetReader {
  public:
   NetReader(std::filesystem::path path, LaneGraphOptions options) : path_(std::move(path)), options_(options) {}
@@ -66,14 +62,12 @@ class NetReader {
   }
 
  private:
+  // One pass over the text reads the lanes as they pass and notes the rest;
+  // what refers to lanes (neighbours, connections) is resolved once all are
+  // read, so a file may list its elements in any order.
   SumoNet parse() {
-    parse_xml();
-    const pugi::xml_node net = doc_.document_element();
-    if (std::strcmp(net.name(), "net") != 0) {
-      fail(net, std::string("not a SUMO network: the root element is <") + net.name() + ">, expected <net>");
-    }
-    sort_elements(net);
-    read_lanes();
+    scan();
+    read_neighbours();
     read_connections();
     read_junctions();
     release_text();
@@ -88,32 +82,29 @@ class NetReader {
   }
 
   // Everything the graph needs is copied out of the text by now. Freed before
-  // the graph is built, the text's and the DOM's memory (Berlin: 15 MB) holds
-  // its nodes, instead of fresh pages the kernel must zero: what a city net's
-  // conversion mostly waits for.
+  // the graph is built, the text's memory holds its nodes, instead of fresh
+  // pages the kernel must zero: what a city net's conversion mostly waits for.
   void release_text() {
     lanes_of_edge_ = {};  // their keys point into the text
     allowed_ = {};
     disallowed_ = {};
-    neigh_nodes_ = {};
-    edge_elements_ = {};
-    junction_elements_ = {};
-    connection_elements_ = {};
-    doc_.reset();
+    neighbours_ = {};
+    connection_tags_ = {};
+    junction_tags_ = {};
     owned_text_.reset();
     given_text_ = {};
     text_ = {};
   }
 
-  [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) {
+  // `offset`: of the element's tag in the text; negative names no line.
+  [[noreturn]] void fail(std::ptrdiff_t offset, const std::string& message) {
     std::ostringstream out;
     out << path_.string();
-    if (node) out << ':' << line_of(node);
+    if (offset >= 0) out << ':' << line_at(text(), offset);
     out << ": " << message;
     throw MapError(out.str());
   }
 
-  int line_of(const pugi::xml_node& node) const { return line_at(text(), node.offset_debug()); }
   std::string_view text() const { return {text_.data(), text_.size()}; }
 
   void load_text() {
@@ -133,23 +124,84 @@ class NetReader {
     text_ = {owned_text_.get(), size};
   }
 
-  void parse_xml() {
-    const pugi::xml_parse_result result =
-        doc_.load_buffer_inplace(text_.data(), text_.size(), kParseFlags, pugi::encoding_utf8);
-    if (!result) {
-      throw MapError(path_.string() + ":" + std::to_string(line_at(text(), result.offset)) +
-                     ": malformed XML: " + result.description());
+  // Malformed XML is reported before anything the elements say, wherever in
+  // the file each is: the first error of content is kept until the scan ends.
+  void scan() {
+    XmlScanner xml(text_);
+    // Capacities from the file's size (Berlin: a lane per ~600 bytes, a
+    // connection per ~420); a net unlike that only grows the vectors.
+    specs_.reserve(text_.size() / 600);
+    connection_tags_.reserve(text_.size() / 420);
+    bool in_edge = false, in_lane = false;
+    try {
+      for (XmlScanner::Event e; (e = xml.next()) != XmlScanner::Event::end;) {
+        if (e == XmlScanner::Event::close) {
+          in_edge = in_edge && xml.depth() >= 2;
+          in_lane = in_lane && xml.depth() >= 3;
+          continue;
+        }
+        const char* name = xml.name();
+        const auto offset = static_cast<std::ptrdiff_t>(xml.offset());
+        const std::span<const XmlAttribute> attributes = xml.attributes();
+        switch (xml.depth()) {
+          case 1: content([&] { check_root(name, offset); }); break;
+          case 2:
+            in_edge = name_is(name, "edge");
+            if (in_edge) content([&] { begin_edge(attributes, offset); });
+            else if (name_is(name, "connection")) note_connection(attributes, offset);
+            else if (name_is(name, "junction")) note_junction(attributes, offset);
+            break;
+          case 3:
+            in_lane = in_edge && name_is(name, "lane");
+            if (in_lane) content([&] { read_lane(attributes, offset); });
+            break;
+          case 4:
+            if (in_lane && name_is(name, "neigh")) note_neighbour(attributes, offset);
+            break;
+          default: break;
+        }
+      }
+    } catch (const XmlError& error) {
+      throw MapError(path_.string() + ":" + std::to_string(line_at(text(), static_cast<std::ptrdiff_t>(error.offset()))) +
+                     ": malformed XML: " + error.what());
+    }
+    if (first_error_) std::rethrow_exception(first_error_);
+  }
+
+  // Reads content unless an earlier element was bad; keeps the first error.
+  template <class Read>
+  void content(Read read) {
+    if (first_error_) return;
+    try {
+      read();
+    } catch (const MapError&) {
+      first_error_ = std::current_exception();
     }
   }
 
-  // A bound for parsing a value: parsed in place, every value ends in a NUL
-  // inside the text, which stops a number as any other character does, so
-  // the text's end serves and the value need not be measured first.
+  void check_root(const char* name, std::ptrdiff_t offset) {
+    if (!name_is(name, "net")) {
+      fail(offset, std::string("not a SUMO network: the root element is <") + name + ">, expected <net>");
+    }
+  }
+
+  // The value of attribute `name`, the first if it is given twice; nullptr if none.
+  template <std::size_t N>
+  static const char* value_of(std::span<const XmlAttribute> attributes, const char (&name)[N]) {
+    for (const XmlAttribute& a : attributes) {
+      if (name_is(a.name, name)) return a.value;
+    }
+    return nullptr;
+  }
+
+  // A bound for parsing a value: every value ends in a NUL inside the text,
+  // which stops a number as any other character does, so the text's end
+  // serves and the value need not be measured first.
   const char* value_end(const char* value) const {
     const char* text_end = text_.data() + text_.size();
     const std::less<const char*> before;  // a total order for any two pointers
     if (!before(value, text_.data()) && before(value, text_end)) return text_end;
-    return value + std::strlen(value);  // pugixml's "" for a missing value
+    return value + std::strlen(value);
   }
 
   // What an error names ("lane 'a_0'"), spelled out only on an error: making
@@ -161,19 +213,28 @@ class NetReader {
     std::string str() const { return before + std::string(id) + after; }
   };
 
-  double number(const pugi::xml_node& node, const pugi::xml_attribute& attr, const char* attribute,
-                const Owner& owner, bool required, double fallback) {
-    if (!attr) {
-      if (required) fail(node, owner.str() + " has no '" + attribute + "' attribute");
+  // `text`: the attribute's value, nullptr if it is missing.
+  double number(std::ptrdiff_t offset, const char* text, const char* attribute, const Owner& owner, bool required,
+                double fallback) {
+    if (text == nullptr) {
+      if (required) fail(offset, owner.str() + " has no '" + attribute + "' attribute");
       return fallback;
     }
-    const char* text = attr.value();
     double value = 0.0;
     const auto [end, ec] = parse_double(text, value_end(text), value);
     if (ec != std::errc() || *end != '\0' || !std::isfinite(value)) {
-      fail(node, owner.str() + " has a bad '" + attribute + "' value '" + text + "'");
+      fail(offset, owner.str() + " has a bad '" + attribute + "' value '" + text + "'");
     }
     return value;
+  }
+
+  // An integer attribute, or `fallback` if it is missing or not a whole integer.
+  static int integer_or(const char* text, int fallback) {
+    if (text == nullptr) return fallback;
+    int value = 0;
+    const char* end = text + std::strlen(text);
+    const auto [stop, ec] = std::from_chars(text, end, value);
+    return ec == std::errc() && stop == end && stop != text ? value : fallback;
   }
 
   // A lane's permissions, parsed once per distinct list: a city net's lanes
@@ -189,11 +250,10 @@ class NetReader {
     return cached(disallowed_, disallow, [&] { return vclasses_from_permissions(nullptr, disallow); });
   }
 
-  std::vector<Eigen::Vector2d> parse_shape(const pugi::xml_node& node, const pugi::xml_attribute& attr,
-                                           const Owner& owner) {
-    if (!attr) fail(node, owner.str() + " has no 'shape' attribute");
+  std::vector<Eigen::Vector2d> parse_shape(std::ptrdiff_t offset, const char* value, const Owner& owner) {
+    if (value == nullptr) fail(offset, owner.str() + " has no 'shape' attribute");
     std::vector<Eigen::Vector2d> points;
-    const char* p = attr.value();
+    const char* p = value;
     const char* end = value_end(p);
     while (*p != '\0') {
       while (*p == ' ') ++p;
@@ -202,38 +262,16 @@ class NetReader {
       int dims = 0;
       while (dims < 3) {
         const auto [next, ec] = parse_double(p, end, xyz[dims]);
-        if (ec != std::errc()) fail(node, owner.str() + " has a malformed shape near '" + std::string(p, strnlen(p, 20)) + "'");
+        if (ec != std::errc()) fail(offset, owner.str() + " has a malformed shape near '" + std::string(p, strnlen(p, 20)) + "'");
         ++dims;
         p = next;
         if (*p == ',') ++p;
         else break;
       }
-      if (dims < 2) fail(node, owner.str() + " has a shape point with fewer than two coordinates");
+      if (dims < 2) fail(offset, owner.str() + " has a shape point with fewer than two coordinates");
       points.emplace_back(xyz[0], xyz[1]);
     }
     return points;
-  }
-
-  // One pass over <net>'s children sorts out the elements read and sizes the
-  // tables: growing them lane by lane moved every spec several times and
-  // touched twice the memory.
-  void sort_elements(const pugi::xml_node& net) {
-    std::size_t lanes = 0;
-    for (pugi::xml_node child = net.first_child(); child; child = child.next_sibling()) {
-      const std::string_view name = child.name();
-      if (name == "connection") {
-        connection_elements_.push_back(child);
-      } else if (name == "junction") {
-        junction_elements_.push_back(child);
-      } else if (name == "edge") {
-        edge_elements_.push_back(child);
-        for (pugi::xml_node lane = child.child("lane"); lane; lane = lane.next_sibling("lane")) ++lanes;
-      }
-    }
-    specs_.reserve(lanes);
-    lanes_of_edge_.reserve(edge_elements_.size());
-    successor_links_.reserve(connection_elements_.size());
-    connections_.reserve(connection_elements_.size());
   }
 
   static LaneFunction edge_function(std::string_view name, bool& ok) {
@@ -246,89 +284,95 @@ class NetReader {
     return LaneFunction::normal;
   }
 
-  void read_lanes() {
-    std::vector<std::pair<LaneId, std::string>> neighbours;  // lane -> <neigh lane=...>
-    for (const pugi::xml_node& edge : edge_elements_) {
-      const char* id_value = nullptr;  // the first of each, as attribute() finds them
-      const char* function_name = nullptr;
-      for (pugi::xml_attribute a = edge.first_attribute(); a; a = a.next_attribute()) {
-        if (id_value == nullptr && name_is(a.name(), "id")) id_value = a.value();
-        else if (function_name == nullptr && name_is(a.name(), "function")) function_name = a.value();
-      }
-      if (id_value == nullptr) id_value = "";
-      if (function_name == nullptr) function_name = "";
-      const std::string edge_id = id_value;
-      if (edge_id.empty()) fail(edge, "<edge> without an 'id'");
-      bool ok = true;
-      const LaneFunction function = edge_function(function_name, ok);
-      // Edge ids point into the parsed buffer, which outlives the map.
-      auto [slot, fresh] = lanes_of_edge_.try_emplace(std::string_view(id_value, edge_id.size()),
-                                                      EdgeLanes{static_cast<LaneId>(specs_.size()), 0});
-      if (!fresh) fail(edge, "edge '" + edge_id + "' is defined twice");
-      EdgeLanes& edge_lanes = *slot;
-      if (!ok) fail(edge, "edge '" + edge_id + "' has an unknown function '" + function_name + "'");
-      for (pugi::xml_node lane = edge.child("lane"); lane; lane = lane.next_sibling("lane")) {
-        // One pass over the attributes instead of a lookup per name: this loop
-        // dominates conversion time on city-sized nets.
-        pugi::xml_attribute id_attr, index_attr, speed_attr, length_attr, width_attr, shape_attr;
-        const char* allow = nullptr;
-        const char* disallow = nullptr;
-        LaneSpec spec;
-        for (pugi::xml_attribute a = lane.first_attribute(); a; a = a.next_attribute()) {
-          const char* name = a.name();
-          if (name_is(name, "id")) id_attr = a;
-          else if (name_is(name, "index")) index_attr = a;
-          else if (name_is(name, "speed")) speed_attr = a;
-          else if (name_is(name, "length")) length_attr = a;
-          else if (name_is(name, "width")) width_attr = a;
-          else if (name_is(name, "shape")) shape_attr = a;
-          else if (name_is(name, "allow")) allow = a.value();
-          else if (name_is(name, "disallow")) disallow = a.value();
-          else if (name_is(name, "changeLeft")) spec.change_left_vclasses = permissions(a.value(), nullptr);
-          else if (name_is(name, "changeRight")) spec.change_right_vclasses = permissions(a.value(), nullptr);
-        }
-        spec.id = id_attr.value();
-        if (spec.id.empty()) fail(lane, "a <lane> of edge '" + edge_id + "' has no 'id'");
-        const Owner owner{"lane '", spec.id, "'"};
-        spec.edge_id = edge_id;
-        spec.function = function;
-        const double index = number(lane, index_attr, "index", owner, true, 0);
-        // A lane's index on its edge; anything else (fuzz_net found 8.9e61) is not one, and
-        // converting it to int would be undefined.
-        if (!(index >= 0.0 && index <= kMaxLaneIndex && index == std::floor(index))) {
-          fail(lane, owner.str() + " has index '" + std::string(index_attr.value()) + "', not a lane index (0 to " +
-                         std::to_string(kMaxLaneIndex) + ")");
-        }
-        spec.index = static_cast<int>(index);
-        spec.speed_limit_mps = number(lane, speed_attr, "speed", owner, true, 0);
-        spec.length_m = number(lane, length_attr, "length", owner, true, 0);
-        spec.width_m = number(lane, width_attr, "width", owner, false, 3.2);  // SUMO's default lane width
-        if (!(spec.width_m > 0.0)) fail(lane, owner.str() + " has a non-positive width " + width_attr.value());
-        if (spec.speed_limit_mps < 0.0) fail(lane, owner.str() + " has a negative speed " + speed_attr.value());
-        spec.shape = parse_shape(lane, shape_attr, owner);
-        if (spec.shape.size() < 2) {
-          fail(lane, owner.str() + " has a shape of " + std::to_string(spec.shape.size()) + " point(s); a lane needs at least 2");
-        }
-        if (function != LaneFunction::internal &&
-            std::all_of(spec.shape.begin(), spec.shape.end(), [&](const Eigen::Vector2d& p) { return p == spec.shape[0]; })) {
-          fail(lane, owner.str() + " has a shape of length zero");
-        }
-        spec.vclasses = permissions(allow, disallow);
-        spec.permitted = spec.vclasses->agent_classes();
-        const auto id = static_cast<LaneId>(specs_.size());
-        if (spec.index < 0) fail(lane, owner.str() + " has a negative index");
-        ++edge_lanes.count;
-        for (pugi::xml_node neigh = lane.child("neigh"); neigh; neigh = neigh.next_sibling("neigh")) {
-          neighbours.emplace_back(id, neigh.attribute("lane").value());
-          neigh_nodes_.push_back(neigh);
-        }
-        specs_.push_back(std::move(spec));
-      }
+  // An <edge>: its lanes follow, until the next <edge>.
+  void begin_edge(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
+    const char* id = value_of(attributes, "id");
+    const char* function_name = value_of(attributes, "function");
+    if (id == nullptr) id = "";
+    if (function_name == nullptr) function_name = "";
+    edge_id_ = id;
+    if (edge_id_.empty()) fail(offset, "<edge> without an 'id'");
+    bool ok = true;
+    edge_function_ = edge_function(function_name, ok);
+    // Edge ids point into the text, which outlives the map.
+    auto [lanes, fresh] = lanes_of_edge_.try_emplace(std::string_view(id, edge_id_.size()),
+                                                     EdgeLanes{static_cast<LaneId>(specs_.size()), 0});
+    if (!fresh) fail(offset, "edge '" + edge_id_ + "' is defined twice");
+    if (!ok) fail(offset, "edge '" + edge_id_ + "' has an unknown function '" + function_name + "'");
+    edge_lanes_ = lanes;  // no edge is added while its lanes are read
+  }
+
+  struct LaneAttributes {
+    const char *id = nullptr, *index = nullptr, *speed = nullptr, *length = nullptr, *width = nullptr, *shape = nullptr;
+    const char *allow = nullptr, *disallow = nullptr;
+  };
+
+  // One pass over the attributes instead of a lookup per name: this dominates
+  // conversion time on city-sized nets.
+  LaneAttributes lane_attributes(std::span<const XmlAttribute> attributes, LaneSpec& spec) {
+    LaneAttributes a;
+    for (const XmlAttribute& attribute : attributes) {
+      const char* name = attribute.name;
+      const char* value = attribute.value;
+      if (name_is(name, "id")) a.id = a.id ? a.id : value;
+      else if (name_is(name, "index")) a.index = a.index ? a.index : value;
+      else if (name_is(name, "speed")) a.speed = a.speed ? a.speed : value;
+      else if (name_is(name, "length")) a.length = a.length ? a.length : value;
+      else if (name_is(name, "width")) a.width = a.width ? a.width : value;
+      else if (name_is(name, "shape")) a.shape = a.shape ? a.shape : value;
+      else if (name_is(name, "allow")) a.allow = value;
+      else if (name_is(name, "disallow")) a.disallow = value;
+      else if (name_is(name, "changeLeft")) spec.change_left_vclasses = permissions(value, nullptr);
+      else if (name_is(name, "changeRight")) spec.change_right_vclasses = permissions(value, nullptr);
     }
-    for (std::size_t i = 0; i < neighbours.size(); ++i) {
-      const LaneId other = lane_by_id(neighbours[i].second);
-      if (other == kNoId) fail(neigh_nodes_[i], "<neigh> names unknown lane '" + neighbours[i].second + "'");
-      opposite_links_.push_back({neighbours[i].first, other});
+    return a;
+  }
+
+  void read_lane(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
+    LaneSpec spec;
+    const LaneAttributes a = lane_attributes(attributes, spec);
+    spec.id = a.id != nullptr ? a.id : "";
+    if (spec.id.empty()) fail(offset, "a <lane> of edge '" + edge_id_ + "' has no 'id'");
+    const Owner owner{"lane '", spec.id, "'"};
+    spec.edge_id = edge_id_;
+    spec.function = edge_function_;
+    const double index = number(offset, a.index, "index", owner, true, 0);
+    // A lane's index on its edge; anything else (fuzz_net found 8.9e61) is not one, and
+    // converting it to int would be undefined.
+    if (!(index >= 0.0 && index <= kMaxLaneIndex && index == std::floor(index))) {
+      fail(offset, owner.str() + " has index '" + a.index + "', not a lane index (0 to " + std::to_string(kMaxLaneIndex) + ")");
+    }
+    spec.index = static_cast<int>(index);
+    spec.speed_limit_mps = number(offset, a.speed, "speed", owner, true, 0);
+    spec.length_m = number(offset, a.length, "length", owner, true, 0);
+    spec.width_m = number(offset, a.width, "width", owner, false, 3.2);  // SUMO's default lane width
+    if (!(spec.width_m > 0.0)) fail(offset, owner.str() + " has a non-positive width " + a.width);
+    if (spec.speed_limit_mps < 0.0) fail(offset, owner.str() + " has a negative speed " + a.speed);
+    spec.shape = parse_shape(offset, a.shape, owner);
+    if (spec.shape.size() < 2) {
+      fail(offset, owner.str() + " has a shape of " + std::to_string(spec.shape.size()) + " point(s); a lane needs at least 2");
+    }
+    if (spec.function != LaneFunction::internal &&
+        std::all_of(spec.shape.begin(), spec.shape.end(), [&](const Eigen::Vector2d& p) { return p == spec.shape[0]; })) {
+      fail(offset, owner.str() + " has a shape of length zero");
+    }
+    spec.vclasses = permissions(a.allow, a.disallow);
+    spec.permitted = spec.vclasses->agent_classes();
+    ++edge_lanes_->count;
+    specs_.push_back(std::move(spec));
+  }
+
+  void note_neighbour(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
+    if (first_error_) return;
+    const char* lane = value_of(attributes, "lane");
+    neighbours_.push_back({static_cast<LaneId>(specs_.size() - 1), lane != nullptr ? lane : "", offset});
+  }
+
+  void read_neighbours() {
+    for (const Neighbour& n : neighbours_) {
+      const LaneId other = lane_by_id(n.lane);
+      if (other == kNoId) fail(n.offset, std::string("<neigh> names unknown lane '") + n.lane + "'");
+      opposite_links_.push_back({n.of, other});
     }
   }
 
@@ -357,52 +401,81 @@ class NetReader {
     return lane_at(id.substr(0, cut), index);
   }
 
-  LaneId lane_of(const pugi::xml_node& conn, const pugi::xml_attribute& edge, const pugi::xml_attribute& index,
-                 const char* edge_attr) {
-    const LaneId lane = lane_at(edge.value(), index.as_int(-1));
+  // What a <connection> or <junction> says, kept (as views of the text) until the lanes are all read.
+  struct ConnectionTag {
+    std::ptrdiff_t offset;
+    const char *from, *to, *from_lane, *to_lane, *via, *dir, *tl, *link_index, *state;
+  };
+  struct JunctionTag {
+    std::ptrdiff_t offset;
+    const char *id, *type, *shape;
+  };
+  struct Neighbour {
+    LaneId of;
+    const char* lane;
+    std::ptrdiff_t offset;
+  };
+
+  void note_connection(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
+    if (first_error_) return;
+    ConnectionTag c{offset, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+    auto first = [](const char*& slot, const char* value) { slot = slot != nullptr ? slot : value; };
+    for (const XmlAttribute& a : attributes) {
+      const char* name = a.name;
+      if (name_is(name, "from")) first(c.from, a.value);
+      else if (name_is(name, "to")) first(c.to, a.value);
+      else if (name_is(name, "fromLane")) first(c.from_lane, a.value);
+      else if (name_is(name, "toLane")) first(c.to_lane, a.value);
+      else if (name_is(name, "via")) first(c.via, a.value);
+      else if (name_is(name, "dir")) first(c.dir, a.value);
+      else if (name_is(name, "tl")) first(c.tl, a.value);
+      else if (name_is(name, "linkIndex")) first(c.link_index, a.value);
+      else if (name_is(name, "state")) first(c.state, a.value);
+    }
+    connection_tags_.push_back(c);
+  }
+
+  void note_junction(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
+    if (first_error_) return;
+    junction_tags_.push_back({offset, value_of(attributes, "id"), value_of(attributes, "type"), value_of(attributes, "shape")});
+  }
+
+  static const char* or_empty(const char* value) { return value != nullptr ? value : ""; }
+
+  LaneId lane_of(const ConnectionTag& conn, const char* edge, const char* index, const char* edge_attr) {
+    const LaneId lane = lane_at(or_empty(edge), integer_or(index, -1));
     if (lane == kNoId) {
-      fail(conn, std::string("<connection> ") + edge_attr + " names unknown lane '" + edge.value() + "_" + index.value() + "'");
+      fail(conn.offset, std::string("<connection> ") + edge_attr + " names unknown lane '" + or_empty(edge) + "_" +
+                            or_empty(index) + "'");
     }
     return lane;
   }
 
   void read_junctions() {
-    for (const pugi::xml_node& j : junction_elements_) {
-      const std::string_view type = j.attribute("type").value();
-      const pugi::xml_attribute shape = j.attribute("shape");
-      if (type == "internal" || type == "dead_end" || !shape) continue;
-      std::vector<Eigen::Vector2d> outline = parse_shape(j, shape, Owner{"<junction id=\"", j.attribute("id").value(), "\">"});
+    for (const JunctionTag& j : junction_tags_) {
+      const std::string_view type = or_empty(j.type);
+      if (type == "internal" || type == "dead_end" || j.shape == nullptr) continue;
+      std::vector<Eigen::Vector2d> outline = parse_shape(j.offset, j.shape, Owner{"<junction id=\"", or_empty(j.id), "\">"});
       if (outline.size() >= 3) junction_shapes_.push_back(std::move(outline));
     }
   }
 
   void read_connections() {
-    for (const pugi::xml_node& conn : connection_elements_) {
+    successor_links_.reserve(connection_tags_.size());
+    connections_.reserve(connection_tags_.size());
+    for (const ConnectionTag& tag : connection_tags_) {
       SumoConnection c;
-      pugi::xml_attribute from, to, from_lane, to_lane, via_attr, dir_attr, tl_attr, link_attr, state_attr;
-      for (pugi::xml_attribute a = conn.first_attribute(); a; a = a.next_attribute()) {
-        const char* name = a.name();
-        if (name_is(name, "from")) from = a;
-        else if (name_is(name, "to")) to = a;
-        else if (name_is(name, "fromLane")) from_lane = a;
-        else if (name_is(name, "toLane")) to_lane = a;
-        else if (name_is(name, "via")) via_attr = a;
-        else if (name_is(name, "dir")) dir_attr = a;
-        else if (name_is(name, "tl")) tl_attr = a;
-        else if (name_is(name, "linkIndex")) link_attr = a;
-        else if (name_is(name, "state")) state_attr = a;
-      }
-      c.from = lane_of(conn, from, from_lane, "from/fromLane");
-      c.to = lane_of(conn, to, to_lane, "to/toLane");
-      if (const char* via = via_attr.value(); *via != '\0') {
+      c.from = lane_of(tag, tag.from, tag.from_lane, "from/fromLane");
+      c.to = lane_of(tag, tag.to, tag.to_lane, "to/toLane");
+      if (const char* via = or_empty(tag.via); *via != '\0') {
         c.via = lane_by_id(via);
-        if (c.via == kNoId) fail(conn, std::string("<connection> via names unknown lane '") + via + "'");
+        if (c.via == kNoId) fail(tag.offset, std::string("<connection> via names unknown lane '") + via + "'");
       }
-      const char* dir = dir_attr.value();
+      const char* dir = or_empty(tag.dir);
       c.direction = *dir != '\0' ? dir[0] : 's';
-      if (const char* state = state_attr.value(); *state != '\0') c.state = state[0];
-      c.traffic_light = tl_attr.value();
-      c.link_index = link_attr.as_int(-1);
+      if (const char* state = or_empty(tag.state); *state != '\0') c.state = state[0];
+      c.traffic_light = or_empty(tag.tl);
+      c.link_index = integer_or(tag.link_index, -1);
       // The lane graph links a lane to the first lane it enters: the internal lane
       // when there is one (whose own connection continues the chain), else the target.
       successor_links_.push_back({c.from, c.via != kNoId ? c.via : c.to});
@@ -414,19 +487,23 @@ class NetReader {
   LaneGraphOptions options_;
   std::unique_ptr<char[]> owned_text_;  // the file read() parses, or
   std::string given_text_;              // the text parse_sumo_net was given;
-  std::span<char> text_;                // either, parsed in place
-  pugi::xml_document doc_;
+  std::span<char> text_;                // either, read in place
+  std::exception_ptr first_error_;      // of content, met during the scan
   std::vector<LaneSpec> specs_;
   struct EdgeLanes {
     LaneId first = 0;
     std::uint32_t count = 0;
   };
   FlatStringMap<EdgeLanes> lanes_of_edge_;
+  std::string edge_id_;  // of the <edge> whose lanes are being read
+  LaneFunction edge_function_ = LaneFunction::normal;
+  EdgeLanes* edge_lanes_ = nullptr;
   std::unordered_map<std::string_view, VClassSet> allowed_, disallowed_;  // by the list's text
+  std::vector<Neighbour> neighbours_;
+  std::vector<ConnectionTag> connection_tags_;
+  std::vector<JunctionTag> junction_tags_;
   std::vector<LaneLink> successor_links_;
   std::vector<LaneLink> opposite_links_;
-  std::vector<pugi::xml_node> neigh_nodes_;
-  std::vector<pugi::xml_node> edge_elements_, junction_elements_, connection_elements_;
   std::vector<SumoConnection> connections_;
   std::vector<std::vector<Eigen::Vector2d>> junction_shapes_;
 };

@@ -350,7 +350,7 @@ SceneInputs build_scene_inputs(const MapPolylines& map, const Scene& scene, cons
   // The frame, the crop and the map come from the scene's context (default:
   // the targets), so that a target's inputs do not depend on its co-targets.
   const std::vector<std::size_t>& around = scene.context.empty() ? targets : scene.context;
-  check_present(scene, around, "context agent");
+  if (!scene.context.empty()) check_present(scene, around, "context agent");  // else: the targets, checked
   std::vector<Eigen::Vector2d> around_xy;
   for (std::size_t t : around) around_xy.push_back(scene.agents[t].xy.back());
   for (const Eigen::Vector2d& xy : around_xy) in.origin += xy;

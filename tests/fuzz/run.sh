@@ -63,7 +63,7 @@ run_one() {  # name
 want() { [[ -z $only || ",$only," == *",$1,"* ]]; }
 
 if want net; then
-  build_one net tests/fuzz/fuzz_net.cpp bridge/sumo/sumo_net.cpp -- "${ours[@]}" -lpugixml
+  build_one net tests/fuzz/fuzz_net.cpp bridge/sumo/sumo_net.cpp bridge/sumo/xml_scanner.cpp -- "${ours[@]}"
   seed net /usr/share/sumo/tools/game/ramp/ramp.net.xml /usr/share/sumo/tools/game/corridor/corridor.net.xml \
     /usr/share/sumo/tools/game/highway/highway.net.xml
   run_one net

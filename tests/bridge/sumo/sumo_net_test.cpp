@@ -230,5 +230,49 @@ TEST_F(GeneratedNets, BadInputIsRejectedWithFileAndElement) {
   expect_map_error(test::write_text(dir.path(), "index.net.xml", huge_index), {":5:", "lane 'ab_0'", "index '8.9e61', not a lane index"});
 }
 
+// The reader takes the file in one pass: a net that lists its connections and
+// junctions before the edges they join is the same net.
+TEST_F(GeneratedNets, ElementOrderDoesNotChangeTheGraph) {
+  const auto grid = test::netgenerate(dir.path(), "order", {"--grid", "--grid.number", "3"});
+  const std::string text = test::read_bytes(grid);
+  std::string connections, rest;
+  std::size_t line_start = 0;
+  while (line_start < text.size()) {
+    const std::size_t line_end = std::min(text.find('\n', line_start), text.size() - 1) + 1;
+    const std::string line = text.substr(line_start, line_end - line_start);
+    (line.find("<connection ") != std::string::npos ? connections : rest) += line;
+    line_start = line_end;
+  }
+  ASSERT_FALSE(connections.empty());
+  const std::size_t after_root = rest.find('>', rest.find("<net ")) + 1;
+  const std::string reordered = rest.substr(0, after_root) + "\n" + connections + rest.substr(after_root);
+  const SumoNet a = load_sumo_net(grid);
+  const SumoNet b = load_sumo_net(test::write_text(dir.path(), "reordered.net.xml", reordered));
+  ASSERT_EQ(a.graph.lanes().size(), b.graph.lanes().size());
+  EXPECT_EQ(a.connections.size(), b.connections.size());
+  for (LaneId id = 0; id < a.graph.lanes().size(); ++id) {
+    EXPECT_EQ(a.graph.lane(id).id, b.graph.lane(id).id);
+    EXPECT_EQ(a.graph.lane(id).successors, b.graph.lane(id).successors) << a.graph.lane(id).id;
+  }
+}
+
+TEST_F(GeneratedNets, EntitiesInIdsAreDecoded) {
+  std::string net = tiny_net("", "0,0 100,0");
+  net.replace(net.find("id=\"ab\""), 7, "id=\"a&amp;b\"");
+  net.replace(net.find("id=\"ab_0\""), 9, "id=\"a&amp;b_0\"");
+  const SumoNet loaded = load_sumo_net(test::write_text(dir.path(), "entity.net.xml", net));
+  ASSERT_TRUE(loaded.graph.find_lane("a&b_0").has_value());
+  EXPECT_EQ(loaded.graph.lane(*loaded.graph.find_lane("a&b_0")).edge_id, "a&b");
+}
+
+// Malformed XML anywhere is what a file is told first, before a bad lane above it.
+TEST_F(GeneratedNets, MalformedXmlIsReportedBeforeWhatTheElementsSay) {
+  std::string net = tiny_net("", "0,0 abc,1");
+  net.replace(net.find("</net>"), 6, "</edge>");
+  expect_map_error(test::write_text(dir.path(), "both.net.xml", net), {":7:", "malformed XML", "</edge> does not close <net>"});
+  expect_map_error(test::write_text(dir.path(), "second.net.xml", tiny_net("", "0,0 1,0") + "<net/>"),
+                   {":8:", "malformed XML", "a second root element"});
+}
+
 }  // namespace
 }  // namespace intentloop
