@@ -63,6 +63,7 @@ intentloop_tests(sumo_tests sumo
   predictor/baselines_on_nets_test.cpp
   predictor/adaptive_test.cpp
   bridge/sumo/sumo_net_test.cpp
+  bridge/sumo/xml_scanner_nets_test.cpp
   bridge/sumo/sumo_net_real_test.cpp
   bridge/sumo/bumper_test.cpp
   bridge/sumo/session_test.cpp
