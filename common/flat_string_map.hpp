@@ -27,7 +27,7 @@ class FlatStringMap {
   std::pair<Value*, bool> try_emplace(std::string_view key, Value value) {
     if (2 * (size_ + 1) > slots_.size()) rehash(slots_.empty() ? 16 : 2 * slots_.size());
     const std::uint64_t hash = hash_of(key);
-    Slot* slot = probe(key, hash);
+    Slot* slot = &slots_[probe(key, hash)];
     if (slot->hash != 0) return {&slot->value, false};
     *slot = Slot{hash, key.data(), key.size(), std::move(value)};
     ++size_;
@@ -37,7 +37,7 @@ class FlatStringMap {
   /// The value mapped to `key`, or nullptr.
   const Value* find(std::string_view key) const {
     if (slots_.empty()) return nullptr;
-    const Slot* slot = const_cast<FlatStringMap*>(this)->probe(key, hash_of(key));
+    const Slot* slot = &slots_[probe(key, hash_of(key))];
     return slot->hash != 0 ? &slot->value : nullptr;
   }
 
@@ -69,14 +69,14 @@ class FlatStringMap {
     return h | 1;
   }
 
-  // The slot holding `key`, or the empty one where it would go.
-  Slot* probe(std::string_view key, std::uint64_t hash) {
+  // The index of the slot holding `key`, or of the empty one where it would go.
+  std::size_t probe(std::string_view key, std::uint64_t hash) const {
     const std::size_t mask = slots_.size() - 1;
     for (std::size_t i = (hash >> 1) & mask;; i = (i + 1) & mask) {  // bit 0 is always set
-      Slot& slot = slots_[i];
-      if (slot.hash == 0) return &slot;
+      const Slot& slot = slots_[i];
+      if (slot.hash == 0) return i;
       if (slot.hash == hash && slot.size == key.size() && (key.empty() || std::memcmp(slot.data, key.data(), key.size()) == 0)) {
-        return &slot;
+        return i;
       }
     }
   }
@@ -85,7 +85,7 @@ class FlatStringMap {
     std::vector<Slot> old = std::move(slots_);
     slots_.assign(capacity, Slot{});
     for (Slot& slot : old) {
-      if (slot.hash != 0) *probe({slot.data, slot.size}, slot.hash) = std::move(slot);
+      if (slot.hash != 0) slots_[probe({slot.data, slot.size}, slot.hash)] = std::move(slot);
     }
   }
 

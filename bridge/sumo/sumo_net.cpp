@@ -8,7 +8,6 @@
 #include <cstring>
 #include <exception>
 #include <fstream>
-#include <functional>
 #include <memory>
 #include <span>
 #include <sstream>
@@ -197,11 +196,12 @@ class NetReader {
   // A bound for parsing a value: every value ends in a NUL inside the text,
   // which stops a number as any other character does, so the text's end
   // serves and the value need not be measured first.
-  const char* value_end(const char* value) const {
-    const char* text_end = text_.data() + text_.size();
-    const std::less<const char*> before;  // a total order for any two pointers
-    if (!before(value, text_.data()) && before(value, text_end)) return text_end;
-    return value + std::strlen(value);
+  const char* value_end() const { return text_.data() + text_.size(); }
+
+  // An attribute given twice (malformed XML) counts as its first, as
+  // value_of finds it.
+  static void keep_first(const char*& slot, const char* value) {
+    if (slot == nullptr) slot = value;
   }
 
   // What an error names ("lane 'a_0'"), spelled out only on an error: making
@@ -221,7 +221,7 @@ class NetReader {
       return fallback;
     }
     double value = 0.0;
-    const auto [end, ec] = parse_double(text, value_end(text), value);
+    const auto [end, ec] = parse_double(text, value_end(), value);
     if (ec != std::errc() || *end != '\0' || !std::isfinite(value)) {
       fail(offset, owner.str() + " has a bad '" + attribute + "' value '" + text + "'");
     }
@@ -254,7 +254,7 @@ class NetReader {
     if (value == nullptr) fail(offset, owner.str() + " has no 'shape' attribute");
     std::vector<Eigen::Vector2d> points;
     const char* p = value;
-    const char* end = value_end(p);
+    const char* end = value_end();
     while (*p != '\0') {
       while (*p == ' ') ++p;
       if (*p == '\0') break;
@@ -314,14 +314,14 @@ class NetReader {
     for (const XmlAttribute& attribute : attributes) {
       const char* name = attribute.name;
       const char* value = attribute.value;
-      if (name_is(name, "id")) a.id = a.id ? a.id : value;
-      else if (name_is(name, "index")) a.index = a.index ? a.index : value;
-      else if (name_is(name, "speed")) a.speed = a.speed ? a.speed : value;
-      else if (name_is(name, "length")) a.length = a.length ? a.length : value;
-      else if (name_is(name, "width")) a.width = a.width ? a.width : value;
-      else if (name_is(name, "shape")) a.shape = a.shape ? a.shape : value;
-      else if (name_is(name, "allow")) a.allow = value;
-      else if (name_is(name, "disallow")) a.disallow = value;
+      if (name_is(name, "id")) keep_first(a.id, value);
+      else if (name_is(name, "index")) keep_first(a.index, value);
+      else if (name_is(name, "speed")) keep_first(a.speed, value);
+      else if (name_is(name, "length")) keep_first(a.length, value);
+      else if (name_is(name, "width")) keep_first(a.width, value);
+      else if (name_is(name, "shape")) keep_first(a.shape, value);
+      else if (name_is(name, "allow")) keep_first(a.allow, value);
+      else if (name_is(name, "disallow")) keep_first(a.disallow, value);
       else if (name_is(name, "changeLeft")) spec.change_left_vclasses = permissions(value, nullptr);
       else if (name_is(name, "changeRight")) spec.change_right_vclasses = permissions(value, nullptr);
     }
@@ -419,18 +419,17 @@ class NetReader {
   void note_connection(std::span<const XmlAttribute> attributes, std::ptrdiff_t offset) {
     if (first_error_) return;
     ConnectionTag c{offset, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
-    auto first = [](const char*& slot, const char* value) { slot = slot != nullptr ? slot : value; };
     for (const XmlAttribute& a : attributes) {
       const char* name = a.name;
-      if (name_is(name, "from")) first(c.from, a.value);
-      else if (name_is(name, "to")) first(c.to, a.value);
-      else if (name_is(name, "fromLane")) first(c.from_lane, a.value);
-      else if (name_is(name, "toLane")) first(c.to_lane, a.value);
-      else if (name_is(name, "via")) first(c.via, a.value);
-      else if (name_is(name, "dir")) first(c.dir, a.value);
-      else if (name_is(name, "tl")) first(c.tl, a.value);
-      else if (name_is(name, "linkIndex")) first(c.link_index, a.value);
-      else if (name_is(name, "state")) first(c.state, a.value);
+      if (name_is(name, "from")) keep_first(c.from, a.value);
+      else if (name_is(name, "to")) keep_first(c.to, a.value);
+      else if (name_is(name, "fromLane")) keep_first(c.from_lane, a.value);
+      else if (name_is(name, "toLane")) keep_first(c.to_lane, a.value);
+      else if (name_is(name, "via")) keep_first(c.via, a.value);
+      else if (name_is(name, "dir")) keep_first(c.dir, a.value);
+      else if (name_is(name, "tl")) keep_first(c.tl, a.value);
+      else if (name_is(name, "linkIndex")) keep_first(c.link_index, a.value);
+      else if (name_is(name, "state")) keep_first(c.state, a.value);
     }
     connection_tags_.push_back(c);
   }
