@@ -243,15 +243,23 @@ class Session final : public SumoSession {
 #endif
 
   void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) override {
+    place(id, centre_m, heading_rad, speed_mps, 2, "place vehicle");
+  }
+  void place_on_route(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) override {
+    place(id, centre_m, heading_rad, speed_mps, 3, "place vehicle on its route");
+  }
+  // moveToXY's keepRoute: 2 anywhere (the route follows the place), 3 on the route, off its lanes' centres as placed.
+  void place(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps, int keep_route,
+             const char* what) {
     const auto known = known_.find(id);
     const double half_length_m = known == known_.end() ? 0.0 : 0.5 * known->second.length_m;
     // TraCI positions are front-bumper centres; angles are navigational degrees.
     const Eigen::Vector2d front = centre_m + half_length_m * Eigen::Vector2d(std::cos(heading_rad), std::sin(heading_rad));
     const double angle_deg = std::fmod(90.0 - heading_rad * 180.0 / std::numbers::pi + 720.0, 360.0);
-    control(id, "place vehicle", [&] {
+    control(id, what, [&] {
       // The speed keeps SUMO's followers and the later hand-back in line with the motion.
       api::Vehicle::setSpeed(id, speed_mps);
-      api::Vehicle::moveToXY(id, "", -1, front.x(), front.y(), angle_deg, 2);
+      api::Vehicle::moveToXY(id, "", -1, front.x(), front.y(), angle_deg, keep_route);
     });
     placed_speed_[id] = speed_mps;
   }

@@ -112,6 +112,10 @@ class SumoSession {
   /// The vehicle's reported speed is then `speed_mps` (SUMO's own speed of a
   /// vehicle moved this way is its planner's, not the motion's).
   virtual void place_vehicle(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) = 0;
+  /// As place_vehicle, but on the vehicle's own route (moveToXY keepRoute 3):
+  /// SUMO keeps its route and puts it on the route's nearest lane, the centre
+  /// off that lane's centreline as placed (without the sublane model too).
+  virtual void place_on_route(const std::string& id, const Eigen::Vector2d& centre_m, double heading_rad, double speed_mps) = 0;
   /// Hands a placed vehicle back to SUMO's driver.
   virtual void release_vehicle(const std::string& id) = 0;
   /// Takes a vehicle out of the simulation (it leaves the frames, as on arrival).

@@ -197,6 +197,7 @@ struct TickRecord {
   std::string lane_id;
   std::string obstacle;  // what IDM followed ("" on a free road)
   std::string proposal;  // the proposal planner's choice ("idm 0.6", "stop", "emergency"); "" for conflict-stop
+  double lateral_offset_m = 0.0;  // the ego's centre off its route's centreline, as planned (left positive)
   bool way_free = true;  // no red light, no leader within IDM's standstill gap (and a metre)
 };
 
@@ -492,12 +493,12 @@ std::string ego_csv(const RunLog& log) {
   std::ostringstream csv;
   csv.precision(10);
   csv << "time_s,x_m,y_m,heading_rad,speed_mps,accel_cmd_mps2,idm_accel_mps2,braking_for_conflict,conflict_agent,lane_id,"
-         "idm_obstacle,corners_on_road,proposal\n";
+         "idm_obstacle,corners_on_road,proposal,lateral_offset_m\n";
   for (const TickRecord& r : log.ticks) {
     csv << r.ego.time_s << ',' << r.ego.centre_m.x() << ',' << r.ego.centre_m.y() << ',' << r.ego.heading_rad << ','
         << r.ego.speed_mps << ',' << r.command.accel_mps2 << ',' << r.command.idm_accel_mps2 << ','
         << (r.command.braking_for_conflict ? 1 : 0) << ',' << (r.command.conflict ? r.command.conflict->agent : "") << ','
-        << r.lane_id << ',' << r.obstacle << ',' << (r.ego.corners_on_road ? 1 : 0) << ',' << r.proposal << '\n';
+        << r.lane_id << ',' << r.obstacle << ',' << (r.ego.corners_on_road ? 1 : 0) << ',' << r.proposal << ',' << r.lateral_offset_m << '\n';
   }
   return csv.str();
 }
@@ -530,6 +531,8 @@ class EgoDriver {
         vclass_(vclass_of_agent(spec.vclass)), store_(store), scorer_(scorer),
         corners_(net.graph, corners), rules_(net, session) {
     if (spec.jaywalker) walker_.emplace(*spec.jaywalker);
+    centre_only_params_ = p_;
+    centre_only_params_.lateral_offsets_m.clear();
   }
 
   /// SUMO's drivers slow for corners (sim/traffic/corner_speed.hpp); the ego is our planner's.
@@ -584,22 +587,38 @@ class EgoDriver {
     if (replay_) show(frame, ego, command, ReplayFrame{.decision = "sumo"});
   }
 
-  // Onto a lane of the route's next edge, where the current one does not lead there.
-  void keep_to_route(const Lane& on, LaneId lane) {
-    if (on.function == LaneFunction::internal) return;
+  // Onto a lane of the route's next edge, where the current one does not lead
+  // there (once back on the centreline). Whether a change is due.
+  bool keep_to_route(const Lane& on, LaneId lane) {
+    if (on.function == LaneFunction::internal) return false;
     if (const auto index = route_->advance_to(on.edge_id)) {
       const int side = route_->lane_change_towards_route(lane, *index, vclass_);
-      if (side != 0) session_.change_lane(kEgoId, on.index + side, spec_.lane_change_s);
+      if (side != 0 && lateral_.on_centreline()) session_.change_lane(kEgoId, on.index + side, spec_.lane_change_s);
+      return side != 0;
     }
+    return false;
+  }
+
+  // One step of the ego: by its speed along its lane; off the centreline (a
+  // lateral proposal, or back from one) placed on its route at the offset.
+  void actuate(const EgoPath& path, const AgentState& ego, const EgoCommand& command, const Proposal* chosen) {
+    const LateralState next = chosen && chosen->moves_sideways ? chosen->lateral_after_step : LateralState{};
+    if (lateral_.on_centreline() && next.on_centreline()) return session_.set_speed(kEgoId, command.speed_mps);
+    auto [xy, heading] = path.pose_at(0.5 * (ego.speed_mps + command.speed_mps) * kStepLength_s);
+    xy += next.offset_m * Eigen::Vector2d(-std::sin(heading), std::cos(heading));
+    session_.place_on_route(kEgoId, xy, chosen ? chosen->poses.front().heading_rad : heading, command.speed_mps);
+    lateral_ = next;
   }
 
   void tick(const Frame& frame, const AgentState& ego, LaneId lane) {
     if (expert()) return expert_tick(frame, ego, lane);
     const Lane& on = net_.graph.lane(lane);
-    keep_to_route(on, lane);
+    // No lateral proposals while the route wants another lane or SUMO changes to it.
+    const bool centre_only =
+        keep_to_route(on, lane) || (lateral_.on_centreline() && std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05);
     trigger_events(frame, ego, on, lane);
-    const EgoKinematics k{BoxState(ego), accel_mps2_};
-    const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0));
+    const EgoKinematics k{BoxState(ego), accel_mps2_, lateral_};
+    const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0), vclass_);
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
     const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
     const std::vector<PredictedAgent> near =
@@ -617,8 +636,9 @@ class EgoDriver {
     for (const RatedAgent& r : rated) {
       if (r.right_of_way == RightOfWay::agent_yields) yielding_.insert(r.agent.id);
     }
+    PdmDecision d;
     if (p_.kind == PlannerKind::pdm) {
-      const PdmDecision d = pdm_tick(path, k, obstacle, rated, p_);
+      d = pdm_tick(path, k, obstacle, rated, centre_only ? centre_only_params_ : p_);
       command = d.command;
       braked_on = d.proposals.back().poses;
       proposal = d.emergency_brake ? "emergency" : d.proposals[d.chosen].name;
@@ -631,13 +651,13 @@ class EgoDriver {
       braked_on = plan_poses(path, k, command.idm_accel_mps2, p_);
       if (replay_) shown.proposals.push_back(braked_on);
     }
-    session_.set_speed(kEgoId, command.speed_mps);
     accel_mps2_ = command.accel_mps2;
     if (command.braking_for_conflict && (!braking_ || log_.brakes.back().agent != command.conflict->agent)) {
       log_.brakes.push_back({frame.time_s, command.conflict->agent, std::move(braked_on), k});
     }
     braking_ = command.braking_for_conflict;
     record(frame, ego, on, lane, command, obstacle, proposal);
+    actuate(path, ego, command, d.proposals.empty() ? nullptr : &d.proposals[d.chosen]);
     if (replay_) {
       shown.predictions = &near;
       shown.decision = proposal.empty() ? (command.braking_for_conflict ? "conflict stop" : "idm") : proposal;
@@ -789,7 +809,7 @@ class EgoDriver {
     if (last_centre_) log_.distance_m += (ego.centre_m - *last_centre_).norm();
     last_centre_ = ego.centre_m;
     const bool way_free = !obstacle || (obstacle->what.rfind("leader", 0) == 0 && obstacle->gap_m > p_.min_gap_m + 1.0);
-    log_.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string(), proposal, way_free});
+    log_.ticks.push_back({e, command, ego.lane_id, obstacle ? obstacle->what : std::string(), proposal, lateral_.offset_m, way_free});
     log_.others.push_back(std::move(others));
   }
 
@@ -805,6 +825,8 @@ class EgoDriver {
   std::unique_ptr<RouteLanes> route_;
   RunLog log_;
   double accel_mps2_ = 0.0;  // the last command: the jerk bound starts from it
+  LateralState lateral_;     // the ego off its route's centreline, where a lateral proposal put it
+  PlannerParams centre_only_params_;  // p_ without lateral offsets
   std::optional<Eigen::Vector2d> last_centre_;
   bool braking_ = false;
   const SampleCutter& store_;

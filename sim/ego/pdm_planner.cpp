@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <numbers>
 
 #include "bridge/metrics/motion_metrics.hpp"
 
@@ -25,12 +27,40 @@ namespace {
 
 int steps_of(double seconds) { return std::clamp(static_cast<int>(std::lround(seconds / kStepLength_s)), 1, kFutureSteps); }
 
+// The lateral offset along a proposal: a cubic (Hermite) from the ego's
+// offset and slope to the target, level there, over the ramp's distance. A
+// replan of the same move with the distance left is the same cubic, so a move
+// goes on from tick to tick; one from rest starts without a sideways kink.
+struct OffsetRamp {
+  double from_m = 0.0, from_slope = 0.0, to_m = 0.0, length_m = 1.0;
+  double at(double s_m) const {
+    if (s_m >= length_m) return to_m;
+    const double u = std::max(0.0, s_m) / length_m, u2 = u * u, u3 = u2 * u;
+    return (2 * u3 - 3 * u2 + 1) * from_m + (u3 - 2 * u2 + u) * length_m * from_slope + (3 * u2 - 2 * u3) * to_m;
+  }
+  double slope(double s_m) const {  // d offset / d s
+    if (s_m >= length_m) return 0.0;
+    const double u = std::max(0.0, s_m) / length_m, u2 = u * u;
+    return ((6 * u2 - 6 * u) * from_m + (6 * u - 6 * u2) * to_m) / length_m + (3 * u2 - 4 * u + 1) * from_slope;
+  }
+  bool moves() const { return from_m != 0.0 || from_slope != 0.0 || to_m != 0.0; }
+};
+
+OffsetRamp ramp_to(double target_m, const EgoKinematics& ego, const PlannerParams& p) {
+  const LateralState& l = ego.lateral;
+  const bool goes_on = target_m == l.target_m && l.remaining_m > 0.0;
+  const double length_m = goes_on ? l.remaining_m : std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s);
+  return {l.offset_m, l.slope, target_m, length_m};
+}
+
 // IDM towards `desired_mps` behind the obstacle (moving on at its speed), from
-// the ego's state, jerk-bounded, for 8 s.
+// the ego's state, jerk-bounded, for 8 s, along the path shifted by the ramp.
 Proposal simulate(const std::string& name, const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
-                  double desired_mps, bool stop, const PlannerParams& p) {
+                  double desired_mps, bool stop, const OffsetRamp& ramp, const PlannerParams& p) {
   Proposal out;
   out.name = name;
+  out.lateral_offset_m = ramp.to_m;
+  out.moves_sideways = ramp.moves();
   const double jerk_step = p.max_jerk_mps3 * kStepLength_s;
   double s = 0.0, v = ego.speed_mps, a = ego.accel_mps2;
   for (int k = 0; k < kFutureSteps; ++k) {
@@ -42,11 +72,45 @@ Proposal simulate(const std::string& name, const EgoPath& path, const EgoKinemat
     const double v_next = std::max(0.0, v + a * kStepLength_s);
     s += 0.5 * (v + v_next) * kStepLength_s;
     v = v_next;
-    const auto [xy, heading] = path.pose_at(s);
-    out.poses.push_back({xy, heading, s, v});
+    auto [xy, heading] = path.pose_at(s);
+    const double offset_m = out.moves_sideways ? ramp.at(s) : 0.0;
+    if (out.moves_sideways) {
+      xy += offset_m * Eigen::Vector2d(-std::sin(heading), std::cos(heading));
+      heading += std::atan(ramp.slope(s));
+    }
+    out.poses.push_back({xy, heading, s, v, offset_m});
     out.accel_mps2.push_back(a);
+    if (k == 0 && out.moves_sideways) {
+      out.lateral_after_step = {offset_m, ramp.slope(s), ramp.to_m, std::max(0.0, ramp.length_m - s)};
+      if (out.lateral_after_step.remaining_m == 0.0) out.lateral_after_step.slope = 0.0;
+    }
   }
   return out;
+}
+
+// Whether the ego's box at the proposal's offset stays within the path's room
+// (PDM's drivable area, on the lanes the ego may use) for as far as the
+// proposal horizon or the ramp reaches, and a move back to the centreline
+// after that: an offset is offered where it can be held and left again
+// before the room ends (a junction: the ego is never placed inside one).
+bool within_room(const Proposal& q, const EgoPath& path, const OffsetRamp& ramp, const EgoKinematics& ego, int steps,
+                 const PlannerParams& p) {
+  const double back_m = std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s);
+  const double until_m = std::max(q.poses[static_cast<std::size_t>(steps - 1)].s_m, ramp.length_m) + back_m;
+  const double need_m = std::abs(q.lateral_offset_m) + 0.5 * ego.width_m - 1e-9;
+  if (path.room_at(0.0, q.lateral_offset_m) < need_m) return false;
+  for (const EgoPath::Point& point : path.points()) {
+    if (point.s_m > until_m) break;
+    if (point.s_m >= 0.0 && (q.lateral_offset_m > 0.0 ? point.left_room_m : point.right_room_m) < need_m) return false;
+  }
+  return true;
+}
+
+std::string proposal_name(double fraction, double offset_m) {
+  char name[48];
+  if (offset_m == 0.0) std::snprintf(name, sizeof name, "idm %.2g", fraction);
+  else std::snprintf(name, sizeof name, "idm %.2g %s %.2g", fraction, offset_m > 0.0 ? "left" : "right", std::abs(offset_m));
+  return name;
 }
 
 // nuPlan's TTC test on a proposal: from each 0.2 s step the ego moves on at
@@ -103,6 +167,7 @@ bool in_the_way(const Proposal& q, int steps, const EgoKinematics& ego, const Pr
 void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vector<RatedAgent>& agents, const PlannerParams& p) {
   const int steps = steps_of(p.proposal_horizon_s), prefix = steps_of(p.contingency_s);
   const BoxSize ego_box = margined(ego.length_m, ego.width_m, p);
+  const MeetingRule rule{.skip_standing_ego = true, .min_ahead_m = q.moves_sideways ? -0.5 * ego.length_m : 0.0};
   double most = 0.0;
   for (const RatedAgent& r : agents) {
     const PredictedAgent& a = r.agent;
@@ -111,7 +176,7 @@ void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vecto
     const bool binding = r.right_of_way == RightOfWay::ego_yields || r.committed;  // the contingency prefix holds against it
     double agent_risk = 0.0;
     for (const Trajectory& mode : a.prediction.modes) {
-      const int k = first_box_meeting(q.poses, steps - 1, ego_box, a.heading_rad, mode, box, true);
+      const int k = first_box_meeting(q.poses, steps - 1, ego_box, a.heading_rad, mode, box, rule);
       const double weighted = w * mode.score;
       if (k >= 0) {
         agent_risk += weighted;
@@ -134,28 +199,47 @@ void rate_against_agents(Proposal& q, const EgoKinematics& ego, const std::vecto
   }
 }
 
+// The best proposal by `better`; one that moves off the centreline towards a
+// new offset must beat the best that keeps the ego's course by `gain` in score
+// (else a flicker of the predictions swerves the ego for a tick, and back).
+template <class Better>
+std::size_t best_proposal(const std::vector<Proposal>& proposals, const Better& better, double course_m, double gain) {
+  std::size_t best = 0, keeps = proposals.size();
+  for (std::size_t i = 0; i < proposals.size(); ++i) {
+    if (i > 0 && better(proposals[i], proposals[best])) best = i;
+    if (proposals[i].lateral_offset_m == course_m && (keeps == proposals.size() || better(proposals[i], proposals[keeps]))) keeps = i;
+  }
+  const Proposal& b = proposals[best];
+  const bool swerves = b.lateral_offset_m != course_m && b.lateral_offset_m != 0.0;
+  if (swerves && keeps < proposals.size() && b.score < proposals[keeps].score + gain) return keeps;
+  return best;
+}
+
 }  // namespace
 
 std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
                                      const PlannerParams& p) {
   const double desired_mps = desired_speed_mps(path, p);
-  std::vector<Proposal> out;
-  out.push_back(simulate("stop", path, ego, obstacle, desired_mps, true, p));
+  const OffsetRamp to_centre = ramp_to(0.0, ego, p);
   std::vector<double> fractions = p.speed_fractions;
   std::sort(fractions.begin(), fractions.end());
-  for (const double f : fractions) {
-    char name[32];
-    std::snprintf(name, sizeof name, "idm %.2g", f);
-    out.push_back(simulate(name, path, ego, obstacle, f * desired_mps, false, p));
+  std::vector<Proposal> out;
+  out.push_back(simulate("stop", path, ego, obstacle, desired_mps, true, to_centre, p));
+  const int steps = steps_of(p.proposal_horizon_s);
+  for (const double offset_m : p.lateral_offsets_m) {
+    const OffsetRamp ramp = ramp_to(offset_m, ego, p);
+    for (const double f : fractions) {
+      Proposal q = simulate(proposal_name(f, offset_m), path, ego, obstacle, f * desired_mps, false, ramp, p);
+      if (within_room(q, path, ramp, ego, steps, p)) out.push_back(std::move(q));
+    }
   }
+  for (const double f : fractions) out.push_back(simulate(proposal_name(f, 0.0), path, ego, obstacle, f * desired_mps, false, to_centre, p));
   return out;
 }
 
 Proposal full_speed_proposal(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle, const PlannerParams& p) {
   const double top = *std::max_element(p.speed_fractions.begin(), p.speed_fractions.end());
-  char name[32];
-  std::snprintf(name, sizeof name, "idm %.2g", top);
-  return simulate(name, path, ego, obstacle, top * desired_speed_mps(path, p), false, p);
+  return simulate(proposal_name(top, 0.0), path, ego, obstacle, top * desired_speed_mps(path, p), false, ramp_to(0.0, ego, p), p);
 }
 
 void score_proposals(std::vector<Proposal>& proposals, const EgoKinematics& ego, const std::vector<RatedAgent>& agents,
@@ -188,15 +272,15 @@ PdmDecision pdm_tick(const EgoPath& path, const EgoKinematics& ego, const std::o
   }
   d.proposals = make_proposals(path, ego, obstacle, p);
   score_proposals(d.proposals, ego, others, p);
-  // The best score; on a tie, the faster; with none safe, the least risk (then the faster).
+  // The best score; on a tie, the nearer the centreline, then the faster; with
+  // none safe, the least risk (then the same).
   const auto better = [&](const Proposal& x, const Proposal& y) {
     if (x.score != y.score) return x.score > y.score;
     if (x.score == 0.0 && x.risk != y.risk) return x.risk < y.risk;
+    if (std::abs(x.lateral_offset_m) != std::abs(y.lateral_offset_m)) return std::abs(x.lateral_offset_m) < std::abs(y.lateral_offset_m);
     return x.progress_m > y.progress_m;
   };
-  for (std::size_t i = 1; i < d.proposals.size(); ++i) {
-    if (better(d.proposals[i], d.proposals[d.chosen])) d.chosen = i;
-  }
+  d.chosen = best_proposal(d.proposals, better, ego.lateral.target_m, p.lateral_switch_gain);
   const Proposal& full = d.proposals.back();
   const Proposal& chosen = d.proposals[d.chosen];
   EgoCommand& c = d.command;

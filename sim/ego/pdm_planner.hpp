@@ -38,9 +38,13 @@ struct RatedAgent {
 double mode_weight(const RatedAgent& a, const PlannerParams& p);
 
 /// One proposal: IDM towards a fraction of the desired speed (or a
-/// comfortable stop), simulated to 8 s; scored over the proposal horizon.
+/// comfortable stop), on the centreline or at a lateral offset from it,
+/// simulated to 8 s; scored over the proposal horizon.
 struct Proposal {
-  std::string name;                    ///< "idm 0.6", "stop".
+  std::string name;                    ///< "idm 0.6", "stop", "idm 0.6 left 1".
+  double lateral_offset_m = 0.0;       ///< The offset it moves to (left positive); 0: the centreline.
+  bool moves_sideways = false;         ///< Off the centreline at some step: at fault beside itself too.
+  LateralState lateral_after_step;     ///< The ego's lateral state after its first step, if it is taken.
   std::vector<PlannedPose> poses;      ///< 0.1 s … 8 s ahead.
   std::vector<double> accel_mps2;      ///< The acceleration of each step.
   double risk = 0.0;                   ///< Σ weight × p over the modes it meets at fault, within the proposal horizon.
@@ -63,8 +67,12 @@ struct PdmDecision {
   bool emergency_brake = false;     ///< The chosen proposal meets a mode within `emergency_time`.
 };
 
-/// The proposals of one tick, unscored: IDM at each speed fraction, then a
-/// comfortable stop; every one from the ego's speed and acceleration, jerk-bounded.
+/// The proposals of one tick, unscored: a comfortable stop, IDM at each speed
+/// fraction at each lateral offset that stays within the path's room over the
+/// proposal horizon, then IDM at each speed fraction on the centreline (the
+/// last: full speed); every one from the ego's speed, acceleration and
+/// lateral state, jerk-bounded; an offset is changed along a cubic from the
+/// ego's offset and slope (a move under way goes on as planned).
 std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& ego, const std::optional<Obstacle>& obstacle,
                                      const PlannerParams& p);
 

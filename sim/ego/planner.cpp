@@ -29,6 +29,12 @@ std::pair<Eigen::Vector2d, double> EgoPath::pose_at(double s_m) const {
   return {a.xy + u * d, std::atan2(d.y(), d.x())};
 }
 
+double EgoPath::room_at(double s_m, double offset_m) const {
+  const auto after = std::upper_bound(points_.begin(), points_.end(), s_m, [](double s, const Point& p) { return s < p.s_m; });
+  const Point& at = after == points_.begin() ? points_.front() : *std::prev(after);
+  return offset_m > 0.0 ? at.left_room_m : at.right_room_m;
+}
+
 double EgoPath::speed_limit_at(double s_m) const {
   const auto after = std::upper_bound(points_.begin(), points_.end(), s_m, [](double s, const Point& p) { return s < p.s_m; });
   return after == points_.begin() ? points_.front().speed_limit_mps : std::prev(after)->speed_limit_mps;
@@ -84,16 +90,16 @@ BoxSize margined(double length_m, double width_m, const PlannerParams& p) {
 }
 
 int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSize ego, double agent_heading_rad,
-                      const Trajectory& mode, BoxSize agent, bool skip_standing_ego) {
+                      const Trajectory& mode, BoxSize agent, MeetingRule rule) {
   const double reach_m = 0.5 * (std::hypot(ego.length_m, ego.width_m) + std::hypot(agent.length_m, agent.width_m));
   double heading = agent_heading_rad;
   for (int k = 0; k <= last_step && k < static_cast<int>(plan.size()); ++k) {
     const Eigen::Vector2d& xy = mode.xy[static_cast<std::size_t>(k)];
     heading = mode_heading_rad(mode, k, heading);
     const PlannedPose& e = plan[static_cast<std::size_t>(k)];
-    if (skip_standing_ego && e.speed_mps < kStandingEgoSpeed_mps) continue;
+    if (rule.skip_standing_ego && e.speed_mps < kStandingEgoSpeed_mps) continue;
     if ((xy - e.centre_m).norm() > reach_m) continue;
-    if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= 0.0) continue;
+    if ((xy - e.centre_m).dot(Eigen::Vector2d(std::cos(e.heading_rad), std::sin(e.heading_rad))) <= rule.min_ahead_m) continue;
     if (boxes_overlap(e.centre_m, e.heading_rad, ego.length_m, ego.width_m, xy, heading, agent.length_m, agent.width_m)) return k;
   }
   return -1;
@@ -108,7 +114,7 @@ std::optional<Conflict> first_conflict(const std::vector<PlannedPose>& plan, con
     for (const Trajectory& mode : a.prediction.modes) {
       if (mode.score < p.p_min) continue;
       const int last = first ? first->step : static_cast<int>(plan.size()) - 1;  // only an earlier one can win
-      const int k = first_box_meeting(plan, last, ego_box, a.heading_rad, mode, box, false);
+      const int k = first_box_meeting(plan, last, ego_box, a.heading_rad, mode, box, MeetingRule{});
       if (k >= 0 && (!first || k < first->step)) {
         first = Conflict{a.id, k, plan[static_cast<std::size_t>(k)].s_m, mode.score};
       }

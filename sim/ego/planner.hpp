@@ -61,21 +61,42 @@ struct PlannerParams {
   double ttc_weight = 5.0;
   double comfort_weight = 2.0;
   double min_progress_m = 0.1;          ///< Below this best progress every proposal makes full progress.
+  // Lateral offsets (pdm): each speed proposal also at these offsets from the route's centreline.
+  std::vector<double> lateral_offsets_m = {-1.0, 1.0};  ///< m, left positive (PDM: ±1 m); empty: centreline only.
+  double lateral_ramp_s = 3.0;          ///< An offset is reached over the distance covered in this long at the ego's speed ...
+  double lateral_ramp_min_m = 10.0;     ///< ... or this far, whichever is longer (no sideways step at a crawl).
+  double lateral_switch_gain = 0.1;     ///< A move to a new offset must beat keeping the course by this much score.
 };
 
-/// The ego now: its box and its acceleration.
+/// Where a lateral proposal has the ego's centre off the route's centreline
+/// (left positive), and the move it is in: towards `target_m`, reached
+/// `remaining_m` further along (0: held).
+struct LateralState {
+  double offset_m = 0.0;
+  double slope = 0.0;  ///< d offset / d arc length.
+  double target_m = 0.0;
+  double remaining_m = 0.0;
+  bool on_centreline() const { return offset_m == 0.0 && slope == 0.0 && target_m == 0.0; }
+};
+
+/// The ego now: its box, its acceleration, its lateral state.
 struct EgoKinematics : BoxState {
   double accel_mps2 = 0.0;
+  LateralState lateral;
 };
 
 /// The lanes ahead of the ego as one polyline with arc lengths (s = 0 at the
-/// ego's centre), and the speed limit along it.
+/// ego's centre), the speed limit along it and the room on each side.
 class EgoPath {
  public:
   struct Point {
     Eigen::Vector2d xy;
     double s_m = 0.0;
     double speed_limit_mps = 0.0;
+    /// From the centreline to the far edge of what the ego may drive on, on
+    /// each side: its lane's half width, plus a neighbour lane of its
+    /// direction that admits its vClass. Until the next point.
+    double left_room_m = 0.0, right_room_m = 0.0;
   };
   /// Throws std::invalid_argument for fewer than two points or arc lengths that do not increase.
   explicit EgoPath(std::vector<Point> points);
@@ -85,6 +106,8 @@ class EgoPath {
   /// end it goes straight on).
   std::pair<Eigen::Vector2d, double> pose_at(double s_m) const;
   double speed_limit_at(double s_m) const;
+  /// The room on the side of `offset_m` (left when positive) at arc length s.
+  double room_at(double s_m, double offset_m) const;
 
  private:
   std::vector<Point> points_;
@@ -111,6 +134,7 @@ struct PlannedPose {
   double heading_rad = 0.0;
   double s_m = 0.0;
   double speed_mps = 0.0;
+  double lateral_offset_m = 0.0;  ///< Of the centre from the path's centreline, left positive.
 };
 /// The ego's planned poses 0.1 s … horizon ahead along the path, holding
 /// `accel_mps2`; the speed stays within 0 and the desired speed (the limit
@@ -144,12 +168,18 @@ struct BoxSize {
 };
 /// A box of this length and width grown by the planner's margins.
 BoxSize margined(double length_m, double width_m, const PlannerParams& p);
+/// Which meetings of a planned box count.
+struct MeetingRule {
+  bool skip_standing_ego = false;  ///< A standing ego is not at fault: steps where the plan stands are passed over.
+  /// The agent's centre must be this far ahead of the ego's centre (0: braking
+  /// cannot help against a hit from behind). A plan that moves sideways off
+  /// the centreline is at fault beside itself too: -half the ego's length.
+  double min_ahead_m = 0.0;
+};
 /// The first step, up to `last_step`, at which the ego's planned box meets the
-/// mode's box with the agent ahead of the ego's centre (braking cannot help
-/// against a hit from behind); -1 if none. With `skip_standing_ego` steps
-/// where the plan stands are passed over: a standing ego is not at fault.
+/// mode's box by `rule`; -1 if none.
 int first_box_meeting(const std::vector<PlannedPose>& plan, int last_step, BoxSize ego, double agent_heading_rad,
-                      const Trajectory& mode, BoxSize agent, bool skip_standing_ego);
+                      const Trajectory& mode, BoxSize agent, MeetingRule rule);
 
 /// The earliest step at which the planned ego box, grown by the margin, meets
 /// the box of any mode with probability ≥ p_min, ahead of the ego's centre (a

@@ -29,14 +29,18 @@ class RouteLanes {
   /// continues: -1 right, +1 left, 0 stay (already right, or no lane does).
   int lane_change_towards_route(LaneId lane, std::size_t index, VClass vclass) const;
 
-  /// The path from `centre_m` on `lane` along the route for `length_m` (or to its end).
-  EgoPath path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m) const;
+  /// The path from `centre_m` on `lane` along the route for `length_m` (or to
+  /// its end), with the room a `vclass` ego has on each side.
+  EgoPath path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m, VClass vclass) const;
 
   const std::vector<std::string>& edges() const { return edges_; }
 
  private:
   // The successor of `lane` that continues the route after edge `index` (through internal lanes), or kNoId.
   LaneId next_lane(LaneId lane, std::size_t index) const;
+  // From `lane`'s centreline to the far edge of it and, on that side, of a
+  // neighbour lane admitting `vclass` (none inside a junction).
+  std::pair<double, double> room_m(LaneId lane, VClass vclass) const;
   // The first normal lane reached from `lane` through internal lanes.
   LaneId through_junction(LaneId lane) const;
 

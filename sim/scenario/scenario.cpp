@@ -309,6 +309,20 @@ void read_proposal_planner(Fields& f, PlannerParams& p) {
       p.speed_fractions.push_back(x);
     }
   }
+  if (const YAML::Node offsets = f.take("lateral_offsets")) {
+    if (!offsets.IsSequence()) f.fail(offsets, "'" + f.name("lateral_offsets") + "' must be a list of offsets in m (left positive), [] for none");
+    p.lateral_offsets_m.clear();
+    for (const auto& v : offsets) {
+      const double x = v.as<double>();
+      // Beyond half a narrow lane pair SUMO would put the ego's centre on the neighbour lane.
+      if (!(x != 0.0 && std::abs(x) <= 1.5)) f.fail(v, "'" + f.name("lateral_offsets") + "' holds non-zero offsets within ±1.5 m, got " + v.Scalar());
+      p.lateral_offsets_m.push_back(x);
+    }
+  }
+  p.lateral_ramp_s = f.positive("lateral_ramp", p.lateral_ramp_s);
+  p.lateral_ramp_min_m = f.positive("lateral_ramp_min", p.lateral_ramp_min_m);
+  p.lateral_switch_gain = f.positive("lateral_switch_gain", p.lateral_switch_gain, true);
+  if (p.lateral_switch_gain > 1.0) f.fail(f.take("lateral_switch_gain"), "'" + f.name("lateral_switch_gain") + "' is a share of the score, at most 1");
   p.proposal_horizon_s = f.positive("proposal_horizon", p.proposal_horizon_s);
   if (p.proposal_horizon_s > kFutureSteps * kStepLength_s + 1e-9) f.fail(f.take("proposal_horizon"), "'" + f.name("proposal_horizon") + "' must be at most 8 s");
   p.risk_budget = probability(f, "risk_budget", p.risk_budget);

@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <sys/types.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <numbers>
@@ -240,5 +241,68 @@ TEST_F(Bridge, AJamTeleportEndsTheFutureAndStartsAFreshHistory) {
     EXPECT_EQ(tracks.stdout_text, "0 1 1\n") << "tracks spanning the teleport; any after it; any before it";
   }
 }
+// The ego's lateral proposals are driven by placing it on its route
+// (moveToXY keepRoute 3): SUMO must hold the offset, keep the route and
+// report the vehicle where it was placed, without the sublane model.
+TEST_F(Bridge, AVehiclePlacedOnItsRouteHoldsALateralOffsetAndItsRoute) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario_file()), 7, cache());
+  const SumoNet net = load_sumo_net(c.net_file);
+  auto session = open_session(c.sumocfg, {.backend = SumoBackend::libsumo});
+  // A car on the right car lane of a two-lane edge (the sidewalk beside it) with 45 m of it ahead.
+  std::string id;
+  for (int i = 0; i < 200 && id.empty(); ++i) {
+    for (const AgentState& a : session->step().agents) {
+      const auto lane = a.lane_id.empty() ? std::nullopt : net.graph.find_lane(a.lane_id);
+      if (a.agent_class != AgentClass::vehicle || !lane || a.speed_mps < 3.0) continue;
+      const Lane& l = net.graph.lane(*lane);
+      const LaneNode& n = net.graph.node(net.graph.nearest_node_on_lane(*lane, a.centre_m));
+      const bool car_lane_left = l.left.lane != kNoId && net.graph.lane(l.left.lane).vclasses.contains(VClass::passenger);
+      const bool car_lane_right = l.right.lane != kNoId && net.graph.lane(l.right.lane).vclasses.contains(VClass::passenger);
+      if (l.function == LaneFunction::normal && car_lane_left && !car_lane_right && l.length_m - n.arc_length_m > 45.0) {
+        id = a.id;
+        break;
+      }
+    }
+  }
+  ASSERT_FALSE(id.empty()) << "no car on a right lane with room ahead";
+  session->set_speed_mode(id, 0);
+  session->set_lane_change_mode(id, 0);
+  const std::vector<std::string> route = session->route(id);
+  Frame f = session->step();
+  const auto find = [&](const Frame& frame) {
+    return std::find_if(frame.agents.begin(), frame.agents.end(), [&](const AgentState& a) { return a.id == id; });
+  };
+  auto it = find(f);
+  ASSERT_NE(it, f.agents.end());
+  const LaneId lane = *net.graph.find_lane(it->lane_id);
+  const double speed_mps = 5.0;
+  double s_m = net.graph.node(net.graph.nearest_node_on_lane(lane, it->centre_m)).arc_length_m;
+  // 30 steps 1 m left of the centreline, 20 back to it, placed; then 20 by speed alone.
+  for (int k = 0; k < 70; ++k) {
+    const double offset_m = k < 30 ? 1.0 : std::max(0.0, 1.0 - (k - 29) / 20.0);
+    s_m += speed_mps * c.step_length_s;
+    const LaneNode& n = net.graph.node(net.graph.nearest_node_on_lane(lane, it->centre_m + speed_mps * c.step_length_s *
+                                                                                 Eigen::Vector2d(std::cos(it->heading_rad), std::sin(it->heading_rad))));
+    const Eigen::Vector2d left(-std::sin(n.heading_rad), std::cos(n.heading_rad));
+    // On the centreline at s, then the offset to the left (the lane is straight: its nodes' line).
+    const Eigen::Vector2d on_line = n.position + (s_m - n.arc_length_m) * Eigen::Vector2d(std::cos(n.heading_rad), std::sin(n.heading_rad));
+    const Eigen::Vector2d placed = on_line + offset_m * left;
+    if (k < 50) session->place_on_route(id, placed, n.heading_rad, speed_mps);
+    else session->set_speed(id, speed_mps);
+    f = session->step();
+    it = find(f);
+    ASSERT_NE(it, f.agents.end()) << "step " << k;
+    EXPECT_EQ(it->lane_id, net.graph.lane(lane).id) << "step " << k << ": still on its own lane";
+    EXPECT_NEAR(session->lateral_lane_offset_m(id), offset_m, 0.05) << "step " << k;
+    if (k < 50) {
+      EXPECT_LT((it->centre_m - placed).norm(), 0.05) << "step " << k;
+    } else {
+      EXPECT_LT(std::abs((it->centre_m - on_line).dot(left)), 0.05) << "step " << k << ": back on the centreline by speed alone";
+    }
+    EXPECT_NEAR(it->speed_mps, speed_mps, 1e-6) << "step " << k;
+  }
+  EXPECT_EQ(session->route(id), route);
+}
+
 }  // namespace
 }  // namespace intentloop

@@ -3,12 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 #include <tuple>
 
 #include "common/read_file.hpp"
 #include "bridge/sumo/process.hpp"
+#include "bridge/sumo/sumo_net.hpp"
 #include "sim/scenario/scenario.hpp"
 #include "tests/support/nets.hpp"
 
@@ -348,6 +350,26 @@ TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
   EXPECT_EQ(j["metrics"]["events"], j["events"].size());
 }
 
+// Where the planner holds the ego off its lane's centreline (a lateral
+// proposal), SUMO has it there: its centre that far to the side of the lane
+// SUMO reports it on, and some tick is off by 0.2 m or more.
+void expect_offsets_where_planned(const std::filesystem::path& ego_csv) {
+  const CompiledScenario c = build_scenario(load_scenario(kScenario), 1, ego_csv.parent_path().parent_path() / "cache");
+  const SumoNet net = load_sumo_net(c.net_file);
+  int held = 0;
+  for (const auto& row : read_csv(ego_csv)) {
+    const double planned_m = std::stod(row.at("lateral_offset_m"));
+    const auto lane = net.graph.find_lane(row.at("lane_id"));
+    if (std::abs(planned_m) < 0.2 || !lane || net.graph.lane(*lane).function != LaneFunction::normal) continue;
+    const Eigen::Vector2d xy(std::stod(row.at("x_m")), std::stod(row.at("y_m")));
+    const LaneNode& n = net.graph.node(net.graph.nearest_node_on_lane(*lane, xy));
+    const double side_m = (xy - n.position).dot(Eigen::Vector2d(-std::sin(n.heading_rad), std::cos(n.heading_rad)));
+    EXPECT_NEAR(side_m, planned_m, 0.1) << "t " << row.at("time_s") << " on " << row.at("lane_id");
+    ++held;
+  }
+  EXPECT_GT(held, 0) << "the run takes no lateral proposal any more: find another that does";
+}
+
 TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHittingIt) {
   const auto out = dir / "jaywalker";
   const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "1", "-q", "--cache",
@@ -372,6 +394,7 @@ TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHitt
     braked_for_it |= t >= t0 && t < t0 + 10.0 && row.at("conflict_agent") == "jaywalker" && row.at("braking_for_conflict") == "1";
   }
   EXPECT_TRUE(braked_for_it);
+  expect_offsets_where_planned(out / "ego.csv");
   // It is a pedestrian to the predictor, and gone once across.
   std::ifstream samples(out / "womd/samples.csv");
   std::set<std::string> classes;
@@ -418,6 +441,15 @@ TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {
   const std::string fractions = "ego:\n  route: [A0A1]\n  planner:\n    speed_fractions: [0.5, 1.5]\n";
   EXPECT_NE(error_of(fractions).find(":31: 'ego.planner.speed_fractions' holds fractions in (0, 1], got 1.5"), std::string::npos)
       << error_of(fractions);
+  for (const char* bad : {"0", "2.5"}) {
+    const std::string offsets = std::string("ego:\n  route: [A0A1]\n  planner:\n    lateral_offsets: [1.0, ") + bad + "]\n";
+    EXPECT_NE(error_of(offsets).find(":31: 'ego.planner.lateral_offsets' holds non-zero offsets within ±1.5 m, got " + std::string(bad)),
+              std::string::npos)
+        << error_of(offsets);
+  }
+  const std::string not_a_list = "ego:\n  route: [A0A1]\n  planner:\n    lateral_offsets: 1.0\n";
+  EXPECT_NE(error_of(not_a_list).find(":31: 'ego.planner.lateral_offsets' must be a list"), std::string::npos) << error_of(not_a_list);
+  EXPECT_EQ(error_of("ego:\n  route: [A0A1]\n  planner:\n    lateral_offsets: []\n"), "");
   const std::string slow = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {speed: 5}\n";
   EXPECT_NE(error_of(slow).find(":31: 'ego.events.jaywalker.speed' must be at most 3 m/s"), std::string::npos) << error_of(slow);
   const std::string typo = "ego:\n  route: [A0A1]\n  events:\n    jaywalker: {distanse: 20}\n";

@@ -14,6 +14,7 @@
 #include "bridge/sumo/sumo_session.hpp"
 #include "sim/ego/pdm_planner.hpp"
 #include "sim/ego/right_of_way.hpp"
+#include "sim/ego/route_path.hpp"
 #include "sim/scenario/scenario.hpp"
 #include "tests/support/nets.hpp"
 
@@ -120,6 +121,46 @@ TEST(RightOfWay, APedestrianStandingOffTheCarriagewayYieldsAndOneOnACrossingOrWa
   car.id = "car";
   car.lane_id = walkingarea;
   EXPECT_FALSE(rules.waits_off_the_carriageway(car)) << "only pedestrians";
+}
+
+// The room a lateral proposal may use, on a real netgenerate grid with two
+// car lanes, a bike lane and a sidewalk each way: the car lane beside, never
+// the bike lane or the sidewalk, and nothing beside inside the junction.
+TEST(RouteLanes, TheRoomBesideIsTheCarLaneOfTheEgosDirectionAndNothingInsideAJunction) {
+  test::ScratchDir dir("route_room");
+  const auto net_file = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "--grid.length", "100", "-L", "2",
+                                                            "--sidewalks.guess", "--bikelanes.guess", "--no-turnarounds"});
+  const SumoNet net = load_sumo_net(net_file);
+  RouteLanes route(net.graph, {"A0A1", "A1A2"});
+  // The right car lane of A0A1 (the bike lane and the sidewalk below it).
+  const Lane* right_car = nullptr;
+  for (const Lane& l : net.graph.lanes()) {
+    if (l.edge_id == "A0A1" && l.vclasses.contains(VClass::passenger) &&
+        (l.right.lane == kNoId || !net.graph.lane(l.right.lane).vclasses.contains(VClass::passenger))) right_car = &l;
+  }
+  ASSERT_NE(right_car, nullptr);
+  ASSERT_NE(right_car->left.lane, kNoId);
+  const LaneId lane = *net.graph.find_lane(right_car->id);
+  const EgoPath path = route.path_ahead(lane, right_car->shape.front() + Eigen::Vector2d(0.0, 5.0), 150.0, VClass::passenger);
+  const double own_m = 0.5 * right_car->width_m, beside_m = own_m + net.graph.lane(right_car->left.lane).width_m;
+  int on_edge = 0, in_junction = 0;
+  for (const EgoPath::Point& q : path.points()) {
+    if (&q == &path.points().back()) break;  // the route's end, where the next junction's lanes begin too
+    const std::vector<NodeHit> hit = net.graph.nearest_nodes(q.xy, 1, VClass::passenger);
+    ASSERT_FALSE(hit.empty());
+    const Lane& l = net.graph.lane(net.graph.node(hit.front().node).lane);
+    if (l.function == LaneFunction::internal) {
+      ++in_junction;
+      EXPECT_LE(q.left_room_m, 0.5 * l.width_m + 1e-9) << l.id;
+      EXPECT_LE(q.right_room_m, 0.5 * l.width_m + 1e-9) << l.id;
+    } else if (l.edge_id == "A0A1" && (q.xy - right_car->shape.back()).norm() > 1.0) {
+      ++on_edge;
+      EXPECT_NEAR(q.left_room_m, beside_m, 1e-9);
+      EXPECT_NEAR(q.right_room_m, own_m, 1e-9) << "the bike lane is not the ego's";
+    }
+  }
+  EXPECT_GT(on_edge, 0);
+  EXPECT_GT(in_junction, 0);
 }
 }  // namespace
 }  // namespace intentloop
