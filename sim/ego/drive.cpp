@@ -618,7 +618,8 @@ class EgoDriver {
         keep_to_route(on, lane) || (lateral_.on_centreline() && std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05);
     trigger_events(frame, ego, on, lane);
     const EgoKinematics k{BoxState(ego), accel_mps2_, lateral_};
-    const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0), vclass_);
+    const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0), vclass_,
+                                           p_.lateral_into_next_lane);
     const std::optional<Obstacle> obstacle = obstacle_ahead(session_, frame, ego, p_);
     const Scene scene = scene_near_ego(frame, histories_, ego, net_, p_.near_radius_m);
     const std::vector<PredictedAgent> near =

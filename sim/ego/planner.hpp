@@ -66,6 +66,10 @@ struct PlannerParams {
   double lateral_ramp_s = 3.0;          ///< An offset is reached over the distance covered in this long at the ego's speed ...
   double lateral_ramp_min_m = 10.0;     ///< ... or this far, whichever is longer (no sideways step at a crawl).
   double lateral_switch_gain = 0.1;     ///< A move to a new offset must beat keeping the course by this much score.
+  /// Whether an offset may reach into a neighbour lane of the ego's direction
+  /// (SUMO's drivers there plan on lane centres and make no room); else only
+  /// within the ego's own lane, where the lane is wide enough.
+  bool lateral_into_next_lane = false;
 };
 
 /// Where a lateral proposal has the ego's centre off the route's centreline
@@ -94,8 +98,8 @@ class EgoPath {
     double s_m = 0.0;
     double speed_limit_mps = 0.0;
     /// From the centreline to the far edge of what the ego may drive on, on
-    /// each side: its lane's half width, plus a neighbour lane of its
-    /// direction that admits its vClass. Until the next point.
+    /// each side: its lane's half width, plus (where asked) a neighbour lane
+    /// of its direction that admits its vClass. Until the next point.
     double left_room_m = 0.0, right_room_m = 0.0;
   };
   /// Throws std::invalid_argument for fewer than two points or arc lengths that do not increase.

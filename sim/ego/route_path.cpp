@@ -60,18 +60,18 @@ int RouteLanes::lane_change_towards_route(LaneId lane, std::size_t index, VClass
   return 0;
 }
 
-std::pair<double, double> RouteLanes::room_m(LaneId lane, VClass vclass) const {
+std::pair<double, double> RouteLanes::room_m(LaneId lane, VClass vclass, bool next_lanes) const {
   const Lane& l = graph_.lane(lane);
   // A junction's internal lanes side by side cross or part: none is room for another.
   const bool inside_junction = l.function == LaneFunction::internal;
   const auto side = [&](const LaneChange& c) {
-    const bool usable = !inside_junction && c.lane != kNoId && graph_.lane(c.lane).vclasses.contains(vclass);
+    const bool usable = next_lanes && !inside_junction && c.lane != kNoId && graph_.lane(c.lane).vclasses.contains(vclass);
     return 0.5 * l.width_m + (usable ? graph_.lane(c.lane).width_m : 0.0);
   };
   return {side(l.left), side(l.right)};
 }
 
-EgoPath RouteLanes::path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m, VClass vclass) const {
+EgoPath RouteLanes::path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m, VClass vclass, bool next_lanes) const {
   std::vector<EgoPath::Point> points;
   const LaneNode& start = graph_.node(graph_.nearest_node_on_lane(lane, centre_m));
   // s = 0 at the ego's centre: the nearest node is offset by its projection on the lane direction.
@@ -80,11 +80,11 @@ EgoPath RouteLanes::path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, dou
   NodeId node = graph_.nearest_node_on_lane(lane, centre_m);
   std::size_t searched_from = index_;
   Eigen::Vector2d last = start.position;
-  auto [left_m, right_m] = room_m(lane, vclass);
+  auto [left_m, right_m] = room_m(lane, vclass, next_lanes);
   points.push_back({start.position, s, graph_.lane(lane).speed_limit_mps, left_m, right_m});
   while (s < length_m) {
     const Lane& l = graph_.lane(lane);
-    std::tie(left_m, right_m) = room_m(lane, vclass);
+    std::tie(left_m, right_m) = room_m(lane, vclass, next_lanes);
     points.back().left_room_m = std::min(points.back().left_room_m, left_m);  // the segment into this lane: the narrower room
     points.back().right_room_m = std::min(points.back().right_room_m, right_m);
     // Where on the route a normal lane is (internal lanes are between two of its edges).

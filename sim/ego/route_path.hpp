@@ -30,8 +30,9 @@ class RouteLanes {
   int lane_change_towards_route(LaneId lane, std::size_t index, VClass vclass) const;
 
   /// The path from `centre_m` on `lane` along the route for `length_m` (or to
-  /// its end), with the room a `vclass` ego has on each side.
-  EgoPath path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m, VClass vclass) const;
+  /// its end), with the room a `vclass` ego has on each side: its lane, and
+  /// with `next_lanes` a neighbour lane of its direction too.
+  EgoPath path_ahead(LaneId lane, const Eigen::Vector2d& centre_m, double length_m, VClass vclass, bool next_lanes) const;
 
   const std::vector<std::string>& edges() const { return edges_; }
 
@@ -40,7 +41,7 @@ class RouteLanes {
   LaneId next_lane(LaneId lane, std::size_t index) const;
   // From `lane`'s centreline to the far edge of it and, on that side, of a
   // neighbour lane admitting `vclass` (none inside a junction).
-  std::pair<double, double> room_m(LaneId lane, VClass vclass) const;
+  std::pair<double, double> room_m(LaneId lane, VClass vclass, bool next_lanes) const;
   // The first normal lane reached from `lane` through internal lanes.
   LaneId through_junction(LaneId lane) const;
 

@@ -321,6 +321,7 @@ void read_proposal_planner(Fields& f, PlannerParams& p) {
   }
   p.lateral_ramp_s = f.positive("lateral_ramp", p.lateral_ramp_s);
   p.lateral_ramp_min_m = f.positive("lateral_ramp_min", p.lateral_ramp_min_m);
+  p.lateral_into_next_lane = f.get<bool>("lateral_into_next_lane", p.lateral_into_next_lane);
   p.lateral_switch_gain = f.positive("lateral_switch_gain", p.lateral_switch_gain, true);
   if (p.lateral_switch_gain > 1.0) f.fail(f.take("lateral_switch_gain"), "'" + f.name("lateral_switch_gain") + "' is a share of the score, at most 1");
   p.proposal_horizon_s = f.positive("proposal_horizon", p.proposal_horizon_s);

@@ -353,8 +353,8 @@ TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
 // Where the planner holds the ego off its lane's centreline (a lateral
 // proposal), SUMO has it there: its centre that far to the side of the lane
 // SUMO reports it on, and some tick is off by 0.2 m or more.
-void expect_offsets_where_planned(const std::filesystem::path& ego_csv) {
-  const CompiledScenario c = build_scenario(load_scenario(kScenario), 1, ego_csv.parent_path().parent_path() / "cache");
+void expect_offsets_where_planned(const std::filesystem::path& scenario, const std::filesystem::path& ego_csv) {
+  const CompiledScenario c = build_scenario(load_scenario(scenario), 1, ego_csv.parent_path().parent_path() / "cache");
   const SumoNet net = load_sumo_net(c.net_file);
   int held = 0;
   for (const auto& row : read_csv(ego_csv)) {
@@ -394,7 +394,6 @@ TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHitt
     braked_for_it |= t >= t0 && t < t0 + 10.0 && row.at("conflict_agent") == "jaywalker" && row.at("braking_for_conflict") == "1";
   }
   EXPECT_TRUE(braked_for_it);
-  expect_offsets_where_planned(out / "ego.csv");
   // It is a pedestrian to the predictor, and gone once across.
   std::ifstream samples(out / "womd/samples.csv");
   std::set<std::string> classes;
@@ -412,6 +411,31 @@ TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHitt
   }
   EXPECT_EQ(classes, std::set<std::string>{"pedestrian"});
   EXPECT_LT(last_seen_s, t0 + 15.0) << "a walk of under 15 m at 1.4 m/s";
+}
+
+TEST_F(Drive, AnEgoAllowedIntoTheNextLaneTakesLateralProposalsAndSumoHasItWhereThePlannerPutIt) {
+  // grid_small_ego's lanes are 3.2 m: a 1 m offset only fits reaching into the lane beside.
+  std::string text = read_file_bytes(kScenario);
+  const std::string planner = "  planner:                    # sim/ego/planner.hpp; every key has a unit\n";
+  ASSERT_NE(text.find(planner), std::string::npos);
+  text.replace(text.find(planner), planner.size(), planner + "    lateral_into_next_lane: true\n");
+  const auto scenario = test::write_text(dir.path(), "next_lane.yaml", text);
+  const auto out = dir / "next_lane";
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", scenario.string(), "--predictor", "cv", "--seeds", "1", "-q", "--cache",
+                                       (dir / "cache").string(), "-o", out.string()},
+                                      {.check = false});
+  ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
+  expect_offsets_where_planned(scenario, out / "ego.csv");
+  const auto j = nlohmann::json::parse(read_file_bytes(out / "closed_loop.json"));
+  EXPECT_EQ(j["metrics"]["at_fault_collisions"], 0);
+  // By default (within the lane only) the same run keeps to the centreline.
+  const auto centre = dir / "centre";
+  ASSERT_EQ(run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "1", "-q", "--cache", (dir / "cache").string(),
+                         "-o", centre.string()},
+                        {.check = false})
+                .exit_code,
+            0);
+  for (const auto& row : read_csv(centre / "ego.csv")) EXPECT_EQ(std::stod(row.at("lateral_offset_m")), 0.0) << row.at("time_s");
 }
 
 TEST_F(Drive, BadEgoKeysNameTheKeyAndTheLine) {

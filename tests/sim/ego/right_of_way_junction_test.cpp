@@ -126,7 +126,7 @@ TEST(RightOfWay, APedestrianStandingOffTheCarriagewayYieldsAndOneOnACrossingOrWa
 // The room a lateral proposal may use, on a real netgenerate grid with two
 // car lanes, a bike lane and a sidewalk each way: the car lane beside, never
 // the bike lane or the sidewalk, and nothing beside inside the junction.
-TEST(RouteLanes, TheRoomBesideIsTheCarLaneOfTheEgosDirectionAndNothingInsideAJunction) {
+TEST(RouteLanes, TheRoomBesideIsTheCarLaneOfTheEgosDirectionWhereAskedAndNothingInsideAJunction) {
   test::ScratchDir dir("route_room");
   const auto net_file = test::netgenerate(dir.path(), "g", {"--grid", "--grid.number", "3", "--grid.length", "100", "-L", "2",
                                                             "--sidewalks.guess", "--bikelanes.guess", "--no-turnarounds"});
@@ -141,7 +141,13 @@ TEST(RouteLanes, TheRoomBesideIsTheCarLaneOfTheEgosDirectionAndNothingInsideAJun
   ASSERT_NE(right_car, nullptr);
   ASSERT_NE(right_car->left.lane, kNoId);
   const LaneId lane = *net.graph.find_lane(right_car->id);
-  const EgoPath path = route.path_ahead(lane, right_car->shape.front() + Eigen::Vector2d(0.0, 5.0), 150.0, VClass::passenger);
+  const Eigen::Vector2d start = right_car->shape.front() + Eigen::Vector2d(0.0, 5.0);
+  const EgoPath path = route.path_ahead(lane, start, 150.0, VClass::passenger, true);
+  // Without the next lanes, the lane's own half width on both sides.
+  const EgoPath own_lane = route.path_ahead(lane, start, 150.0, VClass::passenger, false);
+  for (const EgoPath::Point& q : own_lane.points()) {
+    EXPECT_LE(std::max(q.left_room_m, q.right_room_m), 0.5 * 3.2 + 1e-9);
+  }
   const double own_m = 0.5 * right_car->width_m, beside_m = own_m + net.graph.lane(right_car->left.lane).width_m;
   int on_edge = 0, in_junction = 0;
   for (const EgoPath::Point& q : path.points()) {
