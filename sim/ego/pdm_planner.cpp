@@ -98,7 +98,7 @@ bool within_room(const Proposal& q, const EgoPath& path, const OffsetRamp& ramp,
   const double back_m = std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s);
   const double until_m = std::max(q.poses[static_cast<std::size_t>(steps - 1)].s_m, ramp.length_m) + back_m;
   const double need_m = std::abs(q.lateral_offset_m) + 0.5 * ego.width_m - 1e-9;
-  if (path.room_at(0.0, q.lateral_offset_m) < need_m) return false;
+  if (path.room_at(0.0, q.lateral_offset_m) < need_m) return false;  // the segment the ego is on
   for (const EgoPath::Point& point : path.points()) {
     if (point.s_m > until_m) break;
     if (point.s_m >= 0.0 && (q.lateral_offset_m > 0.0 ? point.left_room_m : point.right_room_m) < need_m) return false;
@@ -227,6 +227,7 @@ std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& e
   out.push_back(simulate("stop", path, ego, obstacle, desired_mps, true, to_centre, p));
   const int steps = steps_of(p.proposal_horizon_s);
   for (const double offset_m : p.lateral_offsets_m) {
+    if (path.room_at(0.0, offset_m) < std::abs(offset_m) + 0.5 * ego.width_m - 1e-9) continue;  // no room here: nothing to simulate
     const OffsetRamp ramp = ramp_to(offset_m, ego, p);
     for (const double f : fractions) {
       Proposal q = simulate(proposal_name(f, offset_m), path, ego, obstacle, f * desired_mps, false, ramp, p);
