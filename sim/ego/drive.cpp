@@ -614,8 +614,8 @@ class EgoDriver {
     if (expert()) return expert_tick(frame, ego, lane);
     const Lane& on = net_.graph.lane(lane);
     // No lateral proposals while the route wants another lane or SUMO changes to it.
-    const bool centre_only =
-        keep_to_route(on, lane) || (lateral_.on_centreline() && std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05);
+    const bool centre_only = keep_to_route(on, lane) || (!p_.lateral_offsets_m.empty() && lateral_.on_centreline() &&
+                                                         std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05);
     trigger_events(frame, ego, on, lane);
     const EgoKinematics k{BoxState(ego), accel_mps2_, lateral_};
     const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0), vclass_,
