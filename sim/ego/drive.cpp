@@ -521,6 +521,9 @@ nlohmann::json violations_json(ViolationInjector* injector, double end_s) {
   return out;
 }
 
+// Off its lane's centre by more than this (SUMO's lateral lane position), the ego is changing lanes.
+constexpr double kChangingLane_m = 0.05;
+
 // Drives the ego one tick at a time and keeps what the run is scored on.
 class EgoDriver {
  public:
@@ -583,7 +586,7 @@ class EgoDriver {
     EgoCommand command;
     command.accel_mps2 = command.idm_accel_mps2 = ego.accel_mps2;
     command.speed_mps = ego.speed_mps;
-    record(frame, ego, on, lane, command, obstacle_ahead(session_, frame, ego, p_), "sumo");
+    record(frame, ego, on, lane, command, obstacle_ahead(session_, frame, ego, p_), "sumo", session_.lateral_lane_offset_m(kEgoId));
     if (replay_) show(frame, ego, command, ReplayFrame{.decision = "sumo"});
   }
 
@@ -614,8 +617,8 @@ class EgoDriver {
     if (expert()) return expert_tick(frame, ego, lane);
     const Lane& on = net_.graph.lane(lane);
     // No lateral proposals while the route wants another lane or SUMO changes to it.
-    const bool centre_only = keep_to_route(on, lane) || (!p_.lateral_offsets_m.empty() && lateral_.on_centreline() &&
-                                                         std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05);
+    const double sumo_lateral_m = session_.lateral_lane_offset_m(kEgoId);
+    const bool centre_only = keep_to_route(on, lane) || (lateral_.on_centreline() && std::abs(sumo_lateral_m) > kChangingLane_m);
     trigger_events(frame, ego, on, lane);
     const EgoKinematics k{BoxState(ego), accel_mps2_, lateral_};
     const EgoPath path = route_->path_ahead(lane, ego.centre_m, std::max(60.0, 1.2 * p_.horizon_s * 20.0), vclass_,
@@ -657,7 +660,7 @@ class EgoDriver {
       log_.brakes.push_back({frame.time_s, command.conflict->agent, std::move(braked_on), k});
     }
     braking_ = command.braking_for_conflict;
-    record(frame, ego, on, lane, command, obstacle, proposal);
+    record(frame, ego, on, lane, command, obstacle, proposal, sumo_lateral_m);
     actuate(path, ego, command, d.proposals.empty() ? nullptr : &d.proposals[d.chosen]);
     if (replay_) {
       shown.predictions = &near;
@@ -788,7 +791,7 @@ class EgoDriver {
   }
 
   void record(const Frame& frame, const AgentState& ego, const Lane& on, LaneId lane, const EgoCommand& command,
-              const std::optional<Obstacle>& obstacle, const std::string& proposal) {
+              const std::optional<Obstacle>& obstacle, const std::string& proposal, double sumo_lateral_m) {
     EgoStep e;
     e.time_s = frame.time_s;
     e.centre_m = ego.centre_m;
@@ -797,7 +800,7 @@ class EgoDriver {
     e.length_m = ego.length_m;
     e.width_m = ego.width_m;
     e.speed_limit_mps = on.speed_limit_mps;
-    e.changing_lane = std::abs(session_.lateral_lane_offset_m(kEgoId)) > 0.05;
+    e.changing_lane = std::abs(sumo_lateral_m) > kChangingLane_m;
     e.lane_heading_rad = net_.graph.node(net_.graph.nearest_node_on_lane(lane, ego.centre_m)).heading_rad;
     e.corners_on_road = corners_on_road(net_, ego, vclass_, options_.thresholds.drivable_margin_m);
     std::vector<OtherStep> others;

@@ -46,10 +46,16 @@ struct OffsetRamp {
   bool moves() const { return from_m != 0.0 || from_slope != 0.0 || to_m != 0.0; }
 };
 
+// The distance a move started now takes.
+double new_ramp_m(const EgoKinematics& ego, const PlannerParams& p) { return std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s); }
+
+// The room the ego's box needs at an offset (the rounding of the sums forgiven).
+double room_needed_m(double offset_m, const EgoKinematics& ego) { return std::abs(offset_m) + 0.5 * ego.width_m - 1e-9; }
+
 OffsetRamp ramp_to(double target_m, const EgoKinematics& ego, const PlannerParams& p) {
   const LateralState& l = ego.lateral;
   const bool goes_on = target_m == l.target_m && l.remaining_m > 0.0;
-  const double length_m = goes_on ? l.remaining_m : std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s);
+  const double length_m = goes_on ? l.remaining_m : new_ramp_m(ego, p);
   return {l.offset_m, l.slope, target_m, length_m};
 }
 
@@ -95,9 +101,8 @@ Proposal simulate(const std::string& name, const EgoPath& path, const EgoKinemat
 // before the room ends (a junction: the ego is never placed inside one).
 bool within_room(const Proposal& q, const EgoPath& path, const OffsetRamp& ramp, const EgoKinematics& ego, int steps,
                  const PlannerParams& p) {
-  const double back_m = std::max(p.lateral_ramp_min_m, ego.speed_mps * p.lateral_ramp_s);
-  const double until_m = std::max(q.poses[static_cast<std::size_t>(steps - 1)].s_m, ramp.length_m) + back_m;
-  const double need_m = std::abs(q.lateral_offset_m) + 0.5 * ego.width_m - 1e-9;
+  const double until_m = std::max(q.poses[static_cast<std::size_t>(steps - 1)].s_m, ramp.length_m) + new_ramp_m(ego, p);
+  const double need_m = room_needed_m(q.lateral_offset_m, ego);
   if (path.room_at(0.0, q.lateral_offset_m) < need_m) return false;  // the segment the ego is on
   for (const EgoPath::Point& point : path.points()) {
     if (point.s_m > until_m) break;
@@ -227,7 +232,7 @@ std::vector<Proposal> make_proposals(const EgoPath& path, const EgoKinematics& e
   out.push_back(simulate("stop", path, ego, obstacle, desired_mps, true, to_centre, p));
   const int steps = steps_of(p.proposal_horizon_s);
   for (const double offset_m : p.lateral_offsets_m) {
-    if (path.room_at(0.0, offset_m) < std::abs(offset_m) + 0.5 * ego.width_m - 1e-9) continue;  // no room here: nothing to simulate
+    if (path.room_at(0.0, offset_m) < room_needed_m(offset_m, ego)) continue;  // no room here: nothing to simulate
     const OffsetRamp ramp = ramp_to(offset_m, ego, p);
     for (const double f : fractions) {
       Proposal q = simulate(proposal_name(f, offset_m), path, ego, obstacle, f * desired_mps, false, ramp, p);

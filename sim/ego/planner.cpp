@@ -29,16 +29,17 @@ std::pair<Eigen::Vector2d, double> EgoPath::pose_at(double s_m) const {
   return {a.xy + u * d, std::atan2(d.y(), d.x())};
 }
 
-double EgoPath::room_at(double s_m, double offset_m) const {
+const EgoPath::Point& EgoPath::point_at(double s_m) const {
   const auto after = std::upper_bound(points_.begin(), points_.end(), s_m, [](double s, const Point& p) { return s < p.s_m; });
-  const Point& at = after == points_.begin() ? points_.front() : *std::prev(after);
+  return after == points_.begin() ? points_.front() : *std::prev(after);
+}
+
+double EgoPath::room_at(double s_m, double offset_m) const {
+  const Point& at = point_at(s_m);
   return offset_m > 0.0 ? at.left_room_m : at.right_room_m;
 }
 
-double EgoPath::speed_limit_at(double s_m) const {
-  const auto after = std::upper_bound(points_.begin(), points_.end(), s_m, [](double s, const Point& p) { return s < p.s_m; });
-  return after == points_.begin() ? points_.front().speed_limit_mps : std::prev(after)->speed_limit_mps;
-}
+double EgoPath::speed_limit_at(double s_m) const { return point_at(s_m).speed_limit_mps; }
 
 double idm_accel_mps2(const PlannerParams& p, double speed_mps, double desired_mps, const std::optional<Obstacle>& obstacle) {
   const double v = std::max(0.0, speed_mps);

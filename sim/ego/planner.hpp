@@ -114,6 +114,8 @@ class EgoPath {
   double room_at(double s_m, double offset_m) const;
 
  private:
+  // The point whose segment holds arc length s (the first before the path).
+  const Point& point_at(double s_m) const;
   std::vector<Point> points_;
 };
 
