@@ -3,6 +3,7 @@ add_library(sim
   scenario/scenario.cpp
   scenario/net_fillet.cpp
   scenario/net_turnarounds.cpp
+  scenario/net_wait_points.cpp
   traffic/corner_speed.cpp
   traffic/maneuver.cpp
   traffic/violations/injector.cpp

@@ -6,8 +6,10 @@
 # results/models/campaign/<mode>_seed<N>/ (model.pt: the best epoch;
 # checkpoint.pt: where to resume) and resumes from there, so a campaign that
 # a sitting cuts short goes on when the script is started again: commit that
-# folder before you stop. The data are recorded into WORK if missing (same
-# seed, same bytes: a new machine records them again).
+# folder before you stop. The data are recorded into WORK if missing, by the
+# recorder of DATA_COMMIT (built once in WORK/data-src): the campaign began on
+# those recordings, and later changes to the ground truth (issue 32's) must not
+# change a run's data half way through its epochs. Same seed, same bytes.
 #   nohup results/models/campaign.sh /tmp/intentloop-campaign > /tmp/campaign.log 2>&1 &
 #   MINUTES=50 ...   stops each run after the epoch that passes 50 minutes
 set -eu
@@ -24,12 +26,27 @@ mkdir -p "$WORK" "$OUT"
 rm -rf "$WORK/bin" && mkdir -p "$WORK/bin"
 cp -r "$BUILD/intentloop" "$BUILD/libexec" "$BUILD/lib" "$WORK/bin/"
 IL="$WORK/bin/intentloop"
+DATA_COMMIT=${DATA_COMMIT:-0f176b2}  # the recorder the campaign's data came from
 cd "$WORK"
+
+# The pinned recorder and its scenarios, built on first need.
+recorder() {
+  SRC="$WORK/data-src"
+  if [ ! -x "$SRC/build/intentloop" ]; then
+    rm -rf "$SRC"
+    git -C "$ROOT" worktree prune
+    git -C "$ROOT" worktree add --detach "$SRC" "$DATA_COMMIT" >&2
+    cmake -S "$SRC" -B "$SRC/build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DINTENTLOOP_BUILD_BENCHMARKS=OFF >/dev/null
+    cmake --build "$SRC/build" --target intentloop intentloop-core >&2
+  fi
+}
 
 record() {  # file scenario seeds [duration]
   [ -f "$1" ] && return 0
-  if [ -n "${4:-}" ]; then "$IL" record -q "$ROOT/scenarios/$2" --seeds "$3" --duration "$4" -o "$1"
-  else "$IL" record -q "$ROOT/scenarios/$2" --seeds "$3" -o "$1"; fi
+  recorder
+  if [ -n "${4:-}" ]; then "$SRC/build/intentloop" record -q "$SRC/scenarios/$2" --seeds "$3" --duration "$4" -o "${1%.h5}.part.h5"
+  else "$SRC/build/intentloop" record -q "$SRC/scenarios/$2" --seeds "$3" -o "${1%.h5}.part.h5"; fi
+  mv "${1%.h5}.part.h5" "$1"
 }
 record train_grid_urban.h5 grid_urban.yaml 1-2
 record train_berlin.h5 training/berlin.yaml 1-2

@@ -19,6 +19,7 @@
 #include "common/yaml_fields.hpp"
 #include "sim/scenario/net_fillet.hpp"
 #include "sim/scenario/net_turnarounds.hpp"
+#include "sim/scenario/net_wait_points.hpp"
 
 namespace intentloop {
 
@@ -98,6 +99,35 @@ std::vector<std::string> junction_geometry_args(const NetworkSpec& n) {
           option_value(n.internal_junction_vehicle_width_m)};
 }
 
+std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
+
+// No driver waits past where netconvert's own vehicle width would have it
+// wait (sim/scenario/net_wait_points.hpp): the net is compiled once more at
+// that width and `out` again with the earlier points as contPos.
+void move_wait_points_earlier(const NetworkSpec& n, const std::filesystem::path& out) {
+  if (n.internal_junction_vehicle_width_m <= kNetconvertVehicleWidth_m) return;
+  NetworkSpec narrow_spec = n;
+  narrow_spec.internal_junction_vehicle_width_m = kNetconvertVehicleWidth_m;
+  const std::filesystem::path narrow(out.string() + ".narrow.net.xml"), moves(out.string() + ".wait.con.xml"),
+      moved(out.string() + ".moved.net.xml");
+  const auto convert = [&](const NetworkSpec& spec, const std::vector<std::string>& extra, const std::filesystem::path& to) {
+    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", out.string()};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    const std::vector<std::string> geometry = junction_geometry_args(spec);
+    argv.insert(argv.end(), geometry.begin(), geometry.end());
+    argv.insert(argv.end(), {"--output-file", to.string()});
+    run_process(argv, {.environment = tool_env()});
+  };
+  convert(narrow_spec, {}, narrow);
+  const std::size_t count = write_earlier_wait_points(narrow, out, moves);
+  std::filesystem::remove(narrow);
+  if (count > 0) {
+    convert(n, {"--connection-files", moves.string()}, moved);
+    std::filesystem::rename(moved, out);
+  }
+  std::filesystem::remove(moves);
+}
+
 std::string network_key(const NetworkSpec& n) {
   std::ostringstream k;
   for (const std::string& arg : junction_geometry_args(n)) k << arg << ' ';
@@ -105,11 +135,9 @@ std::string network_key(const NetworkSpec& n) {
     << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
     << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
     << ";file=" << n.file.string() << ";esw=" << n.enrich_sidewalks << ";ecr=" << n.enrich_crossings
-    << ";eop=" << n.enrich_opposites << ";fillet=" << n.fillet_corners;
+    << ";eop=" << n.enrich_opposites << ";fillet=" << n.fillet_corners << ";wait=earliest";
   return k.str();
 }
-
-std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
 
 // Builds `final_dir` by calling `fill(tmp_dir)`; renamed into place only on success.
 void build_folder(const std::filesystem::path& final_dir, const std::function<void(const std::filesystem::path&)>& fill) {
@@ -183,6 +211,7 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
     std::filesystem::remove(deletions);
   }
+  move_wait_points_earlier(n, out);
 }
 
 void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::path& net, const std::filesystem::path& dir,
@@ -193,8 +222,13 @@ void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::
     std::vector<std::string> extra;
   };
   const std::vector<ClassRun> runs = {
-      {&s.vehicle, "vehicle", {"--vehicle-class", "passenger", "--vclass", "passenger", "--prefix", "veh"}},
-      {&s.cyclist, "cyclist", {"--vehicle-class", "bicycle", "--vclass", "bicycle", "--prefix", "bike"}},
+      // --remove-loops: a random trip that starts (or ends) facing away from
+      // its goal is routed through a turnaround on the spot, a half circle of a
+      // lane's width that no 5 m car can drive; its body swept across the
+      // cars behind it (Berlin: 291 of 556 routes, most of its SUMO-own
+      // collisions). Without it the trip starts after (ends before) the turn.
+      {&s.vehicle, "vehicle", {"--vehicle-class", "passenger", "--vclass", "passenger", "--prefix", "veh", "--remove-loops"}},
+      {&s.cyclist, "cyclist", {"--vehicle-class", "bicycle", "--vclass", "bicycle", "--prefix", "bike", "--remove-loops"}},
       {&s.pedestrian, "pedestrian", {"--pedestrians", "--prefix", "ped"}},
   };
   const auto random_trips = (sumo_home() / "tools/randomTrips.py").string();
@@ -683,6 +717,7 @@ CompiledScenario build_scenario(const Scenario& s, std::uint64_t seed, const std
   h.add("duration=" + fmt(s.duration_s) + ";step=" + fmt(s.step_length_s));
   // What run.sumocfg sets beyond the inputs.
   h.add("sumocfg=2;lanechange.duration=" + fmt(s.lane_change_duration_s));
+  h.add("trips=remove-loops");  // build_demand's randomTrips options
   for (const ClassDemand* d : {&s.vehicle, &s.cyclist, &s.pedestrian}) {
     h.add("period=" + fmt(d->period_s) + ";min=" + fmt(d->min_distance_m));
     for (const auto& r : d->route_files) h.add_file(r);
