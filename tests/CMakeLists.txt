@@ -45,6 +45,7 @@ intentloop_tests(unit_tests unit
   bridge/data/sample_cutter_test.cpp
   sim/scenario/scenario_test.cpp
   sim/scenario/net_fillet_test.cpp
+  sim/scenario/net_wait_points_test.cpp
   sim/traffic/corner_speed_test.cpp
   sim/traffic/maneuver_test.cpp
   sim/traffic/violation_specs_test.cpp

@@ -101,28 +101,16 @@ std::vector<std::string> junction_geometry_args(const NetworkSpec& n) {
 
 std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
 
-// No driver waits past where netconvert's own vehicle width would have it
-// wait (sim/scenario/net_wait_points.hpp): the net is compiled once more at
-// that width and `out` again with the earlier points as contPos.
-void move_wait_points_earlier(const NetworkSpec& n, const std::filesystem::path& out) {
-  if (n.internal_junction_vehicle_width_m <= kNetconvertVehicleWidth_m) return;
-  NetworkSpec narrow_spec = n;
-  narrow_spec.internal_junction_vehicle_width_m = kNetconvertVehicleWidth_m;
-  const std::filesystem::path narrow(out.string() + ".narrow.net.xml"), moves(out.string() + ".wait.con.xml"),
-      moved(out.string() + ".moved.net.xml");
-  const auto convert = [&](const NetworkSpec& spec, const std::vector<std::string>& extra, const std::filesystem::path& to) {
-    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", out.string()};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    const std::vector<std::string> geometry = junction_geometry_args(spec);
+// Each link waits inside a junction where its front clears its foes' paths
+// (sim/scenario/net_wait_points.hpp): `out` compiled again with those points.
+void clear_wait_points(const NetworkSpec& n, const std::filesystem::path& out) {
+  const std::filesystem::path moves(out.string() + ".wait.con.xml"), moved(out.string() + ".moved.net.xml");
+  if (write_clear_wait_points(out, moves) > 0) {
+    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", out.string(), "--connection-files", moves.string()};
+    const std::vector<std::string> geometry = junction_geometry_args(n);
     argv.insert(argv.end(), geometry.begin(), geometry.end());
-    argv.insert(argv.end(), {"--output-file", to.string()});
+    argv.insert(argv.end(), {"--output-file", moved.string()});
     run_process(argv, {.environment = tool_env()});
-  };
-  convert(narrow_spec, {}, narrow);
-  const std::size_t count = write_earlier_wait_points(narrow, out, moves);
-  std::filesystem::remove(narrow);
-  if (count > 0) {
-    convert(n, {"--connection-files", moves.string()}, moved);
     std::filesystem::rename(moved, out);
   }
   std::filesystem::remove(moves);
@@ -135,7 +123,7 @@ std::string network_key(const NetworkSpec& n) {
     << ";lanes=" << n.lanes << ";jt=" << n.junction_type << ";sw=" << n.sidewalks << ";bike=" << n.bike_lanes
     << ";cross=" << n.crossings << ";turn=" << n.turn_lanes << ";ta=" << n.turnarounds << ";speed=" << fmt(n.speed_mps)
     << ";file=" << n.file.string() << ";esw=" << n.enrich_sidewalks << ";ecr=" << n.enrich_crossings
-    << ";eop=" << n.enrich_opposites << ";fillet=" << n.fillet_corners << ";wait=earliest";
+    << ";eop=" << n.enrich_opposites << ";fillet=" << n.fillet_corners << ";wait=clear";
   return k.str();
 }
 
@@ -211,7 +199,7 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
     if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
     std::filesystem::remove(deletions);
   }
-  move_wait_points_earlier(n, out);
+  clear_wait_points(n, out);
 }
 
 void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::path& net, const std::filesystem::path& dir,

@@ -46,7 +46,9 @@ struct NetworkSpec {
   // builds the lanes (sim/scenario/net_fillet.hpp).
   bool fillet_corners = true;
   // Width of the crossing vehicle netconvert places internal junctions (a
-  // left-turner's waiting point) for; netconvert's default is 1.8 m.
+  // left-turner's waiting point) for; netconvert's default is 1.8 m. A car
+  // waits earlier where its front would stand in a foe's path there
+  // (sim/scenario/net_wait_points.hpp).
   double internal_junction_vehicle_width_m = 3.0;
 };
 
