@@ -317,9 +317,9 @@ TEST_F(Drive, TheOracleNeedsTheInProcessBackend) {
 }
 
 TEST_F(Drive, AnOncomingCarUturnsAndACrossingCarRunsItsRedAsTheEgoComes) {
-  // Seed 3: both happen (a red-light runner at 21 s, a U-turn 59 m ahead at 34 s).
+  // Seed 1: both happen (a U-turn 51 m ahead at 21 s, a red-light runner at 45 s).
   const auto out = dir / "events";
-  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "3", "-q", "--cache",
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "1", "-q", "--cache",
                                        (dir / "cache").string(), "-o", out.string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
@@ -415,13 +415,14 @@ TEST_F(Drive, AJaywalkerStepsOutMidBlockAheadOfTheEgoWhichBrakesForItWithoutHitt
 
 TEST_F(Drive, AnEgoAllowedIntoTheNextLaneTakesLateralProposalsAndSumoHasItWhereThePlannerPutIt) {
   // grid_small_ego's lanes are 3.2 m: a 1 m offset only fits reaching into the lane beside.
+  // Seed 7: cv's ego moves over for 1.4 s (no lateral proposal is taken in seeds 1-6).
   std::string text = read_file_bytes(kScenario);
   const std::string planner = "  planner:                    # sim/ego/planner.hpp; every key has a unit\n";
   ASSERT_NE(text.find(planner), std::string::npos);
   text.replace(text.find(planner), planner.size(), planner + "    lateral_into_next_lane: true\n");
   const auto scenario = test::write_text(dir.path(), "next_lane.yaml", text);
   const auto out = dir / "next_lane";
-  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", scenario.string(), "--predictor", "cv", "--seeds", "1", "-q", "--cache",
+  const ProcessResult r = run_process({INTENTLOOP_CLI, "drive", scenario.string(), "--predictor", "cv", "--seeds", "7", "-q", "--cache",
                                        (dir / "cache").string(), "-o", out.string()},
                                       {.check = false});
   ASSERT_EQ(r.exit_code, 0) << r.stderr_text;
@@ -430,7 +431,7 @@ TEST_F(Drive, AnEgoAllowedIntoTheNextLaneTakesLateralProposalsAndSumoHasItWhereT
   EXPECT_EQ(j["metrics"]["at_fault_collisions"], 0);
   // By default (within the lane only) the same run keeps to the centreline.
   const auto centre = dir / "centre";
-  ASSERT_EQ(run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "1", "-q", "--cache", (dir / "cache").string(),
+  ASSERT_EQ(run_process({INTENTLOOP_CLI, "drive", kScenario, "--predictor", "cv", "--seeds", "7", "-q", "--cache", (dir / "cache").string(),
                          "-o", centre.string()},
                         {.check = false})
                 .exit_code,
