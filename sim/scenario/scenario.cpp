@@ -101,7 +101,7 @@ std::vector<std::string> junction_geometry_args(const NetworkSpec& n) {
 
 std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
 
-// Each link waits inside a junction where its front clears its foes' paths
+// Each car link waits inside a junction where its front clears its foes' paths
 // (sim/scenario/net_wait_points.hpp): `out` compiled again with those points.
 void clear_wait_points(const NetworkSpec& n, const std::filesystem::path& out) {
   const std::filesystem::path moves(out.string() + ".wait.con.xml"), moved(out.string() + ".moved.net.xml");
@@ -214,7 +214,7 @@ void build_demand(const Scenario& s, std::uint64_t seed, const std::filesystem::
       // its goal is routed through a turnaround on the spot, a half circle of a
       // lane's width that no 5 m car can drive; its body swept across the
       // cars behind it (Berlin: 291 of 556 routes, most of its SUMO-own
-      // collisions). Without it the trip starts after (ends before) the turn.
+      // collisions). With it the trip starts after (ends before) the turn.
       {&s.vehicle, "vehicle", {"--vehicle-class", "passenger", "--vclass", "passenger", "--prefix", "veh", "--remove-loops"}},
       {&s.cyclist, "cyclist", {"--vehicle-class", "bicycle", "--vclass", "bicycle", "--prefix", "bike", "--remove-loops"}},
       {&s.pedestrian, "pedestrian", {"--pedestrians", "--prefix", "ped"}},
