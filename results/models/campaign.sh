@@ -26,7 +26,7 @@ mkdir -p "$WORK" "$OUT"
 rm -rf "$WORK/bin" && mkdir -p "$WORK/bin"
 cp -r "$BUILD/intentloop" "$BUILD/libexec" "$BUILD/lib" "$WORK/bin/"
 IL="$WORK/bin/intentloop"
-DATA_COMMIT=${DATA_COMMIT:-0f176b2}  # the recorder the campaign's data came from
+DATA_COMMIT=${DATA_COMMIT:-0f176b2f4634f8d306dcea2574bec1da17562123}  # the recorder the campaign's data came from
 cd "$WORK"
 
 # The pinned recorder and its scenarios, built on first need.
