@@ -17,7 +17,7 @@ WORK=${1:-/tmp/intentloop-campaign}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BUILD=${BUILD:-"$ROOT/build"}
 MINUTES=${MINUTES:-0}
-JOBS=${JOBS:-"mixed:1 dynamic:1 static:1 mixed:2 dynamic:2 static:2"}
+JOBS=${JOBS-"mixed:1 dynamic:1 static:1 mixed:2 dynamic:2 static:2"}  # JOBS= (empty): record the data only
 OUT="$ROOT/results/models/campaign"
 export SUMO_HOME=${SUMO_HOME:-/usr/share/sumo}
 mkdir -p "$WORK" "$OUT"
