@@ -4,6 +4,7 @@ add_library(sim
   scenario/net_fillet.cpp
   scenario/net_turnarounds.cpp
   scenario/net_wait_points.cpp
+  scenario/net_xml.cpp
   traffic/corner_speed.cpp
   traffic/maneuver.cpp
   traffic/violations/injector.cpp

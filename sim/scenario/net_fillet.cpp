@@ -1,4 +1,5 @@
 #include "sim/scenario/net_fillet.hpp"
+#include "sim/scenario/net_xml.hpp"
 
 #include <pugixml.hpp>
 
@@ -35,22 +36,6 @@ bool append_arc(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen:
     out.push_back(centre + radius_m * Eigen::Vector2d(std::cos(angle), std::sin(angle)));
   }
   return true;
-}
-
-std::vector<Eigen::Vector2d> parse_shape(const char* text, const std::filesystem::path& file, const std::string& element) {
-  std::vector<Eigen::Vector2d> points;
-  std::istringstream in(text);
-  std::string pair;
-  while (in >> pair) {
-    double x = 0.0, y = 0.0;
-    char comma = 0;
-    std::istringstream p(pair);
-    if (!(p >> x >> comma >> y) || comma != ',' || !std::isfinite(x) || !std::isfinite(y)) {
-      throw std::runtime_error(file.string() + ": " + element + ": bad shape point '" + pair + "'");
-    }
-    points.emplace_back(x, y);
-  }
-  return points;
 }
 
 std::string format_shape(const std::vector<Eigen::Vector2d>& points) {
@@ -96,10 +81,7 @@ std::vector<Eigen::Vector2d> fillet_polyline(const std::vector<Eigen::Vector2d>&
 
 std::size_t fillet_net_edges(const std::filesystem::path& in, const std::filesystem::path& out, const FilletOptions& options) {
   pugi::xml_document doc;
-  const pugi::xml_parse_result parsed = doc.load_file(in.c_str(), pugi::parse_default, pugi::encoding_utf8);
-  if (!parsed) throw std::runtime_error(in.string() + ": not readable XML (" + parsed.description() + ")");
-  pugi::xml_node net = doc.child("net");
-  if (!net) throw std::runtime_error(in.string() + ": no <net> element");
+  pugi::xml_node net = load_net_xml(doc, in);
   std::size_t grown = 0;
   for (pugi::xml_node edge : net.children("edge")) {
     if (edge.attribute("function")) continue;  // internal lanes, crossings, walking areas: netconvert's own

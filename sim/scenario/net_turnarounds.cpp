@@ -10,15 +10,13 @@
 #include <pugixml.hpp>
 
 #include "common/atomic_file.hpp"
+#include "sim/scenario/net_xml.hpp"
 
 namespace intentloop {
 
 std::size_t write_turnaround_deletions(const std::filesystem::path& in, const std::filesystem::path& out) {
   pugi::xml_document doc;
-  const pugi::xml_parse_result parsed = doc.load_file(in.c_str());
-  if (!parsed) throw std::runtime_error(in.string() + ": not a SUMO net (" + parsed.description() + ")");
-  const pugi::xml_node net = doc.child("net");
-  if (!net) throw std::runtime_error(in.string() + ": no <net> element");
+  const pugi::xml_node net = load_net_xml(doc, in);
   std::map<std::string, std::string> to_node;             // normal edge -> the junction it ends at
   std::map<std::string, std::set<std::string>> out_edges;  // junction -> the normal edges leaving it
   for (const pugi::xml_node e : net.children("edge")) {

@@ -13,6 +13,8 @@
 #include <pugixml.hpp>
 
 #include "common/atomic_file.hpp"
+#include "common/math_util.hpp"
+#include "sim/scenario/net_xml.hpp"
 
 namespace intentloop {
 namespace {
@@ -30,24 +32,12 @@ struct WaitNet {
   std::map<std::string, std::vector<std::string>> foes;       // internal junction -> its foe lanes
 };
 
-Polyline parse_shape(const std::string& text) {
-  Polyline out;
-  std::istringstream in(text);
-  for (std::string xy; in >> xy;) {
-    const std::size_t comma = xy.find(',');
-    if (comma == std::string::npos) continue;
-    out.emplace_back(std::stod(xy.substr(0, comma)), std::stod(xy.substr(comma + 1)));
-  }
-  return out;
-}
-
-WaitNet read_wait_net(const pugi::xml_node net) {
+WaitNet read_wait_net(const pugi::xml_node net, const std::filesystem::path& file) {
   WaitNet w;
   for (const pugi::xml_node e : net.children("edge")) {
     for (const pugi::xml_node l : e.children("lane")) {
-      const std::string allow = l.attribute("allow").as_string();
-      w.lanes[l.attribute("id").as_string()] = {parse_shape(l.attribute("shape").as_string()), allow == "bicycle",
-                                                allow == "pedestrian"};
+      const std::string allow = l.attribute("allow").as_string(), id = l.attribute("id").as_string();
+      w.lanes[id] = {parse_shape(l.attribute("shape").as_string(), file, "lane '" + id + "'"), allow == "bicycle", allow == "pedestrian"};
     }
   }
   for (const pugi::xml_node c : net.children("connection")) {
@@ -67,11 +57,7 @@ WaitNet read_wait_net(const pugi::xml_node net) {
 
 double distance_m(const Eigen::Vector2d& p, const Polyline& line) {
   double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i + 1 < line.size(); ++i) {
-    const Eigen::Vector2d d = line[i + 1] - line[i];
-    const double t = std::clamp((p - line[i]).dot(d) / std::max(d.squaredNorm(), 1e-12), 0.0, 1.0);
-    best = std::min(best, (line[i] + t * d - p).norm());
-  }
+  for (std::size_t i = 0; i + 1 < line.size(); ++i) best = std::min(best, point_segment_distance_m(p, line[i], line[i + 1]));
   return best;
 }
 
@@ -138,11 +124,8 @@ double clear_wait_m(const Polyline& lane, double half_width_m, const std::vector
 std::size_t write_clear_wait_points(const std::filesystem::path& file, const std::filesystem::path& out,
                                     const WaitClearance& clearance) {
   pugi::xml_document doc;
-  const pugi::xml_parse_result parsed = doc.load_file(file.c_str());
-  if (!parsed) throw std::runtime_error(file.string() + ": not a SUMO net (" + parsed.description() + ")");
-  const pugi::xml_node net = doc.child("net");
-  if (!net) throw std::runtime_error(file.string() + ": no <net> element");
-  const WaitNet w = read_wait_net(net);
+  const pugi::xml_node net = load_net_xml(doc, file);
+  const WaitNet w = read_wait_net(net, file);
   pugi::xml_document moves;  // pugixml escapes the ids
   pugi::xml_node connections = moves.append_child("connections");
   std::size_t moved = 0;

@@ -101,16 +101,23 @@ std::vector<std::string> junction_geometry_args(const NetworkSpec& n) {
 
 std::map<std::string, std::string> tool_env() { return {{"SUMO_HOME", sumo_home().string()}}; }
 
+// netconvert on the SUMO net `in` with `extra` options and every net's junction geometry, into `out`.
+void reconvert_net(const NetworkSpec& n, const std::filesystem::path& in, const std::vector<std::string>& extra,
+                   const std::filesystem::path& out) {
+  std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  const std::vector<std::string> geometry = junction_geometry_args(n);
+  argv.insert(argv.end(), geometry.begin(), geometry.end());
+  argv.insert(argv.end(), {"--output-file", out.string()});
+  run_process(argv, {.environment = tool_env()});
+}
+
 // Each car link waits inside a junction where its front clears its foes' paths
 // (sim/scenario/net_wait_points.hpp): `out` compiled again with those points.
 void clear_wait_points(const NetworkSpec& n, const std::filesystem::path& out) {
   const std::filesystem::path moves(out.string() + ".wait.con.xml"), moved(out.string() + ".moved.net.xml");
   if (write_clear_wait_points(out, moves) > 0) {
-    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", out.string(), "--connection-files", moves.string()};
-    const std::vector<std::string> geometry = junction_geometry_args(n);
-    argv.insert(argv.end(), geometry.begin(), geometry.end());
-    argv.insert(argv.end(), {"--output-file", moved.string()});
-    run_process(argv, {.environment = tool_env()});
+    reconvert_net(n, out, {"--connection-files", moves.string()}, moved);
     std::filesystem::rename(moved, out);
   }
   std::filesystem::remove(moves);
@@ -183,19 +190,16 @@ void build_net(const NetworkSpec& n, const std::filesystem::path& out) {
       if (!n.generate.empty()) std::filesystem::remove(in);
       in = rounded;
     }
-    std::vector<std::string> argv = {"netconvert", "--sumo-net-file", in.string()};
+    std::vector<std::string> extra;
     const std::filesystem::path deletions(out.string() + ".turnarounds.con.xml");
     if (n.generate.empty() && !n.turnarounds) {
       write_turnaround_deletions(in, deletions);
-      argv.insert(argv.end(), {"--connection-files", deletions.string()});
+      extra.insert(extra.end(), {"--connection-files", deletions.string()});
     }
-    if (n.enrich_sidewalks) argv.push_back("--sidewalks.guess");
-    if (n.enrich_crossings) argv.push_back("--crossings.guess");
-    if (n.enrich_opposites) argv.push_back("--opposites.guess");
-    const std::vector<std::string> geometry = junction_geometry_args(n);
-    argv.insert(argv.end(), geometry.begin(), geometry.end());
-    argv.insert(argv.end(), {"--output-file", out.string()});
-    run_process(argv, {.environment = tool_env()});
+    if (n.enrich_sidewalks) extra.push_back("--sidewalks.guess");
+    if (n.enrich_crossings) extra.push_back("--crossings.guess");
+    if (n.enrich_opposites) extra.push_back("--opposites.guess");
+    reconvert_net(n, in, extra, out);
     if (!n.generate.empty() || n.fillet_corners) std::filesystem::remove(in);
     std::filesystem::remove(deletions);
   }

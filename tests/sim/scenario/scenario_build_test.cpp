@@ -124,11 +124,7 @@ NetLanes lanes_of(const pugi::xml_node net) {
 }
 double distance_to_polyline_m(const Eigen::Vector2d& p, const std::vector<Eigen::Vector2d>& line) {
   double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i + 1 < line.size(); ++i) {
-    const Eigen::Vector2d d = line[i + 1] - line[i];
-    const double t = std::clamp((p - line[i]).dot(d) / std::max(d.squaredNorm(), 1e-12), 0.0, 1.0);
-    best = std::min(best, (line[i] + t * d - p).norm());
-  }
+  for (std::size_t i = 0; i + 1 < line.size(); ++i) best = std::min(best, point_segment_distance_m(p, line[i], line[i + 1]));
   return best;
 }
 
